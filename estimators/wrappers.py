@@ -1,0 +1,115 @@
+"""PettingZoo parallel wrappers that replace observations with belief vectors.
+
+A :class:`BeliefWrapper` runs its estimators on the raw camera frames in
+``infos[agent]["camera"]`` after every ``reset``/``step`` and returns, per agent, the flat
+belief vector of :class:`~estimators.belief.BeliefLayout`. ``wrapper.belief(agent)``
+gives the structured :class:`~estimators.belief.Belief`. Estimators clear themselves on
+``reset``. ``render()`` draws each robot's estimates with 2-sigma ellipses over the scene.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from pettingzoo.utils.wrappers import BaseParallelWrapper
+
+from .belief import Belief, BeliefLayout, Estimate
+
+__all__ = ["BeliefWrapper", "OracleBelief"]
+
+
+class BeliefWrapper(BaseParallelWrapper):
+    """Base class: subclasses implement :meth:`_reset_estimators` and :meth:`_estimate`.
+
+    Args:
+        env: a ``robocup_env`` parallel env (possibly wrapped).
+        opponent_slots: opponent track slots of the belief vector (default team_size + 2).
+        overlay_agent: whose belief ``render()`` draws (default the first blue robot).
+    """
+
+    def __init__(self, env, opponent_slots: int | None = None, overlay_agent: str | None = None) -> None:
+        super().__init__(env)
+        base = env.unwrapped
+        self.possible_agents = list(base.possible_agents)
+        self.config = base.config
+        self.layout = BeliefLayout(self.possible_agents, base.config.team_size, opponent_slots)
+        self.overlay_agent = overlay_agent or self.possible_agents[0]
+        if self.overlay_agent not in self.possible_agents:
+            raise ValueError(f"unknown overlay_agent {overlay_agent!r}; expected one of {self.possible_agents}")
+        self.beliefs: dict[str, Belief] = {}
+        if hasattr(base, "add_overlay"):
+            base.add_overlay(self._draw)
+
+    @property
+    def agents(self) -> list[str]:
+        return self.env.agents
+
+    def observation_space(self, agent: str):
+        if agent not in self.possible_agents:
+            raise ValueError(f"unknown agent {agent!r}; expected one of {self.possible_agents}")
+        return self.layout.space()
+
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
+        obs, infos = self.env.reset(seed=seed, options=options)
+        self._reset_estimators(seed)
+        self.beliefs = self._estimate(obs, infos)
+        return self._encode(obs), infos
+
+    def step(self, actions):
+        obs, rewards, terms, truncs, infos = self.env.step(actions)
+        self.beliefs = self._estimate(obs, infos)
+        return self._encode(obs), rewards, terms, truncs, infos
+
+    def belief(self, agent: str) -> Belief:
+        """The latest :class:`Belief` of ``agent``."""
+        if agent not in self.possible_agents:
+            raise ValueError(f"unknown agent {agent!r}; expected one of {self.possible_agents}")
+        if agent not in self.beliefs:
+            raise RuntimeError("belief() called before reset()")
+        return self.beliefs[agent]
+
+    def _encode(self, obs: dict) -> dict[str, np.ndarray]:
+        return {a: self.layout.encode(self.beliefs[a]) for a in obs}
+
+    # ------------------------------------------------------------------ to implement
+    def _reset_estimators(self, seed: int | None) -> None:
+        raise NotImplementedError
+
+    def _estimate(self, obs: dict, infos: dict) -> dict[str, Belief]:
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ overlay
+    def _draw(self, canvas) -> None:
+        b = self.beliefs.get(self.overlay_agent)
+        if b is None:
+            return
+        col = (255, 255, 0)
+        canvas.ellipse(b.self_pose.mean, b.self_pose.cov, col)
+        if b.ball is not None:
+            canvas.ellipse(b.ball.mean, b.ball.cov, (255, 200, 0))
+        for e in b.teammates.values():
+            canvas.ellipse(e.mean, e.cov, (120, 200, 255))
+        for e in b.opponents:
+            canvas.ellipse(e.mean, e.cov, (255, 120, 120))
+
+
+class OracleBelief(BeliefWrapper):
+    """The truth with zero covariance and zero age: the upper bound of any estimator."""
+
+    def _reset_estimators(self, seed: int | None) -> None:
+        pass
+
+    def _estimate(self, obs: dict, infos: dict) -> dict[str, Belief]:
+        truth = self.env.unwrapped.truth()
+        m = self.config.team_size
+        z2, z3, z4 = np.zeros((2, 2)), np.zeros((3, 3)), np.zeros((4, 4))
+        ball = Estimate(truth.ball.copy(), z4)
+        pos = {a: Estimate(truth.poses[i, :2].copy(), z2) for i, a in enumerate(self.possible_agents)}
+        out = {}
+        for i, a in enumerate(self.possible_agents):
+            blue = i < m
+            mates = {b: pos[b] for j, b in enumerate(self.possible_agents) if (j < m) == blue and b != a}
+            opps = [pos[b] for j, b in enumerate(self.possible_agents) if (j < m) != blue]
+            out[a] = Belief(a, truth.time, Estimate(truth.poses[i].copy(), z3), ball, mates, opps)
+        return out

@@ -1,0 +1,242 @@
+"""Sensor models: the Nao camera cone, the ``global_eye`` sensor and odometry.
+
+All robots are sensed in one vectorised pass over (observer, target, occluder) arrays,
+so the cost of a frame does not grow with Python loops over robots. The output is the
+flat observation of every robot (see :mod:`robocup_env.spaces` for the layout); the
+structured :class:`~robocup_env.types.CameraFrame` is decoded from the same numbers.
+
+Camera model (defaults from ``CameraConfig``, numbers from the SPL and B-Human):
+
+* A target is visible when its centre lies inside the horizontal cone of ``fov`` around
+  the head direction (heading + head yaw), within its kind's maximum range, farther
+  than ``min_ground_range`` for ground objects (ball, landmarks), and no other robot's
+  footprint circle crosses the line of sight (analytic ray-circle test).
+* A visible target is detected with probability falling linearly from
+  ``detection_prob_near`` at zero range to ``detection_prob_far`` at maximum range.
+* Range noise sigma = h / tan(atan(h / d) - radial_angle_sigma) - d, bearing noise sigma =
+  ``bearing_sigma_walking`` (``..._standing`` when the robot stands); noise is drawn at
+  the true distance, and the reported covariance is the same model evaluated at the
+  measured range (the robot does not know the true one).
+* False positives: up to two ghost balls and two ghost robots per frame, each present
+  with probability ``rate / 2``, uniform in the cone and range.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .config import RoboCupConfig
+from .field import Field
+from .geometry import wrap_angle
+from .spaces import HEADER, SLOT_WIDTH, ObservationLayout
+
+__all__ = ["Sensors", "range_sigma", "measure_odometry", "head_yaws"]
+
+_GHOSTS = 2  # candidate ghost balls / robots per frame
+
+
+def range_sigma(distance: np.ndarray | float, height: float, angle_sigma: float) -> np.ndarray:
+    """Radial standard deviation (m) of a ground point at ``distance`` (m).
+
+    B-Human's camera-geometry model: h / tan(atan(h / d) - angle_sigma) - d.
+    """
+    d = np.maximum(np.asarray(distance, dtype=np.float64), 1e-3)
+    d = np.minimum(d, 0.95 * height / math.tan(angle_sigma)) if angle_sigma > 0 else d
+    return height / np.tan(np.arctan(height / d) - angle_sigma) - d
+
+
+def head_yaws(config: RoboCupConfig, time: float, n: int) -> np.ndarray:
+    """(n,) head yaw of every robot at ``time``: 0, or a sine scan with staggered phases."""
+    cam = config.camera
+    if cam.head_mode == "fixed":
+        return np.zeros(n)
+    phase = 2 * np.pi * (time / cam.scan_period + np.arange(n) / max(n, 1))
+    return cam.scan_amplitude * np.sin(phase)
+
+
+def measure_odometry(config: RoboCupConfig, prev: np.ndarray, now: np.ndarray,
+                     rng: np.random.Generator) -> np.ndarray:
+    """Noisy odometry (n, 3) between two pose arrays (n, 3), in each previous robot frame.
+
+    The forward component is shortened by ``noise.odometry_forward_bias``; noise has
+    standard deviation ``odometry_translation * |translation|`` per axis and
+    ``odometry_rotation * |rotation|``.
+    """
+    nc = config.noise
+    d = now[:, :2] - prev[:, :2]
+    c, s = np.cos(prev[:, 2]), np.sin(prev[:, 2])
+    dx = c * d[:, 0] + s * d[:, 1]
+    dy = -s * d[:, 0] + c * d[:, 1]
+    dth = wrap_angle(now[:, 2] - prev[:, 2])
+    trans = np.hypot(dx, dy)
+    z = rng.standard_normal((len(prev), 3))
+    return np.stack([
+        dx * (1.0 - nc.odometry_forward_bias) + nc.odometry_translation * trans * z[:, 0],
+        dy + nc.odometry_translation * trans * z[:, 1],
+        dth + nc.odometry_rotation * np.abs(dth) * z[:, 2],
+    ], axis=1)
+
+
+class Sensors:
+    """Computes every robot's flat observation from the world state.
+
+    Args:
+        config: the match configuration.
+        field: the field geometry.
+        layout: the observation layout to fill.
+    """
+
+    def __init__(self, config: RoboCupConfig, field: Field, layout: ObservationLayout) -> None:
+        self.config = config
+        self.field = field
+        self.layout = layout
+        n = config.n_agents
+        self.n = n
+        cam = config.camera
+        L = field.n_landmarks
+        self.n_targets = 1 + n + L
+        # per-target constants: ball, robots, landmarks
+        self._max_range = np.concatenate([[cam.ball_range], np.full(n, cam.robot_range), np.full(L, cam.landmark_range)])
+        self._min_range = np.concatenate([[cam.min_ground_range], np.zeros(n), np.full(L, cam.min_ground_range)])
+        team = np.concatenate([np.ones(config.team_size), -np.ones(config.team_size)])
+        # team of target robot relative to observer: +1 same team, -1 other
+        self._team_rel = team[:, None] * team[None, :]
+        self._not_self = ~np.eye(n, dtype=bool)
+        # occluder k may not be the target robot itself
+        occ_ok = np.ones((self.n_targets, n), dtype=bool)
+        occ_ok[1 + np.arange(n), np.arange(n)] = False
+        self._occ_ok = occ_ok
+        self._landmarks = field.landmark_xy
+        self._lm_ident = np.arange(L) + 1.0 if cam.landmark_identity == "id" else np.zeros(L)
+        self._lm_type = field.landmark_type_codes + 1.0
+        self._robot_ident = (np.arange(n) + 1.0) if cam.robot_identity == "full" else np.zeros(n)
+        self._team_factor = 0.0 if cam.robot_identity == "none" else 1.0
+        # per (observer, target) / per target slot fields: team, ident, type, section
+        T = self.n_targets
+        self._team_rel_t = np.zeros((n, T))
+        self._team_rel_t[:, 1:1 + n] = self._team_rel * self._team_factor
+        self._ident_t = np.concatenate([[0.0], self._robot_ident, self._lm_ident])
+        self._type_t = np.concatenate([[0.0], np.zeros(n), self._lm_type])
+        self._section = np.concatenate([[0], np.ones(n, dtype=np.int64), np.full(L, 2)]).astype(np.int64)
+        if config.sensor_mode == "camera":
+            names = ("ball", "robot", "landmark")
+            self._section_start = np.array([layout.section_start[k] for k in names])
+            self._section_slots = np.array([layout.section_slots[k] for k in names])
+        self._ghost_rate = np.repeat([cam.ghost_ball_rate, cam.ghost_robot_rate], _GHOSTS) / _GHOSTS
+        self._ghost_max = np.repeat([cam.ball_range, cam.robot_range], _GHOSTS)
+        self._ghost_min = np.repeat([cam.min_ground_range, 0.3], _GHOSTS)
+
+    # ------------------------------------------------------------------ public
+    def observe(self, poses: np.ndarray, ball: np.ndarray, heads: np.ndarray, walking: np.ndarray,
+                time: float, odometry: np.ndarray, rng: np.random.Generator,
+                camera_on: bool = True) -> np.ndarray:
+        """Every robot's observation, float64 (n, layout.size).
+
+        Args:
+            poses: (n, 3) true robot poses.
+            ball: (4,) true ball state.
+            heads: (n,) head yaws.
+            walking: (n,) bool, whether each robot is walking (selects the bearing noise).
+            time: seconds since reset.
+            odometry: (n, 3) measured odometry of this step.
+            rng: the sensor generator.
+            camera_on: False on periods without a camera frame (header only, no slots).
+        """
+        obs = np.zeros((self.n, self.layout.size))
+        obs[:, 0] = time
+        obs[:, 1:4] = odometry
+        obs[:, 4] = heads
+        if camera_on:
+            if self.config.sensor_mode == "camera":
+                self._camera(obs, poses, ball, heads, walking, rng)
+            else:
+                self._global_eye(obs, poses, ball, rng)
+        return obs
+
+    # ------------------------------------------------------------------ camera
+    def _camera(self, obs, poses, ball, heads, walking, rng) -> None:
+        cfg, cam, n = self.config, self.config.camera, self.n
+        targets = np.concatenate([ball[None, :2], poses[:, :2], self._landmarks])  # (T, 2)
+        rel = targets[None, :, :] - poses[:, None, :2]  # (n, T, 2)
+        dist = np.hypot(rel[..., 0], rel[..., 1])
+        bearing = np.arctan2(rel[..., 1], rel[..., 0]) - poses[:, 2:3]
+        off_axis = np.abs(wrap_angle(bearing - heads[:, None]))
+        cand = (off_axis <= cam.fov / 2) & (dist <= self._max_range) & (dist >= self._min_range)
+        cand[:, 1:1 + n] &= self._not_self
+        obs_i, tgt_j = np.nonzero(cand)
+        d = dist[obs_i, tgt_j]
+        # occlusion: robot k's footprint crosses the segment from observer i to target j
+        u = rel[obs_i, tgt_j] / np.maximum(d, 1e-9)[:, None]  # (M, 2)
+        v = poses[None, :, :2] - poses[obs_i, None, :2]  # (M, n, 2)
+        along = u[:, None, 0] * v[..., 0] + u[:, None, 1] * v[..., 1]
+        perp = np.abs(u[:, None, 0] * v[..., 1] - u[:, None, 1] * v[..., 0])
+        blocked = (along > 0) & (along < d[:, None]) & (perp < cfg.robot.radius)
+        blocked &= self._occ_ok[tgt_j] & self._not_self[obs_i]
+        mr = self._max_range[tgt_j]
+        p_det = cam.detection_prob_near + (cam.detection_prob_far - cam.detection_prob_near) * (d / mr)
+        keep = ~blocked.any(axis=1) & (rng.random(len(d)) < p_det)
+        obs_i, tgt_j, d = obs_i[keep], tgt_j[keep], d[keep]
+        sb = np.where(walking, cam.bearing_sigma_walking, cam.bearing_sigma_standing)
+        z = rng.standard_normal((len(d), 2))
+        r_meas = np.abs(d + range_sigma(d, cam.height, cam.radial_angle_sigma) * z[:, 0])
+        b_meas = wrap_angle(bearing[obs_i, tgt_j] + sb[obs_i] * z[:, 1])
+
+        # ghosts: per observer up to _GHOSTS balls then _GHOSTS robots, uniform in the cone
+        g = rng.random((n, 2 * _GHOSTS, 4))
+        g_seen = g[..., 0] < self._ghost_rate
+        gi, gk = np.nonzero(g_seen)
+        gg = g[gi, gk]
+        g_r = self._ghost_min[gk] + (self._ghost_max[gk] - self._ghost_min[gk]) * gg[:, 1]
+        g_b = wrap_angle(heads[gi] + (gg[:, 2] - 0.5) * cam.fov)
+        g_is_robot = gk >= _GHOSTS
+        g_team = np.where(gg[:, 3] < 0.5, 1.0, -1.0) * self._team_factor * g_is_robot
+
+        # one row per detection: observer, section, and the slot fields
+        section = np.concatenate([self._section[tgt_j], g_is_robot.astype(np.int64)])
+        who = np.concatenate([obs_i, gi])
+        rng_all = np.concatenate([r_meas, g_r])
+        rows = np.empty((len(who), 8))
+        rows[:, 0] = 1.0
+        rows[:, 1] = rng_all
+        rows[:, 2] = np.concatenate([b_meas, g_b])
+        rows[:, 3] = range_sigma(rng_all, cam.height, cam.radial_angle_sigma) ** 2
+        rows[:, 4] = sb[who] ** 2
+        rows[:, 5] = np.concatenate([self._team_rel_t[obs_i, tgt_j], g_team])
+        rows[:, 6] = np.concatenate([self._ident_t[tgt_j], np.zeros(len(gi))])
+        rows[:, 7] = np.concatenate([self._type_t[tgt_j], np.zeros(len(gi))])
+        # order by observer, section, range; rank within each (observer, section) group
+        order = np.lexsort((rng_all, section, who))
+        group = (who * 3 + section)[order]
+        first = np.ones(len(group), dtype=bool)
+        first[1:] = group[1:] != group[:-1]
+        starts = np.flatnonzero(first)
+        rank = np.arange(len(group)) - np.repeat(starts, np.diff(np.append(starts, len(group))))
+        sec = section[order]
+        fits = rank < self._section_slots[sec]
+        slot = self._section_start[sec] + rank
+        slots = obs[:, len(HEADER):].reshape(n, -1, SLOT_WIDTH)
+        slots[who[order][fits], slot[fits]] = rows[order][fits]
+        np.clip(obs, self.layout.low, self.layout.high, out=obs)
+
+    # ------------------------------------------------------------------ global eye
+    def _global_eye(self, obs, poses, ball, rng) -> None:
+        ge, n = self.config.global_eye, self.n
+        keep = rng.random((n, 1 + n)) >= ge.dropout
+        z = rng.standard_normal((n, 1 + n, 3))
+        ps, hs = ge.position_sigma, ge.heading_sigma
+        b = self.layout.slots(obs, "ball")[:, 0]
+        b[:, 0] = keep[:, 0]
+        b[:, 1:3] = ball[None, :2] + ps * z[:, 0, :2]
+        b[:, 4:6] = ps ** 2
+        r = self.layout.slots(obs, "robot")
+        r[..., 0] = keep[:, 1:]
+        r[..., 1:3] = poses[None, :, :2] + ps * z[:, 1:, :2]
+        r[..., 3] = wrap_angle(poses[None, :, 2] + hs * z[:, 1:, 2])
+        r[..., 4:6] = ps ** 2
+        r[..., 6] = hs ** 2
+        r[..., 7] = np.arange(n) + 1.0
+        h = len(HEADER)
+        slots = obs[:, h:].reshape(n, -1, SLOT_WIDTH)
+        slots *= slots[..., :1]

@@ -1,0 +1,485 @@
+"""Typed, frozen configuration for the robocup environment.
+
+Every number from the SPL rule books that the simulator uses is a field here, in SI
+units (metres, seconds, radians, kilograms). Derived values are properties. Invalid
+values raise :class:`ValueError` naming the field and the offending value.
+
+Build a configuration with :func:`make_config`, which accepts flat keyword overrides
+(``max_cycles=200``), dotted ones (``camera.fov=1.2``) or nested dictionaries
+(``camera={"fov": 1.2}``), and rejects unknown keys.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, fields, replace
+from dataclasses import field as _dc_field
+from typing import Any, Mapping
+
+__all__ = [
+    "FieldConfig",
+    "RobotConfig",
+    "BallConfig",
+    "CameraConfig",
+    "GlobalEyeConfig",
+    "NoiseConfig",
+    "RulesConfig",
+    "RoboCupConfig",
+    "FIELD_PRESETS",
+    "make_config",
+]
+
+
+def _check(cond: bool, name: str, value: Any, why: str) -> None:
+    if not cond:
+        raise ValueError(f"invalid config: {name}={value!r} ({why})")
+
+
+def _finite(name: str, value: Any) -> None:
+    _check(
+        isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value),
+        name,
+        value,
+        "must be a finite number",
+    )
+
+
+def _positive(name: str, value: Any) -> None:
+    _finite(name, value)
+    _check(value > 0, name, value, "must be > 0")
+
+
+def _non_negative(name: str, value: Any) -> None:
+    _finite(name, value)
+    _check(value >= 0, name, value, "must be >= 0")
+
+
+def _probability(name: str, value: Any) -> None:
+    _finite(name, value)
+    _check(0.0 <= value <= 1.0, name, value, "must lie in [0, 1]")
+
+
+@dataclass(frozen=True)
+class FieldConfig:
+    """Field geometry (distances to line centres), metres.
+
+    Use :data:`FIELD_PRESETS` (``"spl2012"``, ``"spl"``) or :meth:`preset`.
+    """
+
+    name: str = "spl"
+    length: float = 9.0
+    width: float = 6.0
+    border: float = 0.7
+    line_width: float = 0.05
+    center_circle_radius: float = 0.75
+    penalty_area_depth: float = 1.65
+    penalty_area_width: float = 4.0
+    goal_area_depth: float = 0.6  # 0 means the field has no goal area (SPL 2012)
+    goal_area_width: float = 2.2
+    penalty_mark_distance: float = 1.3
+    goal_width: float = 1.6  # between post centres
+    goal_post_diameter: float = 0.1
+    goal_depth: float = 0.5
+
+    def __post_init__(self) -> None:
+        for f in ("length", "width", "line_width", "center_circle_radius", "penalty_area_depth",
+                  "penalty_area_width", "penalty_mark_distance", "goal_width",
+                  "goal_post_diameter", "goal_depth"):
+            _positive(f"field.{f}", getattr(self, f))
+        for f in ("border", "goal_area_depth", "goal_area_width"):
+            _non_negative(f"field.{f}", getattr(self, f))
+        _check(self.penalty_area_width < self.width, "field.penalty_area_width",
+               self.penalty_area_width, "must be narrower than the field")
+        _check(self.goal_width < self.penalty_area_width, "field.goal_width", self.goal_width,
+               "must be narrower than the penalty area")
+        _check(self.penalty_area_depth < self.length / 2, "field.penalty_area_depth",
+               self.penalty_area_depth, "must be shorter than half the field")
+        _check(self.border >= self.goal_depth or self.border > 0, "field.border", self.border,
+               "must leave room for the goals")
+
+    @property
+    def half_length(self) -> float:
+        return self.length / 2
+
+    @property
+    def half_width(self) -> float:
+        return self.width / 2
+
+    @property
+    def carpet_half_length(self) -> float:
+        return self.length / 2 + self.border
+
+    @property
+    def carpet_half_width(self) -> float:
+        return self.width / 2 + self.border
+
+    @property
+    def has_goal_area(self) -> bool:
+        return self.goal_area_depth > 0 and self.goal_area_width > 0
+
+    @staticmethod
+    def preset(name: str) -> "FieldConfig":
+        """Return the named preset (``"spl"`` or ``"spl2012"``)."""
+        if name not in FIELD_PRESETS:
+            raise ValueError(
+                f"invalid config: field={name!r} (unknown preset; choose one of {sorted(FIELD_PRESETS)})"
+            )
+        return FIELD_PRESETS[name]
+
+
+FIELD_PRESETS: dict[str, FieldConfig] = {
+    "spl": FieldConfig(),
+    "spl2012": FieldConfig(
+        name="spl2012",
+        length=6.0,
+        width=4.0,
+        center_circle_radius=0.6,
+        penalty_area_depth=0.6,
+        penalty_area_width=2.2,
+        goal_area_depth=0.0,
+        goal_area_width=0.0,
+        penalty_mark_distance=1.8,
+        goal_width=1.4,
+    ),
+}
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Nao body and walking limits (robot frame, SI units)."""
+
+    radius: float = 0.2
+    mass: float = 5.2
+    max_forward: float = 0.25
+    max_backward: float = 0.15
+    max_sideways: float = 0.2
+    max_turn: float = 1.8
+    max_linear_accel: float = 1.0  # m/s^2, limit of the walking controller
+    max_angular_accel: float = 6.0  # rad/s^2
+    kick_reach: float = 0.12  # m in front of the footprint edge
+    kick_half_angle: float = 0.6  # rad either side of the heading
+    kick_speed: float = 3.0  # m/s ball speed for kick = 1
+    kick_direction_sigma: float = 0.05  # rad
+    elasticity: float = 0.3
+
+    def __post_init__(self) -> None:
+        for f in ("radius", "mass", "max_forward", "max_backward", "max_sideways", "max_turn",
+                  "max_linear_accel", "max_angular_accel", "kick_reach", "kick_half_angle",
+                  "kick_speed"):
+            _positive(f"robot.{f}", getattr(self, f))
+        _non_negative("robot.kick_direction_sigma", self.kick_direction_sigma)
+        _probability("robot.elasticity", self.elasticity)
+
+
+@dataclass(frozen=True)
+class BallConfig:
+    """Ball size, mass and rolling friction."""
+
+    radius: float = 0.05
+    mass: float = 0.044
+    deceleration: float = 0.3  # m/s^2, rolling friction as constant deceleration
+    stop_speed: float = 0.08  # m/s, below this a rolling ball counts as stopped
+    elasticity: float = 0.7
+    net_elasticity: float = 0.1
+
+    def __post_init__(self) -> None:
+        for f in ("radius", "mass", "deceleration"):
+            _positive(f"ball.{f}", getattr(self, f))
+        _non_negative("ball.stop_speed", self.stop_speed)
+        _probability("ball.elasticity", self.elasticity)
+        _probability("ball.net_elasticity", self.net_elasticity)
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """The Nao camera cone and the B-Human camera-geometry noise model.
+
+    Radial sigma = h / tan(atan(h / d) - radial_angle_sigma) - d; lateral sigma =
+    d * tan(bearing_sigma_walking) (``bearing_sigma_standing`` when the robot stands), so
+    the bearing sigma is the lateral angle itself.
+    """
+
+    fov: float = math.radians(56.0)
+    height: float = 0.5
+    min_ground_range: float = 0.3  # ball and landmarks closer than this are below the image
+    ball_range: float = 5.0
+    robot_range: float = 4.0
+    landmark_range: float = 5.0
+    radial_angle_sigma: float = 0.02
+    bearing_sigma_walking: float = 0.06
+    bearing_sigma_standing: float = 0.04
+    detection_prob_near: float = 0.95
+    detection_prob_far: float = 0.6  # at the maximum range, linear in between
+    ghost_ball_rate: float = 0.02  # expected false balls per frame
+    ghost_robot_rate: float = 0.02  # expected false robots per frame
+    head_mode: str = "fixed"  # "fixed" (straight ahead) or "scan"
+    scan_amplitude: float = math.radians(60.0)
+    scan_period: float = 4.0
+    max_head_yaw: float = math.radians(119.5)
+    robot_identity: str = "team"  # "team" (colour only), "full" (agent name) or "none"
+    landmark_identity: str = "id"  # "id" (unique id) or "type"
+    max_ball_detections: int = 3
+    max_robot_detections: int = 0  # 0: 2 * team_size + 2
+    max_landmark_detections: int = 0  # 0: one slot per landmark of the field
+
+    def __post_init__(self) -> None:
+        _finite("camera.fov", self.fov)
+        _check(0 < self.fov <= 2 * math.pi, "camera.fov", self.fov, "must lie in (0, 2*pi]")
+        for f in ("height", "ball_range", "robot_range", "landmark_range", "scan_period"):
+            _positive(f"camera.{f}", getattr(self, f))
+        for f in ("min_ground_range", "radial_angle_sigma", "bearing_sigma_walking",
+                  "bearing_sigma_standing", "ghost_ball_rate", "ghost_robot_rate",
+                  "scan_amplitude", "max_head_yaw"):
+            _non_negative(f"camera.{f}", getattr(self, f))
+        _probability("camera.detection_prob_near", self.detection_prob_near)
+        _probability("camera.detection_prob_far", self.detection_prob_far)
+        _check(self.head_mode in ("fixed", "scan"), "camera.head_mode", self.head_mode,
+               "must be 'fixed' or 'scan'")
+        _check(self.scan_amplitude <= self.max_head_yaw, "camera.scan_amplitude",
+               self.scan_amplitude, "must not exceed camera.max_head_yaw")
+        _check(self.robot_identity in ("team", "full", "none"), "camera.robot_identity",
+               self.robot_identity, "must be 'team', 'full' or 'none'")
+        _check(self.landmark_identity in ("id", "type"), "camera.landmark_identity",
+               self.landmark_identity, "must be 'id' or 'type'")
+        for f in ("max_ball_detections", "max_robot_detections", "max_landmark_detections"):
+            v = getattr(self, f)
+            _check(isinstance(v, int) and not isinstance(v, bool) and v >= 0, f"camera.{f}", v,
+                   "must be an integer >= 0")
+        _check(self.max_ball_detections >= 1, "camera.max_ball_detections",
+               self.max_ball_detections, "must be >= 1")
+        # the radial formula diverges where atan(h/d) <= radial_angle_sigma
+        far = max(self.ball_range, self.robot_range, self.landmark_range)
+        _check(math.atan(self.height / far) > self.radial_angle_sigma, "camera.radial_angle_sigma",
+               self.radial_angle_sigma, f"too large for a {self.height} m camera seeing {far} m")
+
+
+@dataclass(frozen=True)
+class GlobalEyeConfig:
+    """The source study's first sensor: every robot and the ball in the field frame."""
+
+    position_sigma: float = 0.05
+    heading_sigma: float = 0.05
+    dropout: float = 0.1
+
+    def __post_init__(self) -> None:
+        _non_negative("global_eye.position_sigma", self.position_sigma)
+        _non_negative("global_eye.heading_sigma", self.heading_sigma)
+        _probability("global_eye.dropout", self.dropout)
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """Process noise of the executed walk and odometry noise.
+
+    The executed walk is the command plus Gaussian noise of standard deviation
+    ``motion_sigma_xy`` (m/s, each axis of the robot frame) and ``motion_sigma_theta``
+    (rad/s) while the robot is commanded to move. Odometry reports the true displacement
+    over the step, shortened by ``odometry_forward_bias`` (a fraction) on the forward
+    axis, plus noise with standard deviation proportional to the motion.
+    """
+
+    motion_sigma_xy: float = 0.02
+    motion_sigma_theta: float = 0.05
+    odometry_translation: float = 0.2
+    odometry_rotation: float = 0.3
+    odometry_forward_bias: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in ("motion_sigma_xy", "motion_sigma_theta", "odometry_translation",
+                  "odometry_rotation"):
+            _non_negative(f"noise.{f}", getattr(self, f))
+        _finite("noise.odometry_forward_bias", self.odometry_forward_bias)
+        _check(0 <= self.odometry_forward_bias < 1, "noise.odometry_forward_bias",
+               self.odometry_forward_bias, "must lie in [0, 1)")
+
+
+@dataclass(frozen=True)
+class RulesConfig:
+    """Referee and reward settings.
+
+    ``reward_mode="sparse"``: +1 to every robot of the scoring team, -1 to every robot of
+    the conceding team. ``"shaped"``: sparse plus ``progress_weight`` times the ball's
+    advance toward the opponent goal during the step divided by half the field length.
+    """
+
+    reward_mode: str = "sparse"
+    progress_weight: float = 0.1
+    end_on_goal: bool = False
+
+    def __post_init__(self) -> None:
+        _check(self.reward_mode in ("sparse", "shaped"), "rules.reward_mode", self.reward_mode,
+               "must be 'sparse' or 'shaped'")
+        _non_negative("rules.progress_weight", self.progress_weight)
+        _check(isinstance(self.end_on_goal, bool), "rules.end_on_goal", self.end_on_goal,
+               "must be a bool")
+
+
+@dataclass(frozen=True)
+class RoboCupConfig:
+    """The whole configuration of one match.
+
+    Attributes:
+        field: field geometry; a :class:`FieldConfig` or a preset name.
+        team_size: robots per team, 1 to 7 (index 0 is the goalkeeper).
+        dt: control period in seconds (one ``env.step()``).
+        substeps: physics substeps per control period.
+        max_cycles: the episode is truncated after this many steps.
+        sensor_mode: ``"camera"`` or ``"global_eye"``.
+        camera_period: camera frames every this many control periods.
+    """
+
+    field: FieldConfig = _dc_field(default_factory=FieldConfig)
+    team_size: int = 4
+    dt: float = 0.1
+    substeps: int = 5
+    max_cycles: int = 6000
+    sensor_mode: str = "camera"
+    camera_period: int = 1
+    robot: RobotConfig = _dc_field(default_factory=RobotConfig)
+    ball: BallConfig = _dc_field(default_factory=BallConfig)
+    camera: CameraConfig = _dc_field(default_factory=CameraConfig)
+    global_eye: GlobalEyeConfig = _dc_field(default_factory=GlobalEyeConfig)
+    noise: NoiseConfig = _dc_field(default_factory=NoiseConfig)
+    rules: RulesConfig = _dc_field(default_factory=RulesConfig)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.field, str):
+            object.__setattr__(self, "field", FieldConfig.preset(self.field))
+        _check(isinstance(self.field, FieldConfig), "field", self.field,
+               "must be a FieldConfig or a preset name")
+        for name in ("team_size", "substeps", "max_cycles", "camera_period"):
+            v = getattr(self, name)
+            _check(isinstance(v, int) and not isinstance(v, bool), name, v, "must be an integer")
+        _check(1 <= self.team_size <= 7, "team_size", self.team_size, "must lie in 1..7")
+        _check(self.substeps >= 1, "substeps", self.substeps, "must be >= 1")
+        _check(self.max_cycles >= 1, "max_cycles", self.max_cycles, "must be >= 1")
+        _check(self.camera_period >= 1, "camera_period", self.camera_period, "must be >= 1")
+        _positive("dt", self.dt)
+        _check(self.sensor_mode in ("camera", "global_eye"), "sensor_mode", self.sensor_mode,
+               "must be 'camera' or 'global_eye'")
+        for name, cls in (("robot", RobotConfig), ("ball", BallConfig), ("camera", CameraConfig),
+                          ("global_eye", GlobalEyeConfig), ("noise", NoiseConfig),
+                          ("rules", RulesConfig)):
+            _check(isinstance(getattr(self, name), cls), name, getattr(self, name),
+                   f"must be a {cls.__name__}")
+        _check(self.field.goal_width / 2 + self.field.goal_post_diameter > self.ball.radius * 2,
+               "field.goal_width", self.field.goal_width, "goal too narrow for the ball")
+
+    @property
+    def n_agents(self) -> int:
+        return 2 * self.team_size
+
+    @property
+    def substep_dt(self) -> float:
+        return self.dt / self.substeps
+
+    @property
+    def max_robot_detections(self) -> int:
+        return self.camera.max_robot_detections or 2 * self.team_size + 2
+
+
+_SECTIONS = {
+    "field": FieldConfig,
+    "robot": RobotConfig,
+    "ball": BallConfig,
+    "camera": CameraConfig,
+    "global_eye": GlobalEyeConfig,
+    "noise": NoiseConfig,
+    "rules": RulesConfig,
+}
+
+
+def _section_fields(cls: type) -> set[str]:
+    return {f.name for f in fields(cls)}
+
+
+def make_config(config: RoboCupConfig | Mapping[str, Any] | None = None, **overrides: Any) -> RoboCupConfig:
+    """Build a :class:`RoboCupConfig` from a base and keyword overrides.
+
+    Args:
+        config: a base configuration, a nested mapping, or None for the defaults.
+        **overrides: top-level fields (``team_size=5``), section fields either dotted
+            (``"camera.fov"`` via ``**{"camera.fov": 1.0}``), nested (``camera={...}``) or,
+            where the name is unambiguous, flat (``fov=1.0``, ``reward_mode="shaped"``).
+
+    Raises:
+        ValueError: on an unknown key or an invalid value.
+    """
+    if config is None:
+        base = RoboCupConfig()
+    elif isinstance(config, RoboCupConfig):
+        base = config
+    elif isinstance(config, Mapping):
+        base = RoboCupConfig()
+        overrides = {**dict(config), **overrides}
+    else:
+        raise TypeError(f"config must be a RoboCupConfig, a mapping or None, got {type(config).__name__}")
+
+    top = {f.name for f in fields(RoboCupConfig)} - set(_SECTIONS)
+    flat_owner: dict[str, list[str]] = {}
+    for sec, cls in _SECTIONS.items():
+        for name in _section_fields(cls):
+            flat_owner.setdefault(name, []).append(sec)
+
+    top_kw: dict[str, Any] = {}
+    sec_kw: dict[str, dict[str, Any]] = {}
+    field_value: Any = None
+    for key, value in overrides.items():
+        if key == "field":
+            field_value = value
+            continue
+        if key in top:
+            top_kw[key] = value
+        elif key in _SECTIONS:
+            if isinstance(value, _SECTIONS[key]):
+                top_kw[key] = value
+            elif isinstance(value, Mapping):
+                for k, v in value.items():
+                    sec_kw.setdefault(key, {})[f"{k}"] = v
+            else:
+                raise ValueError(f"invalid config: {key}={value!r} (must be a {_SECTIONS[key].__name__} or a mapping)")
+        elif "." in key:
+            sec, name = key.split(".", 1)
+            if sec not in _SECTIONS:
+                raise ValueError(f"invalid config: unknown key {key!r}")
+            sec_kw.setdefault(sec, {})[name] = value
+        elif key in flat_owner:
+            owners = flat_owner[key]
+            if len(owners) > 1:
+                raise ValueError(
+                    f"invalid config: key {key!r} is ambiguous; write one of "
+                    + ", ".join(f"'{o}.{key}'" for o in owners)
+                )
+            sec_kw.setdefault(owners[0], {})[key] = value
+        else:
+            raise ValueError(f"invalid config: unknown key {key!r}")
+
+    if field_value is not None:
+        if isinstance(field_value, str):
+            top_kw["field"] = FieldConfig.preset(field_value)
+        elif isinstance(field_value, FieldConfig):
+            top_kw["field"] = field_value
+        elif isinstance(field_value, Mapping):
+            for k, v in field_value.items():
+                if k == "preset":
+                    top_kw["field"] = FieldConfig.preset(v)
+                else:
+                    sec_kw.setdefault("field", {})[k] = v
+        else:
+            raise ValueError(f"invalid config: field={field_value!r} (must be a preset name, FieldConfig or mapping)")
+
+    for sec, kw in sec_kw.items():
+        cls = _SECTIONS[sec]
+        known = _section_fields(cls)
+        for k in kw:
+            if k not in known:
+                raise ValueError(f"invalid config: unknown key '{sec}.{k}'")
+        current = top_kw.get(sec, getattr(base, sec))
+        top_kw[sec] = replace(current, **kw)
+    return replace(base, **top_kw)
+
+
+def config_to_dict(config: RoboCupConfig) -> dict[str, Any]:
+    """A plain nested dict of the configuration (JSON-serialisable)."""
+    return dataclasses.asdict(config)

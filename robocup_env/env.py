@@ -1,0 +1,396 @@
+"""The RoboCup SPL match as a PettingZoo ``ParallelEnv``.
+
+## Description
+
+Two teams of Nao robots (``team_size`` each, default 4 on the current 9 x 6 m SPL
+field) play in a pymunk world. Each robot perceives only what its camera cone shows:
+noisy range/bearing detections of the ball, other robots and field landmarks, with
+misses, occlusions and false positives, plus its own noisy odometry.
+
+## Agents
+
+``blue_0 … blue_{n-1}``, ``red_0 … red_{n-1}``; index 0 is the goalkeeper. Blue attacks +x.
+
+## Action Space
+
+``Box(-1, 1, (4,), float32)`` per robot: forward, leftward, turn, kick. The first three
+are clipped to [-1, 1] and scaled to the walking limits (``robot.max_forward`` forward and
+``robot.max_backward`` backward, ``robot.max_sideways``, ``robot.max_turn``); the walk
+controller reaches the command within the acceleration limits. ``kick > 0`` kicks the
+ball along the robot's heading at ``kick * robot.kick_speed`` if the ball lies within
+``robot.kick_reach`` of the footprint and ``robot.kick_half_angle`` of the heading.
+
+## Observation Space
+
+A flat ``Box(float32)``: see :mod:`robocup_env.spaces` for the table;
+``env.unwrapped.layout.decode(obs, agent)`` returns the :class:`CameraFrame`, and
+``infos[agent]["camera"]`` holds the same frame (in float64).
+
+## Rewards
+
+Shared by a team, see :mod:`robocup_env.rules`: ``sparse`` (+1 scored, -1 conceded) or
+``shaped`` (sparse plus ball progress).
+
+## Starting State
+
+The kick-off formation (blue kicks off), or the poses and ball given in
+``reset(options={"poses": {agent: (x, y, theta)}, "ball": (x, y[, vx, vy])})``.
+
+## Episode End
+
+Truncation after ``max_cycles`` steps; with ``rules.end_on_goal`` termination at the
+first goal. Afterwards ``agents`` is empty and ``step`` raises until ``reset``.
+
+## Info
+
+``infos[agent]``: ``camera`` (:class:`CameraFrame`), ``goal`` (scoring team of this
+step or None), ``kickoff`` (True when the formation was restored this step, so poses
+jumped), ``ball_out`` (True when the ball was put back in play this step).
+
+## Arguments
+
+``parallel_env(render_mode=None, config=None, **overrides)``; overrides are
+:class:`RoboCupConfig` fields, see :func:`robocup_env.config.make_config`.
+
+## Version History
+
+* v0: initial release.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import EzPickle
+from pettingzoo import ParallelEnv
+
+from .camera import Sensors, head_yaws, measure_odometry
+from .config import RoboCupConfig, make_config
+from .field import Field
+from .geometry import wrap_angle
+from .physics import World, WorldState
+from .rules import Referee
+from .spaces import ObservationLayout
+from .types import CameraFrame
+
+__all__ = ["RoboCupEnv"]
+
+
+class RoboCupEnv(ParallelEnv, EzPickle):
+    """SPL match with camera-cone observations (see the module docstring)."""
+
+    metadata = {"name": "robocup_v0", "render_modes": ["human", "rgb_array"], "render_fps": 10,
+                "is_parallelizable": True}
+
+    def __init__(self, render_mode: str | None = None, config: RoboCupConfig | dict | None = None,
+                 **overrides: Any) -> None:
+        EzPickle.__init__(self, render_mode=render_mode, config=config, **overrides)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r} is not one of {self.metadata['render_modes']} or None")
+        self.config: RoboCupConfig = make_config(config, **overrides)
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / self.config.dt))}
+        cfg = self.config
+        m = cfg.team_size
+        self.possible_agents = [f"blue_{i}" for i in range(m)] + [f"red_{i}" for i in range(m)]
+        self.agents: list[str] = []
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self.field = Field(cfg.field)
+        self.layout = ObservationLayout(cfg, self.field, self.possible_agents)
+        self._obs_spaces = {a: self.layout.space() for a in self.possible_agents}
+        self._act_spaces = {a: spaces.Box(-1.0, 1.0, (4,), np.float32) for a in self.possible_agents}
+        self.world = World(cfg, self.field)
+        self.referee = Referee(cfg, self.field)
+        self.sensors = Sensors(cfg, self.field, self.layout)
+        rc = cfg.robot
+        self._walk_low = np.array([-rc.max_backward, -rc.max_sideways, -rc.max_turn])
+        self._walk_high = np.array([rc.max_forward, rc.max_sideways, rc.max_turn])
+        self._renderer = None
+        self._overlays: list = []
+        self._rng_motion: np.random.Generator | None = None
+        self._rng_sensor: np.random.Generator | None = None
+        self._state: WorldState | None = None
+        self._frames: dict[str, CameraFrame] = {}
+        self._obs64: np.ndarray | None = None
+        self._cycles = 0
+        self._score = [0, 0]
+        self._time = 0.0
+
+    @property
+    def max_cycles(self) -> int:
+        """Steps before truncation (``config.max_cycles``); settable, as PettingZoo's tests do."""
+        return self.config.max_cycles
+
+    @max_cycles.setter
+    def max_cycles(self, value: int) -> None:
+        from dataclasses import replace
+        self.config = replace(self.config, max_cycles=value)
+
+    # ------------------------------------------------------------------ spaces
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self._obs_spaces[self._check_agent(agent)]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        return self._act_spaces[self._check_agent(agent)]
+
+    def _check_agent(self, agent: str) -> str:
+        if agent not in self._index:
+            raise ValueError(f"unknown agent {agent!r}; expected one of {self.possible_agents}")
+        return agent
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        """Start a match. See the module docstring for ``options``."""
+        ss = np.random.SeedSequence(seed)
+        motion_ss, sensor_ss = ss.spawn(2)
+        self._rng_motion = np.random.default_rng(motion_ss)
+        self._rng_sensor = np.random.default_rng(sensor_ss)
+        poses, ball = self.referee.kickoff("blue")
+        poses, ball = self._apply_options(options or {}, poses, ball)
+        self.world.reset(poses, ball)
+        self.agents = list(self.possible_agents)
+        self._cycles = 0
+        self._score = [0, 0]
+        self._time = 0.0
+        self._snapshot()
+        n = len(self.possible_agents)
+        obs = self._sense(np.zeros((n, 3)), np.zeros(n, dtype=bool))
+        infos = {a: {"camera": self._frames[a], "goal": None, "kickoff": True, "ball_out": False}
+                 for a in self.agents}
+        if self.render_mode == "human":
+            self.render()
+        return obs, infos
+
+    def _apply_options(self, options: dict, poses: np.ndarray, ball: np.ndarray):
+        unknown = set(options) - {"poses", "ball"}
+        if unknown:  # PettingZoo's own API test passes arbitrary options: warn, do not fail
+            import gymnasium
+            gymnasium.logger.warn(f"ignoring unknown reset option(s) {sorted(unknown)}; known: 'poses', 'ball'")
+        fc, rc, bc = self.config.field, self.config.robot, self.config.ball
+        poses = poses.copy()
+        placed = options.get("poses") or {}
+        if not isinstance(placed, dict):
+            raise TypeError(f"reset option 'poses' must be a dict agent -> (x, y, theta), got {type(placed).__name__}")
+        for agent, pose in placed.items():
+            self._check_agent(agent)
+            p = np.asarray(pose, dtype=np.float64)
+            if p.shape != (3,) or not np.all(np.isfinite(p)):
+                raise ValueError(f"reset pose of {agent!r} must be 3 finite numbers (x, y, theta), got {pose!r}")
+            if not self.field.on_carpet(p[0], p[1], rc.radius):
+                raise ValueError(f"reset pose of {agent!r} at ({p[0]:.3f}, {p[1]:.3f}) is off the carpet "
+                                 f"(|x| <= {fc.carpet_half_length - rc.radius:.2f}, |y| <= {fc.carpet_half_width - rc.radius:.2f})")
+            poses[self._index[agent]] = (p[0], p[1], wrap_angle(float(p[2])))
+        if "ball" in options:
+            b = np.asarray(options["ball"], dtype=np.float64)
+            if b.shape not in ((2,), (4,)) or not np.all(np.isfinite(b)):
+                raise ValueError(f"reset option 'ball' must be (x, y) or (x, y, vx, vy) finite numbers, got {options['ball']!r}")
+            ball = np.concatenate([b, np.zeros(4 - len(b))])
+            if not self.field.on_carpet(ball[0], ball[1], bc.radius):
+                raise ValueError(f"reset ball at ({ball[0]:.3f}, {ball[1]:.3f}) is off the carpet")
+        n = len(poses)
+        d = np.hypot(*(poses[:, None, :2] - poses[None, :, :2]).transpose(2, 0, 1))
+        d[np.arange(n), np.arange(n)] = np.inf
+        i, j = np.unravel_index(np.argmin(d), d.shape)
+        if d[i, j] < 2 * rc.radius:
+            raise ValueError(f"reset poses place {self.possible_agents[i]!r} and {self.possible_agents[j]!r} "
+                             f"{d[i, j]:.3f} m apart, closer than two robot radii ({2 * rc.radius:.2f} m)")
+        db = np.hypot(poses[:, 0] - ball[0], poses[:, 1] - ball[1])
+        k = int(np.argmin(db))
+        if db[k] < rc.radius + bc.radius:
+            raise ValueError(f"reset ball at ({ball[0]:.3f}, {ball[1]:.3f}) overlaps {self.possible_agents[k]!r}")
+        return poses, ball
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions: dict[str, Any]):
+        """Advance one control period ``dt`` (all robots at once)."""
+        if not self.agents:
+            raise RuntimeError("step() called after the episode ended (or before reset()); call reset() first")
+        act = self._validate_actions(actions)
+        cfg = self.config
+        n = len(self.possible_agents)
+        walk = self._walk_command(act)
+        walking = np.any(walk != 0.0, axis=1)
+        kick = self._kick_velocity(act[:, 3])
+        prev_poses = self._poses
+        prev_ball_x = float(self._state.ball[0])
+        self.world.step(walk, kick)
+        self._time = (self._cycles + 1) * cfg.dt
+        self._cycles += 1
+        poses, _, ball = self.world.snapshot()
+        decision = self.referee.judge(ball)
+        odom = measure_odometry(cfg, prev_poses, poses, self._rng_motion)
+        ball_dx = float(ball[0]) - prev_ball_x
+        kickoff = False
+        if decision.goal is not None:
+            self._score[0 if decision.goal == "blue" else 1] += 1
+            new_poses, new_ball = self.referee.kickoff("red" if decision.goal == "blue" else "blue")
+            self.world.reset(new_poses, new_ball)
+            kickoff = True
+        elif decision.out:
+            self.world.place_ball(*decision.ball)
+        self._snapshot()
+        obs = self._sense(odom, walking)
+        blue_r, red_r = self.referee.team_rewards(decision.goal, ball_dx)
+        m = cfg.team_size
+        rewards = {a: (blue_r if i < m else red_r) for i, a in enumerate(self.possible_agents)}
+        done = cfg.rules.end_on_goal and decision.goal is not None
+        trunc = self._cycles >= cfg.max_cycles
+        terminations = {a: done for a in self.possible_agents}
+        truncations = {a: trunc and not done for a in self.possible_agents}
+        infos = {a: {"camera": self._frames[a], "goal": decision.goal, "kickoff": kickoff,
+                     "ball_out": decision.out} for a in self.possible_agents}
+        if done or trunc:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terminations, truncations, infos
+
+    def _validate_actions(self, actions: dict[str, Any]) -> np.ndarray:
+        if not isinstance(actions, dict):
+            raise TypeError(f"actions must be a dict agent -> action, got {type(actions).__name__}")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"actions missing for agent(s) {missing}")
+        extra = [a for a in actions if a not in self._index or a not in self.agents]
+        if extra:
+            raise ValueError(f"actions given for unknown or inactive agent(s) {extra}; active: {self.agents}")
+        try:
+            out = np.array([actions[a] for a in self.possible_agents], dtype=np.float64)
+        except (ValueError, TypeError):
+            out = None
+        if out is None or out.shape != (len(self.possible_agents), 4):
+            for a in self.possible_agents:
+                try:
+                    shape = np.asarray(actions[a], dtype=np.float64).shape
+                except (ValueError, TypeError) as exc:
+                    raise TypeError(f"action of {a!r} is not numeric: {actions[a]!r}") from exc
+                if shape != (4,):
+                    raise ValueError(f"action of {a!r} has shape {shape}, expected (4,) = forward, leftward, turn, kick")
+        if not np.isfinite(out).all():
+            i = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
+            raise ValueError(f"action of {self.possible_agents[i]!r} is not finite: {out[i].tolist()}")
+        np.clip(out, -1.0, 1.0, out=out)  # documented: out-of-range components are clipped
+        return out
+
+    def _walk_command(self, act: np.ndarray) -> np.ndarray:
+        rc, nc = self.config.robot, self.config.noise
+        cmd = np.empty((len(act), 3))
+        cmd[:, 0] = np.where(act[:, 0] >= 0, act[:, 0] * rc.max_forward, act[:, 0] * rc.max_backward)
+        cmd[:, 1] = act[:, 1] * rc.max_sideways
+        cmd[:, 2] = act[:, 2] * rc.max_turn
+        moving = np.any(cmd != 0.0, axis=1, keepdims=True)
+        z = self._rng_motion.standard_normal(cmd.shape)
+        sig = np.array([nc.motion_sigma_xy, nc.motion_sigma_xy, nc.motion_sigma_theta])
+        cmd = cmd + moving * sig * z
+        return np.clip(cmd, self._walk_low, self._walk_high)
+
+    def _kick_velocity(self, kick: np.ndarray) -> np.ndarray | None:
+        kickers = np.nonzero(kick > 0)[0]
+        z = self._rng_motion.standard_normal(len(self.possible_agents))  # drawn every step: fixed stream
+        if len(kickers) == 0:
+            return None
+        rc, bc = self.config.robot, self.config.ball
+        ball = self._state.ball
+        total = np.zeros(2)
+        for i in kickers:
+            x, y, th = self._poses[i]
+            dx, dy = ball[0] - x, ball[1] - y
+            gap = math.hypot(dx, dy) - rc.radius - bc.radius
+            if gap > rc.kick_reach or abs(wrap_angle(math.atan2(dy, dx) - th)) > rc.kick_half_angle:
+                continue
+            direction = th + rc.kick_direction_sigma * z[i]
+            total += kick[i] * rc.kick_speed * np.array([math.cos(direction), math.sin(direction)])
+        return total if total.any() else None
+
+    # ------------------------------------------------------------------ sensing
+    def _sense(self, odom: np.ndarray, walking: np.ndarray) -> dict[str, np.ndarray]:
+        n = len(self.possible_agents)
+        heads = head_yaws(self.config, self._time, n)
+        self._heads = heads
+        camera_on = self._cycles % self.config.camera_period == 0
+        obs64 = self.sensors.observe(self._poses, self._state.ball, heads, walking, self._time, odom,
+                                     self._rng_sensor, camera_on)
+        self._obs64 = obs64
+        obs32 = obs64.astype(np.float32)
+        layout = self.layout
+        frames = {}
+        out = {}
+        for i, a in enumerate(self.possible_agents):
+            row = obs64[i]
+            frames[a] = CameraFrame(a, self._time, row[1:4].copy(), float(heads[i]),
+                                    build=_Decoder(layout, row, a))
+            out[a] = obs32[i]
+        self._frames = frames
+        return out
+
+    def _snapshot(self) -> None:
+        poses, vel, ball = self.world.snapshot()
+        self._poses = poses
+        self._state = WorldState(poses, vel, ball, self._time, (self._score[0], self._score[1]))
+
+    # ------------------------------------------------------------------ truth
+    def truth(self) -> WorldState:
+        """Ground truth now (a copy: later steps do not change it)."""
+        if self._state is None:
+            raise RuntimeError("truth() called before reset()")
+        s = self._state
+        return WorldState(s.poses.copy(), s.velocities.copy(), s.ball.copy(), s.time, s.score)
+
+    def state(self) -> np.ndarray:
+        """The ground truth as a flat float32 array (see :meth:`WorldState.flat`)."""
+        return self.truth().flat()
+
+    @property
+    def state_space(self) -> spaces.Box:
+        n = len(self.possible_agents)
+        size = 6 * n + 4 + 3
+        return spaces.Box(-np.inf, np.inf, (size,), np.float32)
+
+    def camera_frame(self, agent: str) -> CameraFrame:
+        """The latest camera frame of ``agent``."""
+        return self._frames[self._check_agent(agent)]
+
+    # ------------------------------------------------------------------ rendering
+    def add_overlay(self, draw) -> None:
+        """Register ``draw(canvas)`` to be called on every rendered frame after the scene.
+
+        ``canvas`` is a :class:`robocup_env.render.Canvas` (field-frame drawing helpers:
+        ``point``, ``ellipse``, ``line``). Estimator wrappers use it for belief overlays.
+        """
+        self._overlays.append(draw)
+
+    def clear_overlays(self) -> None:
+        self._overlays.clear()
+
+    def render(self):
+        """Draw the scene: an (H, W, 3) uint8 array in ``rgb_array`` mode, a window in ``human``."""
+        if self.render_mode is None:
+            import gymnasium
+            gymnasium.logger.warn("render() called without render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        if self._state is None:
+            raise RuntimeError("render() called before reset()")
+        if self._renderer is None:
+            from .render import Renderer
+            self._renderer = Renderer(self.config, self.field, self.render_mode)
+        return self._renderer.draw(self, self._overlays)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+class _Decoder:
+    """Deferred decoding of one agent's float64 observation row into detections."""
+
+    __slots__ = ("layout", "row", "agent")
+
+    def __init__(self, layout: ObservationLayout, row: np.ndarray, agent: str) -> None:
+        self.layout, self.row, self.agent = layout, row, agent
+
+    def __call__(self):
+        return self.layout.detections(self.row, self.agent)

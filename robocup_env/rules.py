@@ -1,0 +1,110 @@
+"""The referee: kick-off formation, goals, ball out of play and rewards.
+
+Rules (documented here once):
+
+* **Kick-off formation.** Blue defends -x, red +x. Each team lines up in its own half by
+  role (index 0 is the goalkeeper in front of its goal); the kicking-off team's striker
+  stands just behind the ball at the centre spot, the other team stays outside the
+  centre circle. Blue kicks off first; after a goal the conceding team kicks off.
+* **Goal.** The ball has fully crossed the goal line (its centre is more than one ball
+  radius behind the line) between the posts. The scorer's count goes up and both teams
+  return to the kick-off formation.
+* **Ball out.** A ball that fully crosses a touch line is put back, at rest, on that
+  touch line where it crossed; one that fully crosses a goal line outside the goal is
+  put back on the goal line where it crossed.
+* **Rewards** (shared by every robot of a team): ``sparse`` gives +1 to the scoring team
+  and -1 to the conceding team in the step of a goal; ``shaped`` adds
+  ``progress_weight * dx / half_length`` each step, where ``dx`` is the ball's advance
+  toward the team's attacking direction during the step (+x for blue, -x for red).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from .config import RoboCupConfig
+from .field import Field
+
+__all__ = ["Referee", "RefereeDecision"]
+
+# role positions of the blue team as fractions of (half_length, half_width); red mirrors
+_ROLES = [(-0.93, 0.0), (-0.6, 0.4), (-0.6, -0.4), (None, 0.0), (-0.3, 0.7), (-0.3, -0.7), (-0.45, 0.0)]
+
+
+@dataclass(frozen=True)
+class RefereeDecision:
+    """What the referee decided after one step.
+
+    Attributes:
+        goal: ``"blue"`` or ``"red"`` (the scoring team) or None.
+        out: True when the ball was put back in play this step.
+        ball: (4,) the ball state to set when ``out`` (else None).
+    """
+
+    goal: Optional[str]
+    out: bool
+    ball: Optional[np.ndarray]
+
+
+class Referee:
+    """Applies the rules of :mod:`robocup_env.rules` to the world state.
+
+    Args:
+        config: the match configuration.
+        field: the field geometry.
+    """
+
+    def __init__(self, config: RoboCupConfig, field: Field) -> None:
+        self.config = config
+        self.field = field
+
+    def kickoff(self, kicking: str) -> tuple[np.ndarray, np.ndarray]:
+        """Kick-off formation: poses (2n, 3) in agent order and the ball (4,) at rest."""
+        if kicking not in ("blue", "red"):
+            raise ValueError(f"kicking team must be 'blue' or 'red', got {kicking!r}")
+        fc, rc = self.config.field, self.config.robot
+        m = self.config.team_size
+        hl, hw = fc.half_length, fc.half_width
+        poses = np.zeros((2 * m, 3))
+        for t, team in enumerate(("blue", "red")):
+            sign = 1.0 if team == "blue" else -1.0
+            for i in range(m):
+                fx, fy = _ROLES[i]
+                if fx is None:  # striker
+                    if team == kicking:
+                        x = -(rc.radius + self.config.ball.radius + 0.1)
+                    else:
+                        x = -(fc.center_circle_radius + rc.radius + 0.05)
+                else:
+                    x = fx * hl
+                poses[t * m + i] = (sign * x, sign * fy * hw, 0.0 if team == "blue" else np.pi)
+        return poses, np.zeros(4)
+
+    def judge(self, ball: np.ndarray) -> RefereeDecision:
+        """Check the ball (4,) after a step for a goal or for leaving the field."""
+        fc = self.config.field
+        r = self.config.ball.radius
+        hl, hw = fc.half_length, fc.half_width
+        x, y = float(ball[0]), float(ball[1])
+        if abs(x) > hl + r and abs(y) < fc.goal_width / 2:
+            return RefereeDecision("blue" if x > 0 else "red", False, None)
+        if abs(y) > hw + r:
+            return RefereeDecision(None, True, np.array([np.clip(x, -hl, hl), np.sign(y) * hw, 0.0, 0.0]))
+        if abs(x) > hl + r:
+            return RefereeDecision(None, True, np.array([np.sign(x) * hl, np.clip(y, -hw, hw), 0.0, 0.0]))
+        return RefereeDecision(None, False, None)
+
+    def team_rewards(self, goal: Optional[str], ball_dx: float) -> tuple[float, float]:
+        """(blue, red) reward of one step given the scoring team and the ball's x advance (m)."""
+        rc = self.config.rules
+        blue = 0.0
+        if goal == "blue":
+            blue = 1.0
+        elif goal == "red":
+            blue = -1.0
+        if rc.reward_mode == "shaped":
+            blue += rc.progress_weight * ball_dx / self.config.field.half_length
+        return blue, -blue
