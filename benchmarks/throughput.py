@@ -1,0 +1,103 @@
+"""Env-steps per second of robocup 4 v 4 (camera mode) against PettingZoo's mpe2 simple_tag.
+
+Run::
+
+    python -m benchmarks.throughput [--steps 5000] [--repeats 3] [--json out.json]
+
+Both envs step with uniformly random actions drawn in advance from one generator (so
+action sampling is not timed), and each rate is the best of ``--repeats`` runs. mpe2's
+``simple_tag_v3`` uses 4 good agents, 4 adversaries, 2 obstacles and continuous
+actions. Memory is measured in a fresh subprocess: peak resident set size after the
+imports, and its growth while one env is built and stepped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+_MEMORY_PROBE = r"""
+import resource, numpy as np, robocup_env
+def rss(): return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+base = rss()
+env = robocup_env.parallel_env(team_size=4)
+env.reset(seed=0)
+rng = np.random.default_rng(0)
+for _ in range({steps}):
+    env.step({{a: rng.uniform(-1, 1, 4).astype(np.float32) for a in env.agents}})
+print(base, rss())
+"""
+
+
+def _rate(env, steps: int, repeats: int, seed: int = 0) -> float:
+    agents = list(env.possible_agents)
+    rng = np.random.default_rng(seed)
+    lows = np.stack([env.action_space(a).low for a in agents])
+    highs = np.stack([env.action_space(a).high for a in agents])
+    acts = rng.uniform(lows, highs, (steps, *lows.shape)).astype(np.float32)
+    best = 0.0
+    for r in range(repeats):
+        env.reset(seed=seed + r)
+        t0 = time.perf_counter()
+        for k in range(steps):
+            if not env.agents:
+                env.reset(seed=seed + r + 1000 + k)
+            env.step({a: acts[k, i] for i, a in enumerate(agents)})
+        best = max(best, steps / (time.perf_counter() - t0))
+    return best
+
+
+def robocup_rate(steps: int, repeats: int, **overrides) -> float:
+    import robocup_env
+    return _rate(robocup_env.parallel_env(team_size=4, max_cycles=10 ** 9, **overrides), steps, repeats)
+
+
+def mpe2_rate(steps: int, repeats: int) -> float:
+    from mpe2 import simple_tag_v3
+    env = simple_tag_v3.parallel_env(num_good=4, num_adversaries=4, num_obstacles=2, max_cycles=10 ** 9,
+                                     continuous_actions=True)
+    return _rate(env, steps, repeats)
+
+
+def memory_mb(steps: int = 1000) -> tuple[float, float]:
+    """(peak RSS after imports, peak RSS after one env stepped ``steps`` times), MB."""
+    out = subprocess.run([sys.executable, "-c", _MEMORY_PROBE.format(steps=steps)], check=True,
+                         capture_output=True, text=True).stdout.split()
+    return float(out[0]), float(out[1])
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.throughput", description=__doc__.split("\n\n")[0])
+    p.add_argument("--steps", type=int, default=5000)
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--json", default=None)
+    args = p.parse_args(argv)
+    ours = robocup_rate(args.steps, args.repeats)
+    ours_ge = robocup_rate(args.steps, args.repeats, sensor_mode="global_eye")
+    theirs = mpe2_rate(args.steps, args.repeats)
+    base, peak = memory_mb()
+    rows = [
+        ("robocup 4v4 camera", ours, ours / theirs),
+        ("robocup 4v4 global_eye", ours_ge, ours_ge / theirs),
+        ("mpe2 simple_tag 4+4", theirs, 1.0),
+    ]
+    print(f"{'env':<26}{'steps/s':>10}{'x mpe2':>9}")
+    for name, rate, ratio in rows:
+        print(f"{name:<26}{rate:>10.0f}{ratio:>9.2f}")
+    print(f"aim: robocup camera >= 8.00 x mpe2 -> {'met' if ours / theirs >= 8 else 'not met'} ({ours / theirs:.2f} x)")
+    print(f"memory: peak RSS {peak:.1f} MB (imports alone {base:.1f} MB; one env adds {peak - base:.1f} MB); "
+          f"aim < 100 MB -> {'met' if peak < 100 else 'not met'}")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"robocup_camera": ours, "robocup_global_eye": ours_ge, "mpe2_simple_tag": theirs,
+                       "ratio": ours / theirs, "rss_imports_mb": base, "rss_peak_mb": peak}, fh, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
