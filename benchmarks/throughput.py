@@ -64,6 +64,29 @@ def mpe2_rate(steps: int, repeats: int) -> float:
     return _rate(env, steps, repeats)
 
 
+def component_costs(steps: int = 2000) -> dict[str, float]:
+    """Microseconds per step of the pymunk world and of the sensors (4 v 4, camera mode)."""
+    import robocup_env
+    env = robocup_env.parallel_env(team_size=4, max_cycles=10 ** 9)
+    env.reset(seed=0)
+    u = env.unwrapped
+    walk = np.tile([0.2, 0.0, 0.5], (len(u.possible_agents), 1))
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        u.world.step(walk)
+    physics = (time.perf_counter() - t0) / steps * 1e6
+    poses, _, ball = u.world.snapshot()
+    heads = np.zeros(len(poses))
+    walking = np.ones(len(poses), dtype=bool)
+    odo = np.zeros((len(poses), 3))
+    rng = np.random.default_rng(0)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        u.sensors.observe(poses, ball, heads, walking, 0.0, odo, rng)
+    sensors = (time.perf_counter() - t0) / steps * 1e6
+    return {"physics_us": physics, "sensors_us": sensors}
+
+
 def memory_mb(steps: int = 1000) -> tuple[float, float]:
     """(peak RSS after imports, peak RSS after one env stepped ``steps`` times), MB."""
     out = subprocess.run([sys.executable, "-c", _MEMORY_PROBE.format(steps=steps)], check=True,
@@ -81,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     ours_ge = robocup_rate(args.steps, args.repeats, sensor_mode="global_eye")
     theirs = mpe2_rate(args.steps, args.repeats)
     base, peak = memory_mb()
+    parts = component_costs()
     rows = [
         ("robocup 4v4 camera", ours, ours / theirs),
         ("robocup 4v4 global_eye", ours_ge, ours_ge / theirs),
@@ -90,12 +114,14 @@ def main(argv: list[str] | None = None) -> int:
     for name, rate, ratio in rows:
         print(f"{name:<26}{rate:>10.0f}{ratio:>9.2f}")
     print(f"aim: robocup camera >= 8.00 x mpe2 -> {'met' if ours / theirs >= 8 else 'not met'} ({ours / theirs:.2f} x)")
+    print(f"per step: {1e6 / ours:.0f} us in all; pymunk world {parts['physics_us']:.0f} us, "
+          f"camera for all robots {parts['sensors_us']:.0f} us")
     print(f"memory: peak RSS {peak:.1f} MB (imports alone {base:.1f} MB; one env adds {peak - base:.1f} MB); "
           f"aim < 100 MB -> {'met' if peak < 100 else 'not met'}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"robocup_camera": ours, "robocup_global_eye": ours_ge, "mpe2_simple_tag": theirs,
-                       "ratio": ours / theirs, "rss_imports_mb": base, "rss_peak_mb": peak}, fh, indent=2)
+                       "ratio": ours / theirs, "rss_imports_mb": base, "rss_peak_mb": peak, **parts}, fh, indent=2)
     return 0
 
 
