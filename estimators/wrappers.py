@@ -52,7 +52,7 @@ class BeliefWrapper(BaseParallelWrapper):
 
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
         obs, infos = self.env.reset(seed=seed, options=options)
-        self._reset_estimators(seed)
+        self._reset_estimators(seed, options or {})
         self.beliefs = self._estimate(obs, infos)
         return self._encode(obs), infos
 
@@ -69,11 +69,20 @@ class BeliefWrapper(BaseParallelWrapper):
             raise RuntimeError("belief() called before reset()")
         return self.beliefs[agent]
 
+    def _initial_poses(self, options: dict, kicking: str = "blue", trust_options: bool = True) -> np.ndarray:
+        """(N, 3) poses a robot knows at a (re)start: the kick-off formation, or where
+        the reset options placed it (as the referee would tell it)."""
+        poses, _ = self.env.unwrapped.referee.kickoff(kicking)
+        if trust_options:
+            for agent, pose in (options.get("poses") or {}).items():
+                poses[self.possible_agents.index(agent)] = np.asarray(pose, dtype=float)
+        return poses
+
     def _encode(self, obs: dict) -> dict[str, np.ndarray]:
         return {a: self.layout.encode(self.beliefs[a]) for a in obs}
 
     # ------------------------------------------------------------------ to implement
-    def _reset_estimators(self, seed: int | None) -> None:
+    def _reset_estimators(self, seed: int | None, options: dict) -> None:
         raise NotImplementedError
 
     def _estimate(self, obs: dict, infos: dict) -> dict[str, Belief]:
@@ -97,7 +106,7 @@ class BeliefWrapper(BaseParallelWrapper):
 class OracleBelief(BeliefWrapper):
     """The truth with zero covariance and zero age: the upper bound of any estimator."""
 
-    def _reset_estimators(self, seed: int | None) -> None:
+    def _reset_estimators(self, seed: int | None, options: dict) -> None:
         pass
 
     def _estimate(self, obs: dict, infos: dict) -> dict[str, Belief]:

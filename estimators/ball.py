@@ -1,0 +1,214 @@
+"""Ball estimation for every robot at once (one 4-state EKF per robot in a bank).
+
+State (x, y, vx, vy), field frame. Prediction uses the simulator's friction model
+(constant deceleration, stopping at zero speed); below ``stop_speed`` the stopped model
+(velocity held at zero) applies. Each ball detection is moved into the field frame with
+the robot's own pose uncertainty propagated into its covariance
+(:func:`~estimators.models.detection_to_field`, vectorised here). The detection nearest
+the track in Mahalanobis distance updates it if it passes the gate.
+
+False positives: a new ball (no track yet, or detections that keep failing the gate, as
+after a kick) is only trusted once a second detection consistent with a first one (a
+Mahalanobis gate on their difference, allowing ``confirm_speed`` of motion between them)
+arrives within ``confirm_time``. A track that lies well inside the view but is not seen
+for ``max_misses`` frames is dropped ("should have seen it"). Tracks unseen for ``max_age`` seconds are
+dropped; position uncertainty is capped meanwhile.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .bank import bank_predict, bank_update, cap_covariance, symmetrize
+from .localization import _mahalanobis2
+
+__all__ = ["BallTracker", "BallParams", "batch_ball_predict", "batch_detection_to_field"]
+
+
+@dataclass(frozen=True)
+class BallParams:
+    """Tuning of :class:`BallTracker` (SI units)."""
+
+    deceleration: float = 0.3
+    stop_speed: float = 0.08
+    accel_sigma: float = 0.3  # m/s^2 white acceleration noise while rolling
+    stopped_sigma: float = 0.02  # m/s velocity noise per step of a stopped ball
+    stopped_position_sigma: float = 0.02  # m per step: a resting ball may be nudged
+    gate: float = 13.8
+    confirm_speed: float = 1.0  # m/s a ball may move between two confirming detections
+    confirm_time: float = 1.0
+    init_speed_sigma: float = 1.0
+    max_age: float = 8.0
+    max_sigma: float = 1.0  # m; a track whose position sigma grows beyond this is dropped
+    max_misses: int = 4  # frames in view without a detection before the track is dropped
+
+
+def batch_ball_predict(x: np.ndarray, dt: float, decel: float, stop_speed: float,
+                       vel_var: np.ndarray | None = None):
+    """Vectorised rolling/stopped prediction: x (N, 4) -> (x', F (N, 4, 4), stopped (N,)).
+
+    The stopped model applies where the speed is below ``stop_speed`` and, if the largest
+    velocity variance ``vel_var`` (N,) is given, the velocity is known that well.
+    """
+    n = len(x)
+    vel = x[:, 2:4]
+    v = np.hypot(vel[:, 0], vel[:, 1])
+    stopped = v < stop_speed if vel_var is None else (v < stop_speed) & (vel_var < stop_speed ** 2)
+    safe = np.maximum(v, 1e-12)
+    t = np.minimum(dt, safe / decel)
+    dist = safe * t - 0.5 * decel * t * t
+    u = vel / safe[:, None]
+    v1 = np.maximum(safe - decel * t, 0.0)
+    x_new = np.concatenate([x[:, :2] + u * dist[:, None], u * v1[:, None]], axis=1)
+    F = np.tile(np.eye(4), (n, 1, 1))
+    U = vel[:, :, None] * u[:, None, :]  # v_vec d|v|/dv'
+    I2 = np.eye(2)
+    rolls = safe > decel * dt
+    Dp_roll = (dt - 0.5 * decel * dt * dt / safe)[:, None, None] * I2 + (0.5 * decel * dt * dt / safe ** 2)[:, None, None] * U
+    Dv_roll = (1.0 - decel * dt / safe)[:, None, None] * I2 + (decel * dt / safe ** 2)[:, None, None] * U
+    Dp_stop = (safe[:, None, None] * I2 + U) / (2 * decel)
+    F[:, 0:2, 2:4] = np.where(rolls[:, None, None], Dp_roll, Dp_stop)
+    F[:, 2:4, 2:4] = np.where(rolls[:, None, None], Dv_roll, 0.0)
+    # stopped model: keep position, velocity zero
+    x_new[stopped] = np.concatenate([x[stopped, :2], np.zeros((int(stopped.sum()), 2))], axis=1)
+    F[stopped, 0:2, 2:4] = 0.0
+    F[stopped, 2:4, 2:4] = 0.0
+    return x_new, F, stopped
+
+
+def batch_detection_to_field(poses: np.ndarray, pose_P: np.ndarray, z: np.ndarray, R: np.ndarray):
+    """Field positions (N, K, 2) and covariances (N, K, 2, 2) of range/bearing detections.
+
+    C = J_z R J_z' + J_p P J_p' (measurement noise plus the robot's pose uncertainty).
+    """
+    r, b = z[..., 0], z[..., 1]
+    a = poses[:, None, 2] + b
+    c, s = np.cos(a), np.sin(a)
+    p = np.stack([poses[:, None, 0] + r * c, poses[:, None, 1] + r * s], axis=-1)
+    Jz = np.zeros(z.shape[:-1] + (2, 2))
+    Jz[..., 0, 0], Jz[..., 0, 1], Jz[..., 1, 0], Jz[..., 1, 1] = c, -r * s, s, r * c
+    Jp = np.zeros(z.shape[:-1] + (2, 3))
+    Jp[..., 0, 0] = Jp[..., 1, 1] = 1.0
+    Jp[..., 0, 2], Jp[..., 1, 2] = -r * s, r * c
+    C = Jz @ R @ np.swapaxes(Jz, -1, -2) + Jp @ pose_P[:, None] @ np.swapaxes(Jp, -1, -2)
+    return p, C
+
+
+class BallTracker:
+    """Batched ball EKF for N robots (see the module docstring)."""
+
+    def __init__(self, n: int, params: BallParams | None = None) -> None:
+        self.n = n
+        self.params = params or BallParams()
+        self.reset()
+
+    def reset(self) -> None:
+        n = self.n
+        self.x = np.zeros((n, 4))
+        self.P = np.tile(np.eye(4), (n, 1, 1))
+        self.exists = np.zeros(n, dtype=bool)
+        self.age = np.zeros(n)
+        self.nis = np.zeros(n)
+        self.updated = np.zeros(n, dtype=bool)
+        self._cand = np.zeros((n, 2))
+        self._cand_C = np.tile(np.eye(2), (n, 1, 1))
+        self._cand_t = np.full(n, -np.inf)
+        self.misses = np.zeros(n, dtype=int)
+
+    def predict(self, dt: float) -> None:
+        p = self.params
+        vel_var = np.maximum(self.P[:, 2, 2], self.P[:, 3, 3])
+        x_new, F, stopped = batch_ball_predict(self.x, dt, p.deceleration, p.stop_speed, vel_var)
+        G = np.zeros((self.n, 4, 2))
+        G[:, 0, 0] = G[:, 1, 1] = 0.5 * dt * dt
+        G[:, 2, 0] = G[:, 3, 1] = dt
+        Q = (p.accel_sigma ** 2) * (G @ np.swapaxes(G, 1, 2))  # Q = sigma_a^2 G G'
+        Q[stopped] = np.diag([p.stopped_position_sigma ** 2] * 2 + [p.stopped_sigma ** 2] * 2)
+        x, P = bank_predict(x_new, self.P, F, Q, self.exists, self.x)
+        cap = np.array([(2 * p.max_sigma) ** 2] * 2 + [4.0 ** 2] * 2)
+        self.x, self.P = x, cap_covariance(symmetrize(P), cap)
+        self.age[self.exists] += dt
+        too_vague = np.maximum(self.P[:, 0, 0], self.P[:, 1, 1]) > p.max_sigma ** 2
+        drop = self.exists & ((self.age > p.max_age) | too_vague)
+        self.exists[drop] = False
+
+    def update(self, seen: np.ndarray, z: np.ndarray, R: np.ndarray, poses: np.ndarray, pose_P: np.ndarray,
+               time: float, field_frame: bool = False, expected: np.ndarray | None = None) -> None:
+        """Update with ball detections.
+
+        Args:
+            seen: (N, K) which slots hold a detection.
+            z: (N, K, 2) range/bearing (or field x, y when ``field_frame``).
+            R: (N, K, 2, 2) their covariances.
+            poses, pose_P: (N, 3), (N, 3, 3) the robots' pose estimates.
+            time: frame time (s).
+            field_frame: ``z`` and ``R`` are already field-frame positions.
+            expected: (N,) whether each track lies where the camera should see it; a track
+                missed ``max_misses`` frames in a row while expected is dropped.
+        """
+        p = self.params
+        self.updated[:] = False
+        if seen.shape[1] == 0 or not seen.any():
+            self._count_misses(expected)
+            return
+        if field_frame:
+            pts, C = z, R
+        else:
+            pts, C = batch_detection_to_field(poses, pose_P, z, R)
+        y = pts - self.x[:, None, :2]
+        S = self.P[:, None, :2, :2] + C
+        d2 = np.where(seen, _mahalanobis2(y, S), np.inf)
+        k = np.argmin(d2, axis=1)
+        rows = np.arange(self.n)
+        best_d2 = d2[rows, k]
+        accept = self.exists & (best_d2 < p.gate)
+        if accept.any():
+            H = np.zeros((self.n, 2, 4))
+            H[:, 0, 0] = H[:, 1, 1] = 1.0
+            x, P, nis = bank_update(self.x, self.P, y[rows, k], H, C[rows, k], accept)
+            self.x, self.P, self.nis = x, symmetrize(P), nis
+            self.age[accept] = 0.0
+            self.updated |= accept
+        self._count_misses(expected)
+        # detections not explaining the track: candidates for a new (or kicked) ball
+        any_seen = seen.any(axis=1)
+        free = any_seen & ~accept
+        if not free.any():
+            return
+        # the nearest-range detection is the most reliable one
+        rng_key = np.where(seen, z[..., 0] if not field_frame else 0.0, np.inf)
+        j = np.where(self.exists, k, np.argmin(rng_key, axis=1))
+        cand = pts[rows, j]
+        candC = C[rows, j]
+        span = np.clip(time - self._cand_t, 0.0, 1e3)
+        fresh = (time - self._cand_t) <= p.confirm_time + 1e-9
+        Sc = candC + self._cand_C + ((p.confirm_speed * np.where(fresh, span, 0.0)) ** 2)[:, None, None] * np.eye(2)
+        near = _mahalanobis2(cand - self._cand, Sc) < p.gate
+        confirm = free & near & fresh
+        for i in np.flatnonzero(confirm):
+            # a new ball starts at rest with an uncertain velocity (two noisy positions 0.1 s
+            # apart would give a worse velocity than the next few updates will)
+            self.x[i] = (cand[i, 0], cand[i, 1], 0.0, 0.0)
+            self.P[i] = np.zeros((4, 4))
+            self.P[i, :2, :2] = candC[i]
+            self.P[i, 2:, 2:] = np.eye(2) * p.init_speed_sigma ** 2
+            self.misses[i] = 0
+            self.exists[i] = True
+            self.age[i] = 0.0
+            self.updated[i] = True
+            self._cand_t[i] = -np.inf
+        start = free & ~confirm
+        self._cand[start] = cand[start]
+        self._cand_C[start] = candC[start]
+        self._cand_t[start] = time
+
+    def _count_misses(self, expected: np.ndarray | None) -> None:
+        if expected is None:
+            return
+        missed = self.exists & expected & ~self.updated
+        self.misses = np.where(self.updated, 0, self.misses + missed)
+        drop = self.misses >= self.params.max_misses
+        self.exists[drop] = False
+        self.misses[drop] = 0

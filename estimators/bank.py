@@ -1,0 +1,80 @@
+"""A batched Kalman filter bank: many filters predicted and updated in one array operation.
+
+States are ``x`` (N, n) and covariances ``P`` (N, n, n). Every operation takes a boolean
+``mask`` (N,) selecting the filters it applies to; the others are left bit-for-bit
+unchanged. Updates use the Joseph form, so covariances stay symmetric positive definite.
+The functions are pure (they return new arrays) and are held to the filterpy reference
+filters within 1e-9 by the tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["bank_predict", "bank_update", "symmetrize", "cap_covariance"]
+
+
+def symmetrize(P: np.ndarray) -> np.ndarray:
+    """(P + P') / 2 over the last two axes."""
+    return 0.5 * (P + np.swapaxes(P, -1, -2))
+
+
+def bank_predict(x_new: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray,
+                 mask: np.ndarray | None = None, x_old: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Prediction step.
+
+    Args:
+        x_new: (N, n) predicted means f(x) (computed by the caller's motion model).
+        P: (N, n, n) covariances.
+        F: (N, n, n) motion Jacobians.
+        Q: (N, n, n) process noise.
+        mask: (N,) filters to predict (default all); others keep ``x_old`` and ``P``.
+        x_old: (N, n) current means, required with a mask.
+
+    Returns:
+        (x, P) with P = F P F' + Q for the masked filters.
+    """
+    P_new = F @ P @ np.swapaxes(F, -1, -2) + Q  # P = F P F' + Q
+    if mask is None:
+        return x_new, P_new
+    m = mask[:, None]
+    return np.where(m, x_new, x_old), np.where(m[:, :, None], P_new, P)
+
+
+def bank_update(x: np.ndarray, P: np.ndarray, y: np.ndarray, H: np.ndarray, R: np.ndarray,
+                mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Joseph-form update with precomputed residuals.
+
+    Args:
+        x: (N, n) means.
+        P: (N, n, n) covariances.
+        y: (N, m) residuals z - h(x) (angles already wrapped by the caller).
+        H: (N, m, n) measurement Jacobians.
+        R: (N, m, m) measurement noise.
+        mask: (N,) filters with a measurement (default all).
+
+    Returns:
+        (x, P, nis): updated means and covariances, and the normalised innovation squared
+        y' S^-1 y (N,) (0 where masked out).
+    """
+    Ht = np.swapaxes(H, -1, -2)
+    S = H @ P @ Ht + R  # S = H P H' + R
+    PHt = P @ Ht
+    K = np.swapaxes(np.linalg.solve(S, np.swapaxes(PHt, -1, -2)), -1, -2)  # K = P H' S^-1
+    x_new = x + (K @ y[..., None])[..., 0]  # x = x + K y
+    n = x.shape[-1]
+    I_KH = np.eye(n) - K @ H
+    P_new = I_KH @ P @ np.swapaxes(I_KH, -1, -2) + K @ R @ np.swapaxes(K, -1, -2)  # Joseph form
+    nis = (y[..., None, :] @ np.linalg.solve(S, y[..., None]))[..., 0, 0]  # y' S^-1 y
+    if mask is None:
+        return x_new, P_new, nis
+    m = mask[:, None]
+    return np.where(m, x_new, x), np.where(m[:, :, None], P_new, P), np.where(mask, nis, 0.0)
+
+
+def cap_covariance(P: np.ndarray, max_var: np.ndarray) -> np.ndarray:
+    """Scale each covariance so no diagonal entry exceeds ``max_var`` (n,) (correlations kept)."""
+    d = np.diagonal(P, axis1=-2, axis2=-1)
+    scale = np.sqrt(np.minimum(1.0, max_var / np.maximum(d, 1e-300)))
+    return P * scale[..., :, None] * scale[..., None, :]
