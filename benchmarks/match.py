@@ -24,17 +24,17 @@ import numpy as np
 
 import robocup_env
 from agents.scripted import RandomWalker
-from estimators import OracleBelief
+from estimators import EKFBelief, MeanFusionBelief, OracleBelief
 
 from .metrics import ErrorAccumulator
 
 log = logging.getLogger("robocup.match")
 
-ESTIMATORS = {"oracle": OracleBelief}
+ESTIMATORS = {"ekf": EKFBelief, "mean": MeanFusionBelief, "oracle": OracleBelief}
 POLICIES = {"random": RandomWalker}
 
 
-def run_match(config: Any = None, estimator: str = "oracle", policy: str = "random", seed: int = 0,
+def run_match(config: Any = None, estimator: str = "ekf", policy: str = "random", seed: int = 0,
               steps: int | None = None, video: str | None = None, video_stride: int = 1,
               **overrides: Any) -> dict[str, Any]:
     """Play one match; returns score, steps, wall time and error summary.
@@ -112,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--team-size", type=int, default=4)
     parser.add_argument("--field", default="spl", choices=sorted(robocup_env.FIELD_PRESETS))
-    parser.add_argument("--estimator", default="oracle", choices=sorted(ESTIMATORS))
+    parser.add_argument("--estimator", default="ekf", choices=sorted(ESTIMATORS))
     parser.add_argument("--policy", default="random", choices=sorted(POLICIES))
     parser.add_argument("--steps", type=int, default=None, help="default: the whole match (max_cycles)")
     parser.add_argument("--max-cycles", type=int, default=6000, help="steps of dt = 0.1 s (6000: a 10-minute half)")

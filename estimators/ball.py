@@ -33,14 +33,16 @@ class BallParams:
 
     deceleration: float = 0.3
     stop_speed: float = 0.08
-    accel_sigma: float = 0.3  # m/s^2 white acceleration noise while rolling
+    accel_sigma: float = 0.1  # m/s^2 white acceleration noise while rolling
     stopped_sigma: float = 0.02  # m/s velocity noise per step of a stopped ball
-    stopped_position_sigma: float = 0.02  # m per step: a resting ball may be nudged
+    stopped_position_sigma: float = 0.01  # m per step: a resting ball may be nudged
     gate: float = 13.8
     confirm_speed: float = 1.0  # m/s a ball may move between two confirming detections
     confirm_time: float = 1.0
     init_speed_sigma: float = 1.0
-    max_age: float = 8.0
+    max_age: float = 5.0
+    confirm_gate: float = 9.21  # chi-square 2 dof, 99 %
+    field_half_extent: tuple[float, float] = (5.2, 3.7)  # m, detections beyond the carpet are false
     max_sigma: float = 1.0  # m; a track whose position sigma grows beyond this is dropped
     max_misses: int = 4  # frames in view without a detection before the track is dropped
 
@@ -157,6 +159,8 @@ class BallTracker:
             pts, C = z, R
         else:
             pts, C = batch_detection_to_field(poses, pose_P, z, R)
+        hx, hy = p.field_half_extent
+        seen = seen & (np.abs(pts[..., 0]) <= hx) & (np.abs(pts[..., 1]) <= hy)
         y = pts - self.x[:, None, :2]
         S = self.P[:, None, :2, :2] + C
         d2 = np.where(seen, _mahalanobis2(y, S), np.inf)
@@ -174,6 +178,8 @@ class BallTracker:
         self._count_misses(expected)
         # detections not explaining the track: candidates for a new (or kicked) ball
         any_seen = seen.any(axis=1)
+        if not any_seen.any():
+            return
         free = any_seen & ~accept
         if not free.any():
             return
@@ -185,7 +191,7 @@ class BallTracker:
         span = np.clip(time - self._cand_t, 0.0, 1e3)
         fresh = (time - self._cand_t) <= p.confirm_time + 1e-9
         Sc = candC + self._cand_C + ((p.confirm_speed * np.where(fresh, span, 0.0)) ** 2)[:, None, None] * np.eye(2)
-        near = _mahalanobis2(cand - self._cand, Sc) < p.gate
+        near = _mahalanobis2(cand - self._cand, Sc) < p.confirm_gate
         confirm = free & near & fresh
         for i in np.flatnonzero(confirm):
             # a new ball starts at rest with an uncertain velocity (two noisy positions 0.1 s

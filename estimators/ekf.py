@@ -53,7 +53,9 @@ class EKFBelief(BeliefWrapper):
         self.localizer_params = localizer or LocalizerParams(
             odometry_translation=max(cfg.noise.odometry_translation, 0.01),
             odometry_rotation=max(cfg.noise.odometry_rotation, 0.01))
-        self.ball_params = ball or BallParams(deceleration=cfg.ball.deceleration, stop_speed=cfg.ball.stop_speed)
+        self.ball_params = ball or BallParams(
+            deceleration=cfg.ball.deceleration, stop_speed=cfg.ball.stop_speed,
+            field_half_extent=(cfg.field.carpet_half_length, cfg.field.carpet_half_width))
         self.tracker_params = tracker or TrackerParams()
         self.trust_reset_poses = trust_reset_poses
         base = env.unwrapped

@@ -12,7 +12,7 @@ def test_match_cli_prints_score_and_writes_gif(tmp_path, capsys):
     assert main(["--steps", "40", "--team-size", "2", "--video", str(video), "--video-stride", "4",
                  "--json", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "final score: blue" in text and "self-pose RMSE 0.000 m" in text
+    assert "final score: blue" in text and "estimator 'ekf': self-pose RMSE" in text
     frames = iio.imread(video, index=None)
     assert frames.shape[0] == 10 and frames.shape[-1] in (3, 4)
     result = json.loads(out.read_text())

@@ -1,0 +1,162 @@
+import math
+
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test
+from scipy.stats import chi2
+
+import robocup_env
+from estimators import EKFBelief, MeanFusionBelief, OracleBelief
+from estimators.belief import Belief
+from robocup_env.geometry import wrap_angle
+
+STILL = np.zeros(4, np.float32)
+
+
+@pytest.mark.parametrize("wrapper", [EKFBelief, MeanFusionBelief, OracleBelief])
+@pytest.mark.parametrize("mode", ["camera", "global_eye"])
+def test_wrappers_pass_parallel_api_test(wrapper, mode):
+    env = wrapper(robocup_env.parallel_env(team_size=2, sensor_mode=mode, max_cycles=60))
+    parallel_api_test(env, num_cycles=80)
+    obs, _ = env.reset(seed=0)
+    for a in env.possible_agents:
+        assert env.observation_space(a) is env.observation_space(a)
+        assert env.observation_space(a).contains(obs[a]) and obs[a].shape == (env.layout.size,)
+        assert isinstance(env.belief(a), Belief)
+
+
+def test_belief_vector_encodes_the_belief():
+    env = EKFBelief(robocup_env.parallel_env(team_size=2))
+    obs, _ = env.reset(seed=1)
+    for _ in range(5):
+        obs, *_ = env.step({a: STILL for a in env.agents})
+    b = env.belief("blue_1")
+    v = obs["blue_1"]
+    np.testing.assert_allclose(v[0:3], b.self_pose.mean, rtol=1e-6, atol=1e-6)
+    assert v[9] == pytest.approx(b.self_pose.age)
+    assert v[10] == (1.0 if b.ball is not None else 0.0)
+    with pytest.raises(ValueError, match="unknown agent 'blue_7'"):
+        env.belief("blue_7")
+
+
+def _nees_runs(runs=50, steps=60):
+    """Self-pose and ball NEES at one time over independent runs of a fixed scenario."""
+    n_self, n_ball = [], []
+    for seed in range(runs):
+        env = EKFBelief(robocup_env.parallel_env(team_size=1, ghost_ball_rate=0.0))
+        env.reset(seed=seed, options={"poses": {"blue_0": (-1.0, 0.3, 0.2), "red_0": (3.5, 2.5, 0.0)},
+                                      "ball": (0.5, 0.5, 0.4, 0.1)})
+        for _ in range(steps):
+            env.step({"blue_0": np.array([0.6, 0.0, 0.15, -1], np.float32), "red_0": STILL})
+        b, t = env.belief("blue_0"), env.unwrapped.truth()
+        e = b.self_pose.mean - t.poses[0]
+        e[2] = wrap_angle(e[2])
+        n_self.append(e @ np.linalg.solve(b.self_pose.cov, e))
+        assert b.ball is not None
+        eb = b.ball.mean[:2] - t.ball[:2]
+        n_ball.append(eb @ np.linalg.solve(b.ball.cov[:2, :2], eb))
+    return np.array(n_self), np.array(n_ball)
+
+
+@pytest.mark.slow
+def test_nees_of_self_pose_and_ball_inside_95_percent_bounds():
+    n_self, n_ball = _nees_runs()
+    M = len(n_self)
+    lo, hi = chi2.ppf([0.025, 0.975], 3 * M) / M
+    assert lo <= n_self.mean() <= hi, (n_self.mean(), lo, hi)
+    lo, hi = chi2.ppf([0.025, 0.975], 2 * M) / M
+    assert lo <= n_ball.mean() <= hi, (n_ball.mean(), lo, hi)
+
+
+def test_ball_covariance_grows_unseen_and_shrinks_when_seen():
+    env = EKFBelief(robocup_env.parallel_env(team_size=1, ghost_ball_rate=0.0))
+    # the ball lies behind the robot: the centre-spot prior can only grow
+    env.reset(seed=0, options={"poses": {"blue_0": (0.6, 0.0, 0.0), "red_0": (3.5, 2.5, 0.0)}})
+    sig = []
+    for _ in range(20):
+        env.step({"blue_0": STILL, "red_0": STILL})
+        sig.append(float(np.trace(env.belief("blue_0").ball.cov[:2, :2])))
+    assert all(b > a for a, b in zip(sig, sig[1:]))
+    assert env.belief("blue_0").ball.age == pytest.approx(2.0)
+    for _ in range(32):  # turn around to face it
+        env.step({"blue_0": np.array([0, 0, 0.6, -1], np.float32), "red_0": STILL})
+        if env.belief("blue_0").ball.age == 0.0:
+            break
+    assert env.belief("blue_0").ball.age == 0.0
+    assert np.trace(env.belief("blue_0").ball.cov[:2, :2]) < sig[-1]
+
+
+def test_self_pose_covariance_grows_without_landmarks():
+    env = EKFBelief(robocup_env.parallel_env(team_size=1, landmark_range=0.31))
+    env.reset(seed=0, options={"poses": {"blue_0": (0.0, 1.5, 0.0), "red_0": (3.5, 2.5, 0.0)}})
+    tr = []
+    for _ in range(20):
+        env.step({"blue_0": np.array([1, 0, 0.2, -1], np.float32), "red_0": STILL})
+        tr.append(np.trace(env.belief("blue_0").self_pose.cov))
+    assert all(b > a for a, b in zip(tr, tr[1:]))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_kidnapped_robot_relocalises_within_10_steps(seed):
+    # told nothing of the placement, blue_0 believes it stands at its kick-off pose
+    from estimators.localization import LocalizerParams
+
+    def run(**params):
+        env = EKFBelief(robocup_env.parallel_env(team_size=1), trust_reset_poses=False,
+                        localizer=LocalizerParams(**params))
+        env.reset(seed=seed, options={"poses": {"blue_0": (2.0, 1.0, -0.3), "red_0": (-3.5, 2.5, 0.0)},
+                                      "ball": (-2, -2)})
+        errors, reinit = [], bool(env.localizer.reinitialised[0])
+        for _ in range(10):
+            env.step({"blue_0": np.array([0, 0, 0.3, -1], np.float32), "red_0": STILL})
+            reinit |= bool(env.localizer.reinitialised[0])
+            errors.append(np.hypot(*(env.belief("blue_0").self_pose.mean[:2] - env.unwrapped.truth().poses[0, :2])))
+        return np.array(errors), reinit
+
+    errors, reinit = run()
+    assert reinit and (errors < 0.3).all()
+    stuck, reinit = run(lost_min_seen=10 ** 6)  # recovery switched off: it stays lost
+    assert not reinit and (stuck > 3.0).all()
+
+
+def test_type_only_landmarks_associate_by_gating():
+    env = EKFBelief(robocup_env.parallel_env(team_size=1, landmark_identity="type"))
+    env.reset(seed=0, options={"poses": {"blue_0": (1.0, 0.5, 0.1), "red_0": (-3.5, 2.5, 0.0)}, "ball": (-2, -2)})
+    errs = []
+    for _ in range(100):
+        env.step({"blue_0": np.array([0.5, 0, 0.3, -1], np.float32), "red_0": STILL})
+        errs.append(np.hypot(*(env.belief("blue_0").self_pose.mean[:2] - env.unwrapped.truth().poses[0, :2])))
+    assert np.sqrt(np.mean(np.square(errs))) < 0.15
+
+
+def test_opponent_tracks_confirmed_and_named_teammates_in_full_identity():
+    env = EKFBelief(robocup_env.parallel_env(team_size=2, robot_identity="full", ghost_robot_rate=0.0))
+    poses = {"blue_0": (0.0, 0.0, 0.0), "blue_1": (1.5, 0.4, 0.0), "red_0": (2.0, -0.5, math.pi), "red_1": (-3, 2.5, 0)}
+    env.reset(seed=0, options={"poses": poses, "ball": (-2, -2)})
+    for _ in range(5):
+        env.step({a: STILL for a in env.agents})
+    b = env.belief("blue_0")
+    assert set(b.teammates) == {"blue_1"}
+    assert np.hypot(*(b.teammates["blue_1"].mean - (1.5, 0.4))) < 0.2
+    assert len(b.opponents) == 1 and np.hypot(*(b.opponents[0].mean - (2.0, -0.5))) < 0.3
+
+
+def test_anonymous_ghost_robot_is_not_confirmed():
+    env = EKFBelief(robocup_env.parallel_env(team_size=1, ghost_robot_rate=0.3))
+    env.reset(seed=0, options={"poses": {"blue_0": (0.0, 0.0, 0.0), "red_0": (-3.5, 2.5, 0.0)}, "ball": (-2, -2)})
+    seen_ghosts = 0
+    for _ in range(100):
+        _, _, _, _, infos = env.step({a: STILL for a in env.agents})
+        seen_ghosts += len(infos["blue_0"]["camera"].of_kind("robot"))
+        assert len(env.belief("blue_0").opponents) == 0
+    assert seen_ghosts > 10
+
+
+def test_render_draws_belief_ellipses():
+    env = EKFBelief(robocup_env.parallel_env(team_size=1, render_mode="rgb_array"))
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step({a: STILL for a in env.agents})
+    frame = env.render()
+    yellow = np.all(frame == np.array([255, 255, 0], np.uint8), axis=-1).sum()
+    assert frame.ndim == 3 and yellow > 0
