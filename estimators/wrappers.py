@@ -11,12 +11,14 @@ from __future__ import annotations
 
 from typing import Any
 
+import time as _time
+
 import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from .belief import Belief, BeliefLayout, Estimate
 
-__all__ = ["BeliefWrapper", "OracleBelief"]
+__all__ = ["BeliefWrapper", "OracleBelief", "truth_beliefs"]
 
 
 class BeliefWrapper(BaseParallelWrapper):
@@ -38,6 +40,9 @@ class BeliefWrapper(BaseParallelWrapper):
         if self.overlay_agent not in self.possible_agents:
             raise ValueError(f"unknown overlay_agent {overlay_agent!r}; expected one of {self.possible_agents}")
         self.beliefs: dict[str, Belief] = {}
+        #: wall-clock seconds spent estimating since the last reset (for benchmarks)
+        self.estimate_seconds = 0.0
+        self.estimate_calls = 0
         if hasattr(base, "add_overlay"):
             base.add_overlay(self._draw)
 
@@ -53,12 +58,16 @@ class BeliefWrapper(BaseParallelWrapper):
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
         obs, infos = self.env.reset(seed=seed, options=options)
         self._reset_estimators(seed, options or {})
+        self.estimate_seconds, self.estimate_calls = 0.0, 0
         self.beliefs = self._estimate(obs, infos)
         return self._encode(obs), infos
 
     def step(self, actions):
         obs, rewards, terms, truncs, infos = self.env.step(actions)
+        t0 = _time.perf_counter()
         self.beliefs = self._estimate(obs, infos)
+        self.estimate_seconds += _time.perf_counter() - t0
+        self.estimate_calls += 1
         return self._encode(obs), rewards, terms, truncs, infos
 
     def belief(self, agent: str) -> Belief:
@@ -110,15 +119,19 @@ class OracleBelief(BeliefWrapper):
         pass
 
     def _estimate(self, obs: dict, infos: dict) -> dict[str, Belief]:
-        truth = self.env.unwrapped.truth()
-        m = self.config.team_size
-        z2, z3, z4 = np.zeros((2, 2)), np.zeros((3, 3)), np.zeros((4, 4))
-        ball = Estimate(truth.ball.copy(), z4)
-        pos = {a: Estimate(truth.poses[i, :2].copy(), z2) for i, a in enumerate(self.possible_agents)}
-        out = {}
-        for i, a in enumerate(self.possible_agents):
-            blue = i < m
-            mates = {b: pos[b] for j, b in enumerate(self.possible_agents) if (j < m) == blue and b != a}
-            opps = [pos[b] for j, b in enumerate(self.possible_agents) if (j < m) != blue]
-            out[a] = Belief(a, truth.time, Estimate(truth.poses[i].copy(), z3), ball, mates, opps)
-        return out
+        return truth_beliefs(self.env.unwrapped.truth(), self.possible_agents, self.config.team_size)
+
+
+def truth_beliefs(truth, agents: list[str], team_size: int) -> dict[str, Belief]:
+    """Beliefs equal to the truth (zero covariance, zero age) for every agent."""
+    m = team_size
+    z2, z3, z4 = np.zeros((2, 2)), np.zeros((3, 3)), np.zeros((4, 4))
+    ball = Estimate(truth.ball.copy(), z4)
+    pos = {a: Estimate(truth.poses[i, :2].copy(), z2) for i, a in enumerate(agents)}
+    out = {}
+    for i, a in enumerate(agents):
+        blue = i < m
+        mates = {b: pos[b] for j, b in enumerate(agents) if (j < m) == blue and b != a}
+        opps = [pos[b] for j, b in enumerate(agents) if (j < m) != blue]
+        out[a] = Belief(a, truth.time, Estimate(truth.poses[i].copy(), z3), ball, mates, opps)
+    return out

@@ -1,0 +1,160 @@
+"""Score every estimator on the same fixed seeds against ground truth.
+
+Run::
+
+    python -m benchmarks.estimation --seeds 0-19 --steps 1000 [--json estimation.json]
+
+Each seed plays ``--steps`` steps of a 4 v 4 match on the current field with both teams
+driven by :class:`~agents.scripted.RandomWalker` acting on the *truth*, so every
+estimator sees exactly the same trajectory and percepts. Per estimator the table gives:
+self-pose RMSE (m, deg); ball RMSE over the steps with an estimate and ball
+availability (share of robot-steps with an estimate within 0.5 m of the truth); other
+robots as GOSPA (c = 1 m, p = 2, alpha = 2; mean of the squared distance per
+robot-step, split into localisation / missed / false parts); the self-pose ANEES
+(mean NEES over all robot-steps; the bounds quoted are the 95 % chi-square bounds of an
+average over seeds x robots samples at one time); and microseconds of estimation per
+env step (all robots).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.stats import chi2
+
+import robocup_env
+from agents.scripted import RandomWalker
+from estimators import EKFBelief, MeanFusionBelief, OracleBelief
+from estimators.wrappers import truth_beliefs
+from robocup_env.geometry import wrap_angle
+
+ESTIMATORS = {"oracle": OracleBelief, "mean": MeanFusionBelief, "ekf": EKFBelief}
+
+
+def gospa(truth: np.ndarray, est: np.ndarray, c: float = 1.0, p: float = 2.0) -> tuple[float, float, float]:
+    """GOSPA (alpha = 2) of point sets (m, 2) and (k, 2): (localisation, missed, false) parts,
+    each in m^p; the GOSPA distance is their sum to the power 1/p."""
+    m, k = len(truth), len(est)
+    if m == 0 or k == 0:
+        return 0.0, c ** p / 2 * m, c ** p / 2 * k
+    d = np.hypot(*(truth[:, None, :] - est[None, :, :]).transpose(2, 0, 1))
+    cost = np.minimum(d, c) ** p
+    rows, cols = linear_sum_assignment(cost)
+    good = d[rows, cols] < c
+    loc = float(np.sum(cost[rows, cols][good]))
+    matched = int(good.sum())
+    return loc, c ** p / 2 * (m - matched), c ** p / 2 * (k - matched)
+
+
+def parse_seeds(text: str) -> list[int]:
+    out: list[int] = []
+    for part in text.split(","):
+        if "-" in part:
+            a, b = part.split("-")
+            out.extend(range(int(a), int(b) + 1))
+        elif part:
+            out.append(int(part))
+    if not out:
+        raise ValueError(f"no seeds in {text!r}")
+    return out
+
+
+def run(estimator: str, seeds: list[int], steps: int, **overrides) -> dict:
+    pos, head, ball, avail, nees = [], [], [], [], []
+    g_loc = g_miss = g_false = 0.0
+    g_n = 0
+    est_s, est_calls = 0.0, 0
+    for seed in seeds:
+        base = robocup_env.parallel_env(team_size=4, max_cycles=steps, **overrides)
+        env = ESTIMATORS[estimator](base)
+        agents = env.possible_agents
+        walkers = {a: RandomWalker(base.config) for a in agents}
+        for i, a in enumerate(agents):
+            walkers[a].reset(seed * 100 + i)
+        env.reset(seed=seed)
+        for _ in range(steps):
+            truth = base.truth()
+            tb = truth_beliefs(truth, agents, 4)
+            env.step({a: walkers[a].act(tb[a]) for a in env.agents})
+            truth = base.truth()
+            for i, a in enumerate(agents):
+                b = env.beliefs[a]
+                e = b.self_pose.mean - truth.poses[i]
+                e[2] = wrap_angle(e[2])
+                pos.append(e[0] ** 2 + e[1] ** 2)
+                head.append(e[2] ** 2)
+                if estimator != "oracle":
+                    try:
+                        nees.append(float(e @ np.linalg.solve(b.self_pose.cov, e)))
+                    except np.linalg.LinAlgError:
+                        pass
+                if b.ball is not None:
+                    d2 = float(np.sum((b.ball.mean[:2] - truth.ball[:2]) ** 2))
+                    ball.append(d2)
+                    avail.append(d2 <= 0.25)
+                else:
+                    avail.append(False)
+                others = np.delete(truth.poses[:, :2], i, axis=0)
+                ests = [x.mean[:2] for x in b.teammates.values()] + [x.mean[:2] for x in b.opponents]
+                lo, mi, fa = gospa(others, np.array(ests).reshape(-1, 2))
+                g_loc, g_miss, g_false, g_n = g_loc + lo, g_miss + mi, g_false + fa, g_n + 1
+            if not env.agents:
+                break
+        est_s += env.estimate_seconds
+        est_calls += env.estimate_calls
+    M = len(seeds) * 8
+    lo, hi = chi2.ppf([0.025, 0.975], 3 * M) / M
+    return {
+        "estimator": estimator,
+        "self_pos_rmse_m": float(np.sqrt(np.mean(pos))),
+        "self_heading_rmse_deg": float(np.degrees(np.sqrt(np.mean(head)))),
+        "ball_rmse_m": float(np.sqrt(np.mean(ball))) if ball else float("nan"),
+        "ball_availability": float(np.mean(avail)),
+        "gospa_m2": (g_loc + g_miss + g_false) / g_n,
+        "gospa_localisation_m2": g_loc / g_n,
+        "gospa_missed_m2": g_miss / g_n,
+        "gospa_false_m2": g_false / g_n,
+        "self_anees": float(np.mean(nees)) if nees else float("nan"),
+        "anees_bounds": [float(lo), float(hi)],
+        "us_per_step": 1e6 * est_s / max(est_calls, 1),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.estimation", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", default="0-19")
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--estimators", default="oracle,mean,ekf")
+    ap.add_argument("--sensor-mode", default="camera", choices=["camera", "global_eye"])
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    seeds = parse_seeds(args.seeds)
+    names = args.estimators.split(",")
+    for n in names:
+        if n not in ESTIMATORS:
+            print(f"unknown estimator {n!r}; choose from {sorted(ESTIMATORS)}", file=sys.stderr)
+            return 2
+    t0 = time.perf_counter()
+    rows = [run(n, seeds, args.steps, sensor_mode=args.sensor_mode) for n in names]
+    print(f"{len(seeds)} seeds x {args.steps} steps, 4 v 4, {args.sensor_mode} ({time.perf_counter() - t0:.0f} s)")
+    print(f"{'estimator':<10}{'self m':>8}{'self deg':>9}{'ball m':>8}{'ball avail':>11}{'GOSPA':>8}"
+          f"{'loc':>7}{'miss':>7}{'false':>7}{'ANEES':>8}{'bounds':>15}{'us/step':>9}")
+    for r in rows:
+        b = r["anees_bounds"]
+        print(f"{r['estimator']:<10}{r['self_pos_rmse_m']:>8.3f}{r['self_heading_rmse_deg']:>9.2f}"
+              f"{r['ball_rmse_m']:>8.3f}{100 * r['ball_availability']:>10.1f}%{r['gospa_m2']:>8.2f}"
+              f"{r['gospa_localisation_m2']:>7.2f}{r['gospa_missed_m2']:>7.2f}{r['gospa_false_m2']:>7.2f}"
+              f"{r['self_anees']:>8.2f}   [{b[0]:.2f}, {b[1]:.2f}]{r['us_per_step']:>9.0f}")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"seeds": seeds, "steps": args.steps, "sensor_mode": args.sensor_mode, "rows": rows}, fh, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

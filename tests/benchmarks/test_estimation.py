@@ -1,0 +1,39 @@
+import json
+
+import numpy as np
+import pytest
+
+from benchmarks.estimation import gospa, main, parse_seeds
+
+
+def test_gospa_parts():
+    t = np.array([[0.0, 0.0], [3.0, 0.0]])
+    e = np.array([[0.3, 0.4], [10.0, 10.0]])
+    loc, miss, false = gospa(t, e)
+    assert loc == pytest.approx(0.25) and miss == pytest.approx(0.5) and false == pytest.approx(0.5)
+    assert gospa(t, np.zeros((0, 2))) == (0.0, 1.0, 0.0)
+    assert gospa(np.zeros((0, 2)), e) == (0.0, 0.0, 1.0)
+
+
+def test_parse_seeds():
+    assert parse_seeds("0-3,7") == [0, 1, 2, 3, 7]
+    with pytest.raises(ValueError, match="no seeds"):
+        parse_seeds(",")
+
+
+def test_estimation_table_and_json(tmp_path, capsys):
+    out = tmp_path / "e.json"
+    assert main(["--seeds", "0", "--steps", "30", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "oracle" in text and "ekf" in text and "mean" in text
+    rows = {r["estimator"]: r for r in json.loads(out.read_text())["rows"]}
+    assert rows["oracle"]["self_pos_rmse_m"] == 0.0 and rows["oracle"]["gospa_m2"] == 0.0
+    assert 0.0 < rows["ekf"]["self_pos_rmse_m"] < 0.3
+    assert main(["--estimators", "magic"]) == 2
+
+
+def test_throughput_command_prints_ratio(capsys):
+    from benchmarks.throughput import main as tmain
+    assert tmain(["--steps", "50", "--repeats", "1"]) == 0
+    text = capsys.readouterr().out
+    assert "x mpe2" in text and "robocup 4v4 camera" in text and "peak RSS" in text
