@@ -33,14 +33,17 @@ class BallParams:
 
     deceleration: float = 0.3
     stop_speed: float = 0.08
-    accel_sigma: float = 0.1  # m/s^2 white acceleration noise while rolling
+    accel_sigma: float = 0.1  # m/s^2 white acceleration noise while rolling freely
+    contact_accel_sigma: float = 3.0  # m/s^2 while a robot is within reach of the ball
+    contact_distance: float = 0.45  # m between robot and ball centres that counts as reach
+    kick_speed_sigma: float = 0.5  # m/s uncertainty added to the observer's own kick
     stopped_sigma: float = 0.02  # m/s velocity noise per step of a stopped ball
     stopped_position_sigma: float = 0.01  # m per step: a resting ball may be nudged
     gate: float = 13.8
     confirm_speed: float = 1.0  # m/s a ball may move between two confirming detections
     confirm_time: float = 1.0
     init_speed_sigma: float = 1.0
-    max_age: float = 5.0
+    max_age: float = 2.0  # s unseen before the track is dropped (an unseen ball is soon moved)
     confirm_gate: float = 9.21  # chi-square 2 dof, 99 %
     field_half_extent: tuple[float, float] = (5.2, 3.7)  # m, detections beyond the carpet are false
     max_sigma: float = 1.0  # m; a track whose position sigma grows beyond this is dropped
@@ -119,14 +122,35 @@ class BallTracker:
         self._cand_t = np.full(n, -np.inf)
         self.misses = np.zeros(n, dtype=int)
 
-    def predict(self, dt: float) -> None:
+    def predict(self, dt: float, contact: np.ndarray | None = None,
+                kick: np.ndarray | None = None) -> None:
+        """Predict every track over ``dt``.
+
+        Args:
+            dt: seconds.
+            contact: (N,) tracks whose ball lies within reach of a robot (the observer or
+                one it tracks): they get ``contact_accel_sigma`` and no stopped model, as a
+                touching robot may push the ball at any time.
+            kick: (N, 2) velocity change the observer gave the ball itself this step (it
+                knows its own kick command), added before predicting.
+        """
         p = self.params
+        if kick is not None:
+            self.x[:, 2:4] += kick
+            kicked = np.any(kick != 0, axis=1)
+            self.P[kicked, 2, 2] += (p.kick_speed_sigma) ** 2
+            self.P[kicked, 3, 3] += (p.kick_speed_sigma) ** 2
         vel_var = np.maximum(self.P[:, 2, 2], self.P[:, 3, 3])
+        if contact is not None:
+            vel_var = np.where(contact, np.inf, vel_var)  # a touched ball is never "stopped"
         x_new, F, stopped = batch_ball_predict(self.x, dt, p.deceleration, p.stop_speed, vel_var)
         G = np.zeros((self.n, 4, 2))
         G[:, 0, 0] = G[:, 1, 1] = 0.5 * dt * dt
         G[:, 2, 0] = G[:, 3, 1] = dt
-        Q = (p.accel_sigma ** 2) * (G @ np.swapaxes(G, 1, 2))  # Q = sigma_a^2 G G'
+        sa = np.full(self.n, p.accel_sigma)
+        if contact is not None:
+            sa = np.where(contact, p.contact_accel_sigma, sa)
+        Q = (sa ** 2)[:, None, None] * (G @ np.swapaxes(G, 1, 2))  # Q = sigma_a^2 G G'
         Q[stopped] = np.diag([p.stopped_position_sigma ** 2] * 2 + [p.stopped_sigma ** 2] * 2)
         x, P = bank_predict(x_new, self.P, F, Q, self.exists, self.x)
         cap = np.array([(2 * p.max_sigma) ** 2] * 2 + [4.0 ** 2] * 2)

@@ -67,8 +67,11 @@ class Belief:
         return self.agent.split("_")[0]
 
 
+_TRIU = {k: np.triu_indices(k) for k in (2, 3, 4)}
+
+
 def _upper(cov: np.ndarray) -> np.ndarray:
-    i, j = np.triu_indices(cov.shape[0])
+    i, j = _TRIU[cov.shape[0]] if cov.shape[0] in _TRIU else np.triu_indices(cov.shape[0])
     return cov[i, j]
 
 

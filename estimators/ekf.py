@@ -27,10 +27,12 @@ from .bank import bank_update, symmetrize
 from .belief import Belief, Estimate
 from .localization import LocalizerParams, SelfLocalizer
 from .percepts import Percepts, read_percepts
-from .tracks import RobotTracker, TrackerParams, assign_identities, cone_visibility
+from .tracks import TrackBank, TrackerParams
 from .wrappers import BeliefWrapper
 
 __all__ = ["EKFBelief"]
+
+_IU3, _IU4 = np.triu_indices(3), np.triu_indices(4)
 
 
 class EKFBelief(BeliefWrapper):
@@ -64,9 +66,8 @@ class EKFBelief(BeliefWrapper):
         n = len(self.possible_agents)
         self.localizer = SelfLocalizer(self._field, n, self.localizer_params)
         self.balls = BallTracker(n, self.ball_params)
-        self.trackers = [RobotTracker(self.tracker_params) for _ in range(n)]
-        self._mates: list[dict[str, np.ndarray]] = [{} for _ in range(n)]
         self._team = np.array([1] * cfg.team_size + [-1] * cfg.team_size)
+        self.tracks = TrackBank(n, cfg.max_robot_detections + 4, self._team, self.tracker_params)
 
     # ------------------------------------------------------------------ lifecycle
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
@@ -75,21 +76,13 @@ class EKFBelief(BeliefWrapper):
         self.balls.reset()
         if "ball" not in options:
             self._know_ball_at_centre()
-        for t in self.trackers:
-            t.reset()
-        self._reset_mates(poses)
+        self.tracks.reset(poses)
 
     def _know_ball_at_centre(self) -> None:
         self.balls.x[:] = 0.0
         self.balls.P[:] = np.diag([0.01, 0.01, 1e-4, 1e-4])
         self.balls.exists[:] = True
         self.balls.age[:] = 0.0
-
-    def _reset_mates(self, poses: np.ndarray) -> None:
-        n = len(self.possible_agents)
-        for i in range(n):
-            self._mates[i] = {a: poses[j, :2].copy() for j, a in enumerate(self.possible_agents)
-                              if self._team[j] == self._team[i] and j != i}
 
     def _estimate(self, obs: dict, infos: dict) -> dict[str, Belief]:
         agents = self.possible_agents
@@ -104,14 +97,11 @@ class EKFBelief(BeliefWrapper):
             self.localizer.reset(poses)
             self.balls.reset()
             self._know_ball_at_centre()
-            for t in self.trackers:
-                t.reset()
-            self._reset_mates(poses)
+            self.tracks.reset(poses)
         elif pc.time > 0:
             self.localizer.predict(pc.odometry, dt)
-            self.balls.predict(dt)
-            for t in self.trackers:
-                t.predict(dt)
+            self.balls.predict(dt, contact=self._ball_contact(), kick=self._own_kicks())
+            self.tracks.predict(dt)
         if pc.mode == "camera":
             self.localizer.update(pc)
             self.balls.update(pc.ball_seen, pc.ball_z, pc.ball_R, self.localizer.x, self.localizer.P, pc.time,
@@ -122,6 +112,36 @@ class EKFBelief(BeliefWrapper):
         return self._beliefs(pc.time)
 
     # ------------------------------------------------------------------ updates
+    def step(self, actions):
+        self._last_actions = actions
+        return super().step(actions)
+
+    def _own_kicks(self) -> np.ndarray:
+        """(N, 2) ball velocity change each robot expects from its own kick this step."""
+        out = np.zeros((len(self.possible_agents), 2))
+        acts = getattr(self, "_last_actions", None) or {}
+        rc, bc = self.config.robot, self.config.ball
+        for i, a in enumerate(self.possible_agents):
+            act = acts.get(a)
+            if act is None or not self.balls.exists[i] or float(act[3]) <= 0:
+                continue
+            x, y, th = self.localizer.x[i]
+            d = self.balls.x[i, :2] - (x, y)
+            gap = float(np.hypot(*d)) - rc.radius - bc.radius
+            if gap <= rc.kick_reach and abs(wrap_angle(np.arctan2(d[1], d[0]) - th)) <= rc.kick_half_angle:
+                out[i] = min(float(act[3]), 1.0) * rc.kick_speed * np.array([np.cos(th), np.sin(th)])
+        return out
+
+    def _ball_contact(self) -> np.ndarray:
+        """(N,) whether a robot (the observer or a tracked one) is within reach of the ball."""
+        reach = self.ball_params.contact_distance
+        b = self.balls.x[:, :2]
+        near = np.hypot(*(b - self.localizer.x[:, :2]).T) < reach
+        tb = self.tracks
+        d = np.hypot(*(tb.mean - b[:, None, :]).transpose(2, 0, 1))
+        sig = np.sqrt(np.maximum(tb.cov[..., 0, 0], tb.cov[..., 1, 1]))
+        return near | np.any(tb.alive & (d < reach + 2 * sig), axis=1)
+
     def _ball_expected(self, pc: Percepts) -> np.ndarray:
         """(N,) whether each robot's ball estimate lies well inside its current view and
         no robot it tracks stands in front of it ("should have seen it")."""
@@ -133,22 +153,19 @@ class EKFBelief(BeliefWrapper):
         sig = np.sqrt(np.maximum(self.balls.P[:, 0, 0], self.balls.P[:, 1, 1]))
         inside = (off < 0.7 * cam.fov / 2) & (r < 0.7 * cam.ball_range) & (r > cam.min_ground_range + 0.2)
         inside &= sig < 0.5
-        for i in np.flatnonzero(inside):
-            for t in self.trackers[i].tracks:
-                v = t.mean - loc[i, :2]
-                along = v @ d[i] / max(r[i], 1e-9)
-                if 0 < along < r[i] and abs(v[0] * d[i, 1] - v[1] * d[i, 0]) / max(r[i], 1e-9) < 0.35:
-                    inside[i] = False
-                    break
-        return inside
+        # a tracked robot in front of the ball may hide it
+        v = self.tracks.mean - loc[:, None, :2]
+        rr = np.maximum(r, 1e-9)[:, None]
+        along = (v[..., 0] * d[:, None, 0] + v[..., 1] * d[:, None, 1]) / rr
+        perp = np.abs(v[..., 0] * d[:, None, 1] - v[..., 1] * d[:, None, 0]) / rr
+        hidden = np.any(self.tracks.alive & (along > 0) & (along < rr) & (perp < 0.35), axis=1)
+        return inside & ~hidden
 
     def _update_tracks_camera(self, pc: Percepts) -> None:
         cam = self.config.camera
         pts, C = batch_detection_to_field(self.localizer.x, self.localizer.P, pc.rb_z, pc.rb_R)
-        for i, tracker in enumerate(self.trackers):
-            s = pc.rb_seen[i]
-            vis = cone_visibility(self.localizer.x[i], pc.head_yaw[i], cam.fov, cam.robot_range)
-            tracker.update(pts[i][s], C[i][s], pc.rb_team[i][s].astype(int), pc.rb_ident[i][s], vis)
+        vis = self.tracks.visible(self.localizer.x, pc.head_yaw, cam.fov, cam.robot_range)
+        self.tracks.update(pc.rb_seen, pts, C, pc.rb_team.astype(int), pc.rb_ident, vis)
 
     def _update_global(self, pc: Percepts) -> None:
         n = len(self.possible_agents)
@@ -165,31 +182,92 @@ class EKFBelief(BeliefWrapper):
         loc.age[seen] = 0.0
         self.balls.update(pc.ge_ball[:, :1] > 0.5, pc.ge_ball[:, None, 1:3], pc.ge_ball_R[:, None],
                           loc.x, loc.P, pc.time, field_frame=True)
-        always = lambda pts: np.ones(len(pts), dtype=bool)  # noqa: E731 - every robot is measured
-        for i, tracker in enumerate(self.trackers):
-            others = np.flatnonzero((pc.ge_robots[i, :, 0] > 0.5) & (idx != i))
-            tracker.update(pc.ge_robots[i, others, 1:3], pc.ge_robots_R[i, others, :2, :2],
-                           self._team[others] * self._team[i], others, always)
+        seen_r = (pc.ge_robots[:, :, 0] > 0.5) & ~np.eye(n, dtype=bool)
+        teams = np.broadcast_to(self._team[None, :] * self._team[:, None], (n, n))
+        idents = np.broadcast_to(idx[None, :], (n, n))
+        vis = self.tracks.alive.copy()  # every robot is measured each frame (up to drop-outs)
+        self.tracks.update(seen_r, pc.ge_robots[:, :, 1:3], pc.ge_robots_R[:, :, :2, :2], teams, idents, vis)
 
     # ------------------------------------------------------------------ beliefs
-    def _beliefs(self, time: float) -> dict[str, Belief]:
-        out = {}
-        loc, balls = self.localizer, self.balls
-        for i, a in enumerate(self.possible_agents):
-            self_pose = Estimate(loc.x[i].copy(), loc.P[i].copy(), float(loc.age[i]))
-            ball = Estimate(balls.x[i].copy(), balls.P[i].copy(), float(balls.age[i])) if balls.exists[i] else None
-            confirmed = self.trackers[i].confirmed()
-            mates: dict[str, Estimate] = {}
-            own = [t for t in confirmed if t.team > 0]
-            named = {self.possible_agents[t.ident]: t for t in own if t.ident >= 0}
-            anon = [t for t in own if t.ident < 0]
-            if anon:
-                prev = {k: v for k, v in self._mates[i].items() if k not in named}
-                for name, c in assign_identities(prev, [t.mean for t in anon]).items():
-                    named[name] = anon[c]
-            for name, t in named.items():
-                mates[name] = Estimate(t.mean.copy(), t.cov.copy(), t.age)
-                self._mates[i][name] = t.mean.copy()
-            opps = [Estimate(t.mean.copy(), t.cov.copy(), t.age) for t in confirmed if t.team <= 0]
-            out[a] = Belief(a, time, self_pose, ball, mates, opps)
-        return out
+    def _beliefs(self, time: float):
+        return _LazyBeliefs(self, time)
+
+    def _belief_of(self, i: int, time: float) -> Belief:
+        loc, balls, tb = self.localizer, self.balls, self.tracks
+        agents = self.possible_agents
+        self_pose = Estimate(loc.x[i].copy(), loc.P[i].copy(), float(loc.age[i]))
+        ball = Estimate(balls.x[i].copy(), balls.P[i].copy(), float(balls.age[i])) if balls.exists[i] else None
+        good = tb.alive[i] & tb.confirmed[i]
+        mates, opps = {}, []
+        for k in np.flatnonzero(good):
+            e = Estimate(tb.mean[i, k].copy(), tb.cov[i, k].copy(), float(tb.age[i, k]))
+            if tb.team[i, k] > 0 and tb.ident[i, k] >= 0:
+                mates[agents[tb.ident[i, k]]] = e
+            elif tb.team[i, k] <= 0:
+                opps.append(e)
+        return Belief(agents[i], time, self_pose, ball, mates, opps)
+
+    def _encode(self, obs: dict) -> dict[str, np.ndarray]:
+        """All belief vectors from the filter arrays at once (same layout as BeliefLayout)."""
+        L = self.layout
+        loc, balls, tb = self.localizer, self.balls, self.tracks
+        n = len(self.possible_agents)
+        out = np.zeros((n, L.size))
+        iu3, iu4 = _IU3, _IU4
+        out[:, 0:3] = loc.x
+        out[:, 3:9] = loc.P[:, iu3[0], iu3[1]]
+        out[:, 9] = np.minimum(loc.age, L.max_age)
+        k = L.SELF
+        ex = balls.exists
+        out[ex, k] = 1.0
+        out[ex, k + 1:k + 5] = balls.x[ex]
+        out[ex, k + 5:k + 15] = balls.P[ex][:, iu4[0], iu4[1]]
+        out[ex, k + 15] = np.minimum(balls.age[ex], L.max_age)
+        k += L.BALL
+        good = tb.alive & tb.confirmed
+        m = self.config.team_size
+
+        def put(rows, slots, kk):
+            base = k + L.OTHER * slots
+            o = out
+            o[rows, base] = 1.0
+            o[rows, base + 1] = tb.mean[rows, kk, 0]
+            o[rows, base + 2] = tb.mean[rows, kk, 1]
+            o[rows, base + 3] = tb.cov[rows, kk, 0, 0]
+            o[rows, base + 4] = tb.cov[rows, kk, 0, 1]
+            o[rows, base + 5] = tb.cov[rows, kk, 1, 1]
+            o[rows, base + 6] = np.minimum(tb.age[rows, kk], L.max_age)
+
+        # teammates: slot s of observer i is its s-th teammate in agent order
+        obs_i, kk = np.nonzero(good & (tb.team > 0) & (tb.ident >= 0))
+        if len(obs_i):
+            j = tb.ident[obs_i, kk]
+            first = np.where(self._team[obs_i] > 0, 0, m)
+            slot = j - first - (j > obs_i)
+            put(obs_i, slot, kk)
+        k += L.OTHER * (m - 1)
+        opp = good & (tb.team <= 0)
+        if opp.any():
+            dist = np.hypot(*(tb.mean - loc.x[:, None, :2]).transpose(2, 0, 1))
+            order = np.argsort(np.where(opp, dist, np.inf), axis=1, kind="stable")[:, :L.opponent_slots]
+            valid = np.take_along_axis(opp, order, axis=1)
+            rows, slots = np.nonzero(valid)
+            put(rows, slots, order[rows, slots])
+        vec = out.astype(np.float32)
+        return {a: vec[self.possible_agents.index(a)] for a in obs}
+
+
+class _LazyBeliefs(dict):
+    """agent -> Belief, built on first access from the filter arrays of this step."""
+
+    def __init__(self, owner: EKFBelief, time: float) -> None:
+        super().__init__()
+        self._owner, self._time = owner, time
+
+    def __missing__(self, agent: str) -> Belief:
+        b = self._owner._belief_of(self._owner.possible_agents.index(agent), self._time)
+        self[agent] = b
+        return b
+
+    def __contains__(self, agent) -> bool:
+        return agent in self._owner.possible_agents

@@ -1,32 +1,38 @@
-"""Tracks of other robots seen by one robot.
+"""Tracks of the other robots, kept by every observer at once in one array bank.
 
-Robots are seen anonymously by default (team colour only), so each robot keeps tracks:
-position (x, y) with a random-walk motion model (standard deviation ``walk_speed * dt``
-per step), detections moved into the field frame with the observer's pose uncertainty,
-gated association by Hungarian assignment on Mahalanobis cost (team colours must
-match), M-of-N confirmation and deletion after ``max_misses`` consecutive frames in
-which the track lay inside the camera cone and range but was not detected (the robot
-should have been seen), or after ``max_age`` seconds unseen.
+Robots are seen anonymously by default (team colour only), so each observer keeps up to
+``capacity`` tracks: position (x, y) with a random-walk motion model (standard
+deviation ``walk_speed * dt`` per step), detections moved into the field frame with the
+observer's own pose uncertainty, gated association by Hungarian assignment
+(``scipy.optimize.linear_sum_assignment``) on Mahalanobis cost where team colours (and
+identities, when known) agree, M-of-N confirmation (``confirm_hits`` of the last
+``confirm_window`` frames) and deletion after ``max_misses`` consecutive frames in which
+the track lay well inside the camera cone but was not detected (it should have been
+seen), or after ``max_age`` seconds unseen.
 
-With ``robot_identity="full"`` (or field-frame ``global_eye`` measurements with identity)
-each detection names its robot, so there is one filter per robot, as in the source study.
+Identity: with ``robot_identity="full"`` (and in ``global_eye`` mode) detections name
+their robot, so there is one filter per robot, as in the source study. Otherwise a newly
+confirmed own-team track is given the name of the teammate whose last known position is
+nearest (Hungarian assignment, within ``name_distance``), and keeps it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from robocup_env.geometry import wrap_angle
 
-__all__ = ["Track", "RobotTracker", "TrackerParams", "assign_identities"]
+__all__ = ["TrackBank", "TrackerParams", "assign_identities"]
+
+_POPCOUNT = np.array([bin(i).count("1") for i in range(256)])
 
 
 @dataclass(frozen=True)
 class TrackerParams:
-    """Tuning of :class:`RobotTracker` (SI units)."""
+    """Tuning of :class:`TrackBank` (SI units)."""
 
     walk_speed: float = 0.3
     gate: float = 13.8
@@ -35,20 +41,12 @@ class TrackerParams:
     max_misses: int = 5
     max_age: float = 6.0
     max_sigma: float = 4.0
+    name_distance: float = 1.5
 
-
-@dataclass
-class Track:
-    """One tracked robot: mean (2,), cov (2, 2), team (+1 own, -1 other, 0 unknown)."""
-
-    mean: np.ndarray
-    cov: np.ndarray
-    team: int
-    ident: int = -1
-    age: float = 0.0
-    hits: list = field(default_factory=list)
-    misses: int = 0
-    confirmed: bool = False
+    def __post_init__(self) -> None:
+        if not 1 <= self.confirm_hits <= self.confirm_window <= 8:
+            raise ValueError(f"invalid TrackerParams: need 1 <= confirm_hits={self.confirm_hits} "
+                             f"<= confirm_window={self.confirm_window} <= 8")
 
 
 def assign_identities(previous: dict[str, np.ndarray], candidates: list[np.ndarray], max_distance: float = 1.5
@@ -65,109 +63,148 @@ def assign_identities(previous: dict[str, np.ndarray], candidates: list[np.ndarr
     return {names[r]: int(c) for r, c in zip(rows, cols) if cost[r, c] < max_distance}
 
 
-class RobotTracker:
-    """Tracks of the other robots for one observer."""
+class TrackBank:
+    """Robot tracks of N observers, ``capacity`` slots each.
 
-    def __init__(self, params: TrackerParams | None = None) -> None:
+    Arrays (N observers, K slots): ``alive``, ``mean`` (N, K, 2), ``cov`` (N, K, 2, 2),
+    ``team`` (+1 observer's team, -1 other, 0 unknown), ``ident`` (agent index or -1),
+    ``age`` (s), ``hits`` (bit history of the last frames), ``misses``, ``confirmed``.
+
+    Args:
+        n: observers.
+        capacity: track slots per observer.
+        team_of: (n,) +1 / -1 team of each agent (to name teammates).
+        params: tuning.
+    """
+
+    def __init__(self, n: int, capacity: int, team_of: np.ndarray, params: TrackerParams | None = None) -> None:
+        self.n, self.K = n, capacity
         self.params = params or TrackerParams()
-        self.tracks: list[Track] = []
+        self.team_of = np.asarray(team_of)
+        self.reset()
 
-    def reset(self) -> None:
-        self.tracks = []
+    def reset(self, poses: np.ndarray | None = None) -> None:
+        """Clear all tracks; ``poses`` (n, 3) are the last known positions of teammates."""
+        n, K = self.n, self.K
+        self.alive = np.zeros((n, K), dtype=bool)
+        self.mean = np.zeros((n, K, 2))
+        self.cov = np.tile(np.eye(2), (n, K, 1, 1))
+        self.team = np.zeros((n, K), dtype=int)
+        self.ident = np.full((n, K), -1)
+        self.age = np.zeros((n, K))
+        self.hits = np.zeros((n, K), dtype=int)
+        self.misses = np.zeros((n, K), dtype=int)
+        self.confirmed = np.zeros((n, K), dtype=bool)
+        #: (n, n, 2) last known position of each agent per observer (teammates only used)
+        self.last_known = np.zeros((n, n, 2)) if poses is None else np.broadcast_to(poses[None, :, :2], (n, n, 2)).copy()
 
+    # ------------------------------------------------------------------ predict
     def predict(self, dt: float) -> None:
         p = self.params
         q = (p.walk_speed * dt) ** 2
+        self.cov[..., 0, 0] += q  # P = P + Q (random walk)
+        self.cov[..., 1, 1] += q
         cap = p.max_sigma ** 2
-        keep = []
-        for t in self.tracks:
-            t.cov = t.cov + q * np.eye(2)  # P = P + Q (random walk)
-            d = np.diag(t.cov)
-            if d.max() > cap:
-                s = np.sqrt(np.minimum(1.0, cap / d))
-                t.cov = t.cov * s[:, None] * s[None, :]
-            t.age += dt
-            if t.age <= p.max_age:
-                keep.append(t)
-        self.tracks = keep
+        big = np.maximum(self.cov[..., 0, 0], self.cov[..., 1, 1])
+        scale = np.sqrt(np.minimum(1.0, cap / big))
+        self.cov *= scale[..., None, None]
+        self.age += dt
+        self.alive &= self.age <= p.max_age
 
-    def update(self, pts: np.ndarray, C: np.ndarray, teams: np.ndarray, idents: np.ndarray,
-               visible) -> None:
+    # ------------------------------------------------------------------ update
+    def update(self, seen: np.ndarray, pts: np.ndarray, C: np.ndarray, teams: np.ndarray, idents: np.ndarray,
+               visible: np.ndarray) -> None:
         """Associate and update with this frame's detections.
 
         Args:
-            pts: (k, 2) field positions of the detections.
-            C: (k, 2, 2) their covariances.
-            teams: (k,) +1 teammate, -1 opponent, 0 unknown.
-            idents: (k,) agent index or -1.
-            visible: callable (m, 2) -> (m,) bool, whether field points lie in the current
-                camera cone and range (for "should have been seen" misses).
+            seen: (N, S) which detection slots are filled.
+            pts: (N, S, 2) field positions of the detections.
+            C: (N, S, 2, 2) their covariances.
+            teams: (N, S) +1 teammate, -1 opponent, 0 unknown.
+            idents: (N, S) agent index or -1.
+            visible: (N, K) whether each track lies where the camera should see it.
         """
         p = self.params
-        k, m = len(pts), len(self.tracks)
-        assigned_det = np.full(k, -1)
-        if k and m:
-            cost = np.full((m, k), 1e6)
-            for a, t in enumerate(self.tracks):
-                y = pts - t.mean
-                S = t.cov[None] + C
-                det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] ** 2
-                d2 = (S[:, 1, 1] * y[:, 0] ** 2 - 2 * S[:, 0, 1] * y[:, 0] * y[:, 1] + S[:, 0, 0] * y[:, 1] ** 2) / det
-                ok = d2 < p.gate
-                ok &= (t.team == 0) | (teams == 0) | (teams == t.team)
-                if t.ident >= 0:
-                    ok &= (idents < 0) | (idents == t.ident)
-                cost[a] = np.where(ok, d2, 1e6)
-            rows, cols = linear_sum_assignment(cost)
-            for r, c in zip(rows, cols):
-                if cost[r, c] < 1e6:
-                    assigned_det[c] = r
-        updated = np.zeros(m, dtype=bool)
-        for c in range(k):
-            a = assigned_det[c]
-            if a < 0:
+        N, K, S = self.n, self.K, seen.shape[1]
+        y = pts[:, None, :, :] - self.mean[:, :, None, :]  # (N, K, S, 2)
+        Sm = self.cov[:, :, None] + C[:, None, :]  # (N, K, S, 2, 2)
+        a, b, d = Sm[..., 0, 0], Sm[..., 0, 1], Sm[..., 1, 1]
+        d2 = (d * y[..., 0] ** 2 - 2 * b * y[..., 0] * y[..., 1] + a * y[..., 1] ** 2) / (a * d - b * b)
+        tt, dt_ = self.team[:, :, None], teams[:, None, :]
+        ok = self.alive[:, :, None] & seen[:, None, :] & (d2 < p.gate)
+        ok &= (tt == 0) | (dt_ == 0) | (tt == dt_)
+        ti, di = self.ident[:, :, None], idents[:, None, :]
+        ok &= (ti < 0) | (di < 0) | (ti == di)
+        cost = np.where(ok, d2, np.inf)
+        det_track = np.full((N, S), -1)
+        for i in np.flatnonzero(ok.any(axis=(1, 2))):
+            rows = np.flatnonzero(ok[i].any(axis=1))
+            cols = np.flatnonzero(ok[i].any(axis=0))
+            sub = cost[i][np.ix_(rows, cols)]
+            r, c = linear_sum_assignment(np.where(np.isfinite(sub), sub, 1e9))
+            good = np.isfinite(sub[r, c])
+            det_track[i, cols[c[good]]] = rows[r[good]]
+        oi, sj = np.nonzero(det_track >= 0)
+        tk = det_track[oi, sj]
+        updated = np.zeros((N, K), dtype=bool)
+        if len(oi):
+            P = self.cov[oi, tk]
+            Ss = P + C[oi, sj]
+            K_ = P @ np.linalg.inv(Ss)  # K = P S^-1 (H = I)
+            self.mean[oi, tk] += (K_ @ (pts[oi, sj] - self.mean[oi, tk])[..., None])[..., 0]
+            I_K = np.eye(2) - K_
+            self.cov[oi, tk] = I_K @ P @ np.swapaxes(I_K, -1, -2) + K_ @ C[oi, sj] @ np.swapaxes(K_, -1, -2)  # Joseph
+            self.age[oi, tk] = 0.0
+            unknown = self.team[oi, tk] == 0
+            self.team[oi[unknown], tk[unknown]] = teams[oi[unknown], sj[unknown]]
+            named = (self.ident[oi, tk] < 0) & (idents[oi, sj] >= 0)
+            self.ident[oi[named], tk[named]] = idents[oi[named], sj[named]]
+            updated[oi, tk] = True
+        window = (1 << p.confirm_window) - 1
+        self.hits = np.where(self.alive, ((self.hits << 1) | updated) & window, 0)
+        self.misses = np.where(updated, 0, self.misses + (self.alive & visible & ~updated))
+        self.alive &= self.misses < p.max_misses
+        newly = self.alive & ~self.confirmed & (_POPCOUNT[self.hits] >= p.confirm_hits)
+        self.confirmed |= newly
+        # unassigned detections start tentative tracks in free slots
+        for i, j in zip(*np.nonzero(seen & (det_track < 0))):
+            free = np.flatnonzero(~self.alive[i])
+            if len(free) == 0:
                 continue
-            t = self.tracks[a]
-            S = t.cov + C[c]
-            K = t.cov @ np.linalg.inv(S)  # K = P S^-1 (H = I)
-            t.mean = t.mean + K @ (pts[c] - t.mean)
-            I_K = np.eye(2) - K
-            t.cov = I_K @ t.cov @ I_K.T + K @ C[c] @ K.T  # Joseph form
-            t.age = 0.0
-            if t.team == 0:
-                t.team = int(teams[c])
-            if t.ident < 0 and idents[c] >= 0:
-                t.ident = int(idents[c])
-            updated[a] = True
-        if m:
-            should = visible(np.array([t.mean for t in self.tracks]))
-        for a, t in enumerate(self.tracks):
-            t.hits = (t.hits + [bool(updated[a])])[-p.confirm_window:]
-            if updated[a]:
-                t.misses = 0
-            elif should[a]:
-                t.misses += 1
-            if not t.confirmed and sum(t.hits) >= p.confirm_hits:
-                t.confirmed = True
-        self.tracks = [t for t in self.tracks if t.misses < p.max_misses]
-        for c in range(k):
-            if assigned_det[c] < 0:
-                t = Track(pts[c].copy(), C[c].copy(), int(teams[c]), int(idents[c]), hits=[True])
-                t.confirmed = idents[c] >= 0 or p.confirm_hits <= 1  # a named robot needs no confirmation
-                self.tracks.append(t)
+            k = free[0]
+            self.alive[i, k] = True
+            self.mean[i, k] = pts[i, j]
+            self.cov[i, k] = C[i, j]
+            self.team[i, k] = teams[i, j]
+            self.ident[i, k] = idents[i, j]
+            self.age[i, k] = 0.0
+            self.hits[i, k] = 1
+            self.misses[i, k] = 0
+            self.confirmed[i, k] = idents[i, j] >= 0 or p.confirm_hits <= 1  # a named robot needs no confirmation
+            newly[i, k] = False
+        self.confirmed &= self.alive
+        self._name_teammates(newly)
+        good = self.alive & self.confirmed & (self.ident >= 0)
+        oi, k = np.nonzero(good)
+        self.last_known[oi, self.ident[oi, k]] = self.mean[oi, k]
 
-    def confirmed(self) -> list[Track]:
-        return [t for t in self.tracks if t.confirmed]
+    def _name_teammates(self, newly: np.ndarray) -> None:
+        """Give newly confirmed anonymous own-team tracks the nearest free teammate name."""
+        cand = newly & (self.team > 0) & (self.ident < 0)
+        for i in np.flatnonzero(cand.any(axis=1)):
+            held = set(self.ident[i][self.alive[i] & (self.ident[i] >= 0)].tolist())
+            mates = [j for j in np.flatnonzero(self.team_of == self.team_of[i]) if j != i and j not in held]
+            ks = np.flatnonzero(cand[i])
+            if not mates:
+                continue
+            names = assign_identities({j: self.last_known[i, j] for j in mates}, [self.mean[i, k] for k in ks],
+                                      self.params.name_distance)
+            for j, c in names.items():
+                self.ident[i, ks[c]] = j
 
-
-def cone_visibility(pose: np.ndarray, head_yaw: float, fov: float, max_range: float, min_range: float = 0.0):
-    """A ``visible`` callable for :meth:`RobotTracker.update` (no occlusion check)."""
-
-    def visible(points: np.ndarray) -> np.ndarray:
-        d = points - pose[:2]
-        r = np.hypot(d[:, 0], d[:, 1])
-        b = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - pose[2] - head_yaw)
-        return (np.abs(b) < fov / 2 * 0.9) & (r < 0.9 * max_range) & (r > min_range)
-
-    return visible
-
+    def visible(self, poses: np.ndarray, heads: np.ndarray, fov: float, max_range: float) -> np.ndarray:
+        """(N, K) whether each track lies well inside its observer's camera cone and range."""
+        d = self.mean - poses[:, None, :2]
+        r = np.hypot(d[..., 0], d[..., 1])
+        b = wrap_angle(np.arctan2(d[..., 1], d[..., 0]) - poses[:, None, 2] - heads[:, None])
+        return (np.abs(b) < 0.45 * fov) & (r < 0.9 * max_range)

@@ -99,9 +99,9 @@ class BeliefWrapper(BaseParallelWrapper):
 
     # ------------------------------------------------------------------ overlay
     def _draw(self, canvas) -> None:
-        b = self.beliefs.get(self.overlay_agent)
-        if b is None:
+        if self.overlay_agent not in self.beliefs:
             return
+        b = self.beliefs[self.overlay_agent]
         col = (255, 255, 0)
         canvas.ellipse(b.self_pose.mean, b.self_pose.cov, col)
         if b.ball is not None:

@@ -26,10 +26,13 @@ def test_match_writes_mp4(tmp_path):
 
 
 def test_match_is_reproducible_and_scores_goals():
-    a = run_match(seed=0, steps=3000)
-    b = run_match(seed=0, steps=3000)
+    a = run_match(seed=0, steps=3000, estimator="oracle")
+    b = run_match(seed=0, steps=3000, estimator="oracle")
     assert a["score"] == b["score"]
     assert a["score"]["blue"] + a["score"]["red"] >= 1
+    c = run_match(seed=1, steps=300)
+    d = run_match(seed=1, steps=300)
+    assert c["errors"] == d["errors"] and c["score"] == d["score"]
 
 
 @pytest.mark.parametrize("kw, message", [

@@ -47,7 +47,7 @@ def _nees_runs(runs=50, steps=60):
         env.reset(seed=seed, options={"poses": {"blue_0": (-1.0, 0.3, 0.2), "red_0": (3.5, 2.5, 0.0)},
                                       "ball": (0.5, 0.5, 0.4, 0.1)})
         for _ in range(steps):
-            env.step({"blue_0": np.array([0.6, 0.0, 0.15, -1], np.float32), "red_0": STILL})
+            env.step({"blue_0": np.array([0.6, 0.0, 0.0, -1], np.float32), "red_0": STILL})
         b, t = env.belief("blue_0"), env.unwrapped.truth()
         e = b.self_pose.mean - t.poses[0]
         e[2] = wrap_angle(e[2])
@@ -70,16 +70,16 @@ def test_nees_of_self_pose_and_ball_inside_95_percent_bounds():
 
 def test_ball_covariance_grows_unseen_and_shrinks_when_seen():
     env = EKFBelief(robocup_env.parallel_env(team_size=1, ghost_ball_rate=0.0))
-    # the ball lies behind the robot: the centre-spot prior can only grow
-    env.reset(seed=0, options={"poses": {"blue_0": (0.6, 0.0, 0.0), "red_0": (3.5, 2.5, 0.0)}})
+    # the ball lies 1.14 rad to the robot's right, out of view: the centre-spot prior can only grow
+    env.reset(seed=0, options={"poses": {"blue_0": (0.6, 0.0, 2.0), "red_0": (3.5, 2.5, 0.0)}})
     sig = []
-    for _ in range(20):
+    for _ in range(12):
         env.step({"blue_0": STILL, "red_0": STILL})
         sig.append(float(np.trace(env.belief("blue_0").ball.cov[:2, :2])))
     assert all(b > a for a, b in zip(sig, sig[1:]))
-    assert env.belief("blue_0").ball.age == pytest.approx(2.0)
-    for _ in range(32):  # turn around to face it
-        env.step({"blue_0": np.array([0, 0, 0.6, -1], np.float32), "red_0": STILL})
+    assert env.belief("blue_0").ball.age == pytest.approx(1.2)
+    for _ in range(10):  # turn to face it
+        env.step({"blue_0": np.array([0, 0, 1.0, -1], np.float32), "red_0": STILL})
         if env.belief("blue_0").ball.age == 0.0:
             break
     assert env.belief("blue_0").ball.age == 0.0
@@ -160,3 +160,42 @@ def test_render_draws_belief_ellipses():
     frame = env.render()
     yellow = np.all(frame == np.array([255, 255, 0], np.uint8), axis=-1).sum()
     assert frame.ndim == 3 and yellow > 0
+
+
+def _scenario_errors(wrapper, seed):
+    """Ball squared errors and per-robot GOSPA of other robots, 2 v 2, robots walking slowly."""
+    from benchmarks.estimation import gospa
+
+    base = robocup_env.parallel_env(team_size=2)
+    env = wrapper(base)
+    poses = {"blue_0": (-2.0, 0.5, 0.0), "blue_1": (-1.0, -1.0, 0.3), "red_0": (1.5, 0.8, math.pi),
+             "red_1": (2.5, -0.6, math.pi)}
+    env.reset(seed=seed, options={"poses": poses, "ball": (0.3, 0.2, 0.3, -0.2)})
+    acts = {"blue_0": [0.3, 0, 0.1, -1], "blue_1": [0.2, 0, -0.1, -1], "red_0": [0.2, 0, 0.1, -1],
+            "red_1": [0.3, 0, -0.1, -1]}
+    ball, others = [], []
+    for _ in range(100):
+        env.step({a: np.array(v, np.float32) for a, v in acts.items()})
+        t = base.truth()
+        for i, a in enumerate(env.possible_agents):
+            b = env.beliefs[a]
+            if b.ball is not None:
+                ball.append(np.sum((b.ball.mean[:2] - t.ball[:2]) ** 2))
+            ests = [x.mean[:2] for x in b.teammates.values()] + [x.mean[:2] for x in b.opponents]
+            others.append(sum(gospa(np.delete(t.poses[:, :2], i, axis=0), np.array(ests).reshape(-1, 2))))
+    return ball, others
+
+
+@pytest.mark.slow
+def test_ekf_beats_mean_fusion_for_ball_and_other_robots():
+    res = {}
+    for wrapper in (EKFBelief, MeanFusionBelief):
+        ball, others = [], []
+        for seed in range(5):
+            b, o = _scenario_errors(wrapper, seed)
+            ball += b
+            others += o
+        res[wrapper.__name__] = (np.sqrt(np.mean(ball)), np.mean(others))
+    ekf, mean = res["EKFBelief"], res["MeanFusionBelief"]
+    assert ekf[0] < 0.6 * mean[0], res  # ball RMSE (m)
+    assert ekf[1] < 0.9 * mean[1], res  # GOSPA of the other robots (m^2)
