@@ -20,8 +20,6 @@ import sys
 import time
 from typing import Any
 
-import numpy as np
-
 import robocup_env
 from agents.scripted import RandomWalker
 from estimators import EKFBelief, MeanFusionBelief, OracleBelief

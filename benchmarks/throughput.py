@@ -4,7 +4,8 @@ Run::
 
     python -m benchmarks.throughput [--steps 5000] [--repeats 3] [--json out.json]
 
-Both envs step with uniformly random actions drawn in advance from one generator (so
+It also steps the camera env wrapped in ``EKFBelief`` (a fifth of the steps). Both
+envs step with uniformly random actions drawn in advance from one generator (so
 action sampling is not timed), and each rate is the best of ``--repeats`` runs. mpe2's
 ``simple_tag_v3`` uses 4 good agents, 4 adversaries, 2 obstacles and continuous
 actions. Memory is measured in a fresh subprocess: peak resident set size after the
@@ -22,8 +23,11 @@ import time
 import numpy as np
 
 _MEMORY_PROBE = r"""
-import resource, numpy as np, robocup_env
-def rss(): return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+import numpy as np, robocup_env
+def rss():  # peak resident set (VmHWM) of this process; ru_maxrss would include the forking parent
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return float(line.split()[1]) / 1024.0
 base = rss()
 env = robocup_env.parallel_env(team_size=4)
 env.reset(seed=0)
@@ -52,9 +56,10 @@ def _rate(env, steps: int, repeats: int, seed: int = 0) -> float:
     return best
 
 
-def robocup_rate(steps: int, repeats: int, **overrides) -> float:
+def robocup_rate(steps: int, repeats: int, wrapper=None, **overrides) -> float:
     import robocup_env
-    return _rate(robocup_env.parallel_env(team_size=4, max_cycles=10 ** 9, **overrides), steps, repeats)
+    env = robocup_env.parallel_env(team_size=4, max_cycles=10 ** 9, **overrides)
+    return _rate(env if wrapper is None else wrapper(env), steps, repeats)
 
 
 def mpe2_rate(steps: int, repeats: int) -> float:
@@ -102,25 +107,30 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     ours = robocup_rate(args.steps, args.repeats)
     ours_ge = robocup_rate(args.steps, args.repeats, sensor_mode="global_eye")
+    from estimators import EKFBelief
+    ours_ekf = robocup_rate(max(args.steps // 5, 1), args.repeats, wrapper=EKFBelief)
     theirs = mpe2_rate(args.steps, args.repeats)
     base, peak = memory_mb()
     parts = component_costs()
     rows = [
         ("robocup 4v4 camera", ours, ours / theirs),
         ("robocup 4v4 global_eye", ours_ge, ours_ge / theirs),
+        ("robocup 4v4 camera+EKF", ours_ekf, ours_ekf / theirs),
         ("mpe2 simple_tag 4+4", theirs, 1.0),
     ]
     print(f"{'env':<26}{'steps/s':>10}{'x mpe2':>9}")
     for name, rate, ratio in rows:
         print(f"{name:<26}{rate:>10.0f}{ratio:>9.2f}")
     print(f"aim: robocup camera >= 8.00 x mpe2 -> {'met' if ours / theirs >= 8 else 'not met'} ({ours / theirs:.2f} x)")
+    print(f"EKFBelief adds {1e6 / ours_ekf - 1e6 / ours:.0f} us per step (aim <= 150 us; wrapped env >= 4 x mpe2 -> "
+          f"{'met' if ours_ekf / theirs >= 4 else 'not met'}, {ours_ekf / theirs:.2f} x)")
     print(f"per step: {1e6 / ours:.0f} us in all; pymunk world {parts['physics_us']:.0f} us, "
           f"camera for all robots {parts['sensors_us']:.0f} us")
     print(f"memory: peak RSS {peak:.1f} MB (imports alone {base:.1f} MB; one env adds {peak - base:.1f} MB); "
           f"aim < 100 MB -> {'met' if peak < 100 else 'not met'}")
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump({"robocup_camera": ours, "robocup_global_eye": ours_ge, "mpe2_simple_tag": theirs,
+            json.dump({"robocup_camera": ours, "robocup_global_eye": ours_ge, "robocup_camera_ekf": ours_ekf, "mpe2_simple_tag": theirs,
                        "ratio": ours / theirs, "rss_imports_mb": base, "rss_peak_mb": peak, **parts}, fh, indent=2)
     return 0
 

@@ -78,3 +78,42 @@ def cap_covariance(P: np.ndarray, max_var: np.ndarray) -> np.ndarray:
     d = np.diagonal(P, axis1=-2, axis2=-1)
     scale = np.sqrt(np.minimum(1.0, max_var / np.maximum(d, 1e-300)))
     return P * scale[..., :, None] * scale[..., None, :]
+
+
+def bank_update_grouped(x: np.ndarray, P: np.ndarray, owner: np.ndarray, y: np.ndarray, H: np.ndarray,
+                        r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Joint update of each filter with its own variable number of measurements.
+
+    Measurements come as one flat list: measurement j (a vector of d independent scalar
+    components, e.g. range and bearing) belongs to filter ``owner[j]``. The result equals
+    :func:`bank_update` with each filter's measurements stacked and R block-diagonal, but
+    only n x n matrices are formed: the gain comes from the information form
+    (K = (P^-1 + H' R^-1 H)^-1 H' R^-1) and the covariance from the Joseph form with that
+    gain, (I - K H) P (I - K H)' + K R K'.
+
+    Args:
+        x: (N, n) means.
+        P: (N, n, n) covariances.
+        owner: (m,) filter index of each measurement.
+        y: (m, d) residuals (angles wrapped).
+        H: (m, d, n) Jacobians.
+        r: (m, d) variances of the independent components (> 0).
+
+    Returns:
+        (x, P, nis): filters without measurements are returned unchanged (nis 0).
+    """
+    N, n = x.shape
+    if len(owner) == 0:
+        return x, P, np.zeros(N)
+    onehot = (owner[None, :] == np.arange(N)[:, None]).astype(float)  # (N, m) segment sums
+    HtRi = np.swapaxes(H, -1, -2) / r[:, None, :]  # H' R^-1  (m, n, d)
+    Lam = (onehot @ (HtRi @ H).reshape(len(owner), n * n)).reshape(N, n, n)  # sum H' R^-1 H
+    b = onehot @ (HtRi @ y[..., None])[..., 0]  # sum H' R^-1 y  (N, n)
+    c = onehot @ np.sum(y * y / r, axis=1)  # sum y' R^-1 y  (N,)
+    Pi = np.linalg.inv(np.linalg.inv(P) + Lam)  # (P^-1 + H' R^-1 H)^-1
+    x_new = x + (Pi @ b[..., None])[..., 0]  # x + K y with K y = Pi H' R^-1 y
+    I_KH = np.eye(n) - Pi @ Lam  # K H = Pi H' R^-1 H
+    P_new = I_KH @ P @ np.swapaxes(I_KH, -1, -2) + Pi @ Lam @ np.swapaxes(Pi, -1, -2)  # Joseph; K R K' = Pi Lam Pi'
+    nis = c - np.einsum("ni,ni->n", b, (Pi @ b[..., None])[..., 0])  # y' S^-1 y by Woodbury
+    used = onehot.any(axis=1)
+    return (np.where(used[:, None], x_new, x), np.where(used[:, None, None], P_new, P), np.where(used, nis, 0.0))

@@ -22,7 +22,7 @@ import numpy as np
 from robocup_env.field import Field
 from robocup_env.geometry import wrap_angle
 
-from .bank import bank_predict, bank_update, cap_covariance, symmetrize
+from .bank import bank_predict, bank_update_grouped, cap_covariance, symmetrize
 from .percepts import Percepts
 
 __all__ = ["SelfLocalizer", "LocalizerParams", "pose_from_landmarks", "batch_range_bearing"]
@@ -140,43 +140,51 @@ class SelfLocalizer:
 
     # ------------------------------------------------------------------ update
     def associate(self, pc: Percepts):
-        """Map landmark per detection (N, S) (-1 where none), residuals, H, R and d^2."""
-        seen, z, R = pc.lm_seen, pc.lm_z, pc.lm_R
-        ids = pc.lm_id.copy()
-        need = seen & (ids < 0)
+        """Flat association of this frame's landmark detections.
+
+        Returns (owner, landmark, y, H, r, d2): per detection the observing robot, the map
+        landmark (by id, or by Mahalanobis gating among landmarks of its type), residual
+        (2,), Jacobian (2, 3), range/bearing variances (2,) and Mahalanobis distance^2.
+        """
+        oi, sj = np.nonzero(pc.lm_seen)
+        z = pc.lm_z[oi, sj]
+        r = np.stack([pc.lm_R[oi, sj, 0, 0], pc.lm_R[oi, sj, 1, 1]], axis=1)
+        ids = pc.lm_id[oi, sj].copy()
+        need = ids < 0
         if need.any():
+            q = np.flatnonzero(need)
             L = len(self.lm_xy)
-            pts = np.broadcast_to(self.lm_xy, (self.n, L, 2))
-            zh, Hl = batch_range_bearing(self.x, pts)  # (N, L, 2), (N, L, 2, 3)
-            Sl = Hl @ self.P[:, None] @ np.swapaxes(Hl, -1, -2)  # (N, L, 2, 2)
-            y = z[:, :, None, :] - zh[:, None, :, :]  # (N, S, L, 2)
-            y[..., 1] = wrap_angle(y[..., 1])
-            d2 = _mahalanobis2(y, Sl[:, None] + R[:, :, None])
-            d2 = np.where(pc.lm_type[:, :, None] == self.lm_type[None, None, :], d2, np.inf)
-            best = np.argmin(d2, axis=2)
-            ids = np.where(need, best, ids)
-        ids_c = np.where(seen, ids, 0)
-        zh, H = batch_range_bearing(self.x, self.lm_xy[ids_c])
+            zh, Hl = batch_range_bearing(self.x[oi[q]], np.broadcast_to(self.lm_xy, (len(q), L, 2)))
+            Sl = Hl @ self.P[oi[q], None] @ np.swapaxes(Hl, -1, -2)
+            Sl[..., 0, 0] += r[q, None, 0]
+            Sl[..., 1, 1] += r[q, None, 1]
+            yl = z[q, None, :] - zh
+            yl[..., 1] = wrap_angle(yl[..., 1])
+            d2l = np.where(pc.lm_type[oi[q], sj[q]][:, None] == self.lm_type[None, :], _mahalanobis2(yl, Sl), np.inf)
+            ids[q] = np.argmin(d2l, axis=1)
+        zh, H = batch_range_bearing(self.x[oi], self.lm_xy[ids][:, None, :])
+        zh, H = zh[:, 0], H[:, 0]
         y = z - zh
-        y[..., 1] = wrap_angle(y[..., 1])
-        S = H @ self.P[:, None] @ np.swapaxes(H, -1, -2) + R
-        d2 = np.where(seen, _mahalanobis2(y, S), np.inf)
-        return ids, y, H, R, d2
+        y[:, 1] = wrap_angle(y[:, 1])
+        S = H @ self.P[oi] @ np.swapaxes(H, -1, -2)
+        S[:, 0, 0] += r[:, 0]
+        S[:, 1, 1] += r[:, 1]
+        return oi, ids, y, H, r, _mahalanobis2(y, S)
 
     def update(self, pc: Percepts) -> None:
         """Joint update with the gated landmark detections of this frame; kidnap check."""
         p = self.params
-        seen = pc.lm_seen
         self.reinitialised[:] = False
-        if seen.shape[1] == 0:
+        if pc.lm_seen.shape[1] == 0:
             return
-        ids, y, H, R, d2 = self.associate(pc)
-        ok = seen & (d2 < p.gate)
-        self._track_consistency(seen, ok)
-        lost = self._lost()
-        for i in np.flatnonzero(lost & (seen.sum(axis=1) >= 2)):
-            pose = pose_from_landmarks(pc.lm_z[i][seen[i]], pc.lm_R[i][seen[i]], pc.lm_id[i][seen[i]],
-                                       pc.lm_type[i][seen[i]], self.field, self.x[i])
+        oi, ids, y, H, r, d2 = self.associate(pc)
+        ok = d2 < p.gate
+        seen_n = np.bincount(oi, minlength=self.n)
+        self._track_consistency(seen_n, np.bincount(oi[~ok], minlength=self.n))
+        for i in np.flatnonzero(self._lost() & (seen_n >= 2)):
+            s = pc.lm_seen[i]
+            pose = pose_from_landmarks(pc.lm_z[i][s], pc.lm_R[i][s], pc.lm_id[i][s], pc.lm_type[i][s], self.field,
+                                       self.x[i])
             if pose is not None:
                 self.x[i] = pose
                 self.P[i] = np.diag(np.square(p.reinit_sigma))
@@ -184,35 +192,19 @@ class SelfLocalizer:
                 self._hist_bad[i] = 0
                 self.reinitialised[i] = True
         if self.reinitialised.any():
-            ids, y, H, R, d2 = self.associate(pc)
-            ok = seen & (d2 < p.gate)
-        self.used = ok.sum(axis=1)
-        M = int(self.used.max())
-        self.nis = np.zeros(self.n)
-        if M == 0:
-            return
-        order = np.argsort(~ok, axis=1, kind="stable")[:, :M]  # accepted first
-        take = np.take_along_axis(ok, order, axis=1)  # (N, M)
-        yy = np.take_along_axis(y, order[..., None], axis=1) * take[..., None]
-        HH = np.take_along_axis(H, order[..., None, None], axis=1) * take[..., None, None]
-        RR = np.take_along_axis(R, order[..., None, None], axis=1)
-        RR = np.where(take[..., None, None], RR, np.eye(2))
-        Ystack = yy.reshape(self.n, 2 * M)
-        Hstack = HH.reshape(self.n, 2 * M, 3)
-        Rstack = np.zeros((self.n, 2 * M, 2 * M))
-        for k in range(M):
-            Rstack[:, 2 * k:2 * k + 2, 2 * k:2 * k + 2] = RR[:, k]
-        has = self.used > 0
-        x, P, nis = bank_update(self.x, self.P, Ystack, Hstack, Rstack, has)
+            oi, ids, y, H, r, d2 = self.associate(pc)
+            ok = d2 < p.gate
+        self.used = np.bincount(oi[ok], minlength=self.n)
+        x, P, nis = bank_update_grouped(self.x, self.P, oi[ok], y[ok], H[ok], r[ok])
         x[:, 2] = wrap_angle(x[:, 2])
         self.x, self.P, self.nis = x, symmetrize(P), nis
-        self.age[has] = 0.0
+        self.age[self.used > 0] = 0.0
 
-    def _track_consistency(self, seen: np.ndarray, ok: np.ndarray) -> None:
-        self._hist_seen = np.roll(self._hist_seen, 1, axis=1)
-        self._hist_bad = np.roll(self._hist_bad, 1, axis=1)
-        self._hist_seen[:, 0] = seen.sum(axis=1)
-        self._hist_bad[:, 0] = (seen & ~ok).sum(axis=1)
+    def _track_consistency(self, seen: np.ndarray, bad: np.ndarray) -> None:
+        """Record this frame's (N,) counts of landmark detections and of gated-out ones."""
+        self._k = (getattr(self, "_k", -1) + 1) % self.params.lost_window
+        self._hist_seen[:, self._k] = seen
+        self._hist_bad[:, self._k] = bad
 
     def _lost(self) -> np.ndarray:
         p = self.params

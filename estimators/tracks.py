@@ -137,9 +137,15 @@ class TrackBank:
         ok &= (ti < 0) | (di < 0) | (ti == di)
         cost = np.where(ok, d2, np.inf)
         det_track = np.full((N, S), -1)
-        for i in np.flatnonzero(ok.any(axis=(1, 2))):
-            rows = np.flatnonzero(ok[i].any(axis=1))
-            cols = np.flatnonzero(ok[i].any(axis=0))
+        # without conflicts (every gated track has one gated detection and vice versa) the
+        # Hungarian assignment is the set of gated pairs itself: only solve where they compete
+        per_track, per_det = ok.sum(axis=2), ok.sum(axis=1)
+        simple = (per_track <= 1).all(axis=1) & (per_det <= 1).all(axis=1)
+        oi, ki, sj = np.nonzero(ok & simple[:, None, None])
+        det_track[oi, sj] = ki
+        for i in np.flatnonzero(~simple):
+            rows = np.flatnonzero(per_track[i])
+            cols = np.flatnonzero(per_det[i])
             sub = cost[i][np.ix_(rows, cols)]
             r, c = linear_sum_assignment(np.where(np.isfinite(sub), sub, 1e9))
             good = np.isfinite(sub[r, c])

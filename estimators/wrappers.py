@@ -9,9 +9,8 @@ gives the structured :class:`~estimators.belief.Belief`. Estimators clear themse
 
 from __future__ import annotations
 
-from typing import Any
-
 import time as _time
+from typing import Any
 
 import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper

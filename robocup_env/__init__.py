@@ -11,8 +11,18 @@ from __future__ import annotations
 
 from typing import Any
 
-from .config import (FIELD_PRESETS, BallConfig, CameraConfig, FieldConfig, GlobalEyeConfig, NoiseConfig,
-                     RobotConfig, RoboCupConfig, RulesConfig, make_config)
+from .config import (
+    FIELD_PRESETS,
+    BallConfig,
+    CameraConfig,
+    FieldConfig,
+    GlobalEyeConfig,
+    NoiseConfig,
+    RoboCupConfig,
+    RobotConfig,
+    RulesConfig,
+    make_config,
+)
 from .env import RoboCupEnv
 from .field import LANDMARK_TYPES, Field, Landmark
 from .geometry import wrap_angle

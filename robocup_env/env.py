@@ -210,7 +210,6 @@ class RoboCupEnv(ParallelEnv, EzPickle):
             raise RuntimeError("step() called after the episode ended (or before reset()); call reset() first")
         act = self._validate_actions(actions)
         cfg = self.config
-        n = len(self.possible_agents)
         walk = self._walk_command(act)
         walking = np.any(walk != 0.0, axis=1)
         kick = self._kick_velocity(act[:, 3])

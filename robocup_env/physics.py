@@ -14,7 +14,6 @@ episodes and the same commands give bit-identical trajectories.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

@@ -4,10 +4,9 @@ os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 
 import pytest  # noqa: E402
+from helpers import EXACT_CAMERA, NO_MOTION_NOISE  # noqa: E402
 
 import robocup_env  # noqa: E402
-
-from helpers import EXACT_CAMERA, NO_MOTION_NOISE  # noqa: E402
 
 
 @pytest.fixture

@@ -92,3 +92,28 @@ def test_cap_covariance_keeps_correlation():
     assert C[0, 0, 0] == pytest.approx(4.0) and C[0, 1, 1] == pytest.approx(1.0)
     corr = lambda M: M[0, 0, 1] / np.sqrt(M[0, 0, 0] * M[0, 1, 1])  # noqa: E731
     assert corr(C) == pytest.approx(corr(P))
+
+
+def test_grouped_update_equals_stacked_joseph_update():
+    from estimators.bank import bank_update_grouped
+    rng = np.random.default_rng(5)
+    N, n = 7, 3
+    x = rng.normal(size=(N, n))
+    A = rng.normal(size=(N, n, n))
+    P = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(n)
+    owner = np.sort(rng.integers(1, N, 15))  # filter 0 gets nothing and must stay unchanged
+    H = rng.normal(size=(15, 2, n))
+    y = rng.normal(size=(15, 2))
+    r = rng.uniform(0.01, 1.0, (15, 2))
+    x1, P1, nis1 = bank_update_grouped(x, P, owner, y, H, r)
+    assert np.array_equal(x1[0], x[0]) and np.array_equal(P1[0], P[0]) and nis1[0] == 0
+    for i in range(1, N):
+        k = owner == i
+        if not k.any():
+            assert np.array_equal(x1[i], x[i])
+            continue
+        x2, P2, nis2 = bank_update(x[i:i + 1], P[i:i + 1], y[k].reshape(1, -1), H[k].reshape(1, -1, n),
+                                   np.diag(r[k].ravel())[None])
+        np.testing.assert_allclose(x1[i], x2[0], atol=1e-9)
+        np.testing.assert_allclose(P1[i], P2[0], atol=1e-9)
+        assert nis1[i] == pytest.approx(nis2[0], rel=1e-9)

@@ -199,3 +199,51 @@ def test_ekf_beats_mean_fusion_for_ball_and_other_robots():
     ekf, mean = res["EKFBelief"], res["MeanFusionBelief"]
     assert ekf[0] < 0.6 * mean[0], res  # ball RMSE (m)
     assert ekf[1] < 0.9 * mean[1], res  # GOSPA of the other robots (m^2)
+
+
+def test_track_assignment_resolves_competing_detections_like_hungarian():
+    from estimators.tracks import TrackBank
+    bank = TrackBank(1, 4, np.array([1]))
+    bank.alive[0, :2] = True
+    bank.mean[0, 0], bank.mean[0, 1] = (0.0, 0.0), (0.6, 0.0)
+    bank.cov[0, :2] = np.eye(2) * 0.04
+    bank.team[0, :2] = -1
+    pts = np.array([[[0.45, 0.0], [0.05, 0.0]]])  # both gate with both tracks: greedy would swap
+    C = np.tile(np.eye(2) * 0.04, (1, 2, 1, 1))
+    bank.update(np.ones((1, 2), bool), pts, C, -np.ones((1, 2), int), -np.ones((1, 2), int), np.zeros((1, 4), bool))
+    assert bank.mean[0, 0, 0] < 0.1 and bank.mean[0, 1, 0] > 0.45  # each track took its own detection
+
+
+def test_mean_fusion_has_no_ball_when_no_teammate_sees_it():
+    env = MeanFusionBelief(robocup_env.parallel_env(team_size=1, ghost_ball_rate=0.0, **{"camera.detection_prob_far": 1.0,
+                                                                                       "camera.detection_prob_near": 1.0}))
+    env.reset(seed=0, options={"poses": {"blue_0": (0.0, 0.0, 0.0), "red_0": (-3.5, 2.5, 0.0)}, "ball": (1.5, 0.3)})
+    b = env.belief("blue_0").ball
+    assert b is not None and np.hypot(*(b.mean[:2] - (1.5, 0.3))) < 0.3
+    env.reset(seed=0, options={"poses": {"blue_0": (0.0, 0.0, 0.0), "red_0": (-3.5, 2.5, 0.0)}, "ball": (-1.5, 0.3)})
+    assert env.belief("blue_0").ball is None  # behind the robot: nothing, not a remembered estimate
+    env.step({a: STILL for a in env.agents})
+    assert env.belief("blue_0").ball is None
+
+
+def test_unseen_ball_and_robot_tracks_are_dropped_not_overflowing():
+    env = EKFBelief(robocup_env.parallel_env(team_size=1, ghost_ball_rate=0.0, ghost_robot_rate=0.0))
+    env.reset(seed=0, options={"poses": {"blue_0": (0.0, 0.0, 0.0), "red_0": (2.0, 0.3, math.pi)}, "ball": (1.0, -0.2)})
+    for _ in range(5):
+        env.step({a: STILL for a in env.agents})
+    b = env.belief("blue_0")
+    assert b.ball is not None and len(b.opponents) == 1
+    # turn away: both are now unseen; their uncertainty grows, is capped, and they are dropped
+    for _ in range(100):
+        env.step({"blue_0": np.array([0, 0, 1.0, -1], np.float32), "red_0": STILL})
+        if env.belief("blue_0").ball is None:
+            break
+    assert env.belief("blue_0").ball is None
+    seen_at = 0
+    for k in range(100):
+        _, _, _, _, infos = env.step({"blue_0": STILL, "red_0": STILL})
+        if infos["blue_0"]["camera"].of_kind("robot"):
+            seen_at = k
+    assert 100 - seen_at > 70, "the robot should face away from red_0 by now"
+    assert np.isfinite(env.tracks.cov).all() and env.tracks.cov[..., 0, 0].max() <= 4.0 ** 2 + 1e-9
+    assert env.belief("blue_0").opponents == []  # unseen for longer than max_age: dropped

@@ -3,7 +3,16 @@ import pytest
 from scipy.linalg import expm
 from scipy.stats import chi2
 
-from estimators.examples import RLCParams, WheelParams, discretize, rlc_continuous, run_rlc, run_wheel, wheel_jacobian, wheel_step
+from estimators.examples import (
+    RLCParams,
+    WheelParams,
+    discretize,
+    rlc_continuous,
+    run_rlc,
+    run_wheel,
+    wheel_jacobian,
+    wheel_step,
+)
 
 
 def test_exact_discretisation_matches_fine_euler_integration():

@@ -93,7 +93,7 @@ def test_pickle_rebuilds_own_state():
 def test_truncation_at_max_cycles_then_step_raises():
     env = robocup_env.parallel_env(team_size=1, max_cycles=3)
     env.reset(seed=0)
-    for k in range(3):
+    for _ in range(3):
         _, _, term, trunc, _ = env.step({a: np.zeros(4, np.float32) for a in env.agents})
     assert all(trunc.values()) and not any(term.values()) and env.agents == []
     with pytest.raises(RuntimeError, match="after the episode ended"):

@@ -55,5 +55,6 @@ def test_overrides_in_every_form():
     c = make_config(team_size=5, fov=1.0, field="spl2012", camera={"ball_range": 4.0}, **{"rules.end_on_goal": True})
     assert (c.team_size, c.camera.fov, c.field.name, c.camera.ball_range, c.rules.end_on_goal) == (
         5, 1.0, "spl2012", 4.0, True)
-    with pytest.raises(Exception):
+    import dataclasses
+    with pytest.raises(dataclasses.FrozenInstanceError):
         c.team_size = 3  # frozen
