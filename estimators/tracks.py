@@ -41,7 +41,7 @@ class TrackerParams:
     max_misses: int = 5
     max_age: float = 6.0
     max_sigma: float = 4.0
-    name_distance: float = 1.5
+    name_distance: float = float("inf")  # m; a free teammate name goes to the nearest new track
 
     def __post_init__(self) -> None:
         if not 1 <= self.confirm_hits <= self.confirm_window <= 8:
