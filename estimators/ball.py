@@ -40,8 +40,8 @@ class BallParams:
     stopped_sigma: float = 0.02  # m/s velocity noise per step of a stopped ball
     stopped_position_sigma: float = 0.01  # m per step: a resting ball may be nudged
     gate: float = 13.8
-    confirm_speed: float = 1.0  # m/s a ball may move between two confirming detections
-    confirm_time: float = 1.0
+    confirm_speed: float = 4.0  # m/s a ball may move between two confirming detections (a kick: 3)
+    confirm_time: float = 0.3  # s between the two confirming detections
     init_speed_sigma: float = 1.0
     max_age: float = 2.0  # s unseen before the track is dropped (an unseen ball is soon moved)
     confirm_gate: float = 9.21  # chi-square 2 dof, 99 %
@@ -218,13 +218,21 @@ class BallTracker:
         near = _mahalanobis2(cand - self._cand, Sc) < p.confirm_gate
         confirm = free & near & fresh
         for i in np.flatnonzero(confirm):
-            # a new ball starts at rest with an uncertain velocity (two noisy positions 0.1 s
-            # apart would give a worse velocity than the next few updates will)
-            self.x[i] = (cand[i, 0], cand[i, 1], 0.0, 0.0)
+            # the two detections give position and velocity: v = (p2 - p1) / dt with
+            # Cov(v) = (C1 + C2) / dt^2 and Cov(p2, v) = C2 / dt; when that velocity is
+            # vaguer than init_speed_sigma the ball starts at rest with that sigma instead
+            span = max(time - self._cand_t[i], 1e-3)
+            Cv = (candC[i] + self._cand_C[i]) / span ** 2
             self.P[i] = np.zeros((4, 4))
             self.P[i, :2, :2] = candC[i]
-            self.P[i, 2:, 2:] = np.eye(2) * p.init_speed_sigma ** 2
-            self.misses[i] = 0
+            if np.max(np.diag(Cv)) <= p.init_speed_sigma ** 2:
+                v = (cand[i] - self._cand[i]) / span
+                self.x[i] = (cand[i, 0], cand[i, 1], v[0], v[1])
+                self.P[i, :2, 2:] = self.P[i, 2:, :2] = candC[i] / span
+                self.P[i, 2:, 2:] = Cv
+            else:
+                self.x[i] = (cand[i, 0], cand[i, 1], 0.0, 0.0)
+                self.P[i, 2:, 2:] = np.eye(2) * p.init_speed_sigma ** 2
             self.exists[i] = True
             self.age[i] = 0.0
             self.updated[i] = True

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from robocup_env.camera import range_sigma
 from robocup_env.geometry import wrap_angle
 
 from .ball import BallParams, BallTracker, batch_detection_to_field
@@ -64,7 +65,9 @@ class EKFBelief(BeliefWrapper):
         self._layout = base.layout
         self._field = base.field
         n = len(self.possible_agents)
-        self.localizer = SelfLocalizer(self._field, n, self.localizer_params)
+        cam = cfg.camera
+        self.localizer = SelfLocalizer(self._field, n, self.localizer_params,
+                                       range_variance=lambda r: range_sigma(r, cam.height, cam.radial_angle_sigma) ** 2)
         self.balls = BallTracker(n, self.ball_params)
         self._team = np.array([1] * cfg.team_size + [-1] * cfg.team_size)
         self.tracks = TrackBank(n, cfg.max_robot_detections + 4, self._team, self.tracker_params)
@@ -102,6 +105,8 @@ class EKFBelief(BeliefWrapper):
             self.localizer.predict(pc.odometry, dt)
             self.balls.predict(dt, contact=self._ball_contact(), kick=self._own_kicks())
             self.tracks.predict(dt)
+        if first.get("ball_out") and not restarted:
+            self._ball_put_back()
         if pc.mode == "camera":
             self.localizer.update(pc)
             self.balls.update(pc.ball_seen, pc.ball_z, pc.ball_R, self.localizer.x, self.localizer.P, pc.time,
@@ -112,6 +117,21 @@ class EKFBelief(BeliefWrapper):
         return self._beliefs(pc.time)
 
     # ------------------------------------------------------------------ updates
+    def _ball_put_back(self) -> None:
+        """The referee put the ball back on the line it crossed, at rest (``infos["ball_out"]``):
+        every robot moves its estimate onto the nearest outer line and stops it."""
+        fc = self.config.field
+        hl, hw = fc.half_length, fc.half_width
+        b = self.balls
+        for i in np.flatnonzero(b.exists):
+            x, y = b.x[i, :2]
+            if hw - abs(y) < hl - abs(x):
+                x, y = np.clip(x, -hl, hl), np.sign(y) * hw
+            else:
+                x, y = np.sign(x) * hl, np.clip(y, -hw, hw)
+            b.x[i] = (x, y, 0.0, 0.0)
+            b.P[i] = np.diag([b.P[i, 0, 0] + 0.01, b.P[i, 1, 1] + 0.01, 1e-4, 1e-4])
+
     def step(self, actions):
         self._last_actions = actions
         return super().step(actions)

@@ -43,7 +43,7 @@ class LocalizerParams:
 
     odometry_translation: float = 0.2
     odometry_rotation: float = 0.3
-    process_floor: tuple[float, float, float] = (0.002, 0.002, 0.002)
+    process_floor: tuple[float, float, float] = (1e-4, 1e-4, 1e-4)
     gate: float = 13.8
     lost_window: int = 10
     lost_min_seen: int = 4
@@ -89,8 +89,11 @@ class SelfLocalizer:
         params: tuning.
     """
 
-    def __init__(self, field: Field, n: int, params: LocalizerParams | None = None) -> None:
+    def __init__(self, field: Field, n: int, params: LocalizerParams | None = None, range_variance=None) -> None:
         self.field = field
+        #: optional callable: range variance (m^2) of a detection at a given true range; when
+        #: set, R is evaluated at the predicted range instead of the measured one
+        self.range_variance = range_variance
         self.n = n
         self.params = params or LocalizerParams()
         self.lm_xy = field.landmark_xy
@@ -164,6 +167,9 @@ class SelfLocalizer:
             ids[q] = np.argmin(d2l, axis=1)
         zh, H = batch_range_bearing(self.x[oi], self.lm_xy[ids][:, None, :])
         zh, H = zh[:, 0], H[:, 0]
+        if self.range_variance is not None:
+            r = r.copy()
+            r[:, 0] = self.range_variance(zh[:, 0])
         y = z - zh
         y[:, 1] = wrap_angle(y[:, 1])
         S = H @ self.P[oi] @ np.swapaxes(H, -1, -2)

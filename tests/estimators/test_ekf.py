@@ -39,23 +39,26 @@ def test_belief_vector_encodes_the_belief():
         env.belief("blue_7")
 
 
-def _nees_runs(runs=50, steps=60):
-    """Self-pose and ball NEES at one time over independent runs of a fixed scenario."""
-    n_self, n_ball = [], []
+def _nees_runs(runs=50, checkpoints=(20, 40, 60, 80, 100), ball_at=60):
+    """Self-pose NEES at several times and ball NEES at one, over independent runs of a fixed scene."""
+    n_self = np.zeros((runs, len(checkpoints)))
+    n_ball = []
     for seed in range(runs):
         env = EKFBelief(robocup_env.parallel_env(team_size=1, ghost_ball_rate=0.0))
         env.reset(seed=seed, options={"poses": {"blue_0": (-1.0, 0.3, 0.2), "red_0": (3.5, 2.5, 0.0)},
                                       "ball": (0.5, 0.5, 0.4, 0.1)})
-        for _ in range(steps):
+        for k in range(1, max(checkpoints) + 1):
             env.step({"blue_0": np.array([0.6, 0.0, 0.0, -1], np.float32), "red_0": STILL})
-        b, t = env.belief("blue_0"), env.unwrapped.truth()
-        e = b.self_pose.mean - t.poses[0]
-        e[2] = wrap_angle(e[2])
-        n_self.append(e @ np.linalg.solve(b.self_pose.cov, e))
-        assert b.ball is not None
-        eb = b.ball.mean[:2] - t.ball[:2]
-        n_ball.append(eb @ np.linalg.solve(b.ball.cov[:2, :2], eb))
-    return np.array(n_self), np.array(n_ball)
+            b, t = env.belief("blue_0"), env.unwrapped.truth()
+            if k in checkpoints:
+                e = b.self_pose.mean - t.poses[0]
+                e[2] = wrap_angle(e[2])
+                n_self[seed, checkpoints.index(k)] = e @ np.linalg.solve(b.self_pose.cov, e)
+            if k == ball_at:
+                assert b.ball is not None
+                eb = b.ball.mean[:2] - t.ball[:2]
+                n_ball.append(eb @ np.linalg.solve(b.ball.cov[:2, :2], eb))
+    return n_self, np.array(n_ball)
 
 
 @pytest.mark.slow
@@ -63,7 +66,8 @@ def test_nees_of_self_pose_and_ball_inside_95_percent_bounds():
     n_self, n_ball = _nees_runs()
     M = len(n_self)
     lo, hi = chi2.ppf([0.025, 0.975], 3 * M) / M
-    assert lo <= n_self.mean() <= hi, (n_self.mean(), lo, hi)
+    for anees in n_self.mean(axis=0):  # at 2, 4, 6, 8 and 10 s
+        assert lo <= anees <= hi, (n_self.mean(axis=0), lo, hi)
     lo, hi = chi2.ppf([0.025, 0.975], 2 * M) / M
     assert lo <= n_ball.mean() <= hi, (n_ball.mean(), lo, hi)
 
