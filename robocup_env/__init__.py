@@ -23,9 +23,9 @@ from .config import (
     RulesConfig,
     make_config,
 )
-from .env import RoboCupEnv
 from .field import LANDMARK_TYPES, Field, Landmark
 from .geometry import wrap_angle
+from .match import RoboCupEnv
 from .physics import WorldState
 from .spaces import ObservationLayout
 from .types import CameraFrame, Detection

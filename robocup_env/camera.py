@@ -42,8 +42,8 @@ def range_sigma(distance: np.ndarray | float, height: float, angle_sigma: float)
 
     B-Human's camera-geometry model: h / tan(atan(h / d) - angle_sigma) - d.
     """
-    d = np.maximum(np.asarray(distance, dtype=np.float64), 1e-3)
-    d = np.minimum(d, 0.95 * height / math.tan(angle_sigma)) if angle_sigma > 0 else d
+    far = 0.95 * height / math.tan(angle_sigma) if angle_sigma > 0 else np.inf
+    d = np.clip(distance, 1e-3, far)
     return height / np.tan(np.arctan(height / d) - angle_sigma) - d
 
 
@@ -57,12 +57,12 @@ def head_yaws(config: RoboCupConfig, time: float, n: int) -> np.ndarray:
 
 
 def measure_odometry(config: RoboCupConfig, prev: np.ndarray, now: np.ndarray,
-                     rng: np.random.Generator) -> np.ndarray:
+                     noise: np.ndarray) -> np.ndarray:
     """Noisy odometry (n, 3) between two pose arrays (n, 3), in each previous robot frame.
 
     The forward component is shortened by ``noise.odometry_forward_bias``; noise has
     standard deviation ``odometry_translation * |translation|`` per axis and
-    ``odometry_rotation * |rotation|``.
+    ``odometry_rotation * |rotation|``; ``noise`` (n, 3) are the standard normal draws.
     """
     nc = config.noise
     d = now[:, :2] - prev[:, :2]
@@ -71,7 +71,7 @@ def measure_odometry(config: RoboCupConfig, prev: np.ndarray, now: np.ndarray,
     dy = -s * d[:, 0] + c * d[:, 1]
     dth = wrap_angle(now[:, 2] - prev[:, 2])
     trans = np.hypot(dx, dy)
-    z = rng.standard_normal((len(prev), 3))
+    z = noise
     return np.stack([
         dx * (1.0 - nc.odometry_forward_bias) + nc.odometry_translation * trans * z[:, 0],
         dy + nc.odometry_translation * trans * z[:, 1],
@@ -184,41 +184,51 @@ class Sensors:
         b_meas = wrap_angle(bearing[obs_i, tgt_j] + sb[obs_i] * z[:, 1])
 
         # ghosts: per observer up to _GHOSTS balls then _GHOSTS robots, uniform in the cone
+        # (drawn every frame, so the random stream does not depend on what was seen)
         g = rng.random((n, 2 * _GHOSTS, 4))
-        g_seen = g[..., 0] < self._ghost_rate
-        gi, gk = np.nonzero(g_seen)
-        gg = g[gi, gk]
-        g_r = self._ghost_min[gk] + (self._ghost_max[gk] - self._ghost_min[gk]) * gg[:, 1]
-        g_b = wrap_angle(heads[gi] + (gg[:, 2] - 0.5) * cam.fov)
-        g_is_robot = gk >= _GHOSTS
-        g_team = np.where(gg[:, 3] < 0.5, 1.0, -1.0) * self._team_factor * g_is_robot
+        gi, gk = np.nonzero(g[..., 0] < self._ghost_rate)
+        if len(gi):
+            gg = g[gi, gk]
+            g_r = self._ghost_min[gk] + (self._ghost_max[gk] - self._ghost_min[gk]) * gg[:, 1]
+            g_b = wrap_angle(heads[gi] + (gg[:, 2] - 0.5) * cam.fov)
+            g_is_robot = gk >= _GHOSTS
+            g_team = np.where(gg[:, 3] < 0.5, 1.0, -1.0) * self._team_factor * g_is_robot
+            section = np.concatenate([self._section[tgt_j], g_is_robot.astype(np.int64)])
+            who = np.concatenate([obs_i, gi])
+            rng_all = np.concatenate([r_meas, g_r])
+            bear_all = np.concatenate([b_meas, g_b])
+            team_all = np.concatenate([self._team_rel_t[obs_i, tgt_j], g_team])
+            zeros = np.zeros(len(gi))
+            ident_all = np.concatenate([self._ident_t[tgt_j], zeros])
+            type_all = np.concatenate([self._type_t[tgt_j], zeros])
+        else:
+            section, who, rng_all, bear_all = self._section[tgt_j], obs_i, r_meas, b_meas
+            team_all, ident_all, type_all = self._team_rel_t[obs_i, tgt_j], self._ident_t[tgt_j], self._type_t[tgt_j]
 
         # one row per detection: observer, section, and the slot fields
-        section = np.concatenate([self._section[tgt_j], g_is_robot.astype(np.int64)])
-        who = np.concatenate([obs_i, gi])
-        rng_all = np.concatenate([r_meas, g_r])
         rows = np.empty((len(who), 8))
         rows[:, 0] = 1.0
         rows[:, 1] = rng_all
-        rows[:, 2] = np.concatenate([b_meas, g_b])
+        rows[:, 2] = bear_all
         rows[:, 3] = range_sigma(rng_all, cam.height, cam.radial_angle_sigma) ** 2
         rows[:, 4] = sb[who] ** 2
-        rows[:, 5] = np.concatenate([self._team_rel_t[obs_i, tgt_j], g_team])
-        rows[:, 6] = np.concatenate([self._ident_t[tgt_j], np.zeros(len(gi))])
-        rows[:, 7] = np.concatenate([self._type_t[tgt_j], np.zeros(len(gi))])
+        rows[:, 5] = team_all
+        rows[:, 6] = ident_all
+        rows[:, 7] = type_all
         # order by observer, section, range; rank within each (observer, section) group
         order = np.lexsort((rng_all, section, who))
         group = (who * 3 + section)[order]
         first = np.ones(len(group), dtype=bool)
         first[1:] = group[1:] != group[:-1]
-        starts = np.flatnonzero(first)
-        rank = np.arange(len(group)) - np.repeat(starts, np.diff(np.append(starts, len(group))))
+        idx = np.arange(len(group))
+        rank = idx - np.maximum.accumulate(np.where(first, idx, 0))  # position within its group
         sec = section[order]
         fits = rank < self._section_slots[sec]
         slot = self._section_start[sec] + rank
         slots = obs[:, len(HEADER):].reshape(n, -1, SLOT_WIDTH)
         slots[who[order][fits], slot[fits]] = rows[order][fits]
-        np.clip(obs, self.layout.low, self.layout.high, out=obs)
+        # every value lies inside the layout's bounds by construction (bearings wrapped,
+        # ranges and variances unbounded above), so no clipping is needed
 
     # ------------------------------------------------------------------ global eye
     def _global_eye(self, obs, poses, ball, rng) -> None:

@@ -19,7 +19,7 @@ from .config import RoboCupConfig
 from .field import Field
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .env import RoboCupEnv
+    from .match import RoboCupEnv
 
 try:
     os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")

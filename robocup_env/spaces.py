@@ -49,8 +49,8 @@ GLOBAL_SLOT_FIELDS = ("seen", "x", "y", "theta", "var_x", "var_y", "var_theta", 
 SLOT_WIDTH = 8
 _KINDS = ("ball", "robot", "landmark")
 
-#: bounds of every slot field (camera mode), used for the Box and enforced by clipping
-_CAMERA_BOUNDS = [(0, 1), (0, 50), (-math.pi, math.pi), (0, 1e3), (0, 10), (-1, 1), (0, 64), (0, 8)]
+#: bounds of every slot field (camera mode); the sensor produces values inside them by construction
+_CAMERA_BOUNDS = [(0, 1), (0, np.inf), (-math.pi, math.pi), (0, np.inf), (0, np.inf), (-1, 1), (0, 64), (0, 8)]
 
 
 class ObservationLayout:
@@ -95,8 +95,7 @@ class ObservationLayout:
         if self.mode == "camera":
             bounds = _CAMERA_BOUNDS
         else:
-            hx, hy = fc.carpet_half_length + 5, fc.carpet_half_width + 5
-            bounds = [(0, 1), (-hx, hx), (-hy, hy), (-math.pi, math.pi), (0, 1e3), (0, 1e3), (0, 10), (0, 64)]
+            bounds = [(0, 1), (-np.inf, np.inf), (-np.inf, np.inf), (-math.pi, math.pi), (0, np.inf), (0, np.inf), (0, np.inf), (0, 64)]
         slot_low = np.array([b[0] for b in bounds], dtype=np.float64)
         slot_high = np.array([b[1] for b in bounds], dtype=np.float64)
         self.low = np.concatenate([head_low, np.tile(slot_low, self.n_slots)])

@@ -210,9 +210,10 @@ class RoboCupEnv(ParallelEnv, EzPickle):
             raise RuntimeError("step() called after the episode ended (or before reset()); call reset() first")
         act = self._validate_actions(actions)
         cfg = self.config
-        walk = self._walk_command(act)
+        z = self._rng_motion.standard_normal((len(self.possible_agents), 7))  # walk 3, kick 1, odometry 3
+        walk = self._walk_command(act, z[:, :3])
         walking = np.any(walk != 0.0, axis=1)
-        kick = self._kick_velocity(act[:, 3])
+        kick = self._kick_velocity(act[:, 3], z[:, 3])
         prev_poses = self._poses
         prev_ball_x = float(self._state.ball[0])
         self.world.step(walk, kick)
@@ -220,7 +221,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self._cycles += 1
         poses, _, ball = self.world.snapshot()
         decision = self.referee.judge(ball)
-        odom = measure_odometry(cfg, prev_poses, poses, self._rng_motion)
+        odom = measure_odometry(cfg, prev_poses, poses, z[:, 4:7])
         ball_dx = float(ball[0]) - prev_ball_x
         kickoff = False
         if decision.goal is not None:
@@ -274,21 +275,19 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         np.clip(out, -1.0, 1.0, out=out)  # documented: out-of-range components are clipped
         return out
 
-    def _walk_command(self, act: np.ndarray) -> np.ndarray:
+    def _walk_command(self, act: np.ndarray, z: np.ndarray) -> np.ndarray:
         rc, nc = self.config.robot, self.config.noise
         cmd = np.empty((len(act), 3))
         cmd[:, 0] = np.where(act[:, 0] >= 0, act[:, 0] * rc.max_forward, act[:, 0] * rc.max_backward)
         cmd[:, 1] = act[:, 1] * rc.max_sideways
         cmd[:, 2] = act[:, 2] * rc.max_turn
         moving = np.any(cmd != 0.0, axis=1, keepdims=True)
-        z = self._rng_motion.standard_normal(cmd.shape)
         sig = np.array([nc.motion_sigma_xy, nc.motion_sigma_xy, nc.motion_sigma_theta])
         cmd = cmd + moving * sig * z
         return np.clip(cmd, self._walk_low, self._walk_high)
 
-    def _kick_velocity(self, kick: np.ndarray) -> np.ndarray | None:
+    def _kick_velocity(self, kick: np.ndarray, z: np.ndarray) -> np.ndarray | None:
         kickers = np.nonzero(kick > 0)[0]
-        z = self._rng_motion.standard_normal(len(self.possible_agents))  # drawn every step: fixed stream
         if len(kickers) == 0:
             return None
         rc, bc = self.config.robot, self.config.ball
