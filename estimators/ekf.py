@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from robocup_env.camera import range_sigma
 from robocup_env.geometry import wrap_angle
 
 from .ball import BallParams, BallTracker, batch_detection_to_field
@@ -53,9 +52,6 @@ class EKFBelief(BeliefWrapper):
                  opponent_slots: int | None = None, overlay_agent: str | None = None) -> None:
         super().__init__(env, opponent_slots=opponent_slots, overlay_agent=overlay_agent)
         cfg = self.config
-        self.localizer_params = localizer or LocalizerParams(
-            odometry_translation=max(cfg.noise.odometry_translation, 0.01),
-            odometry_rotation=max(cfg.noise.odometry_rotation, 0.01))
         self.ball_params = ball or BallParams(
             deceleration=cfg.ball.deceleration, stop_speed=cfg.ball.stop_speed,
             field_half_extent=(cfg.field.carpet_half_length, cfg.field.carpet_half_width))
@@ -65,9 +61,8 @@ class EKFBelief(BeliefWrapper):
         self._layout = base.layout
         self._field = base.field
         n = len(self.possible_agents)
-        cam = cfg.camera
-        self.localizer = SelfLocalizer(self._field, n, self.localizer_params,
-                                       range_variance=lambda r: range_sigma(r, cam.height, cam.radial_angle_sigma) ** 2)
+        self.localizer = SelfLocalizer.for_config(cfg, self._field, localizer)
+        self.localizer_params = self.localizer.params
         self.balls = BallTracker(n, self.ball_params)
         self._team = np.array([1] * cfg.team_size + [-1] * cfg.team_size)
         self.tracks = TrackBank(n, cfg.max_robot_detections + 4, self._team, self.tracker_params)

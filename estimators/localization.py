@@ -108,6 +108,18 @@ class SelfLocalizer:
         self._hist_bad = np.zeros((n, self.params.lost_window), dtype=int)
         self.reinitialised = np.zeros(n, dtype=bool)
 
+    @classmethod
+    def for_config(cls, config, field: Field, params: LocalizerParams | None = None) -> "SelfLocalizer":
+        """A localiser for every robot of a match: odometry noise from ``config.noise`` and
+        landmark range variance from the camera model at the predicted range."""
+        from robocup_env.camera import range_sigma
+
+        cam = config.camera
+        params = params or LocalizerParams(odometry_translation=max(config.noise.odometry_translation, 0.01),
+                                           odometry_rotation=max(config.noise.odometry_rotation, 0.01))
+        return cls(field, config.n_agents, params,
+                   range_variance=lambda r: range_sigma(r, cam.height, cam.radial_angle_sigma) ** 2)
+
     def reset(self, poses: np.ndarray, sigma: tuple[float, float, float] = (0.05, 0.05, 0.03),
               mask: np.ndarray | None = None) -> None:
         """Set the estimates of the masked robots (default all) to ``poses`` (N, 3)."""

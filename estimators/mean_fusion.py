@@ -21,7 +21,7 @@ from robocup_env.geometry import wrap_angle
 
 from .ball import batch_detection_to_field
 from .belief import Belief, Estimate
-from .localization import LocalizerParams, SelfLocalizer
+from .localization import SelfLocalizer
 from .percepts import read_percepts
 from .tracks import assign_identities
 from .wrappers import BeliefWrapper
@@ -45,9 +45,7 @@ class MeanFusionBelief(BeliefWrapper):
         base = env.unwrapped
         self._layout = base.layout
         n = len(self.possible_agents)
-        self.localizer = SelfLocalizer(base.field, n, LocalizerParams(
-            odometry_translation=max(cfg.noise.odometry_translation, 0.01),
-            odometry_rotation=max(cfg.noise.odometry_rotation, 0.01)))
+        self.localizer = SelfLocalizer.for_config(cfg, base.field)
         self._team = np.array([1] * cfg.team_size + [-1] * cfg.team_size)
         self._mates: list[dict[str, np.ndarray]] = [{} for _ in range(n)]
 
