@@ -50,6 +50,9 @@ class EKFBelief(BeliefWrapper):
     def __init__(self, env, localizer: LocalizerParams | None = None, ball: BallParams | None = None,
                  tracker: TrackerParams | None = None, trust_reset_poses: bool = True,
                  opponent_slots: int | None = None, overlay_agent: str | None = None) -> None:
+        self._ctor_kwargs = {"localizer": localizer, "ball": ball, "tracker": tracker,
+                             "trust_reset_poses": trust_reset_poses, "opponent_slots": opponent_slots,
+                             "overlay_agent": overlay_agent}
         super().__init__(env, opponent_slots=opponent_slots, overlay_agent=overlay_agent)
         cfg = self.config
         self.ball_params = ball or BallParams(

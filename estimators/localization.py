@@ -13,12 +13,14 @@ search over pairs of detections and candidate landmarks (:func:`pose_from_landma
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from robocup_env.camera import range_sigma
 from robocup_env.field import Field
 from robocup_env.geometry import wrap_angle
 
@@ -73,6 +75,11 @@ def batch_range_bearing(poses: np.ndarray, points: np.ndarray):
     return zhat, H
 
 
+def _range_variance(height: float, angle_sigma: float, r: np.ndarray) -> np.ndarray:
+    """Camera-model range variance (m^2) at range r (picklable, unlike a lambda)."""
+    return range_sigma(r, height, angle_sigma) ** 2
+
+
 def _mahalanobis2(y: np.ndarray, S: np.ndarray) -> np.ndarray:
     """y' S^-1 y for (..., 2) residuals and (..., 2, 2) covariances (closed form)."""
     a, b, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 1]
@@ -112,13 +119,11 @@ class SelfLocalizer:
     def for_config(cls, config, field: Field, params: LocalizerParams | None = None) -> "SelfLocalizer":
         """A localiser for every robot of a match: odometry noise from ``config.noise`` and
         landmark range variance from the camera model at the predicted range."""
-        from robocup_env.camera import range_sigma
-
         cam = config.camera
         params = params or LocalizerParams(odometry_translation=max(config.noise.odometry_translation, 0.01),
                                            odometry_rotation=max(config.noise.odometry_rotation, 0.01))
         return cls(field, config.n_agents, params,
-                   range_variance=lambda r: range_sigma(r, cam.height, cam.radial_angle_sigma) ** 2)
+                   range_variance=functools.partial(_range_variance, cam.height, cam.radial_angle_sigma))
 
     def reset(self, poses: np.ndarray, sigma: tuple[float, float, float] = (0.05, 0.05, 0.03),
               mask: np.ndarray | None = None) -> None:

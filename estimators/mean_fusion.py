@@ -39,6 +39,8 @@ class MeanFusionBelief(BeliefWrapper):
 
     def __init__(self, env, cluster_radius: float = 0.5, opponent_slots: int | None = None,
                  overlay_agent: str | None = None) -> None:
+        self._ctor_kwargs = {"cluster_radius": cluster_radius, "opponent_slots": opponent_slots,
+                             "overlay_agent": overlay_agent}
         super().__init__(env, opponent_slots=opponent_slots, overlay_agent=overlay_agent)
         cfg = self.config
         self.cluster_radius = cluster_radius

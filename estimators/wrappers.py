@@ -31,6 +31,8 @@ class BeliefWrapper(BaseParallelWrapper):
 
     def __init__(self, env, opponent_slots: int | None = None, overlay_agent: str | None = None) -> None:
         super().__init__(env)
+        if not hasattr(self, "_ctor_kwargs"):
+            self._ctor_kwargs = {"opponent_slots": opponent_slots, "overlay_agent": overlay_agent}
         base = env.unwrapped
         self.possible_agents = list(base.possible_agents)
         self.config = base.config
@@ -48,6 +50,12 @@ class BeliefWrapper(BaseParallelWrapper):
     @property
     def agents(self) -> list[str]:
         return self.env.agents
+
+    def __reduce__(self):
+        """Pickle by constructor arguments, like the env (``EzPickle``): a copy is a fresh,
+        un-reset wrapper around a fresh env, so copies made by vector-env tools never share
+        estimator state."""
+        return (_rebuild, (type(self), self.env, self._ctor_kwargs))
 
     def observation_space(self, agent: str):
         if agent not in self.possible_agents:
@@ -119,6 +127,10 @@ class OracleBelief(BeliefWrapper):
 
     def _estimate(self, obs: dict, infos: dict) -> dict[str, Belief]:
         return truth_beliefs(self.env.unwrapped.truth(), self.possible_agents, self.config.team_size)
+
+
+def _rebuild(cls, env, kwargs):
+    return cls(env, **kwargs)
 
 
 def truth_beliefs(truth, agents: list[str], team_size: int) -> dict[str, Belief]:

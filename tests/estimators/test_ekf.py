@@ -251,3 +251,21 @@ def test_unseen_ball_and_robot_tracks_are_dropped_not_overflowing():
     assert 100 - seen_at > 70, "the robot should face away from red_0 by now"
     assert np.isfinite(env.tracks.cov).all() and env.tracks.cov[..., 0, 0].max() <= 4.0 ** 2 + 1e-9
     assert env.belief("blue_0").opponents == []  # unseen for longer than max_age: dropped
+
+
+@pytest.mark.parametrize("wrapper", [EKFBelief, MeanFusionBelief, OracleBelief])
+def test_wrappers_pickle_by_constructor_arguments(wrapper):
+    import pickle
+
+    import cloudpickle
+
+    env = wrapper(robocup_env.parallel_env(team_size=2), overlay_agent="red_1")
+    env.reset(seed=4)
+    for blob in (pickle.dumps(env), cloudpickle.dumps(env)):
+        clone = pickle.loads(blob)
+        assert type(clone) is wrapper and clone.overlay_agent == "red_1"
+        assert clone.env.unwrapped is not env.env.unwrapped and not clone.beliefs  # fresh, un-reset
+        fresh = wrapper(robocup_env.parallel_env(team_size=2))
+        a, _ = clone.reset(seed=9)
+        b, _ = fresh.reset(seed=9)
+        assert all(np.array_equal(a[k], b[k]) for k in a)
