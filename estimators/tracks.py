@@ -172,22 +172,28 @@ class TrackBank:
         self.alive &= self.misses < p.max_misses
         newly = self.alive & ~self.confirmed & (_POPCOUNT[self.hits] >= p.confirm_hits)
         self.confirmed |= newly
-        # unassigned detections start tentative tracks in free slots
-        for i, j in zip(*np.nonzero(seen & (det_track < 0))):
-            free = np.flatnonzero(~self.alive[i])
-            if len(free) == 0:
-                continue
-            k = free[0]
-            self.alive[i, k] = True
-            self.mean[i, k] = pts[i, j]
-            self.cov[i, k] = C[i, j]
-            self.team[i, k] = teams[i, j]
-            self.ident[i, k] = idents[i, j]
-            self.age[i, k] = 0.0
-            self.hits[i, k] = 1
-            self.misses[i, k] = 0
-            self.confirmed[i, k] = idents[i, j] >= 0 or p.confirm_hits <= 1  # a named robot needs no confirmation
-            newly[i, k] = False
+        # unassigned detections start tentative tracks in their observer's free slots
+        ni, nj = np.nonzero(seen & (det_track < 0))  # row-major: grouped by observer
+        if len(ni):
+            idx = np.arange(len(ni))
+            first = np.ones(len(ni), dtype=bool)
+            first[1:] = ni[1:] != ni[:-1]
+            rank = idx - np.maximum.accumulate(np.where(first, idx, 0))
+            free = ~self.alive
+            slots = np.argsort(~free, axis=1, kind="stable")  # free slots first
+            fits = rank < free.sum(axis=1)[ni]
+            ni, nj, k = ni[fits], nj[fits], slots[ni[fits], rank[fits]]
+            self.alive[ni, k] = True
+            self.mean[ni, k] = pts[ni, nj]
+            self.cov[ni, k] = C[ni, nj]
+            self.team[ni, k] = teams[ni, nj]
+            self.ident[ni, k] = idents[ni, nj]
+            self.age[ni, k] = 0.0
+            self.hits[ni, k] = 1
+            self.misses[ni, k] = 0
+            # a named robot needs no confirmation
+            self.confirmed[ni, k] = (idents[ni, nj] >= 0) | (p.confirm_hits <= 1)
+            newly[ni, k] = False
         self.confirmed &= self.alive
         self._name_teammates(newly)
         good = self.alive & self.confirmed & (self.ident >= 0)
