@@ -107,14 +107,17 @@ def run_match(config: Any = None, estimator: str = "ekf", policy: str = "random"
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="robocup-match", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--team-size", type=int, default=4)
-    parser.add_argument("--field", default="spl", choices=sorted(robocup_env.FIELD_PRESETS))
-    parser.add_argument("--estimator", default="ekf", choices=sorted(ESTIMATORS))
-    parser.add_argument("--policy", default="random", choices=sorted(POLICIES))
+    parser.add_argument("--seed", type=int, default=0, help="seed of the env and the policies")
+    parser.add_argument("--team-size", type=int, default=4, help="robots per team, 1..7")
+    parser.add_argument("--field", default="spl", choices=sorted(robocup_env.FIELD_PRESETS),
+                        help="spl: 9 x 6 m; spl2012: 6 x 4 m")
+    parser.add_argument("--estimator", default="ekf", choices=sorted(ESTIMATORS),
+                        help="the belief each robot's policy acts on (and whose errors are printed)")
+    parser.add_argument("--policy", default="random", choices=sorted(POLICIES), help="the source study's random walker")
     parser.add_argument("--steps", type=int, default=None, help="default: the whole match (max_cycles)")
     parser.add_argument("--max-cycles", type=int, default=6000, help="steps of dt = 0.1 s (6000: a 10-minute half)")
-    parser.add_argument("--sensor-mode", default="camera", choices=["camera", "global_eye"])
+    parser.add_argument("--sensor-mode", default="camera", choices=["camera", "global_eye"],
+                        help="camera cone, or the source study's field-frame measurements")
     parser.add_argument("--video", default=None, help="write a .gif or .mp4 of the match")
     parser.add_argument("--video-stride", type=int, default=1, help="render every N steps")
     parser.add_argument("--json", default=None, help="also write the result as JSON here")
