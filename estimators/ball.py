@@ -8,9 +8,11 @@ the robot's own pose uncertainty propagated into its covariance
 the track in Mahalanobis distance updates it if it passes the gate.
 
 False positives: a new ball (no track yet, or detections that keep failing the gate, as
-after a kick) is only trusted once a second detection consistent with a first one (a
-Mahalanobis gate on their difference, allowing ``confirm_speed`` of motion between them)
-arrives within ``confirm_time``. A track that lies well inside the view but is not seen
+after a kick) is only trusted after ``confirm_hits`` detections in a row, each consistent
+with the previous one (a Mahalanobis gate on their difference, allowing ``confirm_speed``
+of motion between them), at most ``confirm_time`` after it and precise enough
+(``confirm_max_sigma``: a far detection alone cannot start a ball). Estimates stay on the
+carpet, as the ball does. A track that lies well inside the view but is not seen
 for ``max_misses`` frames is dropped ("should have seen it"). Tracks unseen for ``max_age`` seconds are
 dropped; position uncertainty is capped meanwhile.
 """
@@ -45,6 +47,9 @@ class BallParams:
     init_speed_sigma: float = 1.0
     max_age: float = 2.0  # s unseen before the track is dropped (an unseen ball is soon moved)
     confirm_gate: float = 9.21  # chi-square 2 dof, 99 %
+    confirm_hits: int = 3  # consistent detections in a row before a new ball is trusted
+    confirm_max_sigma: float = 0.6  # m; vaguer (far) detections cannot start a ball on their own
+    max_speed: float = 4.0  # m/s; faster velocity estimates from two detections are not believed
     field_half_extent: tuple[float, float] = (5.2, 3.7)  # m, detections beyond the carpet are false
     max_sigma: float = 1.0  # m; a track whose position sigma grows beyond this is dropped
     max_misses: int = 4  # frames in view without a detection before the track is dropped
@@ -120,6 +125,7 @@ class BallTracker:
         self._cand = np.zeros((n, 2))
         self._cand_C = np.tile(np.eye(2), (n, 1, 1))
         self._cand_t = np.full(n, -np.inf)
+        self._cand_hits = np.zeros(n, dtype=int)
         self.misses = np.zeros(n, dtype=int)
 
     def predict(self, dt: float, contact: np.ndarray | None = None,
@@ -156,6 +162,13 @@ class BallTracker:
         cap = np.array([(2 * p.max_sigma) ** 2] * 2 + [4.0 ** 2] * 2)
         self.x, self.P = x, cap_covariance(symmetrize(P), cap)
         self.age[self.exists] += dt
+        # the ball cannot leave the carpet (walls): stop an estimate at its edge
+        hx, hy = p.field_half_extent
+        out_x, out_y = np.abs(self.x[:, 0]) > hx, np.abs(self.x[:, 1]) > hy
+        self.x[:, 0] = np.clip(self.x[:, 0], -hx, hx)
+        self.x[:, 1] = np.clip(self.x[:, 1], -hy, hy)
+        self.x[out_x, 2] = 0.0
+        self.x[out_y, 3] = 0.0
         too_vague = np.maximum(self.P[:, 0, 0], self.P[:, 1, 1]) > p.max_sigma ** 2
         drop = self.exists & ((self.age > p.max_age) | too_vague)
         self.exists[drop] = False
@@ -216,7 +229,10 @@ class BallTracker:
         fresh = (time - self._cand_t) <= p.confirm_time + 1e-9
         Sc = candC + self._cand_C + ((p.confirm_speed * np.where(fresh, span, 0.0)) ** 2)[:, None, None] * np.eye(2)
         near = _mahalanobis2(cand - self._cand, Sc) < p.confirm_gate
-        confirm = free & near & fresh
+        precise = np.maximum(candC[:, 0, 0], candC[:, 1, 1]) <= p.confirm_max_sigma ** 2
+        chain = free & near & fresh & precise  # consistent with the candidate: one more hit
+        self._cand_hits = np.where(chain, self._cand_hits + 1, np.where(free, precise.astype(int), self._cand_hits))
+        confirm = chain & (self._cand_hits >= p.confirm_hits)
         for i in np.flatnonzero(confirm):
             # the two detections give position and velocity: v = (p2 - p1) / dt with
             # Cov(v) = (C1 + C2) / dt^2 and Cov(p2, v) = C2 / dt; when that velocity is
@@ -225,8 +241,8 @@ class BallTracker:
             Cv = (candC[i] + self._cand_C[i]) / span ** 2
             self.P[i] = np.zeros((4, 4))
             self.P[i, :2, :2] = candC[i]
-            if np.max(np.diag(Cv)) <= p.init_speed_sigma ** 2:
-                v = (cand[i] - self._cand[i]) / span
+            v = (cand[i] - self._cand[i]) / span
+            if np.max(np.diag(Cv)) <= p.init_speed_sigma ** 2 and np.hypot(*v) <= p.max_speed:
                 self.x[i] = (cand[i, 0], cand[i, 1], v[0], v[1])
                 self.P[i, :2, 2:] = self.P[i, 2:, :2] = candC[i] / span
                 self.P[i, 2:, 2:] = Cv
@@ -236,11 +252,12 @@ class BallTracker:
             self.exists[i] = True
             self.age[i] = 0.0
             self.updated[i] = True
-            self._cand_t[i] = -np.inf
-        start = free & ~confirm
-        self._cand[start] = cand[start]
-        self._cand_C[start] = candC[start]
-        self._cand_t[start] = time
+        self._cand_hits[confirm] = 0
+        follow = free & ~confirm  # the newest detection becomes (or extends) the candidate
+        self._cand[follow] = cand[follow]
+        self._cand_C[follow] = candC[follow]
+        self._cand_t[follow] = np.where(confirm[follow], -np.inf, time)
+        self._cand_t[confirm] = -np.inf
 
     def _count_misses(self, expected: np.ndarray | None) -> None:
         if expected is None:

@@ -169,7 +169,7 @@ class EKFBelief(BeliefWrapper):
         r = np.hypot(d[:, 0], d[:, 1])
         off = np.abs(wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - loc[:, 2] - pc.head_yaw))
         sig = np.sqrt(np.maximum(self.balls.P[:, 0, 0], self.balls.P[:, 1, 1]))
-        inside = (off < 0.7 * cam.fov / 2) & (r < 0.7 * cam.ball_range) & (r > cam.min_ground_range + 0.2)
+        inside = (off < 0.9 * cam.fov / 2) & (r < 0.8 * cam.ball_range) & (r > cam.min_ground_range + 0.2)
         inside &= sig < 0.5
         # a tracked robot in front of the ball may hide it
         v = self.tracks.mean - loc[:, None, :2]

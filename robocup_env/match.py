@@ -203,6 +203,22 @@ class RoboCupEnv(ParallelEnv, EzPickle):
             raise ValueError(f"reset ball at ({ball[0]:.3f}, {ball[1]:.3f}) overlaps {self.possible_agents[k]!r}")
         return poses, ball
 
+    def teleport(self, agent: str, pose) -> None:
+        """Move ``agent`` to ``pose`` = (x, y, theta) between steps, at rest, without telling
+        it: its odometry and camera are not informed, so its estimators see a kidnapping
+        (as when a robot is picked up and put down elsewhere).
+
+        Raises:
+            ValueError: for an unknown agent, a malformed pose, a pose off the carpet or on
+                top of another robot or the ball (the same checks as ``reset`` options).
+        """
+        if self._state is None:
+            raise RuntimeError("teleport() called before reset()")
+        i = self._index[self._check_agent(agent)]
+        poses, _ = self._apply_options({"poses": {agent: pose}}, self._poses, self._state.ball)
+        self.world.place_robot(i, poses[i])
+        self._snapshot()
+
     # ------------------------------------------------------------------ step
     def step(self, actions: dict[str, Any]):
         """Advance one control period ``dt`` (all robots at once)."""

@@ -178,6 +178,14 @@ class World:
     def ball(self) -> np.ndarray:
         return self.snapshot()[2]
 
+    def place_robot(self, i: int, pose: np.ndarray) -> None:
+        """Move robot ``i`` to ``pose`` (3,) at rest (a referee pick-up)."""
+        body, control = self._robots[i], self._controls[i]
+        body.position = control.position = (float(pose[0]), float(pose[1]))
+        body.angle = float(pose[2])
+        body.velocity = control.velocity = (0.0, 0.0)
+        body.angular_velocity = control.angular_velocity = 0.0
+
     def place_ball(self, x: float, y: float, vx: float = 0.0, vy: float = 0.0) -> None:
         self._ball.position = (float(x), float(y))
         self._ball.velocity = (float(vx), float(vy))

@@ -269,3 +269,49 @@ def test_wrappers_pickle_by_constructor_arguments(wrapper):
         a, _ = clone.reset(seed=9)
         b, _ = fresh.reset(seed=9)
         assert all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def test_robot_teleported_mid_run_is_relocalised():
+    env = EKFBelief(robocup_env.parallel_env(team_size=1))
+    env.reset(seed=3, options={"poses": {"blue_0": (-2.0, 0.0, 0.0), "red_0": (3.5, 2.5, 0.0)}, "ball": (-3, -2)})
+    for _ in range(20):
+        env.step({"blue_0": np.array([0.3, 0, 0.2, -1], np.float32), "red_0": STILL})
+    env.unwrapped.teleport("blue_0", (2.5, -1.0, 0.3))  # picked up and put down: nobody tells the robot
+    errors = []
+    for _ in range(30):
+        env.step({"blue_0": np.array([0, 0, 0.3, -1], np.float32), "red_0": STILL})
+        errors.append(np.hypot(*(env.belief("blue_0").self_pose.mean[:2] - env.unwrapped.truth().poses[0, :2])))
+    assert errors[0] > 2.0  # the first frame still believes the old place
+    assert all(e < 0.3 for e in errors[10:])  # re-localised within 10 steps and stays so
+
+
+def test_teleport_validates_like_reset():
+    env = robocup_env.parallel_env(team_size=1)
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.teleport("blue_0", (0, 0, 0))
+    env.reset(seed=0, options={"poses": {"blue_0": (0.0, 1.0, 0.0), "red_0": (1.0, 1.0, 0.0)}, "ball": (-1, -1)})
+    with pytest.raises(ValueError, match="off the carpet"):
+        env.teleport("blue_0", (9.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="closer than two robot radii"):
+        env.teleport("blue_0", (1.1, 1.0, 0.0))
+    with pytest.raises(ValueError, match="unknown agent 'blue_5'"):
+        env.teleport("blue_5", (0.0, 0.0, 0.0))
+    env.teleport("blue_0", (2.0, -1.0, 1.0))
+    np.testing.assert_allclose(env.truth().poses[0], (2.0, -1.0, 1.0))
+
+
+def test_ghost_balls_are_not_trusted_unconfirmed():
+    kw = {"ghost_ball_rate": 0.2, "detection_prob_near": 1.0, "detection_prob_far": 1.0}
+    counts = {}
+    for wrapper in (EKFBelief, MeanFusionBelief):
+        env = wrapper(robocup_env.parallel_env(team_size=1, **kw))
+        # the real ball lies behind the robot: every ball it sees is a ghost
+        env.reset(seed=0, options={"poses": {"blue_0": (0.0, 0.0, 0.0), "red_0": (-3.5, 2.5, 0.0)}, "ball": (-1.5, 0.0)})
+        wrong = 0
+        for _ in range(200):
+            env.step({a: STILL for a in env.agents})
+            b = env.belief("blue_0").ball
+            wrong += b is not None and np.hypot(*(b.mean[:2] - (-1.5, 0.0))) > 0.5
+        counts[wrapper.__name__] = wrong
+    assert counts["MeanFusionBelief"] > 30  # the baseline reports every ghost
+    assert counts["EKFBelief"] < 0.25 * counts["MeanFusionBelief"], counts
