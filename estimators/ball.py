@@ -232,7 +232,7 @@ class BallTracker:
         precise = np.maximum(candC[:, 0, 0], candC[:, 1, 1]) <= p.confirm_max_sigma ** 2
         chain = free & near & fresh & precise  # consistent with the candidate: one more hit
         self._cand_hits = np.where(chain, self._cand_hits + 1, np.where(free, precise.astype(int), self._cand_hits))
-        confirm = chain & (self._cand_hits >= p.confirm_hits)
+        confirm = free & precise & (self._cand_hits >= p.confirm_hits)
         for i in np.flatnonzero(confirm):
             # the two detections give position and velocity: v = (p2 - p1) / dt with
             # Cov(v) = (C1 + C2) / dt^2 and Cov(p2, v) = C2 / dt; when that velocity is
@@ -242,7 +242,7 @@ class BallTracker:
             self.P[i] = np.zeros((4, 4))
             self.P[i, :2, :2] = candC[i]
             v = (cand[i] - self._cand[i]) / span
-            if np.max(np.diag(Cv)) <= p.init_speed_sigma ** 2 and np.hypot(*v) <= p.max_speed:
+            if chain[i] and np.max(np.diag(Cv)) <= p.init_speed_sigma ** 2 and np.hypot(*v) <= p.max_speed:
                 self.x[i] = (cand[i, 0], cand[i, 1], v[0], v[1])
                 self.P[i, :2, 2:] = self.P[i, 2:, :2] = candC[i] / span
                 self.P[i, 2:, 2:] = Cv

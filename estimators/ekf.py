@@ -55,9 +55,11 @@ class EKFBelief(BeliefWrapper):
                              "overlay_agent": overlay_agent}
         super().__init__(env, opponent_slots=opponent_slots, overlay_agent=overlay_agent)
         cfg = self.config
+        # the global_eye sensor has drop-outs but no false positives: no confirmation needed
         self.ball_params = ball or BallParams(
             deceleration=cfg.ball.deceleration, stop_speed=cfg.ball.stop_speed,
-            field_half_extent=(cfg.field.carpet_half_length, cfg.field.carpet_half_width))
+            field_half_extent=(cfg.field.carpet_half_length, cfg.field.carpet_half_width),
+            confirm_hits=1 if cfg.sensor_mode == "global_eye" else 3)
         self.tracker_params = tracker or TrackerParams()
         self.trust_reset_poses = trust_reset_poses
         base = env.unwrapped

@@ -35,6 +35,7 @@ Shared by a team, see :mod:`robocup_env.rules`: ``sparse`` (+1 scored, -1 conced
 
 The kick-off formation (blue kicks off), or the poses and ball given in
 ``reset(options={"poses": {agent: (x, y, theta)}, "ball": (x, y[, vx, vy])})``.
+``teleport(agent, pose)`` moves a robot between steps without telling it (a kidnapping).
 
 ## Episode End
 
