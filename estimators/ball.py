@@ -223,8 +223,12 @@ class BallTracker:
         # the nearest-range detection is the most reliable one
         rng_key = np.where(seen, z[..., 0] if not field_frame else 0.0, np.inf)
         j = np.where(self.exists, k, np.argmin(rng_key, axis=1))
-        cand = pts[rows, j]
-        candC = C[rows, j]
+        self._candidates(free, pts[rows, j], C[rows, j], time)
+
+    def _candidates(self, free: np.ndarray, cand: np.ndarray, candC: np.ndarray, time: float) -> None:
+        """Chain the unexplained detections (N, 2) / (N, 2, 2) of the ``free`` robots into
+        candidates; a chain of ``confirm_hits`` starts (or restarts) the ball track."""
+        p = self.params
         span = np.clip(time - self._cand_t, 0.0, 1e3)
         fresh = (time - self._cand_t) <= p.confirm_time + 1e-9
         Sc = candC + self._cand_C + ((p.confirm_speed * np.where(fresh, span, 0.0)) ** 2)[:, None, None] * np.eye(2)
@@ -258,6 +262,7 @@ class BallTracker:
         self._cand_C[follow] = candC[follow]
         self._cand_t[follow] = np.where(confirm[follow], -np.inf, time)
         self._cand_t[confirm] = -np.inf
+
 
     def _count_misses(self, expected: np.ndarray | None) -> None:
         if expected is None:

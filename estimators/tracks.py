@@ -125,7 +125,41 @@ class TrackBank:
             visible: (N, K) whether each track lies where the camera should see it.
         """
         p = self.params
-        N, K, S = self.n, self.K, seen.shape[1]
+        N, K = self.n, self.K
+        det_track = self._associate(seen, pts, C, teams, idents)
+        oi, sj = np.nonzero(det_track >= 0)
+        tk = det_track[oi, sj]
+        updated = np.zeros((N, K), dtype=bool)
+        if len(oi):
+            P = self.cov[oi, tk]
+            Ss = P + C[oi, sj]
+            K_ = P @ np.linalg.inv(Ss)  # K = P S^-1 (H = I)
+            self.mean[oi, tk] += (K_ @ (pts[oi, sj] - self.mean[oi, tk])[..., None])[..., 0]
+            I_K = np.eye(2) - K_
+            self.cov[oi, tk] = I_K @ P @ np.swapaxes(I_K, -1, -2) + K_ @ C[oi, sj] @ np.swapaxes(K_, -1, -2)  # Joseph
+            self.age[oi, tk] = 0.0
+            unknown = self.team[oi, tk] == 0
+            self.team[oi[unknown], tk[unknown]] = teams[oi[unknown], sj[unknown]]
+            named = (self.ident[oi, tk] < 0) & (idents[oi, sj] >= 0)
+            self.ident[oi[named], tk[named]] = idents[oi[named], sj[named]]
+            updated[oi, tk] = True
+        window = (1 << p.confirm_window) - 1
+        self.hits = np.where(self.alive, ((self.hits << 1) | updated) & window, 0)
+        self.misses = np.where(updated, 0, self.misses + (self.alive & visible & ~updated))
+        self.alive &= self.misses < p.max_misses
+        newly = self.alive & ~self.confirmed & (_POPCOUNT[self.hits] >= p.confirm_hits)
+        self.confirmed |= newly
+        self._spawn(seen & (det_track < 0), pts, C, teams, idents, newly)
+        self.confirmed &= self.alive
+        self._name_teammates(newly)
+        good = self.alive & self.confirmed & (self.ident >= 0)
+        oi, k = np.nonzero(good)
+        self.last_known[oi, self.ident[oi, k]] = self.mean[oi, k]
+
+    def _associate(self, seen, pts, C, teams, idents) -> np.ndarray:
+        """(N, S) track slot assigned to each detection (-1: none), by gated Hungarian assignment."""
+        p = self.params
+        N, S = self.n, seen.shape[1]
         y = pts[:, None, :, :] - self.mean[:, :, None, :]  # (N, K, S, 2)
         Sm = self.cov[:, :, None] + C[:, None, :]  # (N, K, S, 2, 2)
         a, b, d = Sm[..., 0, 0], Sm[..., 0, 1], Sm[..., 1, 1]
@@ -150,30 +184,13 @@ class TrackBank:
             r, c = linear_sum_assignment(np.where(np.isfinite(sub), sub, 1e9))
             good = np.isfinite(sub[r, c])
             det_track[i, cols[c[good]]] = rows[r[good]]
-        oi, sj = np.nonzero(det_track >= 0)
-        tk = det_track[oi, sj]
-        updated = np.zeros((N, K), dtype=bool)
-        if len(oi):
-            P = self.cov[oi, tk]
-            Ss = P + C[oi, sj]
-            K_ = P @ np.linalg.inv(Ss)  # K = P S^-1 (H = I)
-            self.mean[oi, tk] += (K_ @ (pts[oi, sj] - self.mean[oi, tk])[..., None])[..., 0]
-            I_K = np.eye(2) - K_
-            self.cov[oi, tk] = I_K @ P @ np.swapaxes(I_K, -1, -2) + K_ @ C[oi, sj] @ np.swapaxes(K_, -1, -2)  # Joseph
-            self.age[oi, tk] = 0.0
-            unknown = self.team[oi, tk] == 0
-            self.team[oi[unknown], tk[unknown]] = teams[oi[unknown], sj[unknown]]
-            named = (self.ident[oi, tk] < 0) & (idents[oi, sj] >= 0)
-            self.ident[oi[named], tk[named]] = idents[oi[named], sj[named]]
-            updated[oi, tk] = True
-        window = (1 << p.confirm_window) - 1
-        self.hits = np.where(self.alive, ((self.hits << 1) | updated) & window, 0)
-        self.misses = np.where(updated, 0, self.misses + (self.alive & visible & ~updated))
-        self.alive &= self.misses < p.max_misses
-        newly = self.alive & ~self.confirmed & (_POPCOUNT[self.hits] >= p.confirm_hits)
-        self.confirmed |= newly
+        return det_track
+
+    def _spawn(self, new: np.ndarray, pts, C, teams, idents, newly: np.ndarray) -> None:
+        """Start tentative tracks from the (N, S) unassigned detections ``new`` in free slots."""
+        p = self.params
         # unassigned detections start tentative tracks in their observer's free slots
-        ni, nj = np.nonzero(seen & (det_track < 0))  # row-major: grouped by observer
+        ni, nj = np.nonzero(new)  # row-major: grouped by observer
         if len(ni):
             idx = np.arange(len(ni))
             first = np.ones(len(ni), dtype=bool)
@@ -194,11 +211,6 @@ class TrackBank:
             # a named robot needs no confirmation
             self.confirmed[ni, k] = (idents[ni, nj] >= 0) | (p.confirm_hits <= 1)
             newly[ni, k] = False
-        self.confirmed &= self.alive
-        self._name_teammates(newly)
-        good = self.alive & self.confirmed & (self.ident >= 0)
-        oi, k = np.nonzero(good)
-        self.last_known[oi, self.ident[oi, k]] = self.mean[oi, k]
 
     def _name_teammates(self, newly: np.ndarray) -> None:
         """Give newly confirmed anonymous own-team tracks the nearest free teammate name."""

@@ -183,27 +183,15 @@ class Sensors:
         r_meas = np.abs(d + range_sigma(d, cam.height, cam.radial_angle_sigma) * z[:, 0])
         b_meas = wrap_angle(bearing[obs_i, tgt_j] + sb[obs_i] * z[:, 1])
 
-        # ghosts: per observer up to _GHOSTS balls then _GHOSTS robots, uniform in the cone
-        # (drawn every frame, so the random stream does not depend on what was seen)
-        g = rng.random((n, 2 * _GHOSTS, 4))
-        gi, gk = np.nonzero(g[..., 0] < self._ghost_rate)
-        if len(gi):
-            gg = g[gi, gk]
-            g_r = self._ghost_min[gk] + (self._ghost_max[gk] - self._ghost_min[gk]) * gg[:, 1]
-            g_b = wrap_angle(heads[gi] + (gg[:, 2] - 0.5) * cam.fov)
-            g_is_robot = gk >= _GHOSTS
-            g_team = np.where(gg[:, 3] < 0.5, 1.0, -1.0) * self._team_factor * g_is_robot
-            section = np.concatenate([self._section[tgt_j], g_is_robot.astype(np.int64)])
-            who = np.concatenate([obs_i, gi])
-            rng_all = np.concatenate([r_meas, g_r])
-            bear_all = np.concatenate([b_meas, g_b])
-            team_all = np.concatenate([self._team_rel_t[obs_i, tgt_j], g_team])
-            zeros = np.zeros(len(gi))
-            ident_all = np.concatenate([self._ident_t[tgt_j], zeros])
-            type_all = np.concatenate([self._type_t[tgt_j], zeros])
-        else:
-            section, who, rng_all, bear_all = self._section[tgt_j], obs_i, r_meas, b_meas
-            team_all, ident_all, type_all = self._team_rel_t[obs_i, tgt_j], self._ident_t[tgt_j], self._type_t[tgt_j]
+        gi, g_is_robot, g_r, g_b, g_team = self._ghosts(heads, rng)
+        zeros = np.zeros(len(gi))
+        section = np.concatenate([self._section[tgt_j], g_is_robot.astype(np.int64)])
+        who = np.concatenate([obs_i, gi])
+        rng_all = np.concatenate([r_meas, g_r])
+        bear_all = np.concatenate([b_meas, g_b])
+        team_all = np.concatenate([self._team_rel_t[obs_i, tgt_j], g_team])
+        ident_all = np.concatenate([self._ident_t[tgt_j], zeros])
+        type_all = np.concatenate([self._type_t[tgt_j], zeros])
 
         # one row per detection: observer, section, and the slot fields
         rows = np.empty((len(who), 8))
@@ -229,6 +217,20 @@ class Sensors:
         slots[who[order][fits], slot[fits]] = rows[order][fits]
         # every value lies inside the layout's bounds by construction (bearings wrapped,
         # ranges and variances unbounded above), so no clipping is needed
+
+    def _ghosts(self, heads: np.ndarray, rng: np.random.Generator):
+        """False positives: per observer up to _GHOSTS balls then _GHOSTS robots, uniform in
+        the cone and range. Drawn every frame, so the random stream does not depend on what
+        was seen. Returns (observer, is_robot, range, bearing, team) arrays."""
+        cam = self.config.camera
+        g = rng.random((self.n, 2 * _GHOSTS, 4))
+        gi, gk = np.nonzero(g[..., 0] < self._ghost_rate)
+        gg = g[gi, gk]
+        g_r = self._ghost_min[gk] + (self._ghost_max[gk] - self._ghost_min[gk]) * gg[:, 1]
+        g_b = wrap_angle(heads[gi] + (gg[:, 2] - 0.5) * cam.fov)
+        g_is_robot = gk >= _GHOSTS
+        g_team = np.where(gg[:, 3] < 0.5, 1.0, -1.0) * self._team_factor * g_is_robot
+        return gi, g_is_robot, g_r, g_b, g_team
 
     # ------------------------------------------------------------------ global eye
     def _global_eye(self, obs, poses, ball, rng) -> None:

@@ -82,11 +82,26 @@ class World:
     # ------------------------------------------------------------------ building
     def reset(self, poses: np.ndarray, ball: np.ndarray) -> None:
         """Build a fresh space with robots at ``poses`` (2n, 3) and the ball (4,)."""
-        cfg, fc = self.config, self.config.field
         space = pymunk.Space()
         space.gravity = (0.0, 0.0)
         space.iterations = 10
-        static = space.static_body
+        space.add(*self._static_shapes(space.static_body))
+        self._add_robots(space, poses)
+        ball_body = self._add_ball(space, ball)
+        self._ball = ball_body
+        self.space = space
+        # map bodies to rows of the batched buffers (native iteration order)
+        self._buffer = pb.Buffer()
+        pb.get_space_bodies(space, _F.BODY_ID, self._buffer)
+        ids = list(np.frombuffer(self._buffer.int_buf(), dtype=np.uintp))
+        row = {int(b): k for k, b in enumerate(ids)}
+        self._robot_rows = np.array([row[b.id] for b in self._robots])
+        self._control_rows = np.array([row[b.id] for b in self._controls])
+        self._ball_row = row[ball_body.id]
+
+    def _static_shapes(self, static: pymunk.Body) -> list[pymunk.Shape]:
+        """Carpet walls, goal posts and nets."""
+        cfg, fc = self.config, self.config.field
         hx, hy = fc.carpet_half_length + _WALL_RADIUS, fc.carpet_half_width + _WALL_RADIUS
         shapes: list[pymunk.Shape] = []
         corners = [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)]
@@ -108,9 +123,11 @@ class World:
             back = pymunk.Segment(static, (x1, gy), (x1, -gy), _NET_RADIUS)
             back.elasticity, back.friction = cfg.ball.net_elasticity, 0.5
             shapes.append(back)
-        space.add(*shapes)
+        return shapes
 
-        rc = cfg.robot
+    def _add_robots(self, space: pymunk.Space, poses: np.ndarray) -> None:
+        """Robots with their kinematic control bodies and force-capped walk joints."""
+        rc = self.config.robot
         moment = pymunk.moment_for_circle(rc.mass, 0.0, rc.radius)
         self._robots, self._controls = [], []
         for i in range(self.n):
@@ -129,25 +146,18 @@ class World:
             self._robots.append(body)
             self._controls.append(control)
 
-        bc = cfg.ball
+    def _add_ball(self, space: pymunk.Space, ball: np.ndarray) -> pymunk.Body:
+        """The ball, with rolling friction as a force-capped pivot to the static body."""
+        bc = self.config.ball
         ball_body = pymunk.Body(bc.mass, pymunk.moment_for_circle(bc.mass, 0.0, bc.radius))
         ball_body.position = (float(ball[0]), float(ball[1]))
         ball_body.velocity = (float(ball[2]), float(ball[3]))
         ball_shape = pymunk.Circle(ball_body, bc.radius)
         ball_shape.elasticity, ball_shape.friction = bc.elasticity, 0.0
-        friction = pymunk.PivotJoint(static, ball_body, (0.0, 0.0), (0.0, 0.0))
+        friction = pymunk.PivotJoint(space.static_body, ball_body, (0.0, 0.0), (0.0, 0.0))
         friction.max_bias, friction.max_force = 0.0, bc.mass * bc.deceleration
         space.add(ball_body, ball_shape, friction)
-        self._ball = ball_body
-        self.space = space
-        # map bodies to rows of the batched buffers (native iteration order)
-        self._buffer = pb.Buffer()
-        pb.get_space_bodies(space, _F.BODY_ID, self._buffer)
-        ids = list(np.frombuffer(self._buffer.int_buf(), dtype=np.uintp))
-        row = {int(b): k for k, b in enumerate(ids)}
-        self._robot_rows = np.array([row[b.id] for b in self._robots])
-        self._control_rows = np.array([row[b.id] for b in self._controls])
-        self._ball_row = row[ball_body.id]
+        return ball_body
 
     # ------------------------------------------------------------------ state
     def _read(self) -> np.ndarray:
