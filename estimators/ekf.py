@@ -2,18 +2,30 @@
 
 Per robot and step: self-localisation (:mod:`estimators.localization`), the ball
 (:mod:`estimators.ball`) and tracks of the other robots (:mod:`estimators.tracks`).
-Self-localisation and ball run for all robots in one filter bank; robot tracks are kept
-per observer.
+Each of the three runs for all robots at once in array banks.
+
+What a robot knows besides its percepts, and uses:
+
+* its own walk command: a kick with the ball at its feet changes its ball estimate's
+  velocity (``kick_speed`` along its heading, uncertain by ``kick_speed_sigma``);
+* the referee's calls in ``infos``: after ``ball_out`` the ball lies at rest on the line
+  it crossed; after ``kickoff`` everyone stands in the formation and the ball is on the
+  centre spot;
+* the field and the camera model (landmark map; range variance at a given range).
 
 Starting knowledge: at ``reset`` each robot knows its kick-off pose (or the pose the
 reset options gave it, unless ``trust_reset_poses=False``, which turns a placement into
 a kidnapping) with sigma 5 cm / 3 cm / 0.03 rad; after a goal (``infos[a]["kickoff"]``)
 robots know the formation again and that the ball is on the centre spot.
 
-Teammates: with anonymous detections (``robot_identity="team"``) confirmed own-team
-tracks are given teammate names by continuity (Hungarian assignment to the named
-teammates' last positions, starting from the formation). With ``"full"`` identity the
-names come from the detections.
+Teammates: with anonymous detections (``robot_identity="team"``) a newly confirmed
+own-team track is given the name of the nearest free teammate (Hungarian assignment to
+the teammates' last known positions, starting from the formation) and keeps it. With
+``"full"`` identity the names come from the detections.
+
+Observations: the belief vector of :class:`~estimators.belief.BeliefLayout`, encoded
+straight from the filter arrays; ``belief(agent)`` builds the structured
+:class:`~estimators.belief.Belief` on demand.
 """
 
 from __future__ import annotations

@@ -72,8 +72,25 @@ class MeanFusionBelief(BeliefWrapper):
             self._remember_formation(poses)
         elif pc.time > 0:
             loc.predict(pc.odometry, self.config.dt)
-        n = len(agents)
-        # pooled detections: (observer, point, cov, kind, team sign relative to observer, ident)
+        ball_obs, robot_obs = self._pool(pc)
+        out = {}
+        for team in (1, -1):
+            ball = self._team_ball([(p, C) for (i, p, C) in ball_obs if self._team[i] == team])
+            # robots: field points with their absolute team (+1 blue, -1 red) and identity
+            pool = [(p, C, rel * self._team[i], ident) for (i, p, C, rel, ident) in robot_obs if self._team[i] == team]
+            clusters = _cluster(pool, self.cluster_radius)
+            for me in np.flatnonzero(self._team == team):
+                mates, opps = self._robots_for(int(me), team, clusters)
+                self_pose = Estimate(np.array([loc.x[me, 0], loc.x[me, 1], wrap_angle(loc.x[me, 2])]),
+                                     loc.P[me].copy(), float(loc.age[me]))
+                out[agents[me]] = Belief(agents[me], pc.time, self_pose, ball, mates, opps)
+        return out
+
+    def _pool(self, pc):
+        """This step's detections of every robot in the field frame: ball (observer, point,
+        cov) and robot (observer, point, cov, team relative to the observer, identity) lists;
+        also localises every robot."""
+        loc, n = self.localizer, len(self.possible_agents)
         if pc.mode == "camera":
             loc.update(pc)
             bp, bC = batch_detection_to_field(loc.x, loc.P, pc.ball_z, pc.ball_R)
@@ -81,65 +98,64 @@ class MeanFusionBelief(BeliefWrapper):
             ball_obs = [(i, bp[i, k], bC[i, k]) for i in range(n) for k in np.flatnonzero(pc.ball_seen[i])]
             robot_obs = [(i, rp[i, k], rC[i, k], int(pc.rb_team[i, k]), int(pc.rb_ident[i, k]))
                          for i in range(n) for k in np.flatnonzero(pc.rb_seen[i])]
-        else:
-            ge = pc.ge_robots
-            for i in range(n):  # own pose: the mean of the team's measurements of it
-                mates = [j for j in range(n) if self._team[j] == self._team[i] and ge[j, i, 0] > 0.5]
-                if mates:
-                    m = ge[mates, i, 1:4]
-                    th = np.arctan2(np.sin(m[:, 2]).mean(), np.cos(m[:, 2]).mean())
-                    loc.x[i] = (m[:, 0].mean(), m[:, 1].mean(), th)
-                    loc.P[i] = pc.ge_robots_R[mates, i].mean(axis=0) / len(mates)
-                    loc.age[i] = 0.0
-            ball_obs = [(i, pc.ge_ball[i, 1:3], pc.ge_ball_R[i]) for i in range(n) if pc.ge_ball[i, 0] > 0.5]
-            robot_obs = [(i, ge[i, j, 1:3], pc.ge_robots_R[i, j, :2, :2], int(self._team[i] * self._team[j]), j)
-                         for i in range(n) for j in range(n) if j != i and ge[i, j, 0] > 0.5]
-        out = {}
-        for team in (1, -1):
-            members = [i for i in range(n) if self._team[i] == team]
-            balls = [(p, C) for (i, p, C) in ball_obs if self._team[i] == team]
-            ball = None
-            if balls:
-                pts = np.array([p for p, _ in balls])
-                C = np.mean([c for _, c in balls], axis=0) / len(balls)
-                cov = np.zeros((4, 4))
-                cov[:2, :2] = C
-                cov[2:, 2:] = np.eye(2) * 1e2  # velocity is not estimated
-                ball = Estimate(np.array([*pts.mean(axis=0), 0.0, 0.0]), cov, 0.0)
-            # robots: field points with their absolute team (+1 blue, -1 red) and identity
-            pool = [(p, C, rel * self._team[i], ident) for (i, p, C, rel, ident) in robot_obs
-                    if self._team[i] == team]
-            clusters = _cluster(pool, self.cluster_radius)
-            for i in members:
-                me = i
-                mates, opps = {}, []
-                anon = []
-                for pts, covs, teams, idents in clusters:
-                    mean = np.mean(pts, axis=0)
-                    if idents and all(x == me for x in idents if x >= 0) and any(x == me for x in idents):
-                        continue  # a teammate's view of oneself
-                    est = Estimate(mean, np.mean(covs, axis=0) / len(pts), 0.0)
-                    side = np.sign(np.sum(teams))
-                    named = [x for x in idents if x >= 0]
-                    if side == team or (side == 0 and named and self._team[named[0]] == team):
-                        if named:
-                            mates[agents[max(set(named), key=named.count)]] = est
-                        else:
-                            anon.append(est)
-                    else:
-                        opps.append(est)
-                if anon:
-                    prev = {k: v for k, v in self._mates[me].items() if k not in mates}
-                    for name, c in assign_identities(prev, [e.mean for e in anon]).items():
-                        mates[name] = anon[c]
-                    # the observer itself is often in the pool: drop clusters on its own pose
-                mates.pop(agents[me], None)
-                for name, e in mates.items():
-                    self._mates[me][name] = e.mean.copy()
-                self_pose = Estimate(np.array([loc.x[me, 0], loc.x[me, 1], wrap_angle(loc.x[me, 2])]),
-                                     loc.P[me].copy(), float(loc.age[me]))
-                out[agents[me]] = Belief(agents[me], pc.time, self_pose, ball, mates, opps)
-        return out
+            return ball_obs, robot_obs
+        ge = pc.ge_robots
+        for i in range(n):  # own pose: the mean of the team's measurements of it
+            mates = [j for j in range(n) if self._team[j] == self._team[i] and ge[j, i, 0] > 0.5]
+            if mates:
+                m = ge[mates, i, 1:4]
+                th = np.arctan2(np.sin(m[:, 2]).mean(), np.cos(m[:, 2]).mean())
+                loc.x[i] = (m[:, 0].mean(), m[:, 1].mean(), th)
+                loc.P[i] = pc.ge_robots_R[mates, i].mean(axis=0) / len(mates)
+                loc.age[i] = 0.0
+        ball_obs = [(i, pc.ge_ball[i, 1:3], pc.ge_ball_R[i]) for i in range(n) if pc.ge_ball[i, 0] > 0.5]
+        robot_obs = [(i, ge[i, j, 1:3], pc.ge_robots_R[i, j, :2, :2], int(self._team[i] * self._team[j]), j)
+                     for i in range(n) for j in range(n) if j != i and ge[i, j, 0] > 0.5]
+        return ball_obs, robot_obs
+
+    @staticmethod
+    def _team_ball(balls) -> Estimate | None:
+        """The mean of a team's ball detections (covariance: their mean / their number)."""
+        if not balls:
+            return None
+        pts = np.array([p for p, _ in balls])
+        cov = np.zeros((4, 4))
+        cov[:2, :2] = np.mean([c for _, c in balls], axis=0) / len(balls)
+        cov[2:, 2:] = np.eye(2) * 1e2  # velocity is not estimated
+        return Estimate(np.array([*pts.mean(axis=0), 0.0, 0.0]), cov, 0.0)
+
+    def _robots_for(self, me: int, team: int, clusters):
+        """(teammates, opponents) of robot ``me`` from its team's clusters of robot detections.
+
+        Clusters on the robot itself (a teammate's view of it: named, or anonymous within
+        ``cluster_radius`` of its own pose estimate) are left out."""
+        agents = self.possible_agents
+        own = self.localizer.x[me, :2]
+        mates, opps, anon = {}, [], []
+        for pts, covs, teams, idents in clusters:
+            mean = np.mean(pts, axis=0)
+            named = [x for x in idents if x >= 0]
+            if named and all(x == me for x in named):
+                continue
+            side = np.sign(np.sum(teams))
+            mine = side == team or (side == 0 and named and self._team[named[0]] == team)
+            if mine and not named and np.hypot(*(mean - own)) < self.cluster_radius:
+                continue
+            est = Estimate(mean, np.mean(covs, axis=0) / len(pts), 0.0)
+            if not mine:
+                opps.append(est)
+            elif named:
+                mates[agents[max(set(named), key=named.count)]] = est
+            else:
+                anon.append(est)
+        if anon:
+            prev = {k: v for k, v in self._mates[me].items() if k not in mates}
+            for name, c in assign_identities(prev, [e.mean for e in anon]).items():
+                mates[name] = anon[c]
+        mates.pop(agents[me], None)
+        for name, e in mates.items():
+            self._mates[me][name] = e.mean.copy()
+        return mates, opps
 
 
 def _cluster(pool, radius: float):
