@@ -394,28 +394,8 @@ def _section_fields(cls: type) -> set[str]:
     return {f.name for f in fields(cls)}
 
 
-def make_config(config: RoboCupConfig | Mapping[str, Any] | None = None, **overrides: Any) -> RoboCupConfig:
-    """Build a :class:`RoboCupConfig` from a base and keyword overrides.
-
-    Args:
-        config: a base configuration, a nested mapping, or None for the defaults.
-        **overrides: top-level fields (``team_size=5``), section fields either dotted
-            (``"camera.fov"`` via ``**{"camera.fov": 1.0}``), nested (``camera={...}``) or,
-            where the name is unambiguous, flat (``fov=1.0``, ``reward_mode="shaped"``).
-
-    Raises:
-        ValueError: on an unknown key or an invalid value.
-    """
-    if config is None:
-        base = RoboCupConfig()
-    elif isinstance(config, RoboCupConfig):
-        base = config
-    elif isinstance(config, Mapping):
-        base = RoboCupConfig()
-        overrides = {**dict(config), **overrides}
-    else:
-        raise TypeError(f"config must be a RoboCupConfig, a mapping or None, got {type(config).__name__}")
-
+def _route_overrides(overrides: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    """Sort overrides into top-level fields and per-section field updates."""
     top = {f.name for f in fields(RoboCupConfig)} - set(_SECTIONS)
     flat_owner: dict[str, list[str]] = {}
     for sec, cls in _SECTIONS.items():
@@ -469,6 +449,32 @@ def make_config(config: RoboCupConfig | Mapping[str, Any] | None = None, **overr
         else:
             raise ValueError(f"invalid config: field={field_value!r} (must be a preset name, FieldConfig or mapping)")
 
+    return top_kw, sec_kw
+
+
+def make_config(config: RoboCupConfig | Mapping[str, Any] | None = None, **overrides: Any) -> RoboCupConfig:
+    """Build a :class:`RoboCupConfig` from a base and keyword overrides.
+
+    Args:
+        config: a base configuration, a nested mapping, or None for the defaults.
+        **overrides: top-level fields (``team_size=5``), section fields either dotted
+            (``"camera.fov"`` via ``**{"camera.fov": 1.0}``), nested (``camera={...}``) or,
+            where the name is unambiguous, flat (``fov=1.0``, ``reward_mode="shaped"``).
+
+    Raises:
+        ValueError: on an unknown key or an invalid value.
+    """
+    if config is None:
+        base = RoboCupConfig()
+    elif isinstance(config, RoboCupConfig):
+        base = config
+    elif isinstance(config, Mapping):
+        base = RoboCupConfig()
+        overrides = {**dict(config), **overrides}
+    else:
+        raise TypeError(f"config must be a RoboCupConfig, a mapping or None, got {type(config).__name__}")
+
+    top_kw, sec_kw = _route_overrides(overrides)
     for sec, kw in sec_kw.items():
         cls = _SECTIONS[sec]
         known = _section_fields(cls)
