@@ -82,9 +82,10 @@ def batch_ball_predict(x: np.ndarray, dt: float, decel: float, stop_speed: float
     F[:, 0:2, 2:4] = np.where(rolls[:, None, None], Dp_roll, Dp_stop)
     F[:, 2:4, 2:4] = np.where(rolls[:, None, None], Dv_roll, 0.0)
     # stopped model: keep position, velocity zero
-    x_new[stopped] = np.concatenate([x[stopped, :2], np.zeros((int(stopped.sum()), 2))], axis=1)
-    F[stopped, 0:2, 2:4] = 0.0
-    F[stopped, 2:4, 2:4] = 0.0
+    if stopped.any():
+        x_new[stopped, :2] = x[stopped, :2]
+        x_new[stopped, 2:] = 0.0
+        F[stopped, :, 2:4] = 0.0
     return x_new, F, stopped
 
 
@@ -141,7 +142,7 @@ class BallTracker:
                 knows its own kick command), added before predicting.
         """
         p = self.params
-        if kick is not None:
+        if kick is not None and kick.any():
             self.x[:, 2:4] += kick
             kicked = np.any(kick != 0, axis=1)
             self.P[kicked, 2, 2] += (p.kick_speed_sigma) ** 2
@@ -150,13 +151,11 @@ class BallTracker:
         if contact is not None:
             vel_var = np.where(contact, np.inf, vel_var)  # a touched ball is never "stopped"
         x_new, F, stopped = batch_ball_predict(self.x, dt, p.deceleration, p.stop_speed, vel_var)
-        G = np.zeros((self.n, 4, 2))
-        G[:, 0, 0] = G[:, 1, 1] = 0.5 * dt * dt
-        G[:, 2, 0] = G[:, 3, 1] = dt
+        G = np.array([[0.5 * dt * dt, 0.0], [0.0, 0.5 * dt * dt], [dt, 0.0], [0.0, dt]])
         sa = np.full(self.n, p.accel_sigma)
         if contact is not None:
             sa = np.where(contact, p.contact_accel_sigma, sa)
-        Q = (sa ** 2)[:, None, None] * (G @ np.swapaxes(G, 1, 2))  # Q = sigma_a^2 G G'
+        Q = (sa ** 2)[:, None, None] * (G @ G.T)  # Q = sigma_a^2 G G'
         Q[stopped] = np.diag([p.stopped_position_sigma ** 2] * 2 + [p.stopped_sigma ** 2] * 2)
         x, P = bank_predict(x_new, self.P, F, Q, self.exists, self.x)
         cap = np.array([(2 * p.max_sigma) ** 2] * 2 + [4.0 ** 2] * 2)
