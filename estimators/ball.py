@@ -23,8 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bank import bank_predict, bank_update, cap_covariance, symmetrize
-from .localization import _mahalanobis2
+from .bank import bank_predict, bank_update, cap_covariance, mahalanobis2, symmetrize
 
 __all__ = ["BallTracker", "BallParams", "batch_ball_predict", "batch_detection_to_field"]
 
@@ -199,7 +198,7 @@ class BallTracker:
         seen = seen & (np.abs(pts[..., 0]) <= hx) & (np.abs(pts[..., 1]) <= hy)
         y = pts - self.x[:, None, :2]
         S = self.P[:, None, :2, :2] + C
-        d2 = np.where(seen, _mahalanobis2(y, S), np.inf)
+        d2 = np.where(seen, mahalanobis2(y, S), np.inf)
         k = np.argmin(d2, axis=1)
         rows = np.arange(self.n)
         best_d2 = d2[rows, k]
@@ -231,7 +230,7 @@ class BallTracker:
         span = np.clip(time - self._cand_t, 0.0, 1e3)
         fresh = (time - self._cand_t) <= p.confirm_time + 1e-9
         Sc = candC + self._cand_C + ((p.confirm_speed * np.where(fresh, span, 0.0)) ** 2)[:, None, None] * np.eye(2)
-        near = _mahalanobis2(cand - self._cand, Sc) < p.confirm_gate
+        near = mahalanobis2(cand - self._cand, Sc) < p.confirm_gate
         precise = np.maximum(candC[:, 0, 0], candC[:, 1, 1]) <= p.confirm_max_sigma ** 2
         chain = free & near & fresh & precise  # consistent with the candidate: one more hit
         self._cand_hits = np.where(chain, self._cand_hits + 1, np.where(free, precise.astype(int), self._cand_hits))
@@ -259,9 +258,8 @@ class BallTracker:
         follow = free & ~confirm  # the newest detection becomes (or extends) the candidate
         self._cand[follow] = cand[follow]
         self._cand_C[follow] = candC[follow]
-        self._cand_t[follow] = np.where(confirm[follow], -np.inf, time)
+        self._cand_t[follow] = time
         self._cand_t[confirm] = -np.inf
-
 
     def _count_misses(self, expected: np.ndarray | None) -> None:
         if expected is None:

@@ -11,7 +11,14 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["bank_predict", "bank_update", "symmetrize", "cap_covariance"]
+__all__ = ["bank_predict", "bank_update", "bank_update_grouped", "symmetrize", "cap_covariance", "mahalanobis2"]
+
+
+def mahalanobis2(y: np.ndarray, S: np.ndarray) -> np.ndarray:
+    """y' S^-1 y for (..., 2) residuals and (..., 2, 2) covariances (closed form)."""
+    a, b, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 1]
+    det = np.maximum(a * d - b * b, 1e-300)
+    return (d * y[..., 0] ** 2 - 2 * b * y[..., 0] * y[..., 1] + a * y[..., 1] ** 2) / det
 
 
 def symmetrize(P: np.ndarray) -> np.ndarray:

@@ -67,12 +67,7 @@ class Belief:
         return self.agent.split("_")[0]
 
 
-_TRIU = {k: np.triu_indices(k) for k in (2, 3, 4)}
-
-
-def _upper(cov: np.ndarray) -> np.ndarray:
-    i, j = _TRIU[cov.shape[0]] if cov.shape[0] in _TRIU else np.triu_indices(cov.shape[0])
-    return cov[i, j]
+_IU3, _IU4 = np.triu_indices(3), np.triu_indices(4)
 
 
 class BeliefLayout:
@@ -117,34 +112,52 @@ class BeliefLayout:
 
     def encode(self, belief: Belief) -> np.ndarray:
         """The (size,) float32 vector of ``belief``."""
-        out = np.zeros(self.size, dtype=np.float64)
-        s = belief.self_pose
-        out[0:3] = s.mean
-        out[3:9] = _upper(s.cov)
-        out[9] = min(s.age, self.max_age)
-        k = self.SELF
-        if belief.ball is not None:
-            b = belief.ball
-            out[k] = 1.0
-            out[k + 1:k + 5] = b.mean
-            out[k + 5:k + 15] = _upper(b.cov)
-            out[k + 15] = min(b.age, self.max_age)
-        k += self.BALL
-        for mate in self.teammates_of(belief.agent):
-            e = belief.teammates.get(mate)
-            if e is not None:
-                self._other(out, k, e)
-            k += self.OTHER
+        s, b = belief.self_pose, belief.ball
+        others = [(slot, belief.teammates[mate]) for slot, mate in enumerate(self.teammates_of(belief.agent))
+                  if mate in belief.teammates]
         me = s.mean[:2]
         opps = sorted(belief.opponents, key=lambda e: float(np.hypot(*(e.mean[:2] - me))))
-        for e in opps[: self.opponent_slots]:
-            self._other(out, k, e)
-            k += self.OTHER
-        return out.astype(np.float32)
+        others += [(self.team_size - 1 + r, e) for r, e in enumerate(opps[: self.opponent_slots])]
+        return self.encode_arrays(
+            s.mean[None], s.cov[None], np.array([s.age]),
+            np.array([b is not None]),
+            np.zeros((1, 4)) if b is None else b.mean[None],
+            np.zeros((1, 4, 4)) if b is None else b.cov[None],
+            np.array([0.0 if b is None else b.age]),
+            np.zeros(len(others), dtype=int), np.array([k for k, _ in others], dtype=int),
+            np.array([e.mean[:2] for _, e in others]).reshape(-1, 2),
+            np.array([e.cov[:2, :2] for _, e in others]).reshape(-1, 2, 2),
+            np.array([e.age for _, e in others], dtype=float))[0]
 
-    def _other(self, out: np.ndarray, k: int, e: Estimate) -> None:
-        out[k] = 1.0
-        out[k + 1:k + 3] = e.mean[:2]
-        c = e.cov[:2, :2]
-        out[k + 3:k + 6] = (c[0, 0], c[0, 1], c[1, 1])
-        out[k + 6] = min(e.age, self.max_age)
+    def encode_arrays(self, self_mean, self_cov, self_age, ball_present, ball_mean, ball_cov, ball_age,
+                      owner, slot, mean, cov, age) -> np.ndarray:
+        """Belief vectors (N, size) float32 of N robots at once, straight from arrays.
+
+        Args:
+            self_mean, self_cov, self_age: (N, 3), (N, 3, 3), (N,) own pose estimates.
+            ball_present, ball_mean, ball_cov, ball_age: (N,), (N, 4), (N, 4, 4), (N,).
+            owner, slot: (M,) the robot each other-robot estimate belongs to and its slot:
+                0 .. team_size - 2 for teammates (in agent order), then opponents
+                (nearest first).
+            mean, cov, age: (M, 2), (M, 2, 2), (M,) those estimates.
+        """
+        n = len(self_mean)
+        out = np.zeros((n, self.size))
+        out[:, 0:3] = self_mean
+        out[:, 3:9] = self_cov[:, _IU3[0], _IU3[1]]
+        out[:, 9] = np.minimum(self_age, self.max_age)
+        k = self.SELF
+        ex = np.asarray(ball_present, dtype=bool)
+        out[ex, k] = 1.0
+        out[ex, k + 1:k + 5] = ball_mean[ex]
+        out[ex, k + 5:k + 15] = ball_cov[ex][:, _IU4[0], _IU4[1]]
+        out[ex, k + 15] = np.minimum(ball_age[ex], self.max_age)
+        base = self.SELF + self.BALL + self.OTHER * np.asarray(slot, dtype=int)
+        out[owner, base] = 1.0
+        out[owner, base + 1] = mean[:, 0]
+        out[owner, base + 2] = mean[:, 1]
+        out[owner, base + 3] = cov[:, 0, 0]
+        out[owner, base + 4] = cov[:, 0, 1]
+        out[owner, base + 5] = cov[:, 1, 1]
+        out[owner, base + 6] = np.minimum(age, self.max_age)
+        return out.astype(np.float32)

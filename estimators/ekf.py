@@ -33,18 +33,17 @@ from __future__ import annotations
 import numpy as np
 
 from robocup_env.geometry import wrap_angle
+from robocup_env.rules import ball_at_feet
 
 from .ball import BallParams, BallTracker, batch_detection_to_field
 from .bank import bank_update, symmetrize
 from .belief import Belief, Estimate
 from .localization import LocalizerParams, SelfLocalizer
-from .percepts import Percepts, read_percepts
+from .percepts import Percepts
 from .tracks import TrackBank, TrackerParams
 from .wrappers import BeliefWrapper
 
 __all__ = ["EKFBelief"]
-
-_IU3, _IU4 = np.triu_indices(3), np.triu_indices(4)
 
 
 class EKFBelief(BeliefWrapper):
@@ -74,45 +73,34 @@ class EKFBelief(BeliefWrapper):
             confirm_hits=1 if cfg.sensor_mode == "global_eye" else 3)
         self.tracker_params = tracker or TrackerParams()
         self.trust_reset_poses = trust_reset_poses
-        base = env.unwrapped
-        self._layout = base.layout
-        self._field = base.field
         n = len(self.possible_agents)
-        self.localizer = SelfLocalizer.for_config(cfg, self._field, localizer)
+        self.localizer = SelfLocalizer.for_config(cfg, env.unwrapped.field, localizer)
         self.localizer_params = self.localizer.params
         self.balls = BallTracker(n, self.ball_params)
-        self._team = np.array([1] * cfg.team_size + [-1] * cfg.team_size)
-        self.tracks = TrackBank(n, cfg.max_robot_detections + 4, self._team, self.tracker_params)
+        self.tracks = TrackBank(n, cfg.max_robot_detections + 4, self.team_signs, self.tracker_params)
 
     # ------------------------------------------------------------------ lifecycle
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
-        poses = self._initial_poses(options, "blue", self.trust_reset_poses)
+        self._restart(self._initial_poses(options, "blue", self.trust_reset_poses), "ball" not in options)
+
+    def _restart(self, poses: np.ndarray, ball_at_centre: bool) -> None:
+        """Every robot at a known pose, no tracks, and (at a kick-off) the ball on the centre spot."""
         self.localizer.reset(poses)
         self.balls.reset()
-        if "ball" not in options:
-            self._know_ball_at_centre()
+        if ball_at_centre:
+            self.balls.x[:] = 0.0
+            self.balls.P[:] = np.diag([0.01, 0.01, 1e-4, 1e-4])
+            self.balls.exists[:] = True
         self.tracks.reset(poses)
 
-    def _know_ball_at_centre(self) -> None:
-        self.balls.x[:] = 0.0
-        self.balls.P[:] = np.diag([0.01, 0.01, 1e-4, 1e-4])
-        self.balls.exists[:] = True
-        self.balls.age[:] = 0.0
-
     def _estimate(self, obs: dict, infos: dict) -> dict[str, Belief]:
-        agents = self.possible_agents
-        stacked = np.stack([obs[a] for a in agents]).astype(np.float64)
-        pc = read_percepts(stacked, self._layout)
-        first = infos[agents[0]]
+        pc = self._percepts(obs)
+        first = infos[self.possible_agents[0]]
         dt = self.config.dt
-        restarted = bool(first.get("kickoff")) and pc.time > 0
+        kickoff = self._kickoff_poses(first, pc.time)
+        restarted = kickoff is not None
         if restarted:
-            kicking = "red" if first.get("goal") == "blue" else "blue"
-            poses = self._initial_poses({}, kicking)
-            self.localizer.reset(poses)
-            self.balls.reset()
-            self._know_ball_at_centre()
-            self.tracks.reset(poses)
+            self._restart(kickoff, ball_at_centre=True)
         elif pc.time > 0:
             self.localizer.predict(pc.odometry, dt)
             self.balls.predict(dt, contact=self._ball_contact(), kick=self._own_kicks())
@@ -157,11 +145,9 @@ class EKFBelief(BeliefWrapper):
             act = acts.get(a)
             if act is None or not self.balls.exists[i] or float(act[3]) <= 0:
                 continue
-            x, y, th = self.localizer.x[i]
-            d = self.balls.x[i, :2] - (x, y)
-            gap = float(np.hypot(*d)) - rc.radius - bc.radius
-            if gap <= rc.kick_reach and abs(wrap_angle(np.arctan2(d[1], d[0]) - th)) <= rc.kick_half_angle:
-                out[i] = min(float(act[3]), 1.0) * rc.kick_speed * np.array([np.cos(th), np.sin(th)])
+            pose = self.localizer.x[i]
+            if ball_at_feet(pose, self.balls.x[i, :2], rc, bc):
+                out[i] = min(float(act[3]), 1.0) * rc.kick_speed * np.array([np.cos(pose[2]), np.sin(pose[2])])
         return out
 
     def _ball_contact(self) -> np.ndarray:
@@ -215,7 +201,7 @@ class EKFBelief(BeliefWrapper):
         self.balls.update(pc.ge_ball[:, :1] > 0.5, pc.ge_ball[:, None, 1:3], pc.ge_ball_R[:, None],
                           loc.x, loc.P, pc.time, field_frame=True)
         seen_r = (pc.ge_robots[:, :, 0] > 0.5) & ~np.eye(n, dtype=bool)
-        teams = np.broadcast_to(self._team[None, :] * self._team[:, None], (n, n))
+        teams = self.team_signs[None, :] * self.team_signs[:, None]
         idents = np.broadcast_to(idx[None, :], (n, n))
         vis = self.tracks.alive.copy()  # every robot is measured each frame (up to drop-outs)
         self.tracks.update(seen_r, pc.ge_robots[:, :, 1:3], pc.ge_robots_R[:, :, :2, :2], teams, idents, vis)
@@ -240,52 +226,23 @@ class EKFBelief(BeliefWrapper):
         return Belief(agents[i], time, self_pose, ball, mates, opps)
 
     def _encode(self, obs: dict) -> dict[str, np.ndarray]:
-        """All belief vectors from the filter arrays at once (same layout as BeliefLayout)."""
-        L = self.layout
-        loc, balls, tb = self.localizer, self.balls, self.tracks
-        n = len(self.possible_agents)
-        out = np.zeros((n, L.size))
-        iu3, iu4 = _IU3, _IU4
-        out[:, 0:3] = loc.x
-        out[:, 3:9] = loc.P[:, iu3[0], iu3[1]]
-        out[:, 9] = np.minimum(loc.age, L.max_age)
-        k = L.SELF
-        ex = balls.exists
-        out[ex, k] = 1.0
-        out[ex, k + 1:k + 5] = balls.x[ex]
-        out[ex, k + 5:k + 15] = balls.P[ex][:, iu4[0], iu4[1]]
-        out[ex, k + 15] = np.minimum(balls.age[ex], L.max_age)
-        k += L.BALL
+        """All belief vectors at once, from the filter arrays (BeliefLayout.encode_arrays)."""
+        loc, balls, tb, m = self.localizer, self.balls, self.tracks, self.config.team_size
         good = tb.alive & tb.confirmed
-        m = self.config.team_size
-
-        def put(rows, slots, kk):
-            base = k + L.OTHER * slots
-            o = out
-            o[rows, base] = 1.0
-            o[rows, base + 1] = tb.mean[rows, kk, 0]
-            o[rows, base + 2] = tb.mean[rows, kk, 1]
-            o[rows, base + 3] = tb.cov[rows, kk, 0, 0]
-            o[rows, base + 4] = tb.cov[rows, kk, 0, 1]
-            o[rows, base + 5] = tb.cov[rows, kk, 1, 1]
-            o[rows, base + 6] = np.minimum(tb.age[rows, kk], L.max_age)
-
         # teammates: slot s of observer i is its s-th teammate in agent order
-        obs_i, kk = np.nonzero(good & (tb.team > 0) & (tb.ident >= 0))
-        if len(obs_i):
-            j = tb.ident[obs_i, kk]
-            first = np.where(self._team[obs_i] > 0, 0, m)
-            slot = j - first - (j > obs_i)
-            put(obs_i, slot, kk)
-        k += L.OTHER * (m - 1)
+        mi, mk = np.nonzero(good & (tb.team > 0) & (tb.ident >= 0))
+        j = tb.ident[mi, mk]
+        mate_slot = j - np.where(self.team_signs[mi] > 0, 0, m) - (j > mi)
+        # opponents: nearest first, after the teammate slots
         opp = good & (tb.team <= 0)
-        if opp.any():
-            dist = np.hypot(*(tb.mean - loc.x[:, None, :2]).transpose(2, 0, 1))
-            order = np.argsort(np.where(opp, dist, np.inf), axis=1, kind="stable")[:, :L.opponent_slots]
-            valid = np.take_along_axis(opp, order, axis=1)
-            rows, slots = np.nonzero(valid)
-            put(rows, slots, order[rows, slots])
-        vec = out.astype(np.float32)
+        dist = np.hypot(*(tb.mean - loc.x[:, None, :2]).transpose(2, 0, 1))
+        order = np.argsort(np.where(opp, dist, np.inf), axis=1, kind="stable")[:, :self.layout.opponent_slots]
+        oi, rank = np.nonzero(np.take_along_axis(opp, order, axis=1))
+        ok = order[oi, rank]
+        owner, k = np.concatenate([mi, oi]), np.concatenate([mk, ok])
+        vec = self.layout.encode_arrays(
+            loc.x, loc.P, loc.age, balls.exists, balls.x, balls.P, balls.age,
+            owner, np.concatenate([mate_slot, m - 1 + rank]), tb.mean[owner, k], tb.cov[owner, k], tb.age[owner, k])
         return {a: vec[self.possible_agents.index(a)] for a in obs}
 
 

@@ -24,7 +24,7 @@ from robocup_env.camera import range_sigma
 from robocup_env.field import Field
 from robocup_env.geometry import wrap_angle
 
-from .bank import bank_predict, bank_update_grouped, cap_covariance, symmetrize
+from .bank import bank_predict, bank_update_grouped, cap_covariance, mahalanobis2, symmetrize
 from .percepts import Percepts
 
 __all__ = ["SelfLocalizer", "LocalizerParams", "pose_from_landmarks", "batch_range_bearing"]
@@ -80,13 +80,6 @@ def _range_variance(height: float, angle_sigma: float, r: np.ndarray) -> np.ndar
     return range_sigma(r, height, angle_sigma) ** 2
 
 
-def _mahalanobis2(y: np.ndarray, S: np.ndarray) -> np.ndarray:
-    """y' S^-1 y for (..., 2) residuals and (..., 2, 2) covariances (closed form)."""
-    a, b, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 1]
-    det = np.maximum(a * d - b * b, 1e-300)
-    return (d * y[..., 0] ** 2 - 2 * b * y[..., 0] * y[..., 1] + a * y[..., 1] ** 2) / det
-
-
 class SelfLocalizer:
     """Batched self-localisation EKF for N robots (see the module docstring).
 
@@ -113,6 +106,7 @@ class SelfLocalizer:
         self.used = np.zeros(n, dtype=int)
         self._hist_seen = np.zeros((n, self.params.lost_window), dtype=int)
         self._hist_bad = np.zeros((n, self.params.lost_window), dtype=int)
+        self._k = -1  # column of the newest frame in the history ring
         self.reinitialised = np.zeros(n, dtype=bool)
 
     @classmethod
@@ -180,7 +174,7 @@ class SelfLocalizer:
             Sl[..., 1, 1] += r[q, None, 1]
             yl = z[q, None, :] - zh
             yl[..., 1] = wrap_angle(yl[..., 1])
-            d2l = np.where(pc.lm_type[oi[q], sj[q]][:, None] == self.lm_type[None, :], _mahalanobis2(yl, Sl), np.inf)
+            d2l = np.where(pc.lm_type[oi[q], sj[q]][:, None] == self.lm_type[None, :], mahalanobis2(yl, Sl), np.inf)
             ids[q] = np.argmin(d2l, axis=1)
         zh, H = batch_range_bearing(self.x[oi], self.lm_xy[ids][:, None, :])
         zh, H = zh[:, 0], H[:, 0]
@@ -192,7 +186,7 @@ class SelfLocalizer:
         S = H @ self.P[oi] @ np.swapaxes(H, -1, -2)
         S[:, 0, 0] += r[:, 0]
         S[:, 1, 1] += r[:, 1]
-        return oi, ids, y, H, r, _mahalanobis2(y, S)
+        return oi, ids, y, H, r, mahalanobis2(y, S)
 
     def update(self, pc: Percepts) -> None:
         """Joint update with the gated landmark detections of this frame; kidnap check."""
@@ -225,7 +219,7 @@ class SelfLocalizer:
 
     def _track_consistency(self, seen: np.ndarray, bad: np.ndarray) -> None:
         """Record this frame's (N,) counts of landmark detections and of gated-out ones."""
-        self._k = (getattr(self, "_k", -1) + 1) % self.params.lost_window
+        self._k = (self._k + 1) % self.params.lost_window
         self._hist_seen[:, self._k] = seen
         self._hist_bad[:, self._k] = bad
 

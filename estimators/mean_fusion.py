@@ -22,7 +22,6 @@ from robocup_env.geometry import wrap_angle
 from .ball import batch_detection_to_field
 from .belief import Belief, Estimate
 from .localization import SelfLocalizer
-from .percepts import read_percepts
 from .tracks import assign_identities
 from .wrappers import BeliefWrapper
 
@@ -44,11 +43,8 @@ class MeanFusionBelief(BeliefWrapper):
         super().__init__(env, opponent_slots=opponent_slots, overlay_agent=overlay_agent)
         cfg = self.config
         self.cluster_radius = cluster_radius
-        base = env.unwrapped
-        self._layout = base.layout
         n = len(self.possible_agents)
-        self.localizer = SelfLocalizer.for_config(cfg, base.field)
-        self._team = np.array([1] * cfg.team_size + [-1] * cfg.team_size)
+        self.localizer = SelfLocalizer.for_config(cfg, env.unwrapped.field)
         self._mates: list[dict[str, np.ndarray]] = [{} for _ in range(n)]
 
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
@@ -59,27 +55,26 @@ class MeanFusionBelief(BeliefWrapper):
     def _remember_formation(self, poses: np.ndarray) -> None:
         for i in range(len(self.possible_agents)):
             self._mates[i] = {a: poses[j, :2].copy() for j, a in enumerate(self.possible_agents)
-                              if self._team[j] == self._team[i] and j != i}
+                              if self.team_signs[j] == self.team_signs[i] and j != i}
 
     def _estimate(self, obs: dict, infos: dict) -> dict[str, Belief]:
         agents = self.possible_agents
-        pc = read_percepts(np.stack([obs[a] for a in agents]), self._layout)
-        first = infos[agents[0]]
+        pc = self._percepts(obs)
         loc = self.localizer
-        if first.get("kickoff") and pc.time > 0:
-            poses = self._initial_poses({}, "red" if first.get("goal") == "blue" else "blue")
-            loc.reset(poses)
-            self._remember_formation(poses)
+        kickoff = self._kickoff_poses(infos[agents[0]], pc.time)
+        if kickoff is not None:
+            loc.reset(kickoff)
+            self._remember_formation(kickoff)
         elif pc.time > 0:
             loc.predict(pc.odometry, self.config.dt)
         ball_obs, robot_obs = self._pool(pc)
         out = {}
         for team in (1, -1):
-            ball = self._team_ball([(p, C) for (i, p, C) in ball_obs if self._team[i] == team])
+            ball = self._team_ball([(p, C) for (i, p, C) in ball_obs if self.team_signs[i] == team])
             # robots: field points with their absolute team (+1 blue, -1 red) and identity
-            pool = [(p, C, rel * self._team[i], ident) for (i, p, C, rel, ident) in robot_obs if self._team[i] == team]
+            pool = [(p, C, rel * self.team_signs[i], ident) for (i, p, C, rel, ident) in robot_obs if self.team_signs[i] == team]
             clusters = _cluster(pool, self.cluster_radius)
-            for me in np.flatnonzero(self._team == team):
+            for me in np.flatnonzero(self.team_signs == team):
                 mates, opps = self._robots_for(int(me), team, clusters)
                 self_pose = Estimate(np.array([loc.x[me, 0], loc.x[me, 1], wrap_angle(loc.x[me, 2])]),
                                      loc.P[me].copy(), float(loc.age[me]))
@@ -101,7 +96,7 @@ class MeanFusionBelief(BeliefWrapper):
             return ball_obs, robot_obs
         ge = pc.ge_robots
         for i in range(n):  # own pose: the mean of the team's measurements of it
-            mates = [j for j in range(n) if self._team[j] == self._team[i] and ge[j, i, 0] > 0.5]
+            mates = [j for j in range(n) if self.team_signs[j] == self.team_signs[i] and ge[j, i, 0] > 0.5]
             if mates:
                 m = ge[mates, i, 1:4]
                 th = np.arctan2(np.sin(m[:, 2]).mean(), np.cos(m[:, 2]).mean())
@@ -109,7 +104,7 @@ class MeanFusionBelief(BeliefWrapper):
                 loc.P[i] = pc.ge_robots_R[mates, i].mean(axis=0) / len(mates)
                 loc.age[i] = 0.0
         ball_obs = [(i, pc.ge_ball[i, 1:3], pc.ge_ball_R[i]) for i in range(n) if pc.ge_ball[i, 0] > 0.5]
-        robot_obs = [(i, ge[i, j, 1:3], pc.ge_robots_R[i, j, :2, :2], int(self._team[i] * self._team[j]), j)
+        robot_obs = [(i, ge[i, j, 1:3], pc.ge_robots_R[i, j, :2, :2], int(self.team_signs[i] * self.team_signs[j]), j)
                      for i in range(n) for j in range(n) if j != i and ge[i, j, 0] > 0.5]
         return ball_obs, robot_obs
 
@@ -138,7 +133,7 @@ class MeanFusionBelief(BeliefWrapper):
             if named and all(x == me for x in named):
                 continue
             side = np.sign(np.sum(teams))
-            mine = side == team or (side == 0 and named and self._team[named[0]] == team)
+            mine = side == team or (side == 0 and named and self.team_signs[named[0]] == team)
             if mine and not named and np.hypot(*(mean - own)) < self.cluster_radius:
                 continue
             est = Estimate(mean, np.mean(covs, axis=0) / len(pts), 0.0)

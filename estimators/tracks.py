@@ -23,7 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from robocup_env.arrays import rank_in_groups
 from robocup_env.geometry import wrap_angle
+
+from .bank import bank_update, mahalanobis2
 
 __all__ = ["TrackBank", "TrackerParams", "assign_identities"]
 
@@ -131,12 +134,9 @@ class TrackBank:
         tk = det_track[oi, sj]
         updated = np.zeros((N, K), dtype=bool)
         if len(oi):
-            P = self.cov[oi, tk]
-            Ss = P + C[oi, sj]
-            K_ = P @ np.linalg.inv(Ss)  # K = P S^-1 (H = I)
-            self.mean[oi, tk] += (K_ @ (pts[oi, sj] - self.mean[oi, tk])[..., None])[..., 0]
-            I_K = np.eye(2) - K_
-            self.cov[oi, tk] = I_K @ P @ np.swapaxes(I_K, -1, -2) + K_ @ C[oi, sj] @ np.swapaxes(K_, -1, -2)  # Joseph
+            H = np.broadcast_to(np.eye(2), (len(oi), 2, 2))  # positions are measured directly
+            self.mean[oi, tk], self.cov[oi, tk], _ = bank_update(
+                self.mean[oi, tk], self.cov[oi, tk], pts[oi, sj] - self.mean[oi, tk], H, C[oi, sj])
             self.age[oi, tk] = 0.0
             unknown = self.team[oi, tk] == 0
             self.team[oi[unknown], tk[unknown]] = teams[oi[unknown], sj[unknown]]
@@ -161,9 +161,7 @@ class TrackBank:
         p = self.params
         N, S = self.n, seen.shape[1]
         y = pts[:, None, :, :] - self.mean[:, :, None, :]  # (N, K, S, 2)
-        Sm = self.cov[:, :, None] + C[:, None, :]  # (N, K, S, 2, 2)
-        a, b, d = Sm[..., 0, 0], Sm[..., 0, 1], Sm[..., 1, 1]
-        d2 = (d * y[..., 0] ** 2 - 2 * b * y[..., 0] * y[..., 1] + a * y[..., 1] ** 2) / (a * d - b * b)
+        d2 = mahalanobis2(y, self.cov[:, :, None] + C[:, None, :])  # (N, K, S)
         tt, dt_ = self.team[:, :, None], teams[:, None, :]
         ok = self.alive[:, :, None] & seen[:, None, :] & (d2 < p.gate)
         ok &= (tt == 0) | (dt_ == 0) | (tt == dt_)
@@ -189,13 +187,9 @@ class TrackBank:
     def _spawn(self, new: np.ndarray, pts, C, teams, idents, newly: np.ndarray) -> None:
         """Start tentative tracks from the (N, S) unassigned detections ``new`` in free slots."""
         p = self.params
-        # unassigned detections start tentative tracks in their observer's free slots
         ni, nj = np.nonzero(new)  # row-major: grouped by observer
         if len(ni):
-            idx = np.arange(len(ni))
-            first = np.ones(len(ni), dtype=bool)
-            first[1:] = ni[1:] != ni[:-1]
-            rank = idx - np.maximum.accumulate(np.where(first, idx, 0))
+            rank = rank_in_groups(ni)
             free = ~self.alive
             slots = np.argsort(~free, axis=1, kind="stable")  # free slots first
             fits = rank < free.sum(axis=1)[ni]

@@ -16,6 +16,7 @@ import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from .belief import Belief, BeliefLayout, Estimate
+from .percepts import Percepts, read_percepts
 
 __all__ = ["BeliefWrapper", "OracleBelief", "truth_beliefs"]
 
@@ -36,6 +37,8 @@ class BeliefWrapper(BaseParallelWrapper):
         base = env.unwrapped
         self.possible_agents = list(base.possible_agents)
         self.config = base.config
+        #: (2n,) +1 blue, -1 red, in possible_agents order
+        self.team_signs = base.config.team_signs
         self.layout = BeliefLayout(self.possible_agents, base.config.team_size, opponent_slots)
         self.overlay_agent = overlay_agent or self.possible_agents[0]
         if self.overlay_agent not in self.possible_agents:
@@ -93,6 +96,17 @@ class BeliefWrapper(BaseParallelWrapper):
             for agent, pose in (options.get("poses") or {}).items():
                 poses[self.possible_agents.index(agent)] = np.asarray(pose, dtype=float)
         return poses
+
+    def _percepts(self, obs: dict) -> Percepts:
+        """Every robot's percepts of this step as arrays (decoded from the observations)."""
+        return read_percepts(np.stack([obs[a] for a in self.possible_agents]), self.env.unwrapped.layout)
+
+    def _kickoff_poses(self, info: dict, time: float) -> np.ndarray | None:
+        """The formation every robot knows after a goal restored it (``info["kickoff"]``
+        in a step, not at reset), or None."""
+        if not (info.get("kickoff") and time > 0):
+            return None
+        return self._initial_poses({}, "red" if info.get("goal") == "blue" else "blue")
 
     def _encode(self, obs: dict) -> dict[str, np.ndarray]:
         return {a: self.layout.encode(self.beliefs[a]) for a in obs}

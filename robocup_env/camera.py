@@ -27,6 +27,7 @@ import math
 
 import numpy as np
 
+from .arrays import rank_in_groups
 from .config import RoboCupConfig
 from .field import Field
 from .geometry import wrap_angle
@@ -100,7 +101,7 @@ class Sensors:
         # per-target constants: ball, robots, landmarks
         self._max_range = np.concatenate([[cam.ball_range], np.full(n, cam.robot_range), np.full(L, cam.landmark_range)])
         self._min_range = np.concatenate([[cam.min_ground_range], np.zeros(n), np.full(L, cam.min_ground_range)])
-        team = np.concatenate([np.ones(config.team_size), -np.ones(config.team_size)])
+        team = config.team_signs.astype(np.float64)
         # team of target robot relative to observer: +1 same team, -1 other
         self._team_rel = team[:, None] * team[None, :]
         self._not_self = ~np.eye(n, dtype=bool)
@@ -205,11 +206,7 @@ class Sensors:
         rows[:, 7] = type_all
         # order by observer, section, range; rank within each (observer, section) group
         order = np.lexsort((rng_all, section, who))
-        group = (who * 3 + section)[order]
-        first = np.ones(len(group), dtype=bool)
-        first[1:] = group[1:] != group[:-1]
-        idx = np.arange(len(group))
-        rank = idx - np.maximum.accumulate(np.where(first, idx, 0))  # position within its group
+        rank = rank_in_groups((who * 3 + section)[order])  # position within its group
         sec = section[order]
         fits = rank < self._section_slots[sec]
         slot = self._section_start[sec] + rank

@@ -17,6 +17,8 @@ from dataclasses import dataclass, fields, replace
 from dataclasses import field as _dc_field
 from typing import Any, Mapping
 
+import numpy as np
+
 __all__ = [
     "FieldConfig",
     "RobotConfig",
@@ -369,6 +371,11 @@ class RoboCupConfig:
     @property
     def n_agents(self) -> int:
         return 2 * self.team_size
+
+    @property
+    def team_signs(self) -> np.ndarray:
+        """(2n,) +1 for every blue robot, -1 for every red one, in ``possible_agents`` order."""
+        return np.repeat([1, -1], self.team_size)
 
     @property
     def substep_dt(self) -> float:

@@ -73,7 +73,7 @@ from .config import RoboCupConfig, make_config
 from .field import Field
 from .geometry import wrap_angle
 from .physics import World, WorldState
-from .rules import Referee
+from .rules import Referee, ball_at_feet
 from .spaces import ObservationLayout
 from .types import CameraFrame
 
@@ -311,12 +311,9 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         ball = self._state.ball
         total = np.zeros(2)
         for i in kickers:
-            x, y, th = self._poses[i]
-            dx, dy = ball[0] - x, ball[1] - y
-            gap = math.hypot(dx, dy) - rc.radius - bc.radius
-            if gap > rc.kick_reach or abs(wrap_angle(math.atan2(dy, dx) - th)) > rc.kick_half_angle:
+            if not ball_at_feet(self._poses[i], ball, rc, bc):
                 continue
-            direction = th + rc.kick_direction_sigma * z[i]
+            direction = self._poses[i, 2] + rc.kick_direction_sigma * z[i]
             total += kick[i] * rc.kick_speed * np.array([math.cos(direction), math.sin(direction)])
         return total if total.any() else None
 

@@ -20,18 +20,29 @@ Rules (documented here once):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
 
-from .config import RoboCupConfig
+from .config import BallConfig, RoboCupConfig, RobotConfig
 from .field import Field
+from .geometry import wrap_angle
 
-__all__ = ["Referee", "RefereeDecision"]
+__all__ = ["Referee", "RefereeDecision", "ball_at_feet"]
 
 # role positions of the blue team as fractions of (half_length, half_width); red mirrors
 _ROLES = [(-0.93, 0.0), (-0.6, 0.4), (-0.6, -0.4), (None, 0.0), (-0.3, 0.7), (-0.3, -0.7), (-0.45, 0.0)]
+
+
+def ball_at_feet(pose, ball_xy, robot: RobotConfig, ball: BallConfig) -> bool:
+    """Whether a robot at ``pose`` (x, y, theta) can kick a ball at ``ball_xy``: the ball
+    lies within ``robot.kick_reach`` of the footprint and ``robot.kick_half_angle`` of the
+    heading."""
+    dx, dy = float(ball_xy[0]) - float(pose[0]), float(ball_xy[1]) - float(pose[1])
+    gap = math.hypot(dx, dy) - robot.radius - ball.radius
+    return gap <= robot.kick_reach and abs(wrap_angle(math.atan2(dy, dx) - float(pose[2]))) <= robot.kick_half_angle
 
 
 @dataclass(frozen=True)

@@ -315,3 +315,14 @@ def test_ghost_balls_are_not_trusted_unconfirmed():
         counts[wrapper.__name__] = wrong
     assert counts["MeanFusionBelief"] > 30  # the baseline reports every ghost
     assert counts["EKFBelief"] < 0.25 * counts["MeanFusionBelief"], counts
+
+
+def test_vectorised_belief_vectors_equal_the_encoded_beliefs():
+    env = EKFBelief(robocup_env.parallel_env(robot_identity="full"))
+    env.reset(seed=5)
+    rng = np.random.default_rng(1)
+    for _ in range(60):
+        obs, *_ = env.step({a: rng.uniform(-1, 1, 4).astype(np.float32) for a in env.agents})
+        for a in env.possible_agents:
+            np.testing.assert_array_equal(obs[a], env.layout.encode(env.belief(a)))
+    assert any(env.belief(a).teammates or env.belief(a).opponents for a in env.possible_agents)

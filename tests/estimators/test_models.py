@@ -75,3 +75,48 @@ def test_detection_to_field_covariance_matches_monte_carlo():
     pts = np.stack([poses[:, 0] + zs[:, 0] * np.cos(a), poses[:, 1] + zs[:, 0] * np.sin(a)], axis=1)
     np.testing.assert_allclose(pts.mean(axis=0), mean, atol=0.01)
     np.testing.assert_allclose(np.cov(pts.T), C, rtol=0.05, atol=2e-4)
+
+
+def test_batched_models_agree_with_the_scalar_ones():
+    """The batched forms used by the estimators against the reference functions above."""
+    from estimators.ball import batch_ball_predict, batch_detection_to_field
+    from estimators.localization import LocalizerParams, SelfLocalizer, batch_range_bearing
+    from robocup_env.config import FieldConfig
+    from robocup_env.field import Field
+
+    gen = np.random.default_rng(7)
+    poses = np.column_stack([gen.uniform(-4, 4, 6), gen.uniform(-3, 3, 6), gen.uniform(-3, 3, 6)])
+    P = np.stack([np.diag(gen.uniform(0.001, 0.05, 3)) for _ in range(6)])
+    # odometry prediction of the localiser
+    loc = SelfLocalizer(Field(FieldConfig()), 6, LocalizerParams(process_floor=(0.0, 0.0, 0.0)))
+    loc.x, loc.P = poses.copy(), P.copy()
+    odo = np.column_stack([gen.uniform(0, 0.03, 6), gen.uniform(-0.01, 0.01, 6), gen.uniform(-0.1, 0.1, 6)])
+    loc.predict(odo, 0.1)
+    for i in range(6):
+        F, G = m.odometry_jacobians(poses[i], odo[i])
+        np.testing.assert_allclose(loc.x[i], m.odometry_motion(poses[i], odo[i]), atol=1e-12)
+        np.testing.assert_allclose(loc.P[i], F @ P[i] @ F.T + G @ m.odometry_noise(odo[i], 0.2, 0.3, 0.0) @ G.T,
+                                   atol=1e-12)
+    # range/bearing and its Jacobian
+    pts = gen.uniform(-4, 4, (6, 3, 2))
+    zh, H = batch_range_bearing(poses, pts)
+    for i in range(6):
+        for k in range(3):
+            np.testing.assert_allclose(zh[i, k], m.range_bearing(poses[i], pts[i, k]), atol=1e-12)
+            np.testing.assert_allclose(H[i, k], m.range_bearing_jacobians(poses[i], pts[i, k])[0], atol=1e-12)
+    # detections into the field frame
+    z = np.column_stack([gen.uniform(0.5, 4, 6), gen.uniform(-0.4, 0.4, 6)])[:, None, :]
+    R = np.tile(np.diag([0.04, 0.002]), (6, 1, 1, 1))
+    p, C = batch_detection_to_field(poses, P, z, R)
+    for i in range(6):
+        p1, C1 = m.detection_to_field(poses[i], P[i], z[i, 0], R[i, 0])
+        np.testing.assert_allclose(p[i, 0], p1, atol=1e-12)
+        np.testing.assert_allclose(C[i, 0], C1, atol=1e-12)
+    # the rolling ball, away from the stopped model
+    balls = np.column_stack([gen.uniform(-3, 3, 6), gen.uniform(-2, 2, 6), gen.uniform(0.2, 2, 6), gen.uniform(-2, 2, 6)])
+    balls[0, 2:] = (0.01, 0.01)  # this one stops within the step
+    x_new, F, stopped = batch_ball_predict(balls, 0.1, 0.3, 0.0)
+    assert not stopped.any()
+    for i in range(6):
+        np.testing.assert_allclose(x_new[i], m.ball_rolling(balls[i], 0.1, 0.3), atol=1e-12)
+        np.testing.assert_allclose(F[i], m.ball_rolling_jacobian(balls[i], 0.1, 0.3), atol=1e-9)
