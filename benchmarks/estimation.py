@@ -23,32 +23,16 @@ import json
 import sys
 import time
 
-import numpy as np
-from scipy.optimize import linear_sum_assignment
 from scipy.stats import chi2
 
 import robocup_env
 from agents.scripted import RandomWalker
 from estimators import EKFBelief, MeanFusionBelief, OracleBelief
 from estimators.wrappers import truth_beliefs
-from robocup_env.geometry import wrap_angle
+
+from .metrics import ErrorAccumulator
 
 ESTIMATORS = {"oracle": OracleBelief, "mean": MeanFusionBelief, "ekf": EKFBelief}
-
-
-def gospa(truth: np.ndarray, est: np.ndarray, c: float = 1.0, p: float = 2.0) -> tuple[float, float, float]:
-    """GOSPA (alpha = 2) of point sets (m, 2) and (k, 2): (localisation, missed, false) parts,
-    each in m^p; the GOSPA distance is their sum to the power 1/p."""
-    m, k = len(truth), len(est)
-    if m == 0 or k == 0:
-        return 0.0, c ** p / 2 * m, c ** p / 2 * k
-    d = np.hypot(*(truth[:, None, :] - est[None, :, :]).transpose(2, 0, 1))
-    cost = np.minimum(d, c) ** p
-    rows, cols = linear_sum_assignment(cost)
-    good = d[rows, cols] < c
-    loc = float(np.sum(cost[rows, cols][good]))
-    matched = int(good.sum())
-    return loc, c ** p / 2 * (m - matched), c ** p / 2 * (k - matched)
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -65,9 +49,7 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def run(estimator: str, seeds: list[int], steps: int, **overrides) -> dict:
-    pos, head, ball, avail, nees = [], [], [], [], []
-    g_loc = g_miss = g_false = 0.0
-    g_n = 0
+    errors = ErrorAccumulator(consistency=True)
     est_s, est_calls = 0.0, 0
     for seed in seeds:
         base = robocup_env.parallel_env(team_size=4, max_cycles=steps, **overrides)
@@ -78,51 +60,17 @@ def run(estimator: str, seeds: list[int], steps: int, **overrides) -> dict:
             walkers[a].reset(seed * 100 + i)
         env.reset(seed=seed)
         for _ in range(steps):
-            truth = base.truth()
-            tb = truth_beliefs(truth, agents, 4)
+            tb = truth_beliefs(base.truth(), agents, 4)
             env.step({a: walkers[a].act(tb[a]) for a in env.agents})
-            truth = base.truth()
-            for i, a in enumerate(agents):
-                b = env.beliefs[a]
-                e = b.self_pose.mean - truth.poses[i]
-                e[2] = wrap_angle(e[2])
-                pos.append(e[0] ** 2 + e[1] ** 2)
-                head.append(e[2] ** 2)
-                if estimator != "oracle":
-                    try:
-                        nees.append(float(e @ np.linalg.solve(b.self_pose.cov, e)))
-                    except np.linalg.LinAlgError:
-                        pass
-                if b.ball is not None:
-                    d2 = float(np.sum((b.ball.mean[:2] - truth.ball[:2]) ** 2))
-                    ball.append(d2)
-                    avail.append(d2 <= 0.25)
-                else:
-                    avail.append(False)
-                others = np.delete(truth.poses[:, :2], i, axis=0)
-                ests = [x.mean[:2] for x in b.teammates.values()] + [x.mean[:2] for x in b.opponents]
-                lo, mi, fa = gospa(others, np.array(ests).reshape(-1, 2))
-                g_loc, g_miss, g_false, g_n = g_loc + lo, g_miss + mi, g_false + fa, g_n + 1
+            errors.add(base.truth(), env.beliefs, agents)
             if not env.agents:
                 break
         est_s += env.estimate_seconds
         est_calls += env.estimate_calls
     M = len(seeds) * 8
     lo, hi = chi2.ppf([0.025, 0.975], 3 * M) / M
-    return {
-        "estimator": estimator,
-        "self_pos_rmse_m": float(np.sqrt(np.mean(pos))),
-        "self_heading_rmse_deg": float(np.degrees(np.sqrt(np.mean(head)))),
-        "ball_rmse_m": float(np.sqrt(np.mean(ball))) if ball else float("nan"),
-        "ball_availability": float(np.mean(avail)),
-        "gospa_m2": (g_loc + g_miss + g_false) / g_n,
-        "gospa_localisation_m2": g_loc / g_n,
-        "gospa_missed_m2": g_miss / g_n,
-        "gospa_false_m2": g_false / g_n,
-        "self_anees": float(np.mean(nees)) if nees else float("nan"),
-        "anees_bounds": [float(lo), float(hi)],
-        "us_per_step": 1e6 * est_s / max(est_calls, 1),
-    }
+    return {"estimator": estimator, **errors.summary(), "anees_bounds": [float(lo), float(hi)],
+            "us_per_step": 1e6 * est_s / max(est_calls, 1)}
 
 
 def main(argv: list[str] | None = None) -> int:

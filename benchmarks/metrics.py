@@ -5,34 +5,57 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from estimators.belief import Belief
 from robocup_env.geometry import wrap_angle
 from robocup_env.physics import WorldState
 
-__all__ = ["ErrorAccumulator"]
+__all__ = ["ErrorAccumulator", "gospa"]
+
+
+def gospa(truth: np.ndarray, est: np.ndarray, c: float = 1.0, p: float = 2.0) -> tuple[float, float, float]:
+    """GOSPA (alpha = 2) of point sets (m, 2) and (k, 2): (localisation, missed, false) parts,
+    each in m^p; the GOSPA distance is their sum to the power 1/p."""
+    m, k = len(truth), len(est)
+    if m == 0 or k == 0:
+        return 0.0, c ** p / 2 * m, c ** p / 2 * k
+    d = np.hypot(*(truth[:, None, :] - est[None, :, :]).transpose(2, 0, 1))
+    cost = np.minimum(d, c) ** p
+    rows, cols = linear_sum_assignment(cost)
+    good = d[rows, cols] < c
+    loc = float(np.sum(cost[rows, cols][good]))
+    matched = int(good.sum())
+    return loc, c ** p / 2 * (m - matched), c ** p / 2 * (k - matched)
 
 
 @dataclass
 class ErrorAccumulator:
-    """Accumulates squared errors of self pose and ball over robots and steps.
+    """Accumulates errors of the beliefs against the truth over robots and steps.
 
-    ``availability_radius``: a ball estimate counts as available when it exists and lies
-    within this distance (m) of the truth.
+    Always: squared errors of self position, heading and ball, and ball availability (an
+    estimate exists and lies within ``availability_radius`` m of the truth). With
+    ``consistency=True`` also the self-pose NEES (where the covariance is invertible) and
+    GOSPA (c = 1 m, p = 2, alpha = 2) of the other robots, split into its parts.
     """
 
     availability_radius: float = 0.5
+    consistency: bool = False
     _pos: list = field(default_factory=list)
     _head: list = field(default_factory=list)
     _ball: list = field(default_factory=list)
     _avail: list = field(default_factory=list)
+    _nees: list = field(default_factory=list)
+    _gospa: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    _gospa_n: int = 0
 
     def add(self, truth: WorldState, beliefs: dict[str, Belief], agents: list[str]) -> None:
         for i, a in enumerate(agents):
             b = beliefs[a]
-            e = b.self_pose.mean[:2] - truth.poses[i, :2]
-            self._pos.append(float(e @ e))
-            self._head.append(float(wrap_angle(b.self_pose.mean[2] - truth.poses[i, 2])) ** 2)
+            e = b.self_pose.mean - truth.poses[i]
+            e[2] = wrap_angle(e[2])
+            self._pos.append(float(e[:2] @ e[:2]))
+            self._head.append(float(e[2]) ** 2)
             if b.ball is None:
                 self._avail.append(0.0)
             else:
@@ -40,14 +63,30 @@ class ErrorAccumulator:
                 d2 = float(eb @ eb)
                 self._ball.append(d2)
                 self._avail.append(1.0 if d2 <= self.availability_radius ** 2 else 0.0)
+            if self.consistency:
+                try:
+                    self._nees.append(float(e @ np.linalg.solve(b.self_pose.cov, e)))
+                except np.linalg.LinAlgError:
+                    pass  # a zero covariance (the oracle) has no NEES
+                ests = [x.mean[:2] for x in b.teammates.values()] + [x.mean[:2] for x in b.opponents]
+                parts = gospa(np.delete(truth.poses[:, :2], i, axis=0), np.array(ests).reshape(-1, 2))
+                self._gospa = [s + q for s, q in zip(self._gospa, parts)]
+                self._gospa_n += 1
 
     def summary(self) -> dict[str, float]:
-        """RMSE of self position (m), heading (deg), ball (m), and ball availability (0..1)."""
+        """RMSE of self position (m), heading (deg), ball (m), and ball availability (0..1);
+        with ``consistency`` also ``self_anees`` and GOSPA in m^2 per robot-step."""
         def rmse(v):
             return float(np.sqrt(np.mean(v))) if v else float("nan")
-        return {
+        out = {
             "self_pos_rmse_m": rmse(self._pos),
             "self_heading_rmse_deg": float(np.degrees(rmse(self._head))),
             "ball_rmse_m": rmse(self._ball),
             "ball_availability": float(np.mean(self._avail)) if self._avail else float("nan"),
         }
+        if self.consistency:
+            n = max(self._gospa_n, 1)
+            lo, mi, fa = (x / n for x in self._gospa)
+            out.update({"gospa_m2": lo + mi + fa, "gospa_localisation_m2": lo, "gospa_missed_m2": mi,
+                        "gospa_false_m2": fa, "self_anees": float(np.mean(self._nees)) if self._nees else float("nan")})
+        return out

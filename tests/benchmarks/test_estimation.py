@@ -3,7 +3,8 @@ import json
 import numpy as np
 import pytest
 
-from benchmarks.estimation import gospa, main, parse_seeds
+from benchmarks.estimation import main, parse_seeds
+from benchmarks.metrics import gospa
 
 
 def test_gospa_parts():

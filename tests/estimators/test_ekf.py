@@ -168,7 +168,7 @@ def test_render_draws_belief_ellipses():
 
 def _scenario_errors(wrapper, seed):
     """Ball squared errors and per-robot GOSPA of other robots, 2 v 2, robots walking slowly."""
-    from benchmarks.estimation import gospa
+    from benchmarks.metrics import gospa
 
     base = robocup_env.parallel_env(team_size=2)
     env = wrapper(base)
