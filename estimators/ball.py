@@ -92,17 +92,23 @@ def batch_detection_to_field(poses: np.ndarray, pose_P: np.ndarray, z: np.ndarra
     """Field positions (N, K, 2) and covariances (N, K, 2, 2) of range/bearing detections.
 
     C = J_z R J_z' + J_p P J_p' (measurement noise plus the robot's pose uncertainty).
+    ``R`` is (N, K, 2, 2), or (N, K, 2) range and bearing variances (independent).
+    The heading column of J_p equals the bearing column j of J_z, so
+    J_p P J_p' = P_xy + j m' + m j' + P_tt j j' with m = P[:2, 2].
     """
     r, b = z[..., 0], z[..., 1]
     a = poses[:, None, 2] + b
     c, s = np.cos(a), np.sin(a)
-    p = np.stack([poses[:, None, 0] + r * c, poses[:, None, 1] + r * s], axis=-1)
-    Jz = np.zeros(z.shape[:-1] + (2, 2))
-    Jz[..., 0, 0], Jz[..., 0, 1], Jz[..., 1, 0], Jz[..., 1, 1] = c, -r * s, s, r * c
-    Jp = np.zeros(z.shape[:-1] + (2, 3))
-    Jp[..., 0, 0] = Jp[..., 1, 1] = 1.0
-    Jp[..., 0, 2], Jp[..., 1, 2] = -r * s, r * c
-    C = Jz @ R @ np.swapaxes(Jz, -1, -2) + Jp @ pose_P[:, None] @ np.swapaxes(Jp, -1, -2)
+    rc, rs = r * c, r * s
+    p = np.empty(z.shape)
+    p[..., 0], p[..., 1] = poses[:, None, 0] + rc, poses[:, None, 1] + rs
+    Jz = np.empty(z.shape[:-1] + (2, 2))
+    Jz[..., 0, 0], Jz[..., 0, 1], Jz[..., 1, 0], Jz[..., 1, 1] = c, -rs, s, rc
+    JzR = Jz * R[..., None, :] if R.shape == z.shape else Jz @ R
+    j = Jz[..., :, 1]
+    jm = j[..., :, None] * pose_P[:, None, None, :2, 2]
+    C = JzR @ np.swapaxes(Jz, -1, -2) + pose_P[:, None, :2, :2] + jm + np.swapaxes(jm, -1, -2)
+    C += pose_P[:, None, 2, 2, None, None] * (j[..., :, None] * j[..., None, :])
     return p, C
 
 

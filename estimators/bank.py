@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["bank_predict", "bank_update", "bank_update_grouped", "symmetrize", "cap_covariance", "mahalanobis2"]
+__all__ = ["bank_predict", "bank_update", "bank_update_position", "bank_update_grouped", "symmetrize", "cap_covariance",
+           "mahalanobis2", "inverse2"]
 
 
 def mahalanobis2(y: np.ndarray, S: np.ndarray) -> np.ndarray:
@@ -19,6 +20,15 @@ def mahalanobis2(y: np.ndarray, S: np.ndarray) -> np.ndarray:
     a, b, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 1]
     det = np.maximum(a * d - b * b, 1e-300)
     return (d * y[..., 0] ** 2 - 2 * b * y[..., 0] * y[..., 1] + a * y[..., 1] ** 2) / det
+
+
+def inverse2(S: np.ndarray) -> np.ndarray:
+    """Inverses of (..., 2, 2) matrices (closed form)."""
+    out = np.empty_like(S)
+    det = S[..., 0, 0] * S[..., 1, 1] - S[..., 0, 1] * S[..., 1, 0]
+    out[..., 0, 0], out[..., 1, 1] = S[..., 1, 1] / det, S[..., 0, 0] / det
+    out[..., 0, 1], out[..., 1, 0] = -S[..., 0, 1] / det, -S[..., 1, 0] / det
+    return out
 
 
 def symmetrize(P: np.ndarray) -> np.ndarray:
@@ -78,6 +88,34 @@ def bank_update(x: np.ndarray, P: np.ndarray, y: np.ndarray, H: np.ndarray, R: n
         return x_new, P_new, nis
     m = mask[:, None]
     return np.where(m, x_new, x), np.where(m[:, :, None], P_new, P), np.where(mask, nis, 0.0)
+
+
+def bank_update_position(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Joseph-form update of filters whose first two states (a position) are measured directly.
+
+    The same as :func:`bank_update` with H = [I 0] and y = z - x[:, :2], with the 2 x 2
+    innovation covariance inverted in closed form (one call instead of two solves).
+
+    Args:
+        x: (M, n) means, n >= 2.
+        P: (M, n, n) covariances.
+        z: (M, 2) measured positions.
+        R: (M, 2, 2) their covariances.
+
+    Returns:
+        (x, P, nis) of every filter (all are updated).
+    """
+    y = z - x[:, :2]
+    Si = inverse2(P[:, :2, :2] + R)  # S^-1, S = H P H' + R
+    K = P[:, :, :2] @ Si  # K = P H' S^-1
+    x_new = x + (K @ y[..., None])[..., 0]
+    n = x.shape[-1]
+    I_KH = np.broadcast_to(np.eye(n), P.shape).copy()
+    I_KH[:, :, :2] -= K
+    P_new = I_KH @ P @ np.swapaxes(I_KH, -1, -2) + K @ R @ np.swapaxes(K, -1, -2)  # Joseph form
+    nis = (y[..., None, :] @ Si @ y[..., None])[..., 0, 0]
+    return x_new, P_new, nis
 
 
 def cap_covariance(P: np.ndarray, max_var: np.ndarray) -> np.ndarray:

@@ -109,7 +109,7 @@ class EKFBelief(BeliefWrapper):
             self._ball_put_back()
         if pc.mode == "camera":
             self.localizer.update(pc)
-            self.balls.update(pc.ball_seen, pc.ball_z, pc.ball_R, self.localizer.x, self.localizer.P, pc.time,
+            self.balls.update(pc.ball_seen, pc.ball_z, pc.ball_var, self.localizer.x, self.localizer.P, pc.time,
                               expected=self._ball_expected(pc))
             self._update_tracks_camera(pc)
         else:
@@ -181,7 +181,7 @@ class EKFBelief(BeliefWrapper):
 
     def _update_tracks_camera(self, pc: Percepts) -> None:
         cam = self.config.camera
-        pts, C = batch_detection_to_field(self.localizer.x, self.localizer.P, pc.rb_z, pc.rb_R)
+        pts, C = batch_detection_to_field(self.localizer.x, self.localizer.P, pc.rb_z, pc.rb_var)
         vis = self.tracks.visible(self.localizer.x, pc.head_yaw, cam.fov, cam.robot_range)
         self.tracks.update(pc.rb_seen, pts, C, pc.rb_team.astype(int), pc.rb_ident, vis)
 

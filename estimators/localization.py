@@ -25,7 +25,7 @@ from robocup_env.field import Field
 from robocup_env.geometry import wrap_angle
 
 from .bank import bank_predict, bank_update_grouped, cap_covariance, mahalanobis2, symmetrize
-from .percepts import Percepts
+from .percepts import Percepts, diagonal_covariance
 
 __all__ = ["SelfLocalizer", "LocalizerParams", "pose_from_landmarks", "batch_range_bearing"]
 
@@ -55,20 +55,23 @@ class LocalizerParams:
 
 
 def batch_range_bearing(poses: np.ndarray, points: np.ndarray):
-    """Predicted (r, b) and Jacobian wrt pose for points of each robot.
+    """Predicted (r, b) and Jacobian wrt pose of field points.
 
     Args:
         poses: (N, 3).
-        points: (N, K, 2) field points per robot.
+        points: (N, K, 2) field points per robot, or (N, 2): one point per pose.
 
     Returns:
-        zhat (N, K, 2), H (N, K, 2, 3).
+        zhat (..., 2), H (..., 2, 3) in the shape of ``points``.
     """
-    dx = points[..., 0] - poses[:, None, 0]
-    dy = points[..., 1] - poses[:, None, 1]
+    if points.ndim > poses.ndim:
+        poses = poses[:, None]
+    dx = points[..., 0] - poses[..., 0]
+    dy = points[..., 1] - poses[..., 1]
     q = np.maximum(dx * dx + dy * dy, 1e-12)
     r = np.sqrt(q)
-    zhat = np.stack([r, wrap_angle(np.arctan2(dy, dx) - poses[:, None, 2])], axis=-1)
+    zhat = np.empty(points.shape)
+    zhat[..., 0], zhat[..., 1] = r, wrap_angle(np.arctan2(dy, dx) - poses[..., 2])
     H = np.zeros(points.shape[:-1] + (2, 3))
     H[..., 0, 0], H[..., 0, 1] = -dx / r, -dy / r
     H[..., 1, 0], H[..., 1, 1], H[..., 1, 2] = dy / q, -dx / q, -1.0
@@ -99,6 +102,9 @@ class SelfLocalizer:
         self.lm_xy = field.landmark_xy
         self.lm_type = field.landmark_type_codes
         self._max_var = np.square(self.params.max_sigma)
+        self._floor_var = np.square(self.params.process_floor)
+        self._F = np.tile(np.eye(3), (n, 1, 1))  # motion Jacobian buffer (identity but the heading column)
+        self._Q = np.zeros((n, 3, 3))  # process noise buffer
         self.x = np.zeros((n, 3))
         self.P = np.tile(np.eye(3), (n, 1, 1))
         self.age = np.zeros(n)
@@ -131,23 +137,28 @@ class SelfLocalizer:
 
     # ------------------------------------------------------------------ predict
     def predict(self, odo: np.ndarray, dt: float) -> None:
-        """Odometry prediction for all robots; ``odo`` (N, 3) robot-frame motion."""
+        """Odometry prediction for all robots; ``odo`` (N, 3) robot-frame motion.
+
+        x' = x + R(theta) (dx, dy), theta' = theta + dtheta; P' = F P F' + G Q_odo G' with
+        F the identity plus the heading column (-gy, gx) of the field-frame displacement
+        (gx, gy), and G Q_odo G' the odometry noise rotated into the field frame.
+        """
         p = self.params
-        th = self.x[:, 2]
+        x = self.x
+        th = x[:, 2]
         c, s = np.cos(th), np.sin(th)
         dx, dy, dth = odo[:, 0], odo[:, 1], odo[:, 2]
-        x_new = np.stack([self.x[:, 0] + c * dx - s * dy, self.x[:, 1] + s * dx + c * dy,
-                          wrap_angle(th + dth)], axis=1)
-        F = np.tile(np.eye(3), (self.n, 1, 1))
-        F[:, 0, 2] = -s * dx - c * dy
-        F[:, 1, 2] = c * dx - s * dy
-        G = np.zeros((self.n, 3, 3))
-        G[:, 0, 0], G[:, 0, 1], G[:, 1, 0], G[:, 1, 1], G[:, 2, 2] = c, -s, s, c, 1.0
-        t = np.hypot(dx, dy)
-        fl = np.asarray(p.process_floor)
-        qd = np.stack([(p.odometry_translation * t) ** 2 + fl[0] ** 2, (p.odometry_translation * t) ** 2 + fl[1] ** 2,
-                       (p.odometry_rotation * np.abs(dth)) ** 2 + fl[2] ** 2], axis=1)
-        Q = G @ (qd[:, :, None] * np.eye(3)) @ np.swapaxes(G, 1, 2)  # Q = G Q_odo G'
+        gx, gy = c * dx - s * dy, s * dx + c * dy
+        x_new = np.empty_like(x)
+        x_new[:, 0], x_new[:, 1], x_new[:, 2] = x[:, 0] + gx, x[:, 1] + gy, wrap_angle(th + dth)
+        F = self._F
+        F[:, 0, 2], F[:, 1, 2] = -gy, gx
+        tq = (p.odometry_translation ** 2) * (dx * dx + dy * dy)
+        q0, q1 = tq + self._floor_var[0], tq + self._floor_var[1]
+        Q = self._Q
+        Q[:, 0, 0], Q[:, 1, 1] = c * c * q0 + s * s * q1, s * s * q0 + c * c * q1
+        Q[:, 0, 1] = Q[:, 1, 0] = c * s * (q0 - q1)
+        Q[:, 2, 2] = (p.odometry_rotation * dth) ** 2 + self._floor_var[2]
         self.x, P = bank_predict(x_new, self.P, F, Q)
         self.P = cap_covariance(symmetrize(P), self._max_var)
         self.age += dt
@@ -162,8 +173,8 @@ class SelfLocalizer:
         """
         oi, sj = np.nonzero(pc.lm_seen)
         z = pc.lm_z[oi, sj]
-        r = np.stack([pc.lm_R[oi, sj, 0, 0], pc.lm_R[oi, sj, 1, 1]], axis=1)
-        ids = pc.lm_id[oi, sj].copy()
+        r = pc.lm_var[oi, sj]
+        ids = pc.lm_id[oi, sj]
         need = ids < 0
         if need.any():
             q = np.flatnonzero(need)
@@ -176,10 +187,8 @@ class SelfLocalizer:
             yl[..., 1] = wrap_angle(yl[..., 1])
             d2l = np.where(pc.lm_type[oi[q], sj[q]][:, None] == self.lm_type[None, :], mahalanobis2(yl, Sl), np.inf)
             ids[q] = np.argmin(d2l, axis=1)
-        zh, H = batch_range_bearing(self.x[oi], self.lm_xy[ids][:, None, :])
-        zh, H = zh[:, 0], H[:, 0]
+        zh, H = batch_range_bearing(self.x[oi], self.lm_xy[ids])
         if self.range_variance is not None:
-            r = r.copy()
             r[:, 0] = self.range_variance(zh[:, 0])
         y = z - zh
         y[:, 1] = wrap_angle(y[:, 1])
@@ -200,7 +209,7 @@ class SelfLocalizer:
         self._track_consistency(seen_n, np.bincount(oi[~ok], minlength=self.n))
         for i in np.flatnonzero(self._lost() & (seen_n >= 2)):
             s = pc.lm_seen[i]
-            pose = pose_from_landmarks(pc.lm_z[i][s], pc.lm_R[i][s], pc.lm_id[i][s], pc.lm_type[i][s], self.field,
+            pose = pose_from_landmarks(pc.lm_z[i][s], diagonal_covariance(pc.lm_var[i][s]), pc.lm_id[i][s], pc.lm_type[i][s], self.field,
                                        self.x[i])
             if pose is not None:
                 self.x[i] = pose

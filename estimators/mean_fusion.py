@@ -88,8 +88,8 @@ class MeanFusionBelief(BeliefWrapper):
         loc, n = self.localizer, len(self.possible_agents)
         if pc.mode == "camera":
             loc.update(pc)
-            bp, bC = batch_detection_to_field(loc.x, loc.P, pc.ball_z, pc.ball_R)
-            rp, rC = batch_detection_to_field(loc.x, loc.P, pc.rb_z, pc.rb_R)
+            bp, bC = batch_detection_to_field(loc.x, loc.P, pc.ball_z, pc.ball_var)
+            rp, rC = batch_detection_to_field(loc.x, loc.P, pc.rb_z, pc.rb_var)
             ball_obs = [(i, bp[i, k], bC[i, k]) for i in range(n) for k in np.flatnonzero(pc.ball_seen[i])]
             robot_obs = [(i, rp[i, k], rC[i, k], int(pc.rb_team[i, k]), int(pc.rb_ident[i, k]))
                          for i in range(n) for k in np.flatnonzero(pc.rb_seen[i])]

@@ -13,7 +13,7 @@ import numpy as np
 
 from robocup_env.spaces import ObservationLayout
 
-__all__ = ["Percepts", "read_percepts"]
+__all__ = ["Percepts", "read_percepts", "diagonal_covariance"]
 
 
 @dataclass(frozen=True)
@@ -21,7 +21,8 @@ class Percepts:
     """Every robot's percepts of one step (N robots in ``possible_agents`` order).
 
     Camera mode: ``*_seen`` (N, S) bool and ``*_z`` (N, S, 2) range/bearing with
-    ``*_R`` (N, S, 2, 2) covariances; ``lm_id`` (N, S) landmark id or -1, ``lm_type``
+    ``*_var`` (N, S, 2) their range and bearing variances (independent; ``*_R`` gives
+    them as (N, S, 2, 2) covariances); ``lm_id`` (N, S) landmark id or -1, ``lm_type``
     (N, S) type code or -1; ``rb_team`` (N, S) +1 teammate / -1 opponent / 0 unknown,
     ``rb_ident`` (N, S) agent index or -1.
 
@@ -35,15 +36,15 @@ class Percepts:
     mode: str
     ball_seen: np.ndarray | None = None
     ball_z: np.ndarray | None = None
-    ball_R: np.ndarray | None = None
+    ball_var: np.ndarray | None = None
     rb_seen: np.ndarray | None = None
     rb_z: np.ndarray | None = None
-    rb_R: np.ndarray | None = None
+    rb_var: np.ndarray | None = None
     rb_team: np.ndarray | None = None
     rb_ident: np.ndarray | None = None
     lm_seen: np.ndarray | None = None
     lm_z: np.ndarray | None = None
-    lm_R: np.ndarray | None = None
+    lm_var: np.ndarray | None = None
     lm_id: np.ndarray | None = None
     lm_type: np.ndarray | None = None
     ge_ball: np.ndarray | None = None
@@ -51,40 +52,50 @@ class Percepts:
     ge_robots: np.ndarray | None = None
     ge_robots_R: np.ndarray | None = None
 
+    @property
+    def ball_R(self) -> np.ndarray | None:
+        return diagonal_covariance(self.ball_var)
 
-def _rb(slots: np.ndarray):
-    seen = slots[..., 0] > 0.5
-    z = slots[..., 1:3].copy()
-    R = np.zeros(slots.shape[:-1] + (2, 2))
-    R[..., 0, 0] = np.maximum(slots[..., 3], 1e-8)
-    R[..., 1, 1] = np.maximum(slots[..., 4], 1e-10)
-    return seen, z, R
+    @property
+    def rb_R(self) -> np.ndarray | None:
+        return diagonal_covariance(self.rb_var)
+
+    @property
+    def lm_R(self) -> np.ndarray | None:
+        return diagonal_covariance(self.lm_var)
+
+
+def diagonal_covariance(var: np.ndarray | None) -> np.ndarray | None:
+    """(..., k, k) diagonal covariances from (..., k) variances."""
+    if var is None:
+        return None
+    return var[..., :, None] * np.eye(var.shape[-1])
+
+
+def _slots(obs: np.ndarray, layout: ObservationLayout, section: str, floor: tuple[float, float]):
+    """seen (N, S), z (N, S, 2), var (N, S, 2) and the raw slots of one section."""
+    slots = layout.slots(obs, section)
+    return slots[..., 0] > 0.5, slots[..., 1:3], np.maximum(slots[..., 3:5], floor), slots
 
 
 def read_percepts(obs: np.ndarray, layout: ObservationLayout) -> Percepts:
     """Percepts from stacked observations ``obs`` (N, layout.size), float64."""
     obs = np.asarray(obs, dtype=np.float64)
     time = float(obs[0, 0])
-    odo = obs[:, 1:4].copy()
-    head = obs[:, 4].copy()
+    odo = obs[:, 1:4]
+    head = obs[:, 4]
     if layout.mode == "camera":
-        b = layout.slots(obs, "ball")
-        r = layout.slots(obs, "robot")
-        lm = layout.slots(obs, "landmark")
-        bs, bz, bR = _rb(b)
-        rs, rz, rR = _rb(r)
-        ls, lz, lR = _rb(lm)
-        return Percepts(time, odo, head, "camera", bs, bz, bR, rs, rz, rR,
-                        np.where(rs, np.round(r[..., 5]), 0.0), np.where(rs, np.round(r[..., 6]) - 1, -1).astype(int),
-                        ls, lz, lR, np.where(ls, np.round(lm[..., 6]) - 1, -1).astype(int),
-                        np.where(ls, np.round(lm[..., 7]) - 1, -1).astype(int))
+        floor = (1e-8, 1e-10)  # range, bearing variance floors
+        bs, bz, bv, _ = _slots(obs, layout, "ball", floor)
+        rs, rz, rv, r = _slots(obs, layout, "robot", floor)
+        ls, lz, lv, lm = _slots(obs, layout, "landmark", floor)
+        codes = np.rint(lm[..., 6:8]).astype(int) - 1  # landmark id, type (0 in the slot: unknown)
+        codes[~ls] = -1
+        return Percepts(time, odo, head, "camera", bs, bz, bv, rs, rz, rv,
+                        np.where(rs, np.rint(r[..., 5]), 0.0), np.where(rs, np.rint(r[..., 6]).astype(int) - 1, -1),
+                        ls, lz, lv, codes[..., 0], codes[..., 1])
     b = layout.slots(obs, "ball")[:, 0]
     r = layout.slots(obs, "robot")
-    gb = np.stack([b[:, 0], b[:, 1], b[:, 2]], axis=-1)
-    gbR = np.zeros((len(obs), 2, 2))
-    gbR[:, 0, 0], gbR[:, 1, 1] = np.maximum(b[:, 4], 1e-10), np.maximum(b[:, 5], 1e-10)
-    gr = r[..., 0:4].copy()
-    grR = np.zeros(r.shape[:-1] + (3, 3))
-    for k in range(3):
-        grR[..., k, k] = np.maximum(r[..., 4 + k], 1e-10)
-    return Percepts(time, odo, head, "global_eye", ge_ball=gb, ge_ball_R=gbR, ge_robots=gr, ge_robots_R=grR)
+    return Percepts(time, odo, head, "global_eye", ge_ball=b[:, 0:3],
+                    ge_ball_R=diagonal_covariance(np.maximum(b[:, 4:6], 1e-10)), ge_robots=r[..., 0:4],
+                    ge_robots_R=diagonal_covariance(np.maximum(r[..., 4:7], 1e-10)))

@@ -26,7 +26,7 @@ from scipy.optimize import linear_sum_assignment
 from robocup_env.arrays import rank_in_groups
 from robocup_env.geometry import wrap_angle
 
-from .bank import bank_update, mahalanobis2
+from .bank import bank_update_position, mahalanobis2
 
 __all__ = ["TrackBank", "TrackerParams", "assign_identities"]
 
@@ -129,60 +129,62 @@ class TrackBank:
         """
         p = self.params
         N, K = self.n, self.K
-        det_track = self._associate(seen, pts, C, teams, idents)
-        oi, sj = np.nonzero(det_track >= 0)
-        tk = det_track[oi, sj]
+        oi, sj, tk = self._associate(seen, pts, C, teams, idents)
         updated = np.zeros((N, K), dtype=bool)
         if len(oi):
-            H = np.broadcast_to(np.eye(2), (len(oi), 2, 2))  # positions are measured directly
-            self.mean[oi, tk], self.cov[oi, tk], _ = bank_update(
-                self.mean[oi, tk], self.cov[oi, tk], pts[oi, sj] - self.mean[oi, tk], H, C[oi, sj])
+            self.mean[oi, tk], self.cov[oi, tk], _ = bank_update_position(self.mean[oi, tk], self.cov[oi, tk],
+                                                                         pts[oi, sj], C[oi, sj])
             self.age[oi, tk] = 0.0
-            unknown = self.team[oi, tk] == 0
-            self.team[oi[unknown], tk[unknown]] = teams[oi[unknown], sj[unknown]]
-            named = (self.ident[oi, tk] < 0) & (idents[oi, sj] >= 0)
-            self.ident[oi[named], tk[named]] = idents[oi[named], sj[named]]
+            team, ident = self.team[oi, tk], self.ident[oi, tk]
+            # a track takes the team colour / name of its first detection that has one
+            self.team[oi, tk] = np.where(team == 0, teams[oi, sj], team)
+            self.ident[oi, tk] = np.where(ident < 0, idents[oi, sj], ident)
             updated[oi, tk] = True
+        unassigned = seen.copy()
+        unassigned[oi, sj] = False
         window = (1 << p.confirm_window) - 1
         self.hits = np.where(self.alive, ((self.hits << 1) | updated) & window, 0)
         self.misses = np.where(updated, 0, self.misses + (self.alive & visible & ~updated))
         self.alive &= self.misses < p.max_misses
         newly = self.alive & ~self.confirmed & (_POPCOUNT[self.hits] >= p.confirm_hits)
         self.confirmed |= newly
-        self._spawn(seen & (det_track < 0), pts, C, teams, idents, newly)
+        self._spawn(unassigned, pts, C, teams, idents, newly)
         self.confirmed &= self.alive
         self._name_teammates(newly)
         good = self.alive & self.confirmed & (self.ident >= 0)
         oi, k = np.nonzero(good)
         self.last_known[oi, self.ident[oi, k]] = self.mean[oi, k]
 
-    def _associate(self, seen, pts, C, teams, idents) -> np.ndarray:
-        """(N, S) track slot assigned to each detection (-1: none), by gated Hungarian assignment."""
+    def _associate(self, seen, pts, C, teams, idents) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Gated Hungarian assignment of detections to tracks.
+
+        Returns (observer, detection slot, track slot) of each assigned pair. Only pairs of
+        a live track and a detection of the same observer are scored.
+        """
         p = self.params
-        N, S = self.n, seen.shape[1]
-        y = pts[:, None, :, :] - self.mean[:, :, None, :]  # (N, K, S, 2)
-        d2 = mahalanobis2(y, self.cov[:, :, None] + C[:, None, :])  # (N, K, S)
-        tt, dt_ = self.team[:, :, None], teams[:, None, :]
-        ok = self.alive[:, :, None] & seen[:, None, :] & (d2 < p.gate)
-        ok &= (tt == 0) | (dt_ == 0) | (tt == dt_)
-        ti, di = self.ident[:, :, None], idents[:, None, :]
-        ok &= (ti < 0) | (di < 0) | (ti == di)
-        cost = np.where(ok, d2, np.inf)
-        det_track = np.full((N, S), -1)
+        oi, ki, sj = np.nonzero(self.alive[:, :, None] & seen[:, None, :])
+        tt, dt_, ti, di = self.team[oi, ki], teams[oi, sj], self.ident[oi, ki], idents[oi, sj]
+        d2 = mahalanobis2(pts[oi, sj] - self.mean[oi, ki], self.cov[oi, ki] + C[oi, sj])
+        ok = (d2 < p.gate) & ((tt == 0) | (dt_ == 0) | (tt == dt_)) & ((ti < 0) | (di < 0) | (ti == di))
+        oi, ki, sj, d2 = oi[ok], ki[ok], sj[ok], d2[ok]
         # without conflicts (every gated track has one gated detection and vice versa) the
         # Hungarian assignment is the set of gated pairs itself: only solve where they compete
-        per_track, per_det = ok.sum(axis=2), ok.sum(axis=1)
-        simple = (per_track <= 1).all(axis=1) & (per_det <= 1).all(axis=1)
-        oi, ki, sj = np.nonzero(ok & simple[:, None, None])
-        det_track[oi, sj] = ki
-        for i in np.flatnonzero(~simple):
-            rows = np.flatnonzero(per_track[i])
-            cols = np.flatnonzero(per_det[i])
-            sub = cost[i][np.ix_(rows, cols)]
+        tkey, dkey = oi * self.K + ki, oi * seen.shape[1] + sj
+        shared = (np.bincount(tkey)[tkey] > 1) | (np.bincount(dkey)[dkey] > 1)
+        if not shared.any():
+            return oi, sj, ki
+        hard = np.isin(oi, oi[shared])
+        out = [(oi[~hard], sj[~hard], ki[~hard])]
+        for i in np.unique(oi[hard]):
+            sel = oi == i
+            rows, r_of = np.unique(ki[sel], return_inverse=True)
+            cols, c_of = np.unique(sj[sel], return_inverse=True)
+            sub = np.full((len(rows), len(cols)), np.inf)
+            sub[r_of, c_of] = d2[sel]
             r, c = linear_sum_assignment(np.where(np.isfinite(sub), sub, 1e9))
             good = np.isfinite(sub[r, c])
-            det_track[i, cols[c[good]]] = rows[r[good]]
-        return det_track
+            out.append((np.full(good.sum(), i), cols[c[good]], rows[r[good]]))
+        return tuple(np.concatenate(z) for z in zip(*out))
 
     def _spawn(self, new: np.ndarray, pts, C, teams, idents, newly: np.ndarray) -> None:
         """Start tentative tracks from the (N, S) unassigned detections ``new`` in free slots."""

@@ -117,3 +117,22 @@ def test_grouped_update_equals_stacked_joseph_update():
         np.testing.assert_allclose(x1[i], x2[0], atol=1e-9)
         np.testing.assert_allclose(P1[i], P2[0], atol=1e-9)
         assert nis1[i] == pytest.approx(nis2[0], rel=1e-9)
+
+
+@pytest.mark.parametrize("n", [2, 4])
+def test_position_update_equals_the_general_update(n):
+    from estimators.bank import bank_update_position, inverse2
+    rng = np.random.default_rng(n)
+    M = 50
+    A = rng.normal(size=(M, n, n))
+    P = A @ np.swapaxes(A, 1, 2) + 0.1 * np.eye(n)
+    B = rng.normal(size=(M, 2, 2))
+    R = B @ np.swapaxes(B, 1, 2) + 0.01 * np.eye(2)
+    x, z = rng.normal(size=(M, n)), rng.normal(size=(M, 2))
+    H = np.broadcast_to(np.eye(n)[:2], (M, 2, n))
+    x1, P1, nis1 = bank_update(x, P, z - x[:, :2], H, R)
+    x2, P2, nis2 = bank_update_position(x, P, z, R)
+    np.testing.assert_allclose(x2, x1, atol=1e-10, rtol=0)
+    np.testing.assert_allclose(P2, P1, atol=1e-10, rtol=0)
+    np.testing.assert_allclose(nis2, nis1, rtol=1e-10)
+    np.testing.assert_allclose(inverse2(R) @ R, np.broadcast_to(np.eye(2), R.shape), atol=1e-9)
