@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bank import bank_predict, bank_update, cap_covariance, mahalanobis2, symmetrize
+from .bank import bank_predict, bank_update_position, cap_covariance, mahalanobis2, symmetrize
 
 __all__ = ["BallTracker", "BallParams", "batch_ball_predict", "batch_detection_to_field"]
 
@@ -60,8 +60,11 @@ def batch_ball_predict(x: np.ndarray, dt: float, decel: float, stop_speed: float
 
     The stopped model applies where the speed is below ``stop_speed`` and, if the largest
     velocity variance ``vel_var`` (N,) is given, the velocity is known that well.
+    Both velocity blocks of F have the form a I + b v v' / |v| (``U``): while the ball
+    rolls through the step, d(pos)/dv = (dt - k / |v|) I + (k / |v|^2) U with
+    k = decel dt^2 / 2 and d(vel)/dv = (1 - decel dt / |v|) I + (decel dt / |v|^2) U; when
+    it stops within the step, d(pos)/dv = (|v| I + U) / (2 decel) and d(vel)/dv = 0.
     """
-    n = len(x)
     vel = x[:, 2:4]
     v = np.hypot(vel[:, 0], vel[:, 1])
     stopped = v < stop_speed if vel_var is None else (v < stop_speed) & (vel_var < stop_speed ** 2)
@@ -69,17 +72,24 @@ def batch_ball_predict(x: np.ndarray, dt: float, decel: float, stop_speed: float
     t = np.minimum(dt, safe / decel)
     dist = safe * t - 0.5 * decel * t * t
     u = vel / safe[:, None]
-    v1 = np.maximum(safe - decel * t, 0.0)
-    x_new = np.concatenate([x[:, :2] + u * dist[:, None], u * v1[:, None]], axis=1)
-    F = np.tile(np.eye(4), (n, 1, 1))
-    U = vel[:, :, None] * u[:, None, :]  # v_vec d|v|/dv'
-    I2 = np.eye(2)
+    x_new = np.empty_like(x)
+    x_new[:, :2] = x[:, :2] + u * dist[:, None]
+    x_new[:, 2:] = u * np.maximum(safe - decel * t, 0.0)[:, None]
     rolls = safe > decel * dt
-    Dp_roll = (dt - 0.5 * decel * dt * dt / safe)[:, None, None] * I2 + (0.5 * decel * dt * dt / safe ** 2)[:, None, None] * U
-    Dv_roll = (1.0 - decel * dt / safe)[:, None, None] * I2 + (decel * dt / safe ** 2)[:, None, None] * U
-    Dp_stop = (safe[:, None, None] * I2 + U) / (2 * decel)
-    F[:, 0:2, 2:4] = np.where(rolls[:, None, None], Dp_roll, Dp_stop)
-    F[:, 2:4, 2:4] = np.where(rolls[:, None, None], Dv_roll, 0.0)
+    k = 0.5 * decel * dt * dt
+    ap = np.where(rolls, dt - k / safe, safe / (2 * decel))
+    bp = np.where(rolls, k / safe ** 2, 1.0 / (2 * decel))
+    av = np.where(rolls, 1.0 - decel * dt / safe, 0.0)
+    bv = np.where(rolls, decel * dt / safe ** 2, 0.0)
+    U = vel[:, :, None] * u[:, None, :]  # v v' / |v|
+    F = np.zeros((len(x), 4, 4))
+    F[:, 0, 0] = F[:, 1, 1] = 1.0
+    F[:, 0:2, 2:4] = bp[:, None, None] * U
+    F[:, 2:4, 2:4] = bv[:, None, None] * U
+    F[:, 0, 2] += ap
+    F[:, 1, 3] += ap
+    F[:, 2, 2] += av
+    F[:, 3, 3] += av
     # stopped model: keep position, velocity zero
     if stopped.any():
         x_new[stopped, :2] = x[stopped, :2]
@@ -118,6 +128,10 @@ class BallTracker:
     def __init__(self, n: int, params: BallParams | None = None) -> None:
         self.n = n
         self.params = params or BallParams()
+        p = self.params
+        self._cap = np.array([(2 * p.max_sigma) ** 2] * 2 + [4.0 ** 2] * 2)  # variance cap of x, y, vx, vy
+        self._half_extent = np.asarray(p.field_half_extent, dtype=float)
+        self._Q_dt = None
         self.reset()
 
     def reset(self) -> None:
@@ -156,26 +170,32 @@ class BallTracker:
         if contact is not None:
             vel_var = np.where(contact, np.inf, vel_var)  # a touched ball is never "stopped"
         x_new, F, stopped = batch_ball_predict(self.x, dt, p.deceleration, p.stop_speed, vel_var)
-        G = np.array([[0.5 * dt * dt, 0.0], [0.0, 0.5 * dt * dt], [dt, 0.0], [0.0, dt]])
-        sa = np.full(self.n, p.accel_sigma)
-        if contact is not None:
-            sa = np.where(contact, p.contact_accel_sigma, sa)
-        Q = (sa ** 2)[:, None, None] * (G @ G.T)  # Q = sigma_a^2 G G'
-        Q[stopped] = np.diag([p.stopped_position_sigma ** 2] * 2 + [p.stopped_sigma ** 2] * 2)
+        Q_free, Q_contact, Q_stopped = self._process_noise(dt)
+        Q = Q_free if contact is None else np.where(contact[:, None, None], Q_contact, Q_free)
+        Q = np.where(stopped[:, None, None], Q_stopped, Q)
         x, P = bank_predict(x_new, self.P, F, Q, self.exists, self.x)
-        cap = np.array([(2 * p.max_sigma) ** 2] * 2 + [4.0 ** 2] * 2)
-        self.x, self.P = x, cap_covariance(symmetrize(P), cap)
-        self.age[self.exists] += dt
+        self.P = cap_covariance(symmetrize(P), self._cap)
+        self.age += dt * self.exists
         # the ball cannot leave the carpet (walls): stop an estimate at its edge
-        hx, hy = p.field_half_extent
-        out_x, out_y = np.abs(self.x[:, 0]) > hx, np.abs(self.x[:, 1]) > hy
-        self.x[:, 0] = np.clip(self.x[:, 0], -hx, hx)
-        self.x[:, 1] = np.clip(self.x[:, 1], -hy, hy)
-        self.x[out_x, 2] = 0.0
-        self.x[out_y, 3] = 0.0
+        lim = self._half_extent
+        out = np.abs(x[:, :2]) > lim
+        x[:, :2] = np.clip(x[:, :2], -lim, lim)
+        x[:, 2:] = np.where(out, 0.0, x[:, 2:])
+        self.x = x
         too_vague = np.maximum(self.P[:, 0, 0], self.P[:, 1, 1]) > p.max_sigma ** 2
-        drop = self.exists & ((self.age > p.max_age) | too_vague)
-        self.exists[drop] = False
+        self.exists &= (self.age <= p.max_age) & ~too_vague
+
+    def _process_noise(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(4, 4) process noise rolling freely, in contact and stopped (cached per dt):
+        sigma_a^2 G G' with G = (dt^2 / 2 I, dt I) (white acceleration), and the stopped
+        model's small diagonal noise."""
+        if self._Q_dt != dt:
+            p = self.params
+            G = np.array([[0.5 * dt * dt, 0.0], [0.0, 0.5 * dt * dt], [dt, 0.0], [0.0, dt]])
+            self._Q = (p.accel_sigma ** 2 * (G @ G.T), p.contact_accel_sigma ** 2 * (G @ G.T),
+                       np.diag([p.stopped_position_sigma ** 2] * 2 + [p.stopped_sigma ** 2] * 2))
+            self._Q_dt = dt
+        return self._Q
 
     def update(self, seen: np.ndarray, z: np.ndarray, R: np.ndarray, poses: np.ndarray, pose_P: np.ndarray,
                time: float, field_frame: bool = False, expected: np.ndarray | None = None) -> None:
@@ -184,7 +204,8 @@ class BallTracker:
         Args:
             seen: (N, K) which slots hold a detection.
             z: (N, K, 2) range/bearing (or field x, y when ``field_frame``).
-            R: (N, K, 2, 2) their covariances.
+            R: (N, K, 2, 2) their covariances, or (N, K, 2) range and bearing variances
+                (camera frame only).
             poses, pose_P: (N, 3), (N, 3, 3) the robots' pose estimates.
             time: frame time (s).
             field_frame: ``z`` and ``R`` are already field-frame positions.
@@ -193,29 +214,25 @@ class BallTracker:
         """
         p = self.params
         self.updated[:] = False
-        if seen.shape[1] == 0 or not seen.any():
+        if not seen.any():
             self._count_misses(expected)
             return
         if field_frame:
             pts, C = z, R
         else:
             pts, C = batch_detection_to_field(poses, pose_P, z, R)
-        hx, hy = p.field_half_extent
-        seen = seen & (np.abs(pts[..., 0]) <= hx) & (np.abs(pts[..., 1]) <= hy)
-        y = pts - self.x[:, None, :2]
-        S = self.P[:, None, :2, :2] + C
-        d2 = np.where(seen, mahalanobis2(y, S), np.inf)
+        seen = seen & (np.abs(pts) <= self._half_extent).all(axis=-1)
+        d2 = np.where(seen, mahalanobis2(pts - self.x[:, None, :2], self.P[:, None, :2, :2] + C), np.inf)
         k = np.argmin(d2, axis=1)
         rows = np.arange(self.n)
-        best_d2 = d2[rows, k]
-        accept = self.exists & (best_d2 < p.gate)
+        accept = self.exists & (d2[rows, k] < p.gate)
+        self.nis = np.zeros(self.n)
         if accept.any():
-            H = np.zeros((self.n, 2, 4))
-            H[:, 0, 0] = H[:, 1, 1] = 1.0
-            x, P, nis = bank_update(self.x, self.P, y[rows, k], H, C[rows, k], accept)
-            self.x, self.P, self.nis = x, symmetrize(P), nis
-            self.age[accept] = 0.0
-            self.updated |= accept
+            a = np.flatnonzero(accept)
+            x, P, self.nis[a] = bank_update_position(self.x[a], self.P[a], pts[a, k[a]], C[a, k[a]])
+            self.x[a], self.P[a] = x, symmetrize(P)
+            self.age[a] = 0.0
+            self.updated[a] = True
         self._count_misses(expected)
         # detections not explaining the track: candidates for a new (or kicked) ball
         any_seen = seen.any(axis=1)

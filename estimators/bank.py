@@ -154,11 +154,13 @@ def bank_update_grouped(x: np.ndarray, P: np.ndarray, owner: np.ndarray, y: np.n
     HtRi = np.swapaxes(H, -1, -2) / r[:, None, :]  # H' R^-1  (m, n, d)
     Lam = (onehot @ (HtRi @ H).reshape(len(owner), n * n)).reshape(N, n, n)  # sum H' R^-1 H
     b = onehot @ (HtRi @ y[..., None])[..., 0]  # sum H' R^-1 y  (N, n)
-    c = onehot @ np.sum(y * y / r, axis=1)  # sum y' R^-1 y  (N,)
-    Pi = np.linalg.inv(np.linalg.inv(P) + Lam)  # (P^-1 + H' R^-1 H)^-1
-    x_new = x + (Pi @ b[..., None])[..., 0]  # x + K y with K y = Pi H' R^-1 y
-    I_KH = np.eye(n) - Pi @ Lam  # K H = Pi H' R^-1 H
-    P_new = I_KH @ P @ np.swapaxes(I_KH, -1, -2) + Pi @ Lam @ np.swapaxes(Pi, -1, -2)  # Joseph; K R K' = Pi Lam Pi'
-    nis = c - np.einsum("ni,ni->n", b, (Pi @ b[..., None])[..., 0])  # y' S^-1 y by Woodbury
+    c = onehot @ np.einsum("md,md->m", y, y / r)  # sum y' R^-1 y  (N,)
+    Pi = np.linalg.solve(np.eye(n) + P @ Lam, P)  # (P^-1 + Lam)^-1 = (I + P Lam)^-1 P, no inverse of P
+    Pib = (Pi @ b[..., None])[..., 0]
+    x_new = x + Pib  # x + K y with K y = Pi H' R^-1 y
+    KH = Pi @ Lam  # K H = Pi H' R^-1 H
+    I_KH = np.eye(n) - KH
+    P_new = I_KH @ P @ np.swapaxes(I_KH, -1, -2) + KH @ Pi  # Joseph; K R K' = Pi Lam Pi (Pi symmetric)
+    nis = c - np.einsum("ni,ni->n", b, Pib)  # y' S^-1 y by Woodbury
     used = onehot.any(axis=1)
     return (np.where(used[:, None], x_new, x), np.where(used[:, None, None], P_new, P), np.where(used, nis, 0.0))

@@ -68,6 +68,7 @@ class Belief:
 
 
 _IU3, _IU4 = np.triu_indices(3), np.triu_indices(4)
+_IU3_FLAT, _IU4_FLAT = _IU3[0] * 3 + _IU3[1], _IU4[0] * 4 + _IU4[1]  # upper triangles of flattened matrices
 
 
 class BeliefLayout:
@@ -142,22 +143,20 @@ class BeliefLayout:
             mean, cov, age: (M, 2), (M, 2, 2), (M,) those estimates.
         """
         n = len(self_mean)
-        out = np.zeros((n, self.size))
+        out = np.zeros((n, self.size), dtype=np.float32)
         out[:, 0:3] = self_mean
-        out[:, 3:9] = self_cov[:, _IU3[0], _IU3[1]]
+        out[:, 3:9] = self_cov.reshape(n, 9)[:, _IU3_FLAT]
         out[:, 9] = np.minimum(self_age, self.max_age)
         k = self.SELF
         ex = np.asarray(ball_present, dtype=bool)
-        out[ex, k] = 1.0
-        out[ex, k + 1:k + 5] = ball_mean[ex]
-        out[ex, k + 5:k + 15] = ball_cov[ex][:, _IU4[0], _IU4[1]]
-        out[ex, k + 15] = np.minimum(ball_age[ex], self.max_age)
-        base = self.SELF + self.BALL + self.OTHER * np.asarray(slot, dtype=int)
-        out[owner, base] = 1.0
-        out[owner, base + 1] = mean[:, 0]
-        out[owner, base + 2] = mean[:, 1]
-        out[owner, base + 3] = cov[:, 0, 0]
-        out[owner, base + 4] = cov[:, 0, 1]
-        out[owner, base + 5] = cov[:, 1, 1]
-        out[owner, base + 6] = np.minimum(age, self.max_age)
-        return out.astype(np.float32)
+        out[:, k] = ex
+        out[:, k + 1:k + 5] = ball_mean
+        out[:, k + 5:k + 15] = ball_cov.reshape(n, 16)[:, _IU4_FLAT]
+        out[:, k + 15] = np.minimum(ball_age, self.max_age)
+        out[~ex, k:k + self.BALL] = 0.0
+        if len(owner):
+            cols = (self.SELF + self.BALL + self.OTHER * np.asarray(slot, dtype=int))[:, None] + np.arange(self.OTHER)
+            out[np.asarray(owner)[:, None], cols] = np.column_stack(
+                [np.ones(len(owner)), mean[:, 0], mean[:, 1], cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1],
+                 np.minimum(age, self.max_age)])
+        return out

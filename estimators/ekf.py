@@ -78,6 +78,9 @@ class EKFBelief(BeliefWrapper):
         self.localizer_params = self.localizer.params
         self.balls = BallTracker(n, self.ball_params)
         self.tracks = TrackBank(n, cfg.max_robot_detections + 4, self.team_signs, self.tracker_params)
+        self._rows = np.arange(n)
+        #: index of each robot's first teammate in possible_agents (teammate slots count from it)
+        self._mate_offset = np.where(self.team_signs > 0, 0, cfg.team_size)
 
     # ------------------------------------------------------------------ lifecycle
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
@@ -230,19 +233,23 @@ class EKFBelief(BeliefWrapper):
         loc, balls, tb, m = self.localizer, self.balls, self.tracks, self.config.team_size
         good = tb.alive & tb.confirmed
         # teammates: slot s of observer i is its s-th teammate in agent order
-        mi, mk = np.nonzero(good & (tb.team > 0) & (tb.ident >= 0))
-        j = tb.ident[mi, mk]
-        mate_slot = j - np.where(self.team_signs[mi] > 0, 0, m) - (j > mi)
+        mate = good & (tb.team > 0) & (tb.ident >= 0)
+        j = tb.ident
+        mate_slot = j - self._mate_offset[:, None] - (j > self._rows[:, None])
         # opponents: nearest first, after the teammate slots
         opp = good & (tb.team <= 0)
-        dist = np.hypot(*(tb.mean - loc.x[:, None, :2]).transpose(2, 0, 1))
-        order = np.argsort(np.where(opp, dist, np.inf), axis=1, kind="stable")[:, :self.layout.opponent_slots]
-        oi, rank = np.nonzero(np.take_along_axis(opp, order, axis=1))
-        ok = order[oi, rank]
-        owner, k = np.concatenate([mi, oi]), np.concatenate([mk, ok])
+        d = tb.mean - loc.x[:, None, :2]
+        order = np.argsort(np.where(opp, d[..., 0] ** 2 + d[..., 1] ** 2, np.inf), axis=1,
+                           kind="stable")[:, :self.layout.opponent_slots]
+        slot = np.full(tb.alive.shape, -1)
+        np.put_along_axis(slot, order, m - 1 + np.arange(order.shape[1]), axis=1)
+        slot = np.where(mate, mate_slot, np.where(opp, slot, -1))
+        owner, k = np.nonzero(slot >= 0)
         vec = self.layout.encode_arrays(
             loc.x, loc.P, loc.age, balls.exists, balls.x, balls.P, balls.age,
-            owner, np.concatenate([mate_slot, m - 1 + rank]), tb.mean[owner, k], tb.cov[owner, k], tb.age[owner, k])
+            owner, slot[owner, k], tb.mean[owner, k], tb.cov[owner, k], tb.age[owner, k])
+        if len(obs) == len(self.possible_agents):
+            return dict(zip(self.possible_agents, vec))
         return {a: vec[self.possible_agents.index(a)] for a in obs}
 
 
