@@ -4,7 +4,9 @@ Run::
 
     python -m benchmarks.throughput [--steps 5000] [--repeats 3] [--json out.json]
 
-It also steps the camera env wrapped in ``EKFBelief`` (a fifth of the steps). Both
+It also steps the camera env wrapped in ``EKFBelief`` (a fifth of the steps), and puts the
+EKF's cost in units of one small numpy call timed in the same run, next to the number of
+numpy function calls the EKF makes per step (counted with ``sys.setprofile``). Both
 envs step with uniformly random actions drawn in advance from one generator (so
 action sampling is not timed), and each rate is the best of ``--repeats`` runs. mpe2's
 ``simple_tag_v3`` uses 4 good agents, 4 adversaries, 2 obstacles and continuous
@@ -92,6 +94,49 @@ def component_costs(steps: int = 2000) -> dict[str, float]:
     return {"physics_us": physics, "sensors_us": sensors}
 
 
+def numpy_call_us(repeats: int = 20000) -> float:
+    """Microseconds of one small numpy call in a tight loop (the mean of an (8, 3, 3) batched
+    matmul and an (8,) ufunc): the unit the estimator's cost is made of."""
+    rng = np.random.default_rng(0)
+    P, v = rng.normal(size=(8, 3, 3)), rng.normal(size=8)
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        P @ P
+        v * v
+    return (time.perf_counter() - t0) / (2 * repeats) * 1e6
+
+
+def ekf_calls_per_step(steps: int = 100) -> float:
+    """C-level calls (numpy functions and methods) per step inside ``EKFBelief._estimate``,
+    counted with ``sys.setprofile``. A lower bound on the numpy calls: operators and
+    indexing run without a profiler event."""
+    import robocup_env
+    from estimators import EKFBelief
+    env = EKFBelief(robocup_env.parallel_env(team_size=4, max_cycles=10 ** 9))
+    env.reset(seed=0)
+    agents = env.possible_agents
+    rng = np.random.default_rng(0)
+    acts = rng.uniform(-1, 1, (steps + 100, len(agents), 4)).astype(np.float32)
+    for k in range(100):
+        env.step({a: acts[k, i] for i, a in enumerate(agents)})
+    count, depth = 0, 0
+
+    def profile(frame, event, arg):
+        nonlocal count, depth
+        if event in ("call", "return") and frame.f_code is EKFBelief._estimate.__code__:
+            depth += 1 if event == "call" else -1
+        elif event == "c_call" and depth:
+            count += 1
+
+    sys.setprofile(profile)
+    try:
+        for k in range(100, 100 + steps):
+            env.step({a: acts[k, i] for i, a in enumerate(agents)})
+    finally:
+        sys.setprofile(None)
+    return count / steps
+
+
 def memory_mb(steps: int = 1000) -> tuple[float, float]:
     """(peak RSS after imports, peak RSS after one env stepped ``steps`` times), MB."""
     out = subprocess.run([sys.executable, "-c", _MEMORY_PROBE.format(steps=steps)], check=True,
@@ -112,6 +157,8 @@ def main(argv: list[str] | None = None) -> int:
     theirs = mpe2_rate(args.steps, args.repeats)
     base, peak = memory_mb()
     parts = component_costs()
+    unit = numpy_call_us()
+    calls = ekf_calls_per_step()
     rows = [
         ("robocup 4v4 camera", ours, ours / theirs),
         ("robocup 4v4 global_eye", ours_ge, ours_ge / theirs),
@@ -124,6 +171,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"aim: robocup camera >= 8.00 x mpe2 -> {'met' if ours / theirs >= 8 else 'not met'} ({ours / theirs:.2f} x)")
     print(f"EKFBelief adds {1e6 / ours_ekf - 1e6 / ours:.0f} us per step (aim <= 150 us; wrapped env >= 4 x mpe2 -> "
           f"{'met' if ours_ekf / theirs >= 4 else 'not met'}, {ours_ekf / theirs:.2f} x)")
+    added = 1e6 / ours_ekf - 1e6 / ours
+    print(f"EKFBelief's cost is {added / unit:.0f} x one small numpy call ({unit:.2f} us in this run); "
+          f"the 150 us aim allows {150 / unit:.0f}; it makes at least {calls:.0f} numpy function calls per step")
     print(f"per step: {1e6 / ours:.0f} us in all; pymunk world {parts['physics_us']:.0f} us, "
           f"camera for all robots {parts['sensors_us']:.0f} us")
     print(f"memory: peak RSS {peak:.1f} MB (imports alone {base:.1f} MB; one env adds {peak - base:.1f} MB); "
@@ -131,7 +181,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"robocup_camera": ours, "robocup_global_eye": ours_ge, "robocup_camera_ekf": ours_ekf, "mpe2_simple_tag": theirs,
-                       "ratio": ours / theirs, "rss_imports_mb": base, "rss_peak_mb": peak, **parts}, fh, indent=2)
+                       "ratio": ours / theirs, "numpy_call_us": unit, "ekf_calls_per_step": calls,
+                       "rss_imports_mb": base, "rss_peak_mb": peak, **parts}, fh, indent=2)
     return 0
 
 

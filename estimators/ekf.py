@@ -242,7 +242,7 @@ class EKFBelief(BeliefWrapper):
         order = np.argsort(np.where(opp, d[..., 0] ** 2 + d[..., 1] ** 2, np.inf), axis=1,
                            kind="stable")[:, :self.layout.opponent_slots]
         slot = np.full(tb.alive.shape, -1)
-        np.put_along_axis(slot, order, m - 1 + np.arange(order.shape[1]), axis=1)
+        slot[self._rows[:, None], order] = m - 1 + np.arange(order.shape[1])
         slot = np.where(mate, mate_slot, np.where(opp, slot, -1))
         owner, k = np.nonzero(slot >= 0)
         vec = self.layout.encode_arrays(

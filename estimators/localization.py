@@ -233,6 +233,7 @@ class SelfLocalizer:
         self._hist_bad[:, self._k] = bad
 
     def _lost(self) -> np.ndarray:
+        """(N,) robots whose recent landmark detections mostly failed the gate."""
         p = self.params
         ns, nb = self._hist_seen.sum(axis=1), self._hist_bad.sum(axis=1)
         return (ns >= p.lost_min_seen) & (nb > p.lost_fraction * np.maximum(ns, 1))

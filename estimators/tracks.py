@@ -173,7 +173,9 @@ class TrackBank:
         shared = (np.bincount(tkey)[tkey] > 1) | (np.bincount(dkey)[dkey] > 1)
         if not shared.any():
             return oi, sj, ki
-        hard = np.isin(oi, oi[shared])
+        competing = np.zeros(self.n, dtype=bool)
+        competing[oi[shared]] = True
+        hard = competing[oi]
         out = [(oi[~hard], sj[~hard], ki[~hard])]
         for i in np.unique(oi[hard]):
             sel = oi == i

@@ -236,11 +236,13 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self.world.step(walk, kick)
         self._time = (self._cycles + 1) * cfg.dt
         self._cycles += 1
-        poses, _, ball = self.world.snapshot()
+        snap = self.world.snapshot()
+        poses, ball = snap[0], snap[2]
         decision = self.referee.judge(ball)
         odom = measure_odometry(cfg, prev_poses, poses, z[:, 4:7])
         ball_dx = float(ball[0]) - prev_ball_x
         kickoff = False
+        moved = True  # the referee moved something: read the world again
         if decision.goal is not None:
             self._score[0 if decision.goal == "blue" else 1] += 1
             new_poses, new_ball = self.referee.kickoff("red" if decision.goal == "blue" else "blue")
@@ -248,7 +250,9 @@ class RoboCupEnv(ParallelEnv, EzPickle):
             kickoff = True
         elif decision.out:
             self.world.place_ball(*decision.ball)
-        self._snapshot()
+        else:
+            moved = False
+        self._snapshot(None if moved else snap)
         obs = self._sense(odom, walking)
         blue_r, red_r = self.referee.team_rewards(decision.goal, ball_dx)
         m = cfg.team_size
@@ -338,8 +342,9 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self._frames = frames
         return out
 
-    def _snapshot(self) -> None:
-        poses, vel, ball = self.world.snapshot()
+    def _snapshot(self, snap: tuple | None = None) -> None:
+        """Record the world's state (``snap``: a ``World.snapshot()`` taken since the last change)."""
+        poses, vel, ball = self.world.snapshot() if snap is None else snap
         self._poses = poses
         self._state = WorldState(poses, vel, ball, self._time, (self._score[0], self._score[1]))
 

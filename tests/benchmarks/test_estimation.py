@@ -38,3 +38,10 @@ def test_throughput_command_prints_ratio(capsys):
     assert tmain(["--steps", "50", "--repeats", "1"]) == 0
     text = capsys.readouterr().out
     assert "x mpe2" in text and "robocup 4v4 camera" in text and "peak RSS" in text
+    assert "x one small numpy call" in text and "numpy function calls per step" in text
+
+
+def test_numpy_call_count_is_deterministic_and_counts_the_estimator_only():
+    from benchmarks.throughput import ekf_calls_per_step
+    a, b = ekf_calls_per_step(20), ekf_calls_per_step(20)
+    assert a == b > 50
