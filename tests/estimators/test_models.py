@@ -108,6 +108,9 @@ def test_batched_models_agree_with_the_scalar_ones():
     z = np.column_stack([gen.uniform(0.5, 4, 6), gen.uniform(-0.4, 0.4, 6)])[:, None, :]
     R = np.tile(np.diag([0.04, 0.002]), (6, 1, 1, 1))
     p, C = batch_detection_to_field(poses, P, z, R)
+    pv, Cv = batch_detection_to_field(poses, P, z, np.tile([0.04, 0.002], (6, 1, 1)))  # as variances
+    np.testing.assert_array_equal(pv, p)
+    np.testing.assert_allclose(Cv, C, atol=1e-15)
     for i in range(6):
         p1, C1 = m.detection_to_field(poses[i], P[i], z[i, 0], R[i, 0])
         np.testing.assert_allclose(p[i, 0], p1, atol=1e-12)
