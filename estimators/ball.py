@@ -117,7 +117,7 @@ def batch_detection_to_field(poses: np.ndarray, pose_P: np.ndarray, z: np.ndarra
     JzR = Jz * R[..., None, :] if R.shape == z.shape else Jz @ R
     j = Jz[..., :, 1]
     jm = j[..., :, None] * pose_P[:, None, None, :2, 2]
-    C = JzR @ np.swapaxes(Jz, -1, -2) + pose_P[:, None, :2, :2] + jm + np.swapaxes(jm, -1, -2)
+    C = JzR @ Jz.swapaxes(-1, -2) + pose_P[:, None, :2, :2] + jm + jm.swapaxes(-1, -2)
     C += pose_P[:, None, 2, 2, None, None] * (j[..., :, None] * j[..., None, :])
     return p, C
 
@@ -163,7 +163,7 @@ class BallTracker:
         p = self.params
         if kick is not None and kick.any():
             self.x[:, 2:4] += kick
-            kicked = np.any(kick != 0, axis=1)
+            kicked = (kick != 0).any(axis=1)
             self.P[kicked, 2, 2] += (p.kick_speed_sigma) ** 2
             self.P[kicked, 3, 3] += (p.kick_speed_sigma) ** 2
         vel_var = np.maximum(self.P[:, 2, 2], self.P[:, 3, 3])
@@ -228,7 +228,7 @@ class BallTracker:
         accept = self.exists & (d2[rows, k] < p.gate)
         self.nis = np.zeros(self.n)
         if accept.any():
-            a = np.flatnonzero(accept)
+            a = accept.nonzero()[0]
             x, P, self.nis[a] = bank_update_position(self.x[a], self.P[a], pts[a, k[a]], C[a, k[a]])
             self.x[a], self.P[a] = x, symmetrize(P)
             self.age[a] = 0.0
@@ -258,7 +258,7 @@ class BallTracker:
         chain = free & near & fresh & precise  # consistent with the candidate: one more hit
         self._cand_hits = np.where(chain, self._cand_hits + 1, np.where(free, precise.astype(int), self._cand_hits))
         confirm = free & precise & (self._cand_hits >= p.confirm_hits)
-        for i in np.flatnonzero(confirm):
+        for i in confirm.nonzero()[0]:
             # the two detections give position and velocity: v = (p2 - p1) / dt with
             # Cov(v) = (C1 + C2) / dt^2 and Cov(p2, v) = C2 / dt; when that velocity is
             # vaguer than init_speed_sigma the ball starts at rest with that sigma instead

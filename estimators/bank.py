@@ -9,10 +9,20 @@ filters within 1e-9 by the tests.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 __all__ = ["bank_predict", "bank_update", "bank_update_position", "bank_update_grouped", "symmetrize", "cap_covariance",
            "mahalanobis2", "inverse2"]
+
+
+@functools.lru_cache(maxsize=None)
+def _eye(n: int) -> np.ndarray:
+    """A shared, read-only n x n identity."""
+    out = np.eye(n)
+    out.setflags(write=False)
+    return out
 
 
 def mahalanobis2(y: np.ndarray, S: np.ndarray) -> np.ndarray:
@@ -33,7 +43,7 @@ def inverse2(S: np.ndarray) -> np.ndarray:
 
 def symmetrize(P: np.ndarray) -> np.ndarray:
     """(P + P') / 2 over the last two axes."""
-    return 0.5 * (P + np.swapaxes(P, -1, -2))
+    return 0.5 * (P + P.swapaxes(-1, -2))
 
 
 def bank_predict(x_new: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray,
@@ -52,7 +62,7 @@ def bank_predict(x_new: np.ndarray, P: np.ndarray, F: np.ndarray, Q: np.ndarray,
     Returns:
         (x, P) with P = F P F' + Q for the masked filters.
     """
-    P_new = F @ P @ np.swapaxes(F, -1, -2) + Q  # P = F P F' + Q
+    P_new = F @ P @ F.swapaxes(-1, -2) + Q  # P = F P F' + Q
     if mask is None:
         return x_new, P_new
     m = mask[:, None]
@@ -75,14 +85,14 @@ def bank_update(x: np.ndarray, P: np.ndarray, y: np.ndarray, H: np.ndarray, R: n
         (x, P, nis): updated means and covariances, and the normalised innovation squared
         y' S^-1 y (N,) (0 where masked out).
     """
-    Ht = np.swapaxes(H, -1, -2)
+    Ht = H.swapaxes(-1, -2)
     S = H @ P @ Ht + R  # S = H P H' + R
     PHt = P @ Ht
-    K = np.swapaxes(np.linalg.solve(S, np.swapaxes(PHt, -1, -2)), -1, -2)  # K = P H' S^-1
+    K = np.swapaxes(np.linalg.solve(S, PHt.swapaxes(-1, -2)), -1, -2)  # K = P H' S^-1
     x_new = x + (K @ y[..., None])[..., 0]  # x = x + K y
     n = x.shape[-1]
-    I_KH = np.eye(n) - K @ H
-    P_new = I_KH @ P @ np.swapaxes(I_KH, -1, -2) + K @ R @ np.swapaxes(K, -1, -2)  # Joseph form
+    I_KH = _eye(n) - K @ H
+    P_new = I_KH @ P @ I_KH.swapaxes(-1, -2) + K @ R @ K.swapaxes(-1, -2)  # Joseph form
     nis = (y[..., None, :] @ np.linalg.solve(S, y[..., None]))[..., 0, 0]  # y' S^-1 y
     if mask is None:
         return x_new, P_new, nis
@@ -111,16 +121,19 @@ def bank_update_position(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndar
     K = P[:, :, :2] @ Si  # K = P H' S^-1
     x_new = x + (K @ y[..., None])[..., 0]
     n = x.shape[-1]
-    I_KH = np.broadcast_to(np.eye(n), P.shape).copy()
-    I_KH[:, :, :2] -= K
-    P_new = I_KH @ P @ np.swapaxes(I_KH, -1, -2) + K @ R @ np.swapaxes(K, -1, -2)  # Joseph form
+    I_KH = np.zeros(P.shape)
+    I_KH[:, :, :2] = K
+    I_KH = _eye(n) - I_KH
+    P_new = I_KH @ P @ I_KH.swapaxes(-1, -2) + K @ R @ K.swapaxes(-1, -2)  # Joseph form
     nis = (y[..., None, :] @ Si @ y[..., None])[..., 0, 0]
     return x_new, P_new, nis
 
 
 def cap_covariance(P: np.ndarray, max_var: np.ndarray) -> np.ndarray:
     """Scale each covariance so no diagonal entry exceeds ``max_var`` (n,) (correlations kept)."""
-    d = np.diagonal(P, axis1=-2, axis2=-1)
+    d = P.diagonal(axis1=-2, axis2=-1)
+    if (d <= max_var).all():
+        return P  # nothing to cap (the scale would be exactly 1)
     scale = np.sqrt(np.minimum(1.0, max_var / np.maximum(d, 1e-300)))
     return P * scale[..., :, None] * scale[..., None, :]
 
@@ -150,17 +163,17 @@ def bank_update_grouped(x: np.ndarray, P: np.ndarray, owner: np.ndarray, y: np.n
     N, n = x.shape
     if len(owner) == 0:
         return x, P, np.zeros(N)
+    # one pass gives all three sums: with Ha = [H | y], sum Ha' R^-1 Ha = [[Lam, b], [b', c]]
+    # with Lam = sum H' R^-1 H, b = sum H' R^-1 y and c = sum y' R^-1 y
+    Ha = np.concatenate([H, y[..., None]], axis=2)  # (m, d, n + 1)
     onehot = (owner[None, :] == np.arange(N)[:, None]).astype(float)  # (N, m) segment sums
-    HtRi = np.swapaxes(H, -1, -2) / r[:, None, :]  # H' R^-1  (m, n, d)
-    Lam = (onehot @ (HtRi @ H).reshape(len(owner), n * n)).reshape(N, n, n)  # sum H' R^-1 H
-    b = onehot @ (HtRi @ y[..., None])[..., 0]  # sum H' R^-1 y  (N, n)
-    c = onehot @ np.einsum("md,md->m", y, y / r)  # sum y' R^-1 y  (N,)
-    Pi = np.linalg.solve(np.eye(n) + P @ Lam, P)  # (P^-1 + Lam)^-1 = (I + P Lam)^-1 P, no inverse of P
+    A = (onehot @ ((Ha.swapaxes(-1, -2) / r[:, None, :]) @ Ha).reshape(len(owner), -1)).reshape(N, n + 1, n + 1)
+    Lam, b, c = A[:, :n, :n], A[:, :n, n], A[:, n, n]
+    Pi = np.linalg.solve(_eye(n) + P @ Lam, P)  # (P^-1 + Lam)^-1 = (I + P Lam)^-1 P, no inverse of P
     Pib = (Pi @ b[..., None])[..., 0]
-    x_new = x + Pib  # x + K y with K y = Pi H' R^-1 y
     KH = Pi @ Lam  # K H = Pi H' R^-1 H
-    I_KH = np.eye(n) - KH
-    P_new = I_KH @ P @ np.swapaxes(I_KH, -1, -2) + KH @ Pi  # Joseph; K R K' = Pi Lam Pi (Pi symmetric)
-    nis = c - np.einsum("ni,ni->n", b, Pib)  # y' S^-1 y by Woodbury
-    used = onehot.any(axis=1)
-    return (np.where(used[:, None], x_new, x), np.where(used[:, None, None], P_new, P), np.where(used, nis, 0.0))
+    I_KH = _eye(n) - KH
+    P_new = I_KH @ P @ I_KH.swapaxes(-1, -2) + KH @ Pi  # Joseph; K R K' = Pi Lam Pi (Pi symmetric)
+    # a filter without measurements has Lam = 0 and b = 0, so it comes out bit for bit
+    # unchanged (Pi = P, x + 0, P + 0) and with nis = c = 0
+    return x + Pib, P_new, c - (b * Pib).sum(axis=1)  # x + K y; y' S^-1 y by Woodbury

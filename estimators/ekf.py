@@ -126,7 +126,7 @@ class EKFBelief(BeliefWrapper):
         fc = self.config.field
         hl, hw = fc.half_length, fc.half_width
         b = self.balls
-        for i in np.flatnonzero(b.exists):
+        for i in b.exists.nonzero()[0]:
             x, y = b.x[i, :2]
             if hw - abs(y) < hl - abs(x):
                 x, y = np.clip(x, -hl, hl), np.sign(y) * hw
@@ -161,7 +161,7 @@ class EKFBelief(BeliefWrapper):
         tb = self.tracks
         d = np.hypot(*(tb.mean - b[:, None, :]).transpose(2, 0, 1))
         sig = np.sqrt(np.maximum(tb.cov[..., 0, 0], tb.cov[..., 1, 1]))
-        return near | np.any(tb.alive & (d < reach + 2 * sig), axis=1)
+        return near | (tb.alive & (d < reach + 2 * sig)).any(axis=1)
 
     def _ball_expected(self, pc: Percepts) -> np.ndarray:
         """(N,) whether each robot's ball estimate lies well inside its current view and
@@ -179,14 +179,14 @@ class EKFBelief(BeliefWrapper):
         rr = np.maximum(r, 1e-9)[:, None]
         along = (v[..., 0] * d[:, None, 0] + v[..., 1] * d[:, None, 1]) / rr
         perp = np.abs(v[..., 0] * d[:, None, 1] - v[..., 1] * d[:, None, 0]) / rr
-        hidden = np.any(self.tracks.alive & (along > 0) & (along < rr) & (perp < 0.35), axis=1)
+        hidden = (self.tracks.alive & (along > 0) & (along < rr) & (perp < 0.35)).any(axis=1)
         return inside & ~hidden
 
     def _update_tracks_camera(self, pc: Percepts) -> None:
         cam = self.config.camera
         pts, C = batch_detection_to_field(self.localizer.x, self.localizer.P, pc.rb_z, pc.rb_var)
         vis = self.tracks.visible(self.localizer.x, pc.head_yaw, cam.fov, cam.robot_range)
-        self.tracks.update(pc.rb_seen, pts, C, pc.rb_team.astype(int), pc.rb_ident, vis)
+        self.tracks.update(pc.rb_seen, pts, C, pc.rb_team, pc.rb_ident, vis)
 
     def _update_global(self, pc: Percepts) -> None:
         n = len(self.possible_agents)
@@ -220,7 +220,7 @@ class EKFBelief(BeliefWrapper):
         ball = Estimate(balls.x[i].copy(), balls.P[i].copy(), float(balls.age[i])) if balls.exists[i] else None
         good = tb.alive[i] & tb.confirmed[i]
         mates, opps = {}, []
-        for k in np.flatnonzero(good):
+        for k in good.nonzero()[0]:
             e = Estimate(tb.mean[i, k].copy(), tb.cov[i, k].copy(), float(tb.age[i, k]))
             if tb.team[i, k] > 0 and tb.ident[i, k] >= 0:
                 mates[agents[tb.ident[i, k]]] = e

@@ -171,16 +171,16 @@ class SelfLocalizer:
         landmark (by id, or by Mahalanobis gating among landmarks of its type), residual
         (2,), Jacobian (2, 3), range/bearing variances (2,) and Mahalanobis distance^2.
         """
-        oi, sj = np.nonzero(pc.lm_seen)
+        oi, sj = pc.lm_seen.nonzero()
         z = pc.lm_z[oi, sj]
         r = pc.lm_var[oi, sj]
         ids = pc.lm_id[oi, sj]
         need = ids < 0
         if need.any():
-            q = np.flatnonzero(need)
+            q = need.nonzero()[0]
             L = len(self.lm_xy)
             zh, Hl = batch_range_bearing(self.x[oi[q]], np.broadcast_to(self.lm_xy, (len(q), L, 2)))
-            Sl = Hl @ self.P[oi[q], None] @ np.swapaxes(Hl, -1, -2)
+            Sl = Hl @ self.P[oi[q], None] @ Hl.swapaxes(-1, -2)
             Sl[..., 0, 0] += r[q, None, 0]
             Sl[..., 1, 1] += r[q, None, 1]
             yl = z[q, None, :] - zh
@@ -192,7 +192,7 @@ class SelfLocalizer:
             r[:, 0] = self.range_variance(zh[:, 0])
         y = z - zh
         y[:, 1] = wrap_angle(y[:, 1])
-        S = H @ self.P[oi] @ np.swapaxes(H, -1, -2)
+        S = H @ self.P[oi] @ H.swapaxes(-1, -2)
         S[:, 0, 0] += r[:, 0]
         S[:, 1, 1] += r[:, 1]
         return oi, ids, y, H, r, mahalanobis2(y, S)

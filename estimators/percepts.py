@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robocup_env.spaces import ObservationLayout
+from robocup_env.spaces import HEADER, SLOT_WIDTH, ObservationLayout
 
 __all__ = ["Percepts", "read_percepts", "diagonal_covariance"]
 
@@ -72,28 +72,30 @@ def diagonal_covariance(var: np.ndarray | None) -> np.ndarray | None:
     return var[..., :, None] * np.eye(var.shape[-1])
 
 
-def _slots(obs: np.ndarray, layout: ObservationLayout, section: str, floor: tuple[float, float]):
-    """seen (N, S), z (N, S, 2), var (N, S, 2) and the raw slots of one section."""
-    slots = layout.slots(obs, section)
-    return slots[..., 0] > 0.5, slots[..., 1:3], np.maximum(slots[..., 3:5], floor), slots
+_VAR_FLOOR = np.array([1e-8, 1e-10])  # range, bearing variance floors
 
 
 def read_percepts(obs: np.ndarray, layout: ObservationLayout) -> Percepts:
-    """Percepts from stacked observations ``obs`` (N, layout.size), float64."""
+    """Percepts from stacked observations ``obs`` (N, layout.size), float64.
+
+    Relies on the layout's promise that unused slots are all zero: their codes decode to
+    "unknown" (team 0, id -1, type -1) without masking.
+    """
     obs = np.asarray(obs, dtype=np.float64)
     time = float(obs[0, 0])
     odo = obs[:, 1:4]
     head = obs[:, 4]
     if layout.mode == "camera":
-        floor = (1e-8, 1e-10)  # range, bearing variance floors
-        bs, bz, bv, _ = _slots(obs, layout, "ball", floor)
-        rs, rz, rv, r = _slots(obs, layout, "robot", floor)
-        ls, lz, lv, lm = _slots(obs, layout, "landmark", floor)
-        codes = np.rint(lm[..., 6:8]).astype(int) - 1  # landmark id, type (0 in the slot: unknown)
-        codes[~ls] = -1
-        return Percepts(time, odo, head, "camera", bs, bz, bv, rs, rz, rv,
-                        np.where(rs, np.rint(r[..., 5]), 0.0), np.where(rs, np.rint(r[..., 6]).astype(int) - 1, -1),
-                        ls, lz, lv, codes[..., 0], codes[..., 1])
+        slots = obs[:, len(HEADER):].reshape(len(obs), -1, SLOT_WIDTH)  # every section at once
+        seen = slots[..., 0] > 0.5
+        var = np.maximum(slots[..., 3:5], _VAR_FLOOR)
+        codes = np.rint(slots[..., 5:8]).astype(int)  # robot: team, ident + 1; landmark: -, id + 1, type + 1
+        z = slots[..., 1:3]
+        b, r, lm = (slice(layout.section_start[k], layout.section_start[k] + layout.section_slots[k])
+                    for k in ("ball", "robot", "landmark"))
+        return Percepts(time, odo, head, "camera", seen[:, b], z[:, b], var[:, b], seen[:, r], z[:, r], var[:, r],
+                        codes[:, r, 0], codes[:, r, 1] - 1, seen[:, lm], z[:, lm], var[:, lm],
+                        codes[:, lm, 1] - 1, codes[:, lm, 2] - 1)
     b = layout.slots(obs, "ball")[:, 0]
     r = layout.slots(obs, "robot")
     return Percepts(time, odo, head, "global_eye", ge_ball=b[:, 0:3],

@@ -152,7 +152,7 @@ class TrackBank:
         self.confirmed &= self.alive
         self._name_teammates(newly)
         good = self.alive & self.confirmed & (self.ident >= 0)
-        oi, k = np.nonzero(good)
+        oi, k = good.nonzero()
         self.last_known[oi, self.ident[oi, k]] = self.mean[oi, k]
 
     def _associate(self, seen, pts, C, teams, idents) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -191,7 +191,7 @@ class TrackBank:
     def _spawn(self, new: np.ndarray, pts, C, teams, idents, newly: np.ndarray) -> None:
         """Start tentative tracks from the (N, S) unassigned detections ``new`` in free slots."""
         p = self.params
-        ni, nj = np.nonzero(new)  # row-major: grouped by observer
+        ni, nj = new.nonzero()  # row-major: grouped by observer
         if len(ni):
             rank = rank_in_groups(ni)
             free = ~self.alive
