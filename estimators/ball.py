@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .bank import bank_predict, bank_update_position, cap_covariance, mahalanobis2, symmetrize
+from .params import check_params
 
 __all__ = ["BallTracker", "BallParams", "batch_ball_predict", "batch_detection_to_field"]
 
@@ -52,6 +53,13 @@ class BallParams:
     field_half_extent: tuple[float, float] = (5.2, 3.7)  # m, detections beyond the carpet are false
     max_sigma: float = 1.0  # m; a track whose position sigma grows beyond this is dropped
     max_misses: int = 4  # frames in view without a detection before the track is dropped
+
+    def __post_init__(self) -> None:
+        check_params(self, positive=("deceleration", "gate", "init_speed_sigma", "max_age", "confirm_gate", "confirm_hits",
+                                     "confirm_max_sigma", "max_speed", "field_half_extent", "max_sigma", "max_misses"),
+                     integer=("confirm_hits", "max_misses"))
+        if len(self.field_half_extent) != 2:
+            raise ValueError(f"invalid BallParams: field_half_extent={self.field_half_extent!r} (must be 2 numbers: x, y)")
 
 
 def batch_ball_predict(x: np.ndarray, dt: float, decel: float, stop_speed: float,

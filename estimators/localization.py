@@ -25,6 +25,7 @@ from robocup_env.field import Field
 from robocup_env.geometry import wrap_angle
 
 from .bank import bank_predict, bank_update_grouped, cap_covariance, mahalanobis2, symmetrize
+from .params import check_params
 from .percepts import Percepts, diagonal_covariance
 
 __all__ = ["SelfLocalizer", "LocalizerParams", "pose_from_landmarks", "batch_range_bearing"]
@@ -52,6 +53,13 @@ class LocalizerParams:
     lost_fraction: float = 0.6
     reinit_sigma: tuple[float, float, float] = (0.3, 0.3, 0.15)
     max_sigma: tuple[float, float, float] = (6.0, 6.0, math.pi)
+
+    def __post_init__(self) -> None:
+        check_params(self, positive=("gate", "lost_window", "lost_min_seen", "reinit_sigma", "max_sigma"),
+                     integer=("lost_window", "lost_min_seen"), unit=("lost_fraction",))
+        for name in ("process_floor", "reinit_sigma", "max_sigma"):
+            if len(getattr(self, name)) != 3:
+                raise ValueError(f"invalid LocalizerParams: {name}={getattr(self, name)!r} (must be 3 numbers: x, y, theta)")
 
 
 def batch_range_bearing(poses: np.ndarray, points: np.ndarray):

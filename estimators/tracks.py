@@ -27,6 +27,7 @@ from robocup_env.arrays import rank_in_groups
 from robocup_env.geometry import wrap_angle
 
 from .bank import bank_update_position, mahalanobis2
+from .params import check_params
 
 __all__ = ["TrackBank", "TrackerParams", "assign_identities"]
 
@@ -47,6 +48,8 @@ class TrackerParams:
     name_distance: float = float("inf")  # m; a free teammate name goes to the nearest new track
 
     def __post_init__(self) -> None:
+        check_params(self, positive=("gate", "confirm_hits", "confirm_window", "max_misses", "max_age", "max_sigma"),
+                     integer=("confirm_hits", "confirm_window", "max_misses"), infinite_ok=("name_distance",))
         if not 1 <= self.confirm_hits <= self.confirm_window <= 8:
             raise ValueError(f"invalid TrackerParams: need 1 <= confirm_hits={self.confirm_hits} "
                              f"<= confirm_window={self.confirm_window} <= 8")

@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
+from robocup_env import RoboCupEnv
+
 from .belief import Belief, BeliefLayout, Estimate
 from .percepts import Percepts, read_percepts
 
@@ -31,6 +33,9 @@ class BeliefWrapper(BaseParallelWrapper):
     """
 
     def __init__(self, env, opponent_slots: int | None = None, overlay_agent: str | None = None) -> None:
+        if not isinstance(getattr(env, "unwrapped", None), RoboCupEnv):
+            raise TypeError(f"{type(self).__name__} wraps a robocup_env parallel env (robocup_env.parallel_env()), "
+                            f"got {type(getattr(env, 'unwrapped', env)).__name__}")
         super().__init__(env)
         if not hasattr(self, "_ctor_kwargs"):
             self._ctor_kwargs = {"opponent_slots": opponent_slots, "overlay_agent": overlay_agent}

@@ -5,6 +5,9 @@ import pytest
 
 import robocup_env
 from estimators import EKFBelief, MeanFusionBelief, OracleBelief
+from estimators.ball import BallParams
+from estimators.localization import LocalizerParams
+from estimators.tracks import TrackerParams
 
 COMBOS = [
     {"team_size": 7},
@@ -42,3 +45,33 @@ def test_wrapper_runs_under_config(wrapper, overrides):
     if overrides.get("camera.detection_prob_near") == 0.0 and wrapper is not OracleBelief:
         # a blind robot only dead-reckons: no ball beyond its kick-off knowledge, no tracks
         assert all(not env.belief(a).opponents for a in env.possible_agents)
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda: BallParams(gate=-1.0), "invalid BallParams: gate=-1.0 (must be > 0)"),
+    (lambda: BallParams(confirm_hits=1.5), "invalid BallParams: confirm_hits=1.5 (must be an integer)"),
+    (lambda: BallParams(field_half_extent=(5.0,)), "invalid BallParams: field_half_extent=(5.0,) (must be 2 numbers"),
+    (lambda: LocalizerParams(lost_fraction=2.0), "invalid LocalizerParams: lost_fraction=2.0 (must lie in [0, 1])"),
+    (lambda: LocalizerParams(max_sigma=(1.0, 2.0)), "invalid LocalizerParams: max_sigma=(1.0, 2.0) (must be 3 numbers"),
+    (lambda: LocalizerParams(odometry_rotation=-0.1), "invalid LocalizerParams: odometry_rotation=-0.1 (must be >= 0)"),
+    (lambda: TrackerParams(walk_speed=float("nan")), "invalid TrackerParams: walk_speed=nan (must be finite)"),
+    (lambda: TrackerParams(max_age=float("inf")), "invalid TrackerParams: max_age=inf (must be finite)"),
+])
+def test_bad_tuning_is_refused_naming_class_field_and_value(make, message):
+    with pytest.raises(ValueError) as err:
+        make()
+    assert message in str(err.value)
+
+
+def test_tuning_accepts_numpy_numbers_and_an_infinite_name_distance():
+    assert TrackerParams(max_misses=np.int64(4), name_distance=float("inf")).max_misses == 4
+    assert BallParams(gate=np.float64(9.0)).gate == 9.0
+    with pytest.raises(TypeError, match=r"invalid TrackerParams: max_age='6' \(must be a number\)"):
+        TrackerParams(max_age="6")
+
+
+@pytest.mark.parametrize("wrapper", [EKFBelief, MeanFusionBelief, OracleBelief])
+def test_wrappers_refuse_an_env_that_is_not_robocup(wrapper):
+    from mpe2 import simple_tag_v3
+    with pytest.raises(TypeError, match=f"{wrapper.__name__} wraps a robocup_env parallel env.*got raw_env"):
+        wrapper(simple_tag_v3.parallel_env())
