@@ -187,8 +187,9 @@ class BallTracker:
         # the ball cannot leave the carpet (walls): stop an estimate at its edge
         lim = self._half_extent
         out = np.abs(x[:, :2]) > lim
-        x[:, :2] = np.clip(x[:, :2], -lim, lim)
-        x[:, 2:] = np.where(out, 0.0, x[:, 2:])
+        if out.any():
+            x[:, :2] = np.minimum(np.maximum(x[:, :2], -lim), lim)
+            x[:, 2:] = np.where(out, 0.0, x[:, 2:])
         self.x = x
         too_vague = np.maximum(self.P[:, 0, 0], self.P[:, 1, 1]) > p.max_sigma ** 2
         self.exists &= (self.age <= p.max_age) & ~too_vague

@@ -120,6 +120,8 @@ class SelfLocalizer:
         self.used = np.zeros(n, dtype=int)
         self._hist_seen = np.zeros((n, self.params.lost_window), dtype=int)
         self._hist_bad = np.zeros((n, self.params.lost_window), dtype=int)
+        self._sum_seen = np.zeros(n, dtype=int)  # row sums of the two history rings
+        self._sum_bad = np.zeros(n, dtype=int)
         self._k = -1  # column of the newest frame in the history ring
         self.reinitialised = np.zeros(n, dtype=bool)
 
@@ -142,6 +144,8 @@ class SelfLocalizer:
         self.age[mask] = 0.0
         self._hist_seen[mask] = 0
         self._hist_bad[mask] = 0
+        self._sum_seen[mask] = 0
+        self._sum_bad[mask] = 0
 
     # ------------------------------------------------------------------ predict
     def predict(self, odo: np.ndarray, dt: float) -> None:
@@ -215,7 +219,7 @@ class SelfLocalizer:
         ok = d2 < p.gate
         seen_n = np.bincount(oi, minlength=self.n)
         self._track_consistency(seen_n, np.bincount(oi[~ok], minlength=self.n))
-        for i in np.flatnonzero(self._lost() & (seen_n >= 2)):
+        for i in (self._lost() & (seen_n >= 2)).nonzero()[0]:
             s = pc.lm_seen[i]
             pose = pose_from_landmarks(pc.lm_z[i][s], diagonal_covariance(pc.lm_var[i][s]), pc.lm_id[i][s], pc.lm_type[i][s], self.field,
                                        self.x[i])
@@ -224,6 +228,7 @@ class SelfLocalizer:
                 self.P[i] = np.diag(np.square(p.reinit_sigma))
                 self._hist_seen[i] = 0
                 self._hist_bad[i] = 0
+                self._sum_seen[i] = self._sum_bad[i] = 0
                 self.reinitialised[i] = True
         if self.reinitialised.any():
             oi, ids, y, H, r, d2 = self.associate(pc)
@@ -236,14 +241,16 @@ class SelfLocalizer:
 
     def _track_consistency(self, seen: np.ndarray, bad: np.ndarray) -> None:
         """Record this frame's (N,) counts of landmark detections and of gated-out ones."""
-        self._k = (self._k + 1) % self.params.lost_window
-        self._hist_seen[:, self._k] = seen
-        self._hist_bad[:, self._k] = bad
+        k = self._k = (self._k + 1) % self.params.lost_window
+        self._sum_seen += seen - self._hist_seen[:, k]
+        self._sum_bad += bad - self._hist_bad[:, k]
+        self._hist_seen[:, k] = seen
+        self._hist_bad[:, k] = bad
 
     def _lost(self) -> np.ndarray:
         """(N,) robots whose recent landmark detections mostly failed the gate."""
         p = self.params
-        ns, nb = self._hist_seen.sum(axis=1), self._hist_bad.sum(axis=1)
+        ns, nb = self._sum_seen, self._sum_bad
         return (ns >= p.lost_min_seen) & (nb > p.lost_fraction * np.maximum(ns, 1))
 
 

@@ -112,8 +112,8 @@ class TrackBank:
         self.cov[..., 1, 1] += q
         cap = p.max_sigma ** 2
         big = np.maximum(self.cov[..., 0, 0], self.cov[..., 1, 1])
-        scale = np.sqrt(np.minimum(1.0, cap / big))
-        self.cov *= scale[..., None, None]
+        if big.max() > cap:  # shrink (both axes alike) the tracks whose larger variance passed the cap
+            self.cov *= np.sqrt(np.minimum(1.0, cap / big))[..., None, None]
         self.age += dt
         self.alive &= self.age <= p.max_age
 
@@ -216,7 +216,9 @@ class TrackBank:
     def _name_teammates(self, newly: np.ndarray) -> None:
         """Give newly confirmed anonymous own-team tracks the nearest free teammate name."""
         cand = newly & (self.team > 0) & (self.ident < 0)
-        for i in np.flatnonzero(cand.any(axis=1)):
+        if not cand.any():
+            return
+        for i in cand.any(axis=1).nonzero()[0]:
             held = set(self.ident[i][self.alive[i] & (self.ident[i] >= 0)].tolist())
             mates = [j for j in np.flatnonzero(self.team_of == self.team_of[i]) if j != i and j not in held]
             ks = np.flatnonzero(cand[i])

@@ -44,7 +44,7 @@ def range_sigma(distance: np.ndarray | float, height: float, angle_sigma: float)
     B-Human's camera-geometry model: h / tan(atan(h / d) - angle_sigma) - d.
     """
     far = 0.95 * height / math.tan(angle_sigma) if angle_sigma > 0 else np.inf
-    d = np.clip(distance, 1e-3, far)
+    d = np.minimum(np.maximum(distance, 1e-3), far)
     return height / np.tan(np.arctan(height / d) - angle_sigma) - d
 
 
