@@ -229,7 +229,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         cfg = self.config
         z = self._rng_motion.standard_normal((len(self.possible_agents), 7))  # walk 3, kick 1, odometry 3
         walk = self._walk_command(act, z[:, :3])
-        walking = np.any(walk != 0.0, axis=1)
+        walking = (walk != 0.0).any(axis=1)
         kick = self._kick_velocity(act[:, 3], z[:, 3])
         prev_poses = self._poses
         prev_ball_x = float(self._state.ball[0])
@@ -293,7 +293,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         if not np.isfinite(out).all():
             i = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
             raise ValueError(f"action of {self.possible_agents[i]!r} is not finite: {out[i].tolist()}")
-        np.clip(out, -1.0, 1.0, out=out)  # documented: out-of-range components are clipped
+        np.minimum(np.maximum(out, -1.0, out=out), 1.0, out=out)  # documented: out-of-range components are clipped
         return out
 
     def _walk_command(self, act: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -302,10 +302,10 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         cmd[:, 0] = np.where(act[:, 0] >= 0, act[:, 0] * rc.max_forward, act[:, 0] * rc.max_backward)
         cmd[:, 1] = act[:, 1] * rc.max_sideways
         cmd[:, 2] = act[:, 2] * rc.max_turn
-        moving = np.any(cmd != 0.0, axis=1, keepdims=True)
+        moving = (cmd != 0.0).any(axis=1, keepdims=True)
         sig = np.array([nc.motion_sigma_xy, nc.motion_sigma_xy, nc.motion_sigma_theta])
         cmd = cmd + moving * sig * z
-        return np.clip(cmd, self._walk_low, self._walk_high)
+        return np.minimum(np.maximum(cmd, self._walk_low), self._walk_high)
 
     def _kick_velocity(self, kick: np.ndarray, z: np.ndarray) -> np.ndarray | None:
         kickers = np.nonzero(kick > 0)[0]
