@@ -106,6 +106,19 @@ def numpy_call_us(repeats: int = 20000) -> float:
     return (time.perf_counter() - t0) / (2 * repeats) * 1e6
 
 
+EKF_STAGES = {"percepts": "percepts", "self": "self-localisation", "ball": "ball", "robots": "robot tracks",
+              "encode": "belief vectors", "other": "other"}
+
+
+def ekf_stage_us(steps: int = 1000) -> dict[str, float]:
+    """Microseconds per step in each stage of ``EKFBelief`` (4 v 4, camera mode, random actions)."""
+    import robocup_env
+    from estimators import EKFBelief
+    env = EKFBelief(robocup_env.parallel_env(team_size=4, max_cycles=10 ** 9))
+    _rate(env, steps, 1)
+    return {stage: 1e6 * env.clock.seconds.get(stage, 0.0) / steps for stage in EKF_STAGES}
+
+
 def ekf_calls_per_step(steps: int = 100) -> float:
     """C-level calls (numpy functions and methods) per step inside ``EKFBelief._estimate``,
     counted with ``sys.setprofile``. A lower bound on the numpy calls: operators and
@@ -159,6 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     parts = component_costs()
     unit = numpy_call_us()
     calls = ekf_calls_per_step()
+    stages = ekf_stage_us()
     rows = [
         ("robocup 4v4 camera", ours, ours / theirs),
         ("robocup 4v4 global_eye", ours_ge, ours_ge / theirs),
@@ -174,6 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     added = 1e6 / ours_ekf - 1e6 / ours
     print(f"EKFBelief's cost is {added / unit:.0f} x one small numpy call ({unit:.2f} us in this run); "
           f"the 150 us aim allows {150 / unit:.0f}; it makes at least {calls:.0f} numpy function calls per step")
+    print("EKFBelief per step: " + ", ".join(f"{EKF_STAGES[k]} {v:.0f} us" for k, v in stages.items()))
     print(f"per step: {1e6 / ours:.0f} us in all; pymunk world {parts['physics_us']:.0f} us, "
           f"camera for all robots {parts['sensors_us']:.0f} us")
     print(f"memory: peak RSS {peak:.1f} MB (imports alone {base:.1f} MB; one env adds {peak - base:.1f} MB); "
@@ -182,6 +197,7 @@ def main(argv: list[str] | None = None) -> int:
         with open(args.json, "w") as fh:
             json.dump({"robocup_camera": ours, "robocup_global_eye": ours_ge, "robocup_camera_ekf": ours_ekf, "mpe2_simple_tag": theirs,
                        "ratio": ours / theirs, "numpy_call_us": unit, "ekf_calls_per_step": calls,
+                       "ekf_stage_us": stages,
                        "rss_imports_mb": base, "rss_peak_mb": peak, **parts}, fh, indent=2)
     return 0
 

@@ -97,7 +97,9 @@ class EKFBelief(BeliefWrapper):
         self.tracks.reset(poses)
 
     def _estimate(self, obs: dict, infos: dict) -> dict[str, Belief]:
+        lap = self.clock.lap
         pc = self._percepts(obs)
+        lap("percepts")
         first = infos[self.possible_agents[0]]
         dt = self.config.dt
         kickoff = self._kickoff_poses(first, pc.time)
@@ -106,15 +108,21 @@ class EKFBelief(BeliefWrapper):
             self._restart(kickoff, ball_at_centre=True)
         elif pc.time > 0:
             self.localizer.predict(pc.odometry, dt)
+            lap("self")
             self.balls.predict(dt, contact=self._ball_contact(), kick=self._own_kicks())
+            lap("ball")
             self.tracks.predict(dt)
+            lap("robots")
         if first.get("ball_out") and not restarted:
             self._ball_put_back()
         if pc.mode == "camera":
             self.localizer.update(pc)
+            lap("self")
             self.balls.update(pc.ball_seen, pc.ball_z, pc.ball_var, self.localizer.x, self.localizer.P, pc.time,
                               expected=self._ball_expected(pc))
+            lap("ball")
             self._update_tracks_camera(pc)
+            lap("robots")
         else:
             self._update_global(pc)
         return self._beliefs(pc.time)

@@ -20,7 +20,30 @@ from robocup_env import RoboCupEnv
 from .belief import Belief, BeliefLayout, Estimate
 from .percepts import Percepts, read_percepts
 
-__all__ = ["BeliefWrapper", "OracleBelief", "truth_beliefs"]
+__all__ = ["BeliefWrapper", "OracleBelief", "StageClock", "truth_beliefs"]
+
+
+class StageClock:
+    """Wall-clock seconds spent in named stages of estimation (for benchmarks).
+
+    ``start()`` marks a time; each ``lap(stage)`` adds the time since the last mark to
+    ``seconds[stage]`` and marks again.
+    """
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
+        self._mark = 0.0
+
+    def start(self) -> None:
+        self._mark = _time.perf_counter()
+
+    def lap(self, stage: str) -> None:
+        now = _time.perf_counter()
+        self.seconds[stage] = self.seconds.get(stage, 0.0) + now - self._mark
+        self._mark = now
+
+    def clear(self) -> None:
+        self.seconds = {}
 
 
 class BeliefWrapper(BaseParallelWrapper):
@@ -52,6 +75,9 @@ class BeliefWrapper(BaseParallelWrapper):
         #: wall-clock seconds spent estimating since the last reset (for benchmarks)
         self.estimate_seconds = 0.0
         self.estimate_calls = 0
+        #: seconds per stage since the last reset (subclasses lap their own stages;
+        #: "encode" is building the belief vectors, "other" the rest of a step)
+        self.clock = StageClock()
         if hasattr(base, "add_overlay"):
             base.add_overlay(self._draw)
 
@@ -74,16 +100,22 @@ class BeliefWrapper(BaseParallelWrapper):
         obs, infos = self.env.reset(seed=seed, options=options)
         self._reset_estimators(seed, options or {})
         self.estimate_seconds, self.estimate_calls = 0.0, 0
+        self.clock.start()
         self.beliefs = self._estimate(obs, infos)
+        self.clock.clear()
         return self._encode(obs), infos
 
     def step(self, actions):
         obs, rewards, terms, truncs, infos = self.env.step(actions)
         t0 = _time.perf_counter()
+        self.clock.start()
         self.beliefs = self._estimate(obs, infos)
+        self.clock.lap("other")
         self.estimate_seconds += _time.perf_counter() - t0
         self.estimate_calls += 1
-        return self._encode(obs), rewards, terms, truncs, infos
+        vectors = self._encode(obs)
+        self.clock.lap("encode")
+        return vectors, rewards, terms, truncs, infos
 
     def belief(self, agent: str) -> Belief:
         """The latest :class:`Belief` of ``agent``."""

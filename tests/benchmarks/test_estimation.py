@@ -39,6 +39,13 @@ def test_throughput_command_prints_ratio(capsys):
     text = capsys.readouterr().out
     assert "x mpe2" in text and "robocup 4v4 camera" in text and "peak RSS" in text
     assert "x one small numpy call" in text and "numpy function calls per step" in text
+    assert "EKFBelief per step: percepts" in text and "self-localisation" in text and "belief vectors" in text
+
+
+def test_ekf_stage_clock_covers_every_stage():
+    from benchmarks.throughput import EKF_STAGES, ekf_stage_us
+    stages = ekf_stage_us(30)
+    assert list(stages) == list(EKF_STAGES) and all(v > 0 for v in stages.values())
 
 
 def test_numpy_call_count_is_deterministic_and_counts_the_estimator_only():
