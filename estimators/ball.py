@@ -169,6 +169,8 @@ class BallTracker:
                 knows its own kick command), added before predicting.
         """
         p = self.params
+        if not self.exists.any():
+            return  # only estimates that exist are predicted
         if kick is not None and kick.any():
             self.x[:, 2:4] += kick
             kicked = (kick != 0).any(axis=1)

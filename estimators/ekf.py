@@ -109,7 +109,8 @@ class EKFBelief(BeliefWrapper):
         elif pc.time > 0:
             self.localizer.predict(pc.odometry, dt)
             lap("self")
-            self.balls.predict(dt, contact=self._ball_contact(), kick=self._own_kicks())
+            if self.balls.exists.any():  # nothing to predict (or to touch or kick) without a ball estimate
+                self.balls.predict(dt, contact=self._ball_contact(), kick=self._own_kicks())
             lap("ball")
             self.tracks.predict(dt)
             lap("robots")
@@ -119,7 +120,7 @@ class EKFBelief(BeliefWrapper):
             self.localizer.update(pc)
             lap("self")
             self.balls.update(pc.ball_seen, pc.ball_z, pc.ball_var, self.localizer.x, self.localizer.P, pc.time,
-                              expected=self._ball_expected(pc))
+                              expected=self._ball_expected(pc) if self.balls.exists.any() else None)
             lap("ball")
             self._update_tracks_camera(pc)
             lap("robots")
