@@ -66,11 +66,13 @@ class EKFBelief(BeliefWrapper):
                              "overlay_agent": overlay_agent}
         super().__init__(env, opponent_slots=opponent_slots, overlay_agent=overlay_agent)
         cfg = self.config
-        # the global_eye sensor has drop-outs but no false positives: no confirmation needed
+        # the global_eye sensor has drop-outs but no false positives: no confirmation needed;
+        # detections of consecutive camera frames must be able to chain
         self.ball_params = ball or BallParams(
             deceleration=cfg.ball.deceleration, stop_speed=cfg.ball.stop_speed,
             field_half_extent=(cfg.field.carpet_half_length, cfg.field.carpet_half_width),
-            confirm_hits=1 if cfg.sensor_mode == "global_eye" else 3)
+            confirm_hits=1 if cfg.sensor_mode == "global_eye" else 3,
+            confirm_time=max(BallParams.confirm_time, cfg.camera_period * cfg.dt))
         self.tracker_params = tracker or TrackerParams()
         self.trust_reset_poses = trust_reset_poses
         n = len(self.possible_agents)
@@ -116,7 +118,10 @@ class EKFBelief(BeliefWrapper):
             lap("robots")
         if first.get("ball_out") and not restarted:
             self._ball_put_back()
-        if pc.mode == "camera":
+        # between camera frames (camera_period > 1) only predict: an empty observation is
+        # no evidence, so no misses are counted and the confirmation windows do not move on
+        frame = self.config.camera_frame_at(pc.time)
+        if frame and pc.mode == "camera":
             self.localizer.update(pc)
             lap("self")
             self.balls.update(pc.ball_seen, pc.ball_z, pc.ball_var, self.localizer.x, self.localizer.P, pc.time,
@@ -124,7 +129,7 @@ class EKFBelief(BeliefWrapper):
             lap("ball")
             self._update_tracks_camera(pc)
             lap("robots")
-        else:
+        elif frame:
             self._update_global(pc)
         return self._beliefs(pc.time)
 

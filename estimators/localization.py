@@ -215,6 +215,11 @@ class SelfLocalizer:
         self.reinitialised[:] = False
         if pc.lm_seen.shape[1] == 0:
             return
+        if not pc.lm_seen.any():  # a frame without landmarks (or without a camera frame): nothing to fuse
+            self._track_consistency(np.zeros(self.n, dtype=int), np.zeros(self.n, dtype=int))
+            self.used = np.zeros(self.n, dtype=int)
+            self.nis = np.zeros(self.n)
+            return
         oi, ids, y, H, r, d2 = self.associate(pc)
         ok = d2 < p.gate
         seen_n = np.bincount(oi, minlength=self.n)

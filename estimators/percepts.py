@@ -75,14 +75,18 @@ def diagonal_covariance(var: np.ndarray | None) -> np.ndarray | None:
 _VAR_FLOOR = np.array([1e-8, 1e-10])  # range, bearing variance floors
 
 
-def read_percepts(obs: np.ndarray, layout: ObservationLayout) -> Percepts:
+def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None = None) -> Percepts:
     """Percepts from stacked observations ``obs`` (N, layout.size), float64.
 
     Relies on the layout's promise that unused slots are all zero: their codes decode to
-    "unknown" (team 0, id -1, type -1) without masking.
+    "unknown" (team 0, id -1, type -1) without masking. With the control period ``dt``
+    the time (float32 in the observation, so 1.2 s reads as 1.2000000477) is snapped to
+    its multiple of ``dt``, as a robot counting its own control periods knows it.
     """
     obs = np.asarray(obs, dtype=np.float64)
     time = float(obs[0, 0])
+    if dt:
+        time = round(time / dt) * dt
     odo = obs[:, 1:4]
     head = obs[:, 4]
     if layout.mode == "camera":

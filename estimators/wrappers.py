@@ -136,7 +136,8 @@ class BeliefWrapper(BaseParallelWrapper):
 
     def _percepts(self, obs: dict) -> Percepts:
         """Every robot's percepts of this step as arrays (decoded from the observations)."""
-        return read_percepts(np.array([obs[a] for a in self.possible_agents], dtype=np.float64), self.env.unwrapped.layout)
+        return read_percepts(np.array([obs[a] for a in self.possible_agents], dtype=np.float64), self.env.unwrapped.layout,
+                             self.config.dt)
 
     def _kickoff_poses(self, info: dict, time: float) -> np.ndarray | None:
         """The formation every robot knows after a goal restored it (``info["kickoff"]``

@@ -377,6 +377,12 @@ class RoboCupConfig:
         """(2n,) +1 for every blue robot, -1 for every red one, in ``possible_agents`` order."""
         return np.repeat([1, -1], self.team_size)
 
+    def camera_frame_at(self, time: float) -> bool:
+        """Whether the camera takes a frame at ``time`` (s since reset): at reset and then
+        every ``camera_period`` control periods. Between frames observations carry the
+        header (time, odometry, head yaw) and empty slots."""
+        return round(time / self.dt) % self.camera_period == 0
+
     @property
     def substep_dt(self) -> float:
         return self.dt / self.substeps

@@ -326,7 +326,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         n = len(self.possible_agents)
         heads = head_yaws(self.config, self._time, n)
         self._heads = heads
-        camera_on = self._cycles % self.config.camera_period == 0
+        camera_on = self.config.camera_frame_at(self._time)
         obs64 = self.sensors.observe(self._poses, self._state.ball, heads, walking, self._time, odom,
                                      self._rng_sensor, camera_on)
         self._obs64 = obs64

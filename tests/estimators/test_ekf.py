@@ -326,3 +326,24 @@ def test_vectorised_belief_vectors_equal_the_encoded_beliefs():
         for a in env.possible_agents:
             np.testing.assert_array_equal(obs[a], env.layout.encode(env.belief(a)))
     assert any(env.belief(a).teammates or env.belief(a).opponents for a in env.possible_agents)
+
+
+@pytest.mark.parametrize("mode", ["camera", "global_eye"])
+def test_frames_without_camera_are_not_counted_as_misses(mode):
+    """camera_period=3: two periods in three carry no camera frame; tracks and the ball
+    must survive them (no misses, confirmation windows count camera frames only)."""
+    env = EKFBelief(robocup_env.parallel_env(team_size=2, camera_period=3, sensor_mode=mode, ghost_robot_rate=0.0,
+                                             ghost_ball_rate=0.0, detection_prob_near=1.0, detection_prob_far=1.0))
+    poses = {"blue_0": (0.0, 0.0, 0.0), "blue_1": (-3, 2.5, 0.0), "red_0": (2.0, -0.3, math.pi), "red_1": (-3, -2.5, 0)}
+    env.reset(seed=0, options={"poses": poses, "ball": (1.2, 0.3)})
+    frames = [env.config.camera_frame_at(0.1 * k) for k in range(1, 31)]
+    assert sum(frames) == 10
+    kept_opponent = kept_ball = 0
+    for k in range(30):
+        env.step({a: STILL for a in env.agents})
+        b = env.belief("blue_0")
+        if k >= 10:
+            kept_opponent += any(np.hypot(*(e.mean - (2.0, -0.3))) < 0.4 for e in b.opponents)
+            kept_ball += b.ball is not None and np.hypot(*(b.ball.mean[:2] - (1.2, 0.3))) < 0.3
+    assert kept_opponent == 20 and kept_ball == 20
+    assert b.time == pytest.approx(3.0, abs=1e-12)  # snapped to the control period, not float32
