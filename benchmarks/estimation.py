@@ -12,8 +12,10 @@ availability (share of robot-steps with an estimate within 0.5 m of the truth); 
 robots as GOSPA (c = 1 m, p = 2, alpha = 2; mean of the squared distance per
 robot-step, split into localisation / missed / false parts); the self-pose ANEES
 (mean NEES over all robot-steps; the bounds quoted are the 95 % chi-square bounds of an
-average over seeds x robots samples at one time); and microseconds of estimation per
-env step (all robots).
+average over seeds x robots samples at one time); the median NEES of the ball position
+over the robot-steps with a ball estimate (1.39 for a consistent filter; the median,
+because balls kicked out of a robot's view make the errors heavy tailed); and
+microseconds of estimation per env step (all robots).
 """
 
 from __future__ import annotations
@@ -91,13 +93,13 @@ def main(argv: list[str] | None = None) -> int:
     rows = [run(n, seeds, args.steps, sensor_mode=args.sensor_mode) for n in names]
     print(f"{len(seeds)} seeds x {args.steps} steps, 4 v 4, {args.sensor_mode} ({time.perf_counter() - t0:.0f} s)")
     print(f"{'estimator':<10}{'self m':>8}{'self deg':>9}{'ball m':>8}{'ball avail':>11}{'GOSPA':>8}"
-          f"{'loc':>7}{'miss':>7}{'false':>7}{'ANEES':>8}{'bounds':>15}{'us/step':>9}")
+          f"{'loc':>7}{'miss':>7}{'false':>7}{'ANEES':>8}{'bounds':>15}{'ball NEES':>10}{'us/step':>9}")
     for r in rows:
         b = r["anees_bounds"]
         print(f"{r['estimator']:<10}{r['self_pos_rmse_m']:>8.3f}{r['self_heading_rmse_deg']:>9.2f}"
               f"{r['ball_rmse_m']:>8.3f}{100 * r['ball_availability']:>10.1f}%{r['gospa_m2']:>8.2f}"
               f"{r['gospa_localisation_m2']:>7.2f}{r['gospa_missed_m2']:>7.2f}{r['gospa_false_m2']:>7.2f}"
-              f"{r['self_anees']:>8.2f}   [{b[0]:.2f}, {b[1]:.2f}]{r['us_per_step']:>9.0f}")
+              f"{r['self_anees']:>8.2f}   [{b[0]:.2f}, {b[1]:.2f}]{r['ball_nees_median']:>10.2f}{r['us_per_step']:>9.0f}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"seeds": seeds, "steps": args.steps, "sensor_mode": args.sensor_mode, "rows": rows}, fh, indent=2)

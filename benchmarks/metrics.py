@@ -35,8 +35,10 @@ class ErrorAccumulator:
 
     Always: squared errors of self position, heading and ball, and ball availability (an
     estimate exists and lies within ``availability_radius`` m of the truth). With
-    ``consistency=True`` also the self-pose NEES (where the covariance is invertible) and
-    GOSPA (c = 1 m, p = 2, alpha = 2) of the other robots, split into its parts.
+    ``consistency=True`` also the self-pose NEES (where the covariance is invertible), the
+    NEES of the ball position (its median is reported: unseen kicks make the errors heavy
+    tailed, and a consistent filter has the chi-square median of 1.39 for 2 dof) and GOSPA
+    (c = 1 m, p = 2, alpha = 2) of the other robots, split into its parts.
     """
 
     availability_radius: float = 0.5
@@ -46,6 +48,7 @@ class ErrorAccumulator:
     _ball: list = field(default_factory=list)
     _avail: list = field(default_factory=list)
     _nees: list = field(default_factory=list)
+    _ball_nees: list = field(default_factory=list)
     _gospa: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
     _gospa_n: int = 0
 
@@ -63,6 +66,8 @@ class ErrorAccumulator:
                 d2 = float(eb @ eb)
                 self._ball.append(d2)
                 self._avail.append(1.0 if d2 <= self.availability_radius ** 2 else 0.0)
+                if self.consistency and np.linalg.det(b.ball.cov[:2, :2]) > 0:
+                    self._ball_nees.append(float(eb @ np.linalg.solve(b.ball.cov[:2, :2], eb)))
             if self.consistency:
                 try:
                     self._nees.append(float(e @ np.linalg.solve(b.self_pose.cov, e)))
@@ -75,7 +80,8 @@ class ErrorAccumulator:
 
     def summary(self) -> dict[str, float]:
         """RMSE of self position (m), heading (deg), ball (m), and ball availability (0..1);
-        with ``consistency`` also ``self_anees`` and GOSPA in m^2 per robot-step."""
+        with ``consistency`` also ``self_anees``, ``ball_nees_median`` and GOSPA in m^2 per
+        robot-step."""
         def rmse(v):
             return float(np.sqrt(np.mean(v))) if v else float("nan")
         out = {
@@ -88,5 +94,6 @@ class ErrorAccumulator:
             n = max(self._gospa_n, 1)
             lo, mi, fa = (x / n for x in self._gospa)
             out.update({"gospa_m2": lo + mi + fa, "gospa_localisation_m2": lo, "gospa_missed_m2": mi,
-                        "gospa_false_m2": fa, "self_anees": float(np.mean(self._nees)) if self._nees else float("nan")})
+                        "gospa_false_m2": fa, "self_anees": float(np.mean(self._nees)) if self._nees else float("nan"),
+                        "ball_nees_median": float(np.median(self._ball_nees)) if self._ball_nees else float("nan")})
         return out

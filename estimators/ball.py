@@ -53,6 +53,11 @@ class BallParams:
     field_half_extent: tuple[float, float] = (5.2, 3.7)  # m, detections beyond the carpet are false
     max_sigma: float = 1.0  # m; a track whose position sigma grows beyond this is dropped
     max_misses: int = 4  # frames in view without a detection before the track is dropped
+    # m^2/s of position variance added while the ball is not seen: robots out of view may
+    # have moved it. Calibrated on 4 v 4 matches of random walkers: without it, balls unseen
+    # for 0.05-2 s had a median NEES of 7 to 16 (a chi-square with 2 dof has 1.39); with it,
+    # 1.3 to 2.2. 0 turns it off
+    unseen_move_rate: float = 0.15
 
     def __post_init__(self) -> None:
         check_params(self, positive=("deceleration", "gate", "init_speed_sigma", "max_age", "confirm_gate", "confirm_hits",
@@ -155,6 +160,7 @@ class BallTracker:
         self._cand_t = np.full(n, -np.inf)
         self._cand_hits = np.zeros(n, dtype=int)
         self.misses = np.zeros(n, dtype=int)
+        self._frame_time: float | None = None  # time of the last camera frame
 
     def predict(self, dt: float, contact: np.ndarray | None = None,
                 kick: np.ndarray | None = None) -> None:
@@ -226,7 +232,7 @@ class BallTracker:
         p = self.params
         self.updated[:] = False
         if not seen.any():
-            self._count_misses(expected)
+            self._end_frame(expected, time)
             return
         if field_frame:
             pts, C = z, R
@@ -244,7 +250,7 @@ class BallTracker:
             self.x[a], self.P[a] = x, symmetrize(P)
             self.age[a] = 0.0
             self.updated[a] = True
-        self._count_misses(expected)
+        self._end_frame(expected, time)
         # detections not explaining the track: candidates for a new (or kicked) ball
         any_seen = seen.any(axis=1)
         if not any_seen.any():
@@ -295,7 +301,16 @@ class BallTracker:
         self._cand_t[follow] = time
         self._cand_t[confirm] = -np.inf
 
-    def _count_misses(self, expected: np.ndarray | None) -> None:
+    def _end_frame(self, expected: np.ndarray | None, time: float) -> None:
+        """After a frame's updates: spread the balls not seen since the last frame
+        (``unseen_move_rate``) and count the misses of those that should have been seen."""
+        span = 0.0 if self._frame_time is None else max(time - self._frame_time, 0.0)
+        self._frame_time = time
+        rate = self.params.unseen_move_rate
+        if rate > 0 and span > 0:
+            unseen = self.exists & ~self.updated
+            self.P[unseen, 0, 0] += rate * span
+            self.P[unseen, 1, 1] += rate * span
         if expected is None:
             return
         missed = self.exists & expected & ~self.updated

@@ -16,6 +16,20 @@ def test_gospa_parts():
     assert gospa(np.zeros((0, 2)), e) == (0.0, 0.0, 1.0)
 
 
+def test_ball_nees_median_of_known_errors():
+    from benchmarks.metrics import ErrorAccumulator
+    from estimators.belief import Belief, Estimate
+    from robocup_env import WorldState
+    truth = WorldState(np.zeros((2, 3)), np.zeros((2, 3)), np.array([1.0, 0.0, 0.0, 0.0]), 0.0, (0, 0))
+    acc = ErrorAccumulator(consistency=True)
+    for err in (0.1, 0.2, 0.3):  # ball sigma 0.1 m per axis: NEES = (err / 0.1)^2 = 1, 4, 9
+        ball = Estimate(np.array([1.0 + err, 0.0, 0.0, 0.0]), np.diag([0.01, 0.01, 1.0, 1.0]))
+        beliefs = {a: Belief(a, 0.0, Estimate(np.zeros(3), np.eye(3)), ball) for a in ("blue_0", "red_0")}
+        acc.add(truth, beliefs, ["blue_0", "red_0"])
+    assert acc.summary()["ball_nees_median"] == pytest.approx(4.0)
+    assert acc.summary()["ball_rmse_m"] == pytest.approx(np.sqrt((0.01 + 0.04 + 0.09) / 3))
+
+
 def test_parse_seeds():
     assert parse_seeds("0-3,7") == [0, 1, 2, 3, 7]
     with pytest.raises(ValueError, match="no seeds"):
@@ -30,6 +44,7 @@ def test_estimation_table_and_json(tmp_path, capsys):
     rows = {r["estimator"]: r for r in json.loads(out.read_text())["rows"]}
     assert rows["oracle"]["self_pos_rmse_m"] == 0.0 and rows["oracle"]["gospa_m2"] == 0.0
     assert 0.0 < rows["ekf"]["self_pos_rmse_m"] < 0.3
+    assert "ball NEES" in text and rows["ekf"]["ball_nees_median"] > 0
     assert main(["--estimators", "magic"]) == 2
 
 

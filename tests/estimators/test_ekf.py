@@ -347,3 +347,20 @@ def test_frames_without_camera_are_not_counted_as_misses(mode):
             kept_ball += b.ball is not None and np.hypot(*(b.ball.mean[:2] - (1.2, 0.3))) < 0.3
     assert kept_opponent == 20 and kept_ball == 20
     assert b.time == pytest.approx(3.0, abs=1e-12)  # snapped to the control period, not float32
+
+
+@pytest.mark.parametrize("rate", [0.0, 0.15])
+def test_unseen_ball_spreads_at_the_unseen_move_rate(rate):
+    from estimators.ball import BallParams, BallTracker
+    p = BallParams(unseen_move_rate=rate)
+    bt = BallTracker(1, p)
+    bt.x[0], bt.P[0], bt.exists[0] = (1.0, 1.0, 0.0, 0.0), np.diag([0.01, 0.01, 1e-4, 1e-4]), True
+    none = np.zeros((1, 1), dtype=bool)
+    z, R, pose, pose_P = np.zeros((1, 1, 2)), np.zeros((1, 1, 2)), np.zeros((1, 3)), np.eye(3)[None] * 1e-4
+    for k in range(11):  # frames at 0.0 .. 1.0 s: 1 s unseen
+        if k:
+            bt.predict(0.1)
+        bt.update(none, z, R, pose, pose_P, 0.1 * k)
+    stopped_growth = 10 * p.stopped_position_sigma ** 2
+    assert bt.P[0, 0, 0] == pytest.approx(0.01 + stopped_growth + rate * 1.0, rel=1e-9)
+    assert bt.exists[0] and np.allclose(bt.x[0], (1.0, 1.0, 0.0, 0.0))
