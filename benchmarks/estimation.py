@@ -30,6 +30,7 @@ from scipy.stats import chi2
 import robocup_env
 from agents.scripted import RandomWalker
 from estimators import EKFBelief, MeanFusionBelief, OracleBelief
+from estimators.ekf import ball_params_for
 from estimators.wrappers import truth_beliefs
 
 from .metrics import ErrorAccumulator
@@ -50,12 +51,16 @@ def parse_seeds(text: str) -> list[int]:
     return out
 
 
-def run(estimator: str, seeds: list[int], steps: int, **overrides) -> dict:
+def run(estimator: str, seeds: list[int], steps: int, unseen_move_rate: float | None = None, **overrides) -> dict:
+    """Score one estimator; ``unseen_move_rate`` overrides the EKF's ``BallParams`` value."""
     errors = ErrorAccumulator(consistency=True)
     est_s, est_calls = 0.0, 0
     for seed in seeds:
         base = robocup_env.parallel_env(team_size=4, max_cycles=steps, **overrides)
-        env = ESTIMATORS[estimator](base)
+        if estimator == "ekf" and unseen_move_rate is not None:
+            env = EKFBelief(base, ball=ball_params_for(base.config, unseen_move_rate=unseen_move_rate))
+        else:
+            env = ESTIMATORS[estimator](base)
         agents = env.possible_agents
         walkers = {a: RandomWalker(base.config) for a in agents}
         for i, a in enumerate(agents):
@@ -72,7 +77,7 @@ def run(estimator: str, seeds: list[int], steps: int, **overrides) -> dict:
     M = len(seeds) * 8
     lo, hi = chi2.ppf([0.025, 0.975], 3 * M) / M
     return {"estimator": estimator, **errors.summary(), "anees_bounds": [float(lo), float(hi)],
-            "us_per_step": 1e6 * est_s / max(est_calls, 1)}
+            "us_per_step": 1e6 * est_s / max(est_calls, 1), "ball_by_age": errors.ball_by_age()}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -81,6 +86,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--estimators", default="oracle,mean,ekf")
     ap.add_argument("--sensor-mode", default="camera", choices=["camera", "global_eye"])
+    ap.add_argument("--ball-ages", action="store_true",
+                    help="also print ball RMSE and median NEES by the age of the estimate")
+    ap.add_argument("--unseen-move-rate", type=float, default=None,
+                    help="the EKF's BallParams.unseen_move_rate (m^2/s; default: its own)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     seeds = parse_seeds(args.seeds)
@@ -90,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"unknown estimator {n!r}; choose from {sorted(ESTIMATORS)}", file=sys.stderr)
             return 2
     t0 = time.perf_counter()
-    rows = [run(n, seeds, args.steps, sensor_mode=args.sensor_mode) for n in names]
+    rows = [run(n, seeds, args.steps, args.unseen_move_rate, sensor_mode=args.sensor_mode) for n in names]
     print(f"{len(seeds)} seeds x {args.steps} steps, 4 v 4, {args.sensor_mode} ({time.perf_counter() - t0:.0f} s)")
     print(f"{'estimator':<10}{'self m':>8}{'self deg':>9}{'ball m':>8}{'ball avail':>11}{'GOSPA':>8}"
           f"{'loc':>7}{'miss':>7}{'false':>7}{'ANEES':>8}{'bounds':>15}{'ball NEES':>10}{'us/step':>9}")
@@ -100,6 +109,14 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['ball_rmse_m']:>8.3f}{100 * r['ball_availability']:>10.1f}%{r['gospa_m2']:>8.2f}"
               f"{r['gospa_localisation_m2']:>7.2f}{r['gospa_missed_m2']:>7.2f}{r['gospa_false_m2']:>7.2f}"
               f"{r['self_anees']:>8.2f}   [{b[0]:.2f}, {b[1]:.2f}]{r['ball_nees_median']:>10.2f}{r['us_per_step']:>9.0f}")
+    if args.ball_ages:
+        print("ball by age of the estimate (s since last seen): count, RMSE m, median NEES (1.39 if consistent)")
+        for r in rows:
+            if r["estimator"] == "oracle":
+                continue
+            cells = [f"[{b['age_from_s']:g}, {b['age_to_s']:g}): {b['count']}, {b['rmse_m']:.2f}, {b['nees_median']:.1f}"
+                     for b in r["ball_by_age"]]
+            print(f"{r['estimator']:<10}" + "   ".join(cells))
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"seeds": seeds, "steps": args.steps, "sensor_mode": args.sensor_mode, "rows": rows}, fh, indent=2)

@@ -49,6 +49,8 @@ class ErrorAccumulator:
     _avail: list = field(default_factory=list)
     _nees: list = field(default_factory=list)
     _ball_nees: list = field(default_factory=list)
+    _ball_age: list = field(default_factory=list)  # age of the estimate behind each ball NEES
+    _ball_err2: list = field(default_factory=list)
     _gospa: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
     _gospa_n: int = 0
 
@@ -68,6 +70,8 @@ class ErrorAccumulator:
                 self._avail.append(1.0 if d2 <= self.availability_radius ** 2 else 0.0)
                 if self.consistency and np.linalg.det(b.ball.cov[:2, :2]) > 0:
                     self._ball_nees.append(float(eb @ np.linalg.solve(b.ball.cov[:2, :2], eb)))
+                    self._ball_age.append(b.ball.age)
+                    self._ball_err2.append(d2)
             if self.consistency:
                 try:
                     self._nees.append(float(e @ np.linalg.solve(b.self_pose.cov, e)))
@@ -77,6 +81,19 @@ class ErrorAccumulator:
                 parts = gospa(np.delete(truth.poses[:, :2], i, axis=0), np.array(ests).reshape(-1, 2))
                 self._gospa = [s + q for s, q in zip(self._gospa, parts)]
                 self._gospa_n += 1
+
+    def ball_by_age(self, edges=(0.0, 0.05, 0.5, 1.0, float("inf"))) -> list[dict[str, float]]:
+        """Ball consistency by the age of the estimate (seconds since it was last seen):
+        per bin [edges[k], edges[k + 1]) the count, the ball RMSE (m) and the median NEES
+        (``consistency=True`` only)."""
+        age, nees, err2 = (np.asarray(v) for v in (self._ball_age, self._ball_nees, self._ball_err2))
+        rows = []
+        for lo, hi in zip(edges[:-1], edges[1:]):
+            m = (age >= lo) & (age < hi)
+            rows.append({"age_from_s": lo, "age_to_s": hi, "count": int(m.sum()),
+                         "rmse_m": float(np.sqrt(err2[m].mean())) if m.any() else float("nan"),
+                         "nees_median": float(np.median(nees[m])) if m.any() else float("nan")})
+        return rows
 
     def summary(self) -> dict[str, float]:
         """RMSE of self position (m), heading (deg), ball (m), and ball availability (0..1);

@@ -43,7 +43,24 @@ from .percepts import Percepts
 from .tracks import TrackBank, TrackerParams
 from .wrappers import BeliefWrapper
 
-__all__ = ["EKFBelief"]
+__all__ = ["EKFBelief", "ball_params_for"]
+
+
+def ball_params_for(config, **changes) -> BallParams:
+    """The ball tuning ``EKFBelief`` uses by default for an env ``config`` (with ``changes``).
+
+    Friction and carpet from the config. The global_eye sensor has drop-outs but no false
+    positives and sees the whole field, so no confirmation is needed there and no ball is
+    moved out of view (``unseen_move_rate`` 0). Detections of consecutive camera frames
+    must be able to chain (``confirm_time`` at least one camera interval).
+    """
+    eye = config.sensor_mode == "global_eye"
+    kw = dict(deceleration=config.ball.deceleration, stop_speed=config.ball.stop_speed,
+              field_half_extent=(config.field.carpet_half_length, config.field.carpet_half_width),
+              confirm_hits=1 if eye else 3, unseen_move_rate=0.0 if eye else BallParams.unseen_move_rate,
+              confirm_time=max(BallParams.confirm_time, config.camera_period * config.dt))
+    kw.update(changes)
+    return BallParams(**kw)
 
 
 class EKFBelief(BeliefWrapper):
@@ -66,13 +83,7 @@ class EKFBelief(BeliefWrapper):
                              "overlay_agent": overlay_agent}
         super().__init__(env, opponent_slots=opponent_slots, overlay_agent=overlay_agent)
         cfg = self.config
-        # the global_eye sensor has drop-outs but no false positives: no confirmation needed;
-        # detections of consecutive camera frames must be able to chain
-        self.ball_params = ball or BallParams(
-            deceleration=cfg.ball.deceleration, stop_speed=cfg.ball.stop_speed,
-            field_half_extent=(cfg.field.carpet_half_length, cfg.field.carpet_half_width),
-            confirm_hits=1 if cfg.sensor_mode == "global_eye" else 3,
-            confirm_time=max(BallParams.confirm_time, cfg.camera_period * cfg.dt))
+        self.ball_params = ball or ball_params_for(cfg)
         self.tracker_params = tracker or TrackerParams()
         self.trust_reset_poses = trust_reset_poses
         n = len(self.possible_agents)

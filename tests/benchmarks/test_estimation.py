@@ -48,6 +48,17 @@ def test_estimation_table_and_json(tmp_path, capsys):
     assert main(["--estimators", "magic"]) == 2
 
 
+def test_ball_ages_table_and_unseen_move_rate_option(tmp_path, capsys):
+    out = tmp_path / "e.json"
+    assert main(["--seeds", "0", "--steps", "60", "--estimators", "ekf", "--ball-ages", "--unseen-move-rate", "0",
+                 "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "ball by age of the estimate" in text and "[0, 0.05): " in text
+    bins = json.loads(out.read_text())["rows"][0]["ball_by_age"]
+    assert [b["age_from_s"] for b in bins] == [0.0, 0.05, 0.5, 1.0]
+    assert sum(b["count"] for b in bins) > 0
+
+
 def test_throughput_command_prints_ratio(capsys):
     from benchmarks.throughput import main as tmain
     assert tmain(["--steps", "50", "--repeats", "1"]) == 0
