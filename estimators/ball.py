@@ -54,10 +54,11 @@ class BallParams:
     max_sigma: float = 1.0  # m; a track whose position sigma grows beyond this is dropped
     max_misses: int = 4  # frames in view without a detection before the track is dropped
     # m^2/s of position variance added while the ball is not seen: robots out of view may
-    # have moved it. Calibrated on 4 v 4 matches of random walkers: without it, balls unseen
-    # for 0.05-2 s had a median NEES of 7 to 16 (a chi-square with 2 dof has 1.39); with it,
-    # 1.3 to 2.2. 0 turns it off
-    unseen_move_rate: float = 0.15
+    # have moved it. Calibrated with ``python -m benchmarks.estimation --ball-ages`` (4 v 4
+    # random walkers): without it the median NEES of balls unseen for 0.05 s and more is 4.6
+    # to 7.5 (a chi-square with 2 dof has 1.39); with it about 2, and the RMSE is no worse
+    # at any age. 0 turns it off
+    unseen_move_rate: float = 0.05
 
     def __post_init__(self) -> None:
         check_params(self, positive=("deceleration", "gate", "init_speed_sigma", "max_age", "confirm_gate", "confirm_hits",
