@@ -14,7 +14,8 @@ of motion between them), at most ``confirm_time`` after it and precise enough
 (``confirm_max_sigma``: a far detection alone cannot start a ball). Estimates stay on the
 carpet, as the ball does. A track that lies well inside the view but is not seen
 for ``max_misses`` frames is dropped ("should have seen it"). Tracks unseen for ``max_age`` seconds are
-dropped; position uncertainty is capped meanwhile.
+dropped; position uncertainty is capped meanwhile. While a ball is not seen its position
+spreads at ``unseen_move_rate`` (m^2/s): robots out of view may have moved it.
 """
 
 from __future__ import annotations

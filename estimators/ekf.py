@@ -23,6 +23,9 @@ own-team track is given the name of the nearest free teammate (Hungarian assignm
 the teammates' last known positions, starting from the formation) and keeps it. With
 ``"full"`` identity the names come from the detections.
 
+Between camera frames (``camera_period`` > 1) the filters only predict: an empty
+observation is not evidence that anything has gone.
+
 Observations: the belief vector of :class:`~estimators.belief.BeliefLayout`, encoded
 straight from the filter arrays; ``belief(agent)`` builds the structured
 :class:`~estimators.belief.Belief` on demand.
