@@ -95,8 +95,7 @@ def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None =
         var = np.maximum(slots[..., 3:5], _VAR_FLOOR)
         codes = np.rint(slots[..., 5:8]).astype(int)  # robot: team, ident + 1; landmark: -, id + 1, type + 1
         z = slots[..., 1:3]
-        b, r, lm = (slice(layout.section_start[k], layout.section_start[k] + layout.section_slots[k])
-                    for k in ("ball", "robot", "landmark"))
+        b, r, lm = (layout.slot_range(k) for k in ("ball", "robot", "landmark"))
         return Percepts(time, odo, head, "camera", seen[:, b], z[:, b], var[:, b], seen[:, r], z[:, r], var[:, r],
                         codes[:, r, 0], codes[:, r, 1] - 1, seen[:, lm], z[:, lm], var[:, lm],
                         codes[:, lm, 1] - 1, codes[:, lm, 2] - 1)

@@ -72,14 +72,19 @@ class BeliefWrapper(BaseParallelWrapper):
         if self.overlay_agent not in self.possible_agents:
             raise ValueError(f"unknown overlay_agent {overlay_agent!r}; expected one of {self.possible_agents}")
         self.beliefs: dict[str, Belief] = {}
-        #: wall-clock seconds spent estimating since the last reset (for benchmarks)
-        self.estimate_seconds = 0.0
+        #: steps estimated since the last reset (for benchmarks)
         self.estimate_calls = 0
         #: seconds per stage since the last reset (subclasses lap their own stages;
         #: "encode" is building the belief vectors, "other" the rest of a step)
         self.clock = StageClock()
         if hasattr(base, "add_overlay"):
             base.add_overlay(self._draw)
+
+    @property
+    def estimate_seconds(self) -> float:
+        """Wall-clock seconds spent estimating since the last reset (every stage of
+        ``clock`` but building the belief vectors)."""
+        return sum(v for k, v in self.clock.seconds.items() if k != "encode")
 
     @property
     def agents(self) -> list[str]:
@@ -99,7 +104,7 @@ class BeliefWrapper(BaseParallelWrapper):
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
         obs, infos = self.env.reset(seed=seed, options=options)
         self._reset_estimators(seed, options or {})
-        self.estimate_seconds, self.estimate_calls = 0.0, 0
+        self.estimate_calls = 0
         self.clock.start()
         self.beliefs = self._estimate(obs, infos)
         self.clock.clear()
@@ -107,11 +112,9 @@ class BeliefWrapper(BaseParallelWrapper):
 
     def step(self, actions):
         obs, rewards, terms, truncs, infos = self.env.step(actions)
-        t0 = _time.perf_counter()
         self.clock.start()
         self.beliefs = self._estimate(obs, infos)
         self.clock.lap("other")
-        self.estimate_seconds += _time.perf_counter() - t0
         self.estimate_calls += 1
         vectors = self._encode(obs)
         self.clock.lap("encode")

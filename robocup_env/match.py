@@ -242,7 +242,6 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         odom = measure_odometry(cfg, prev_poses, poses, z[:, 4:7])
         ball_dx = float(ball[0]) - prev_ball_x
         kickoff = False
-        moved = True  # the referee moved something: read the world again
         if decision.goal is not None:
             self._score[0 if decision.goal == "blue" else 1] += 1
             new_poses, new_ball = self.referee.kickoff("red" if decision.goal == "blue" else "blue")
@@ -250,9 +249,8 @@ class RoboCupEnv(ParallelEnv, EzPickle):
             kickoff = True
         elif decision.out:
             self.world.place_ball(*decision.ball)
-        else:
-            moved = False
-        self._snapshot(None if moved else snap)
+        # read the world again only if the referee moved something
+        self._snapshot(None if kickoff or decision.out else snap)
         obs = self._sense(odom, walking)
         blue_r, red_r = self.referee.team_rewards(decision.goal, ball_dx)
         m = cfg.team_size

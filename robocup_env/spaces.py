@@ -106,12 +106,17 @@ class ObservationLayout:
         """A new ``Box(float32)`` for one agent's observation."""
         return spaces.Box(self.low.astype(np.float32), self.high.astype(np.float32), dtype=np.float32)
 
+    def slot_range(self, section: str) -> slice:
+        """Slot indices of one section among all slots (every section's slots follow the header)."""
+        a = self.section_start[section]
+        return slice(a, a + self.section_slots[section])
+
     def slots(self, obs: np.ndarray, section: str) -> np.ndarray:
         """View of one section's slots, shape (..., n_slots, SLOT_WIDTH)."""
-        a = self.section_start[section]
-        b = a + self.section_slots[section]
+        r = self.slot_range(section)
         h = len(HEADER)
-        return obs[..., h + a * SLOT_WIDTH: h + b * SLOT_WIDTH].reshape(*obs.shape[:-1], b - a, SLOT_WIDTH)
+        return obs[..., h + r.start * SLOT_WIDTH: h + r.stop * SLOT_WIDTH].reshape(*obs.shape[:-1], r.stop - r.start,
+                                                                                   SLOT_WIDTH)
 
     def describe(self) -> list[tuple[int, int, str, str]]:
         """(start index, length, section, fields) rows documenting the layout."""
