@@ -164,6 +164,18 @@ class BallTracker:
         self.misses = np.zeros(n, dtype=int)
         self._frame_time: float | None = None  # time of the last camera frame
 
+    def place(self, rows: np.ndarray, xy: np.ndarray, var: np.ndarray, speed_var: float = 1e-4) -> None:
+        """Put the ball estimates of ``rows`` at rest at ``xy`` (k, 2) with position
+        variances ``var`` (k, 2) and velocity variance ``speed_var`` (what the referee tells
+        every robot: a kick-off on the centre spot, a ball put back on a line). Ages are kept."""
+        self.x[rows, :2] = xy
+        self.x[rows, 2:] = 0.0
+        P = np.zeros((len(rows), 4, 4))
+        P[:, 0, 0], P[:, 1, 1] = var[:, 0], var[:, 1]
+        P[:, 2, 2] = P[:, 3, 3] = speed_var
+        self.P[rows] = P
+        self.exists[rows] = True
+
     def predict(self, dt: float, contact: np.ndarray | None = None,
                 kick: np.ndarray | None = None) -> None:
         """Predict every track over ``dt``.

@@ -8,13 +8,16 @@ is not part of their estimates.
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["Estimate", "Belief", "BeliefLayout"]
+from robocup_env.arrays import rank_in_groups
+
+__all__ = ["Estimate", "Belief", "BeliefLayout", "BeliefArrays", "ArrayBeliefs"]
 
 
 @dataclass(frozen=True)
@@ -53,6 +56,9 @@ class Belief:
         ball: estimate of (x, y, vx, vy), or None when there is none.
         teammates: agent name -> estimate of (x, y).
         opponents: one estimate of (x, y) per opponent track.
+        trust: teammate -> trust in [0, 1] (the fused wrapper's reliability assessment:
+            a teammate with trust below 0.5 is flagged unreliable); empty for estimators
+            that do not assess teammates.
     """
 
     agent: str
@@ -61,6 +67,7 @@ class Belief:
     ball: Optional[Estimate]
     teammates: dict[str, Estimate] = field(default_factory=dict)
     opponents: list[Estimate] = field(default_factory=list)
+    trust: dict[str, float] = field(default_factory=dict)
 
     @property
     def team(self) -> str:
@@ -160,3 +167,122 @@ class BeliefLayout:
                 [np.ones(len(owner)), mean[:, 0], mean[:, 1], cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1],
                  np.minimum(age, self.max_age)])
         return out
+
+    def encode_picture(self, pic: "BeliefArrays") -> np.ndarray:
+        """Belief vectors (N, size) of every robot from a :class:`BeliefArrays` snapshot:
+        teammates go to their agent-order slot, opponents to the opponent slots nearest
+        first (ties in row order)."""
+        n = len(pic.self_mean)
+        mate = pic.team > 0
+        slot = np.full(len(pic.owner), -1)
+        if mate.any():
+            slot[mate] = self._mate_slots[pic.owner[mate], pic.ident[mate]]
+        opp = ~mate
+        if opp.any():
+            rows = opp.nonzero()[0]
+            d = pic.mean[rows] - pic.self_mean[pic.owner[rows], :2]
+            order = rows[np.lexsort((d[:, 0] ** 2 + d[:, 1] ** 2, pic.owner[rows]))]
+            rank = rank_in_groups(pic.owner[order])
+            keep = rank < self.opponent_slots
+            slot[order[keep]] = self.team_size - 1 + rank[keep]
+        use = slot >= 0
+        return self.encode_arrays(pic.self_mean, pic.self_cov, pic.self_age, pic.ball_exists, pic.ball_mean,
+                                  pic.ball_cov, pic.ball_age, pic.owner[use], slot[use], pic.mean[use],
+                                  pic.cov[use], pic.age[use])[:n]
+
+    @property
+    def _mate_slots(self) -> np.ndarray:
+        """(N, N) slot of agent j among observer i's teammates (agent order), -1 otherwise."""
+        if not hasattr(self, "_mate_slot_table"):
+            n = len(self.agents)
+            t = np.full((n, n), -1)
+            for i, a in enumerate(self.agents):
+                for s, mate in enumerate(self.teammates_of(a)):
+                    t[i, self.agents.index(mate)] = s
+            self._mate_slot_table = t
+        return self._mate_slot_table
+
+
+@dataclass(frozen=True)
+class BeliefArrays:
+    """Every robot's belief at one step as arrays: a snapshot that owns its arrays (the
+    filters that produced it may change afterwards; this does not).
+
+    Attributes:
+        time: seconds since reset.
+        self_mean, self_cov, self_age: (N, 3), (N, 3, 3), (N,) own pose estimates.
+        ball_exists, ball_mean, ball_cov, ball_age: (N,), (N, 4), (N, 4, 4), (N,).
+        owner: (M,) the observer (row) each other-robot estimate belongs to, ascending.
+        team: (M,) > 0 a teammate of the observer (then ``ident`` names it), <= 0 an
+            opponent (or a robot of unknown team, counted with the opponents).
+        ident: (M,) agent index of the estimated robot, -1 when unknown.
+        mean, cov, age: (M, 2), (M, 2, 2), (M,) field-frame position estimates.
+        trust: (N, N) trust of observer i in agent j (NaN where j is not a teammate of
+            i), or None when the estimator assesses no teammates.
+    """
+
+    time: float
+    self_mean: np.ndarray
+    self_cov: np.ndarray
+    self_age: np.ndarray
+    ball_exists: np.ndarray
+    ball_mean: np.ndarray
+    ball_cov: np.ndarray
+    ball_age: np.ndarray
+    owner: np.ndarray
+    team: np.ndarray
+    ident: np.ndarray
+    mean: np.ndarray
+    cov: np.ndarray
+    age: np.ndarray
+    trust: Optional[np.ndarray] = None
+
+    def __post_init__(self) -> None:
+        for f in ("self_mean", "self_cov", "self_age", "ball_exists", "ball_mean", "ball_cov", "ball_age",
+                  "owner", "team", "ident", "mean", "cov", "age", "trust"):
+            a = getattr(self, f)
+            if a is not None:
+                a = np.array(a)  # a copy: the snapshot owns its data
+                a.setflags(write=False)
+                object.__setattr__(self, f, a)
+
+    def belief(self, agents: list[str], i: int) -> Belief:
+        """The :class:`Belief` of row ``i`` (``agents``: ``possible_agents``)."""
+        self_pose = Estimate(self.self_mean[i], self.self_cov[i], float(self.self_age[i]))
+        ball = Estimate(self.ball_mean[i], self.ball_cov[i], float(self.ball_age[i])) if self.ball_exists[i] else None
+        lo, hi = np.searchsorted(self.owner, [i, i + 1])
+        mates, opps = {}, []
+        for k in range(lo, hi):
+            e = Estimate(self.mean[k], self.cov[k], float(self.age[k]))
+            if self.team[k] > 0:
+                mates[agents[self.ident[k]]] = e
+            else:
+                opps.append(e)
+        trust = {}
+        if self.trust is not None:
+            trust = {agents[j]: float(t) for j, t in enumerate(self.trust[i]) if np.isfinite(t)}
+        return Belief(agents[i], self.time, self_pose, ball, mates, opps, trust)
+
+
+class ArrayBeliefs(Mapping):
+    """agent -> :class:`Belief` of one step, built on first access from a
+    :class:`BeliefArrays` snapshot (so a mapping held from an earlier step keeps that
+    step's beliefs)."""
+
+    def __init__(self, arrays: BeliefArrays, agents: list[str]) -> None:
+        self.arrays = arrays
+        self._agents = list(agents)
+        self._index = {a: i for i, a in enumerate(self._agents)}
+        self._cache: dict[str, Belief] = {}
+
+    def __getitem__(self, agent: str) -> Belief:
+        b = self._cache.get(agent)
+        if b is None:
+            b = self._cache[agent] = self.arrays.belief(self._agents, self._index[agent])
+        return b
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._agents)
+
+    def __len__(self) -> int:
+        return len(self._agents)

@@ -39,8 +39,7 @@ from robocup_env.geometry import wrap_angle
 from robocup_env.rules import ball_at_feet
 
 from .ball import BallParams, BallTracker, batch_detection_to_field
-from .bank import bank_update, symmetrize
-from .belief import Belief, Estimate
+from .belief import BeliefArrays
 from .localization import LocalizerParams, SelfLocalizer
 from .percepts import Percepts
 from .tracks import TrackBank, TrackerParams
@@ -94,9 +93,6 @@ class EKFBelief(BeliefWrapper):
         self.localizer_params = self.localizer.params
         self.balls = BallTracker(n, self.ball_params)
         self.tracks = TrackBank(n, cfg.max_robot_detections + 4, self.team_signs, self.tracker_params)
-        self._rows = np.arange(n)
-        #: index of each robot's first teammate in possible_agents (teammate slots count from it)
-        self._mate_offset = np.where(self.team_signs > 0, 0, cfg.team_size)
 
     # ------------------------------------------------------------------ lifecycle
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
@@ -107,45 +103,68 @@ class EKFBelief(BeliefWrapper):
         self.localizer.reset(poses)
         self.balls.reset()
         if ball_at_centre:
-            self.balls.x[:] = 0.0
-            self.balls.P[:] = np.diag([0.01, 0.01, 1e-4, 1e-4])
-            self.balls.exists[:] = True
+            n = len(self.possible_agents)
+            self.balls.place(np.arange(n), np.zeros((n, 2)), np.full((n, 2), 0.01))
         self.tracks.reset(poses)
 
-    def _estimate(self, obs: dict, infos: dict) -> dict[str, Belief]:
-        lap = self.clock.lap
+    def _estimate(self, obs: dict, infos: dict, actions: dict | None) -> BeliefArrays:
+        """One estimation step in phases: predict (motion, referee restarts), correct (this
+        robot's own percepts), exchange (nothing here; the fused wrapper talks to its
+        teammates in it), then the snapshot of the beliefs."""
         pc = self._percepts(obs)
-        lap("percepts")
-        first = infos[self.possible_agents[0]]
-        dt = self.config.dt
-        kickoff = self._kickoff_poses(first, pc.time)
-        restarted = kickoff is not None
-        if restarted:
-            self._restart(kickoff, ball_at_centre=True)
-        elif pc.time > 0:
-            self.localizer.predict(pc.odometry, dt)
-            lap("self")
-            if self.balls.exists.any():  # nothing to predict (or to touch or kick) without a ball estimate
-                self.balls.predict(dt, contact=self._ball_contact(), kick=self._own_kicks())
-            lap("ball")
-            self.tracks.predict(dt)
-            lap("robots")
-        if first.get("ball_out") and not restarted:
-            self._ball_put_back()
+        self.clock.lap("percepts")
+        self._predict(pc, infos[self.possible_agents[0]], actions)
         # between camera frames (camera_period > 1) only predict: an empty observation is
         # no evidence, so no misses are counted and the confirmation windows do not move on
-        frame = self.config.camera_frame_at(pc.time)
-        if frame and pc.mode == "camera":
-            self.localizer.update(pc)
+        if self.config.camera_frame_at(pc.time):
+            self._correct(pc)
+        self._exchange(pc, infos)
+        return self._picture(pc.time)
+
+    def _predict(self, pc: Percepts, info: dict, actions: dict | None) -> None:
+        """Phase 1: a referee restart (kick-off formation) or the motion prediction of every
+        filter; then a ball the referee put back on a line."""
+        lap = self.clock.lap
+        kickoff = self._kickoff_poses(info, pc.time)
+        if kickoff is not None:
+            self._restart(kickoff, ball_at_centre=True)
+            return
+        if pc.time > 0:
+            self.localizer.predict(pc.odometry, self.config.dt)
             lap("self")
-            self.balls.update(pc.ball_seen, pc.ball_z, pc.ball_var, self.localizer.x, self.localizer.P, pc.time,
-                              expected=self._ball_expected(pc) if self.balls.exists.any() else None)
+            if self.balls.exists.any():  # nothing to predict (or to touch or kick) without a ball estimate
+                self.balls.predict(self.config.dt, contact=self._ball_contact(), kick=self._own_kicks(actions))
             lap("ball")
-            self._update_tracks_camera(pc)
+            self.tracks.predict(self.config.dt)
             lap("robots")
-        elif frame:
+        if info.get("ball_out"):
+            self._ball_put_back()
+
+    def _correct(self, pc: Percepts) -> None:
+        """Phase 2: every robot's filters updated with its own camera frame."""
+        lap = self.clock.lap
+        if pc.mode != "camera":
             self._update_global(pc)
-        return self._beliefs(pc.time)
+            return
+        self.localizer.update(pc)
+        lap("self")
+        self.balls.update(pc.ball_seen, pc.ball_z, pc.ball_var, self.localizer.x, self.localizer.P, pc.time,
+                          expected=self._ball_expected(pc) if self.balls.exists.any() else None)
+        lap("ball")
+        self._update_tracks_camera(pc)
+        lap("robots")
+
+    def _exchange(self, pc: Percepts, infos: dict) -> None:
+        """Phase 3: information from teammates. A per-robot EKF has none."""
+
+    def _picture(self, time: float) -> BeliefArrays:
+        """The beliefs of this step from the filters (a snapshot): own pose, ball, and the
+        confirmed tracks (named teammates and everything else as opponents)."""
+        loc, balls, tb = self.localizer, self.balls, self.tracks
+        keep = tb.alive & tb.confirmed & (((tb.team > 0) & (tb.ident >= 0)) | (tb.team <= 0))
+        owner, k = np.nonzero(keep)
+        return BeliefArrays(time, loc.x, loc.P, loc.age, balls.exists, balls.x, balls.P, balls.age, owner,
+                            tb.team[owner, k], tb.ident[owner, k], tb.mean[owner, k], tb.cov[owner, k], tb.age[owner, k])
 
     # ------------------------------------------------------------------ updates
     def _ball_put_back(self) -> None:
@@ -154,23 +173,18 @@ class EKFBelief(BeliefWrapper):
         fc = self.config.field
         hl, hw = fc.half_length, fc.half_width
         b = self.balls
-        for i in b.exists.nonzero()[0]:
-            x, y = b.x[i, :2]
-            if hw - abs(y) < hl - abs(x):
-                x, y = np.clip(x, -hl, hl), np.sign(y) * hw
-            else:
-                x, y = np.sign(x) * hl, np.clip(y, -hw, hw)
-            b.x[i] = (x, y, 0.0, 0.0)
-            b.P[i] = np.diag([b.P[i, 0, 0] + 0.01, b.P[i, 1, 1] + 0.01, 1e-4, 1e-4])
+        rows = b.exists.nonzero()[0]
+        x = b.x[rows, :2].copy()
+        side = hw - np.abs(x[:, 1]) < hl - np.abs(x[:, 0])  # nearer a touch line than a goal line
+        on_line = np.where(side[:, None], np.column_stack([np.clip(x[:, 0], -hl, hl), np.sign(x[:, 1]) * hw]),
+                           np.column_stack([np.sign(x[:, 0]) * hl, np.clip(x[:, 1], -hw, hw)]))
+        var = np.column_stack([b.P[rows, 0, 0] + 0.01, b.P[rows, 1, 1] + 0.01])
+        b.place(rows, on_line, var)
 
-    def step(self, actions):
-        self._last_actions = actions
-        return super().step(actions)
-
-    def _own_kicks(self) -> np.ndarray:
+    def _own_kicks(self, actions: dict | None) -> np.ndarray:
         """(N, 2) ball velocity change each robot expects from its own kick this step."""
         out = np.zeros((len(self.possible_agents), 2))
-        acts = getattr(self, "_last_actions", None) or {}
+        acts = actions or {}
         rc, bc = self.config.robot, self.config.ball
         for i, a in enumerate(self.possible_agents):
             act = acts.get(a)
@@ -220,15 +234,8 @@ class EKFBelief(BeliefWrapper):
         n = len(self.possible_agents)
         idx = np.arange(n)
         own = pc.ge_robots[idx, idx]  # (N, 4) seen, x, y, theta of oneself
-        seen = own[:, 0] > 0.5
         loc = self.localizer
-        y = own[:, 1:4] - loc.x
-        y[:, 2] = wrap_angle(y[:, 2])
-        H = np.tile(np.eye(3), (n, 1, 1))
-        x, P, nis = bank_update(loc.x, loc.P, y, H, pc.ge_robots_R[idx, idx], seen)
-        x[:, 2] = wrap_angle(x[:, 2])
-        loc.x, loc.P, loc.nis = x, symmetrize(P), nis
-        loc.age[seen] = 0.0
+        loc.update_field(own[:, 1:4], pc.ge_robots_R[idx, idx], own[:, 0] > 0.5)
         self.balls.update(pc.ge_ball[:, :1] > 0.5, pc.ge_ball[:, None, 1:3], pc.ge_ball_R[:, None],
                           loc.x, loc.P, pc.time, field_frame=True)
         seen_r = (pc.ge_robots[:, :, 0] > 0.5) & ~np.eye(n, dtype=bool)
@@ -236,62 +243,3 @@ class EKFBelief(BeliefWrapper):
         idents = np.broadcast_to(idx[None, :], (n, n))
         vis = self.tracks.alive.copy()  # every robot is measured each frame (up to drop-outs)
         self.tracks.update(seen_r, pc.ge_robots[:, :, 1:3], pc.ge_robots_R[:, :, :2, :2], teams, idents, vis)
-
-    # ------------------------------------------------------------------ beliefs
-    def _beliefs(self, time: float):
-        return _LazyBeliefs(self, time)
-
-    def _belief_of(self, i: int, time: float) -> Belief:
-        loc, balls, tb = self.localizer, self.balls, self.tracks
-        agents = self.possible_agents
-        self_pose = Estimate(loc.x[i].copy(), loc.P[i].copy(), float(loc.age[i]))
-        ball = Estimate(balls.x[i].copy(), balls.P[i].copy(), float(balls.age[i])) if balls.exists[i] else None
-        good = tb.alive[i] & tb.confirmed[i]
-        mates, opps = {}, []
-        for k in good.nonzero()[0]:
-            e = Estimate(tb.mean[i, k].copy(), tb.cov[i, k].copy(), float(tb.age[i, k]))
-            if tb.team[i, k] > 0 and tb.ident[i, k] >= 0:
-                mates[agents[tb.ident[i, k]]] = e
-            elif tb.team[i, k] <= 0:
-                opps.append(e)
-        return Belief(agents[i], time, self_pose, ball, mates, opps)
-
-    def _encode(self, obs: dict) -> dict[str, np.ndarray]:
-        """All belief vectors at once, from the filter arrays (BeliefLayout.encode_arrays)."""
-        loc, balls, tb, m = self.localizer, self.balls, self.tracks, self.config.team_size
-        good = tb.alive & tb.confirmed
-        # teammates: slot s of observer i is its s-th teammate in agent order
-        mate = good & (tb.team > 0) & (tb.ident >= 0)
-        j = tb.ident
-        mate_slot = j - self._mate_offset[:, None] - (j > self._rows[:, None])
-        # opponents: nearest first, after the teammate slots
-        opp = good & (tb.team <= 0)
-        d = tb.mean - loc.x[:, None, :2]
-        order = np.argsort(np.where(opp, d[..., 0] ** 2 + d[..., 1] ** 2, np.inf), axis=1,
-                           kind="stable")[:, :self.layout.opponent_slots]
-        slot = np.full(tb.alive.shape, -1)
-        slot[self._rows[:, None], order] = m - 1 + np.arange(order.shape[1])
-        slot = np.where(mate, mate_slot, np.where(opp, slot, -1))
-        owner, k = np.nonzero(slot >= 0)
-        vec = self.layout.encode_arrays(
-            loc.x, loc.P, loc.age, balls.exists, balls.x, balls.P, balls.age,
-            owner, slot[owner, k], tb.mean[owner, k], tb.cov[owner, k], tb.age[owner, k])
-        if len(obs) == len(self.possible_agents):
-            return dict(zip(self.possible_agents, vec))
-        return {a: vec[self.possible_agents.index(a)] for a in obs}
-
-
-class _LazyBeliefs(dict):
-    """agent -> Belief, built on first access from the filter arrays of this step."""
-
-    def __init__(self, owner: EKFBelief, time: float) -> None:
-        super().__init__()
-        self._owner, self._time = owner, time
-
-    def __missing__(self, agent: str) -> Belief:
-        b = self._owner._belief_of(self._owner.possible_agents.index(agent), self._time)
-        self[agent] = b
-        return b
-
-    def __contains__(self, agent) -> bool:
-        return agent in self._owner.possible_agents

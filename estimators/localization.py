@@ -24,7 +24,7 @@ from robocup_env.camera import range_sigma
 from robocup_env.field import Field
 from robocup_env.geometry import wrap_angle
 
-from .bank import bank_predict, bank_update_grouped, cap_covariance, mahalanobis2, symmetrize
+from .bank import bank_predict, bank_update, bank_update_grouped, cap_covariance, mahalanobis2, symmetrize
 from .params import check_params
 from .percepts import Percepts, diagonal_covariance
 
@@ -60,6 +60,18 @@ class LocalizerParams:
         for name in ("process_floor", "reinit_sigma", "max_sigma"):
             if len(getattr(self, name)) != 3:
                 raise ValueError(f"invalid LocalizerParams: {name}={getattr(self, name)!r} (must be 3 numbers: x, y, theta)")
+
+
+@functools.lru_cache(maxsize=16)
+def _eye3_cached(n: int) -> np.ndarray:
+    e = np.tile(np.eye(3), (n, 1, 1))
+    e.setflags(write=False)
+    return e
+
+
+def _eye3(n: int) -> np.ndarray:
+    """(n, 3, 3) identities (read-only, shared)."""
+    return _eye3_cached(n)
 
 
 def batch_range_bearing(poses: np.ndarray, points: np.ndarray):
@@ -146,6 +158,21 @@ class SelfLocalizer:
         self._hist_bad[mask] = 0
         self._sum_seen[mask] = 0
         self._sum_bad[mask] = 0
+
+    def update_field(self, z: np.ndarray, R: np.ndarray, seen: np.ndarray) -> None:
+        """Update with direct field-frame pose measurements (the ``global_eye`` sensor).
+
+        Args:
+            z: (N, 3) measured x, y (m), theta (rad).
+            R: (N, 3, 3) their covariances.
+            seen: (N,) which robots have a measurement (the others are unchanged).
+        """
+        y = z - self.x
+        y[:, 2] = wrap_angle(y[:, 2])  # y = z - H x, H = I
+        x, P, nis = bank_update(self.x, self.P, y, _eye3(self.n), R, seen)
+        x[:, 2] = wrap_angle(x[:, 2])
+        self.x, self.P, self.nis = x, symmetrize(P), nis
+        self.age[seen] = 0.0
 
     # ------------------------------------------------------------------ predict
     def predict(self, odo: np.ndarray, dt: float) -> None:

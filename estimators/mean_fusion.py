@@ -57,7 +57,7 @@ class MeanFusionBelief(BeliefWrapper):
             self._mates[i] = {a: poses[j, :2].copy() for j, a in enumerate(self.possible_agents)
                               if self.team_signs[j] == self.team_signs[i] and j != i}
 
-    def _estimate(self, obs: dict, infos: dict) -> dict[str, Belief]:
+    def _estimate(self, obs: dict, infos: dict, actions: dict | None) -> dict[str, Belief]:
         agents = self.possible_agents
         pc = self._percepts(obs)
         loc = self.localizer

@@ -10,6 +10,7 @@ gives the structured :class:`~estimators.belief.Belief`. Estimators clear themse
 from __future__ import annotations
 
 import time as _time
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -17,7 +18,7 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from robocup_env import RoboCupEnv
 
-from .belief import Belief, BeliefLayout, Estimate
+from .belief import ArrayBeliefs, Belief, BeliefArrays, BeliefLayout, Estimate
 from .percepts import Percepts, read_percepts
 
 __all__ = ["BeliefWrapper", "OracleBelief", "StageClock", "truth_beliefs"]
@@ -49,6 +50,12 @@ class StageClock:
 class BeliefWrapper(BaseParallelWrapper):
     """Base class: subclasses implement :meth:`_reset_estimators` and :meth:`_estimate`.
 
+    ``_estimate(obs, infos, actions)`` runs after every ``reset`` (``actions`` None) and
+    ``step`` (the step's actions) and returns either a dict agent -> :class:`Belief` or a
+    :class:`BeliefArrays` snapshot (encoded for all robots at once). Either way every
+    belief handed out is a snapshot of its step: ``wrapper.beliefs`` (agent -> Belief)
+    held from an earlier step keeps that step's values.
+
     Args:
         env: a ``robocup_env`` parallel env (possibly wrapped).
         opponent_slots: opponent track slots of the belief vector (default team_size + 2).
@@ -71,7 +78,9 @@ class BeliefWrapper(BaseParallelWrapper):
         self.overlay_agent = overlay_agent or self.possible_agents[0]
         if self.overlay_agent not in self.possible_agents:
             raise ValueError(f"unknown overlay_agent {overlay_agent!r}; expected one of {self.possible_agents}")
-        self.beliefs: dict[str, Belief] = {}
+        self.beliefs: Mapping[str, Belief] = {}
+        #: the latest BeliefArrays snapshot (estimators that produce arrays), else None
+        self.picture: BeliefArrays | None = None
         #: steps estimated since the last reset (for benchmarks)
         self.estimate_calls = 0
         #: seconds per stage since the last reset (subclasses lap their own stages;
@@ -106,14 +115,14 @@ class BeliefWrapper(BaseParallelWrapper):
         self._reset_estimators(seed, options or {})
         self.estimate_calls = 0
         self.clock.start()
-        self.beliefs = self._estimate(obs, infos)
+        self._store(self._estimate(obs, infos, None))
         self.clock.clear()
         return self._encode(obs), infos
 
     def step(self, actions):
         obs, rewards, terms, truncs, infos = self.env.step(actions)
         self.clock.start()
-        self.beliefs = self._estimate(obs, infos)
+        self._store(self._estimate(obs, infos, actions))
         self.clock.lap("other")
         self.estimate_calls += 1
         vectors = self._encode(obs)
@@ -149,14 +158,27 @@ class BeliefWrapper(BaseParallelWrapper):
             return None
         return self._initial_poses({}, "red" if info.get("goal") == "blue" else "blue")
 
+    def _store(self, result) -> None:
+        if isinstance(result, BeliefArrays):
+            self.picture = result
+            self.beliefs = ArrayBeliefs(result, self.possible_agents)
+        else:
+            self.picture = None
+            self.beliefs = result
+
     def _encode(self, obs: dict) -> dict[str, np.ndarray]:
-        return {a: self.layout.encode(self.beliefs[a]) for a in obs}
+        if self.picture is None:
+            return {a: self.layout.encode(self.beliefs[a]) for a in obs}
+        vec = self.layout.encode_picture(self.picture)
+        if len(obs) == len(self.possible_agents):
+            return dict(zip(self.possible_agents, vec))
+        return {a: vec[self.possible_agents.index(a)] for a in obs}
 
     # ------------------------------------------------------------------ to implement
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
         raise NotImplementedError
 
-    def _estimate(self, obs: dict, infos: dict) -> dict[str, Belief]:
+    def _estimate(self, obs: dict, infos: dict, actions: dict | None) -> dict[str, Belief] | BeliefArrays:
         raise NotImplementedError
 
     # ------------------------------------------------------------------ overlay
@@ -180,7 +202,7 @@ class OracleBelief(BeliefWrapper):
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
         pass
 
-    def _estimate(self, obs: dict, infos: dict) -> dict[str, Belief]:
+    def _estimate(self, obs: dict, infos: dict, actions: dict | None) -> dict[str, Belief]:
         return truth_beliefs(self.env.unwrapped.truth(), self.possible_agents, self.config.team_size)
 
 
