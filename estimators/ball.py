@@ -206,15 +206,39 @@ class BallTracker:
         x, P = bank_predict(x_new, self.P, F, Q, self.exists, self.x)
         self.P = cap_covariance(symmetrize(P), self._cap)
         self.age += dt * self.exists
-        # the ball cannot leave the carpet (walls): stop an estimate at its edge
+        self.x = self._on_carpet(x)
+        too_vague = np.maximum(self.P[:, 0, 0], self.P[:, 1, 1]) > p.max_sigma ** 2
+        self.exists &= (self.age <= p.max_age) & ~too_vague
+
+    def _on_carpet(self, x: np.ndarray) -> np.ndarray:
+        """The ball cannot leave the carpet (walls): estimates beyond its edge stop there (in place)."""
         lim = self._half_extent
         out = np.abs(x[:, :2]) > lim
         if out.any():
             x[:, :2] = np.minimum(np.maximum(x[:, :2], -lim), lim)
             x[:, 2:] = np.where(out, 0.0, x[:, 2:])
-        self.x = x
-        too_vague = np.maximum(self.P[:, 0, 0], self.P[:, 1, 1]) > p.max_sigma ** 2
-        self.exists &= (self.age <= p.max_age) & ~too_vague
+        return x
+
+    def propagate(self, x: np.ndarray, P: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Predict ball estimates that no camera of this tracker updates (teammates'
+        reports) over ``dt``: the rolling/stopped model with free-rolling process noise,
+        spread at ``unseen_move_rate`` (robots may move an unseen ball), capped and kept on
+        the carpet like the tracker's own estimates.
+
+        Args:
+            x, P: (k, 4), (k, 4, 4) field-frame ball estimates (not modified).
+
+        Returns:
+            (x', P'), the estimates ``dt`` later.
+        """
+        p = self.params
+        vel_var = np.maximum(P[:, 2, 2], P[:, 3, 3])
+        x_new, F, stopped = batch_ball_predict(x, dt, p.deceleration, p.stop_speed, vel_var)
+        Q_free, _, Q_stopped = self._process_noise(dt)
+        P_new = F @ P @ F.swapaxes(-1, -2) + np.where(stopped[:, None, None], Q_stopped, Q_free)  # P = F P F' + Q
+        P_new[:, 0, 0] += p.unseen_move_rate * dt
+        P_new[:, 1, 1] += p.unseen_move_rate * dt
+        return self._on_carpet(x_new), cap_covariance(symmetrize(P_new), self._cap)
 
     def _process_noise(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(4, 4) process noise rolling freely, in contact and stopped (cached per dt):

@@ -121,14 +121,14 @@ class EKFBelief(BeliefWrapper):
         self._exchange(pc, infos)
         return self._picture(pc.time)
 
-    def _predict(self, pc: Percepts, info: dict, actions: dict | None) -> None:
+    def _predict(self, pc: Percepts, info: dict, actions: dict | None) -> bool:
         """Phase 1: a referee restart (kick-off formation) or the motion prediction of every
-        filter; then a ball the referee put back on a line."""
+        filter; then a ball the referee put back on a line. Returns whether it restarted."""
         lap = self.clock.lap
         kickoff = self._kickoff_poses(info, pc.time)
         if kickoff is not None:
             self._restart(kickoff, ball_at_centre=True)
-            return
+            return True
         if pc.time > 0:
             self.localizer.predict(pc.odometry, self.config.dt)
             lap("self")
@@ -138,7 +138,8 @@ class EKFBelief(BeliefWrapper):
             self.tracks.predict(self.config.dt)
             lap("robots")
         if info.get("ball_out"):
-            self._ball_put_back()
+            self._ball_put_back(self.balls)
+        return False
 
     def _correct(self, pc: Percepts) -> None:
         """Phase 2: every robot's filters updated with its own camera frame."""
@@ -167,12 +168,11 @@ class EKFBelief(BeliefWrapper):
                             tb.team[owner, k], tb.ident[owner, k], tb.mean[owner, k], tb.cov[owner, k], tb.age[owner, k])
 
     # ------------------------------------------------------------------ updates
-    def _ball_put_back(self) -> None:
+    def _ball_put_back(self, b: BallTracker) -> None:
         """The referee put the ball back on the line it crossed, at rest (``infos["ball_out"]``):
-        every robot moves its estimate onto the nearest outer line and stops it."""
+        every estimate of tracker ``b`` moves onto the nearest outer line and stops."""
         fc = self.config.field
         hl, hw = fc.half_length, fc.half_width
-        b = self.balls
         rows = b.exists.nonzero()[0]
         x = b.x[rows, :2].copy()
         side = hw - np.abs(x[:, 1]) < hl - np.abs(x[:, 0])  # nearer a touch line than a goal line
@@ -181,17 +181,21 @@ class EKFBelief(BeliefWrapper):
         var = np.column_stack([b.P[rows, 0, 0] + 0.01, b.P[rows, 1, 1] + 0.01])
         b.place(rows, on_line, var)
 
-    def _own_kicks(self, actions: dict | None) -> np.ndarray:
-        """(N, 2) ball velocity change each robot expects from its own kick this step."""
+    def _own_kicks(self, actions: dict | None, ball_xy: np.ndarray | None = None,
+                   known: np.ndarray | None = None) -> np.ndarray:
+        """(N, 2) ball velocity change each robot expects from its own kick this step, for
+        the ball at ``ball_xy`` (N, 2) where ``known`` (N,) (default: its own estimate)."""
         out = np.zeros((len(self.possible_agents), 2))
         acts = actions or {}
+        ball_xy = self.balls.x[:, :2] if ball_xy is None else ball_xy
+        known = self.balls.exists if known is None else known
         rc, bc = self.config.robot, self.config.ball
         for i, a in enumerate(self.possible_agents):
             act = acts.get(a)
-            if act is None or not self.balls.exists[i] or float(act[3]) <= 0:
+            if act is None or not known[i] or float(act[3]) <= 0:
                 continue
             pose = self.localizer.x[i]
-            if ball_at_feet(pose, self.balls.x[i, :2], rc, bc):
+            if ball_at_feet(pose, ball_xy[i], rc, bc):
                 out[i] = min(float(act[3]), 1.0) * rc.kick_speed * np.array([np.cos(pose[2]), np.sin(pose[2])])
         return out
 

@@ -1,0 +1,446 @@
+"""``FusedEKFBelief``: every robot fuses what its teammates report over the team radio.
+
+Each robot keeps the filters of :class:`~estimators.ekf.EKFBelief`, fed by its own camera
+only (its *local* estimates), and adds the exchange phase:
+
+1. **Receive.** Payloads that the radio (``env.unwrapped.channel``) delivered are decoded
+   and validated by the robot's :class:`~estimators.messages.MessageReceiver` (bad bytes,
+   other team, replays, superseded or stale messages are rejected and counted). The
+   newest report of each teammate is kept: its pose, its ball and the robots it tracks,
+   each stamped with the message time.
+2. **Assess.** Each new report is evidence about its sender (:mod:`estimators.trust`):
+   its own localisation quality, jumps of its pose between messages, whether the
+   receiver's camera sees it where it says it is, whether it sees the receiver where the
+   receiver knows it is, and (in the fusion step) whether its ball agrees with the team
+   ball built without it. Dempster-Shafer (``assessment="ds"``, default) or the windowed
+   chi-square baseline (``"chi2"``) turns the evidence into a trust per teammate;
+   ``"none"`` trusts everyone. Reports of a flagged teammate (trust < 0.5) are not used;
+   the others' covariances are divided by their trust.
+3. **Fuse** (:func:`~estimators.fusion.fuse_ball_sources`). Every report is propagated to
+   the receiving time: balls with the friction model, process noise and the unseen
+   spreading (so delayed messages, up to the receiver's ``max_age``, are used exactly
+   as a late measurement of that time would be, propagated); poses and tracked robots as
+   a random walk at ``walk_sigma``. Reports carry only the sender's own-camera estimates,
+   never what it was told, so no information of the receiver ever comes back to it.
+   *Fresh* ball estimates (seen within ``fresh_age``) have independent errors (different
+   cameras) and are fused by the information sum after a chi-square gate against each
+   other; when no source is fresh, the stale ones share the unseen motion of the ball
+   since their sightings (correlated errors), so they are combined by covariance
+   intersection (after gating against the most precise one). Teammates come from their
+   own reports (or the receiver's own track when that is more precise); opponents are the
+   receiver's own tracks plus teammates' reported opponents that no own track explains
+   (gated assignment), reported ones merged by covariance intersection.
+4. **Send** (:class:`SendPolicy`). Event-triggered, as the best SPL teams do: a robot sends
+   when what its teammates can predict from its last message is off (its position by
+   ``pose_threshold``, its ball by ``ball_threshold``), when it first sees or loses the
+   ball, or as a heartbeat every ``max_interval``; never more often than
+   ``min_interval``, and only while the team's spending stays on an even pace over the
+   match (the budget lasts the whole game).
+
+Beliefs carry the trust of each teammate (``Belief.trust``), drawn by ``render()``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robocup_env import RoboCupEnv
+
+from .belief import BeliefArrays
+from .ekf import EKFBelief
+from .fusion import chi2_bound, fuse_ball_sources, merge_track_sets
+from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
+from .params import check_params
+from .percepts import Percepts
+from .trust import (ChiSquareTrust, TrustAssessor, TrustParams, evidence_from_jump, evidence_from_localisation,
+                    evidence_from_nis)
+
+__all__ = ["FusedEKFBelief", "FusionParams", "SendPolicy"]
+
+
+@dataclass(frozen=True)
+class FusionParams:
+    """Tuning of :class:`FusedEKFBelief` (SI units)."""
+
+    min_interval: float = 1.0  # s between two messages of one robot
+    max_interval: float = 6.0  # s: a heartbeat without any event
+    pose_threshold: float = 0.5  # m the sender's position moved from its last message
+    ball_threshold: float = 0.3  # m its ball is off the prediction from its last message
+    pacing_slack: float = 5.0  # s of budget the team may spend ahead of an even pace
+    fresh_age: float = 0.5  # s: ball estimates seen within are fused as independent
+    gate_prob: float = 0.99  # chi-square gate between ball sources
+    keep_report: float = 8.0  # s since the sender's sighting a reported ball is kept
+    walk_sigma: float = 0.25  # m/s random walk of reported positions
+    report_sigma: float = 0.9  # m: the team ball is in the belief while its position sigma is below
+    evidence_age: float = 1.0  # s: sightings older than this are not compared (trust evidence)
+
+    def __post_init__(self) -> None:
+        check_params(self, positive=tuple(self.__dataclass_fields__), unit=("gate_prob",))
+
+
+class SendPolicy:
+    """When each robot sends (see the module docstring, step 4): the state of what its
+    teammates know of it, and the team's pacing over the match."""
+
+    def __init__(self, n: int, params: FusionParams, budget: int, match_seconds: float) -> None:
+        self.params, self.budget, self.match_seconds = params, budget, match_seconds
+        self.n = n
+        self.reset(np.zeros((n, 3)))
+
+    def reset(self, poses: np.ndarray, ball_known: bool = True) -> None:
+        """Teammates know ``poses`` (N, 3) and (at a kick-off) the ball on the centre spot."""
+        self.last_time = np.full(self.n, -np.inf)
+        self.pose = poses[:, :2].copy()
+        self.ball_ok = np.full(self.n, ball_known)
+        self.ball = np.zeros((self.n, 4))
+        self.ball_P = np.tile(np.diag([0.01, 0.01, 1e-4, 1e-4]), (self.n, 1, 1))
+
+    def due(self, now: float, pose: np.ndarray, ball_ok: np.ndarray, ball: np.ndarray) -> np.ndarray:
+        """(N,) priority of a message now (0: none; 3 ball event, 2 pose event, 1 heartbeat)."""
+        p = self.params
+        since = now - self.last_time
+        moved = np.hypot(*(pose[:, :2] - self.pose).T) > p.pose_threshold
+        seen_lost = ball_ok != self.ball_ok
+        ball_off = ball_ok & self.ball_ok & (np.hypot(*(ball[:, :2] - self.ball[:, :2]).T) > p.ball_threshold)
+        prio = np.where(seen_lost | ball_off, 3, np.where(moved, 2, np.where(since >= p.max_interval, 1, 0)))
+        return np.where(since >= p.min_interval - 1e-9, prio, 0)
+
+    def allowance(self, now: float) -> float:
+        """Messages the team may have used by ``now`` on an even pace plus the slack."""
+        return self.budget * min(1.0, (now + self.params.pacing_slack) / self.match_seconds)
+
+    def sent(self, i: int, now: float, pose: np.ndarray, ball_ok: bool, ball: np.ndarray, ball_P: np.ndarray) -> None:
+        self.last_time[i], self.pose[i], self.ball_ok[i] = now, pose[:2], ball_ok
+        if ball_ok:
+            self.ball[i], self.ball_P[i] = ball, ball_P
+
+
+class FusedEKFBelief(EKFBelief):
+    """Per-robot EKFs fused over the team radio, with trust (see the module docstring).
+
+    Args:
+        env: a ``robocup_env`` parallel env (its ``channel`` carries the messages).
+        fusion: :class:`FusionParams`.
+        trust: :class:`~estimators.trust.TrustParams` of the Dempster-Shafer assessment.
+        assessment: ``"ds"`` (Dempster-Shafer), ``"chi2"`` (windowed chi-square baseline)
+            or ``"none"`` (every teammate trusted).
+        localizer, ball, tracker, trust_reset_poses, opponent_slots, overlay_agent: see
+            :class:`~estimators.ekf.EKFBelief`.
+    """
+
+    ASSESSMENTS = ("ds", "chi2", "none")
+
+    def __init__(self, env, fusion: FusionParams | None = None, trust: TrustParams | None = None,
+                 assessment: str = "ds", **kwargs) -> None:
+        if assessment not in self.ASSESSMENTS:
+            raise ValueError(f"invalid FusedEKFBelief: assessment={assessment!r} (must be one of {self.ASSESSMENTS})")
+        super().__init__(env, **kwargs)
+        self._ctor_kwargs = {"fusion": fusion, "trust": trust, "assessment": assessment, **kwargs}
+        base: RoboCupEnv = env.unwrapped
+        cfg = self.config
+        n = len(self.possible_agents)
+        self.fusion_params = fusion or FusionParams()
+        self.assessment = assessment
+        self.channel = base.channel
+        self.receivers = [MessageReceiver(i, 0 if self.team_signs[i] > 0 else 1) for i in range(n)]
+        self.trust_params = trust or TrustParams()
+        self.assessor = (TrustAssessor(n, self.trust_params) if assessment == "ds"
+                         else ChiSquareTrust(n, window=self.trust_params.window))
+        self.sender = SendPolicy(n, self.fusion_params, cfg.message_budget, cfg.max_cycles * cfg.dt)
+        self._mate = (self.team_signs[:, None] == self.team_signs[None, :]) & ~np.eye(n, dtype=bool)
+        self._seq = np.zeros(n, dtype=int)
+        self._clear_reports()
+
+    # ------------------------------------------------------------------ lifecycle
+    def _clear_reports(self) -> None:
+        n = len(self.possible_agents)
+        self.rep_ok = np.zeros((n, n), dtype=bool)
+        self.rep_time = np.zeros((n, n))
+        self.rep_pose = np.zeros((n, n, 3))
+        self.rep_pose_cov = np.tile(np.eye(3), (n, n, 1, 1))
+        self.rep_ball_ok = np.zeros((n, n), dtype=bool)
+        self.rep_ball = np.zeros((n, n, 4))
+        self.rep_ball_P = np.tile(np.eye(4), (n, n, 1, 1))
+        self.rep_ball_seen = np.zeros((n, n))  # time of the sender's sighting
+        self.rep_robots: dict[tuple[int, int], tuple] = {}
+        self._opp_cache: dict[int, tuple] = {}
+        self._new = np.zeros((n, n), dtype=bool)
+        self._prev_pose: dict[tuple[int, int], tuple[float, np.ndarray]] = {}
+
+    def _reset_estimators(self, seed: int | None, options: dict) -> None:
+        super()._reset_estimators(seed, options)
+        for r in self.receivers:
+            r.reset()
+        self.assessor.reset()
+        self._seq[:] = 0
+
+    def _restart(self, poses: np.ndarray, ball_at_centre: bool) -> None:
+        super()._restart(poses, ball_at_centre)
+        self._clear_reports()
+        self.sender.reset(poses, ball_known=ball_at_centre)
+        self._team = None
+
+    # ------------------------------------------------------------------ exchange
+    def _exchange(self, pc: Percepts, infos: dict) -> None:
+        now = pc.time
+        if now > 0:
+            self._propagate_reports(self.config.dt)
+        self._receive(now)
+        self._team = self._fuse(now)
+        self._send(now)
+        self.clock.lap("exchange")
+
+    def _propagate_reports(self, dt: float) -> None:
+        """Reported balls one control period on (friction, process noise, unseen spreading);
+        the fusion ignores those whose sighting is older than ``keep_report``."""
+        ok = self.rep_ball_ok
+        if ok.any():
+            self.rep_ball[ok], self.rep_ball_P[ok] = self.balls.propagate(self.rep_ball[ok], self.rep_ball_P[ok], dt)
+
+    def _receive(self, now: float) -> None:
+        self._new[:] = False
+        for i, agent in enumerate(self.possible_agents):
+            for d in self.channel.receive(agent):
+                msg = self.receivers[i].accept(d.payload, now)
+                if msg is not None and self._mate[i, msg.sender]:
+                    self._store(i, msg, now)
+
+    def _store(self, i: int, msg: TeamMessage, now: float) -> None:
+        """Keep ``msg`` as the newest report of its sender at receiver ``i``, its ball
+        propagated from the message time to ``now``."""
+        j = msg.sender
+        if self.rep_ok[i, j]:
+            self._prev_pose[i, j] = (self.rep_time[i, j], self.rep_pose[i, j, :2].copy())
+        self.rep_ok[i, j], self.rep_time[i, j] = True, msg.time
+        self.rep_pose[i, j], self.rep_pose_cov[i, j] = msg.pose, msg.pose_cov
+        self.rep_ball_ok[i, j] = msg.ball is not None
+        if msg.ball is not None:
+            x, P = msg.ball[None].copy(), msg.ball_cov[None].copy()
+            for _ in range(int(round((now - msg.time) / self.config.dt))):
+                x, P = self.balls.propagate(x, P, self.config.dt)
+            self.rep_ball[i, j], self.rep_ball_P[i, j] = x[0], P[0]
+            self.rep_ball_seen[i, j] = msg.time - msg.ball_age
+        self.rep_robots[i, j] = (msg.time, msg.robots)
+        self._opp_cache.pop(i, None)
+        self._new[i, j] = True
+        if self.assessment != "none":
+            self._assess_report(i, j, msg, now)
+
+    # ------------------------------------------------------------------ trust evidence
+    def _evidence(self, i: int, j: int, kind: str, nis: float | None = None, dof: int = 2, mass=None,
+                  now: float = 0.0) -> None:
+        if self.assessment == "chi2":
+            if nis is not None:
+                self.assessor.add(i, j, nis, dof, now)
+            return
+        if mass is None:
+            mass = evidence_from_nis(float(nis), dof, self.trust_params.strength(kind))
+        self.assessor.add(i, j, kind, mass, now)
+
+    def _assess_report(self, i: int, j: int, msg: TeamMessage, now: float) -> None:
+        """Evidence about sender ``j`` from its new report at receiver ``i``."""
+        tp, fp = self.trust_params, self.fusion_params
+        age = now - msg.time
+        walk = (fp.walk_sigma * age) ** 2 * np.eye(2)
+        sigma = float(np.sqrt(np.linalg.eigvalsh(msg.pose_cov[:2, :2])[-1]))
+        self._evidence(i, j, "localisation", mass=evidence_from_localisation(sigma, strength=tp.localisation_strength),
+                       now=now)
+        prev = self._prev_pose.get((i, j))
+        if prev is not None:
+            span = msg.time - prev[0]
+            allowed = self.config.robot.max_forward * span + 3 * sigma + 0.3
+            self._evidence(i, j, "jump", mass=evidence_from_jump(float(np.hypot(*(msg.pose[:2] - prev[1]))), allowed,
+                                                                   tp.jump_strength), now=now)
+        # does my camera see it where it says it is?
+        tb = self.tracks
+        mine = tb.alive[i] & tb.confirmed[i] & (tb.ident[i] == j) & (tb.age[i] <= fp.evidence_age)
+        for k in np.flatnonzero(mine):
+            d = tb.mean[i, k] - msg.pose[:2]
+            S = tb.cov[i, k] + msg.pose_cov[:2, :2] + walk
+            self._evidence(i, j, "seen", nis=float(d @ np.linalg.solve(S, d)), now=now)
+        # does it see me where I know I am?
+        for r in msg.robots:
+            if r.ident == i:
+                d = r.position - self.localizer.x[i, :2]
+                S = r.cov + self.localizer.P[i, :2, :2] + walk
+                self._evidence(i, j, "seen", nis=float(d @ np.linalg.solve(S, d)), now=now)
+
+    def _usable(self, now: float) -> tuple[np.ndarray, np.ndarray]:
+        """(N, N) whether each teammate's reports are used by each receiver, and (N, N)
+        the trust (NaN where not a teammate)."""
+        n = len(self.possible_agents)
+        trust = np.full((n, n), np.nan)
+        if self.assessment == "none":
+            trust[self._mate] = 1.0
+            return self._mate.copy(), trust
+        for i, j in zip(*np.nonzero(self._mate)):
+            trust[i, j] = self.assessor.trust(int(i), int(j), now)
+        flag = self.trust_params.flag_threshold
+        return self._mate & (np.nan_to_num(trust) >= flag), trust
+
+    # ------------------------------------------------------------------ fusion
+    def _fuse(self, now: float) -> dict:
+        fp = self.fusion_params
+        n = len(self.possible_agents)
+        usable, trust = self._usable(now)
+        # ball sources: (i, i) the receiver's own estimate, (i, j) teammate j's report
+        eye = np.eye(n, dtype=bool)
+        src_ok = np.where(eye, self.balls.exists[:, None], self.rep_ball_ok & usable)
+        src_age = np.where(eye, self.balls.age[:, None], now - self.rep_ball_seen)
+        src_ok &= src_age <= np.where(eye, np.inf, fp.keep_report)
+        x = np.where(eye[..., None], self.balls.x[:, None], self.rep_ball)
+        scale = np.where(eye, 1.0, 1.0 / np.clip(np.nan_to_num(trust, nan=1.0), 0.05, 1.0))
+        P = np.where(eye[..., None, None], self.balls.P[:, None], self.rep_ball_P) * scale[..., None, None]
+        bx, bP, bage, bexists, used, loo = fuse_ball_sources(x, P, src_age, src_ok, fp.fresh_age,
+                                                             chi2_bound(2, fp.gate_prob), prefer=eye)
+        if self.assessment != "none":
+            self._assess_balls(now, x, P, src_age, src_ok, loo)
+        sig = np.sqrt(np.maximum(bP[:, 0, 0], bP[:, 1, 1]))
+        return {"ball": (bexists & (sig <= fp.report_sigma), bx, bP, bage), "trust": trust, "usable": usable}
+
+    def _assess_balls(self, now, x, P, age, ok, loo) -> None:
+        """Ball evidence about the teammates whose report is new: its NIS against the team
+        ball built without it (``loo``, (N, N) NaN where there is none)."""
+        fresh = self._new & ok & (age <= self.fusion_params.evidence_age) & np.isfinite(loo)
+        for i, j in zip(*np.nonzero(fresh)):
+            self._evidence(int(i), int(j), "ball", nis=float(loo[i, j]), now=now)
+
+    # ------------------------------------------------------------------ send
+    def _send(self, now: float) -> None:
+        loc, balls = self.localizer, self.balls
+        prio = self.sender.due(now, loc.x, balls.exists, balls.x)
+        if not prio.any():
+            return
+        for i in np.argsort(-prio, kind="stable"):
+            if prio[i] == 0:
+                break
+            team = "blue" if self.team_signs[i] > 0 else "red"
+            used = self.channel.team_counts(team)["used"]
+            if used + 1 > self.sender.allowance(now) or self.channel.budget_left(team) <= 0:
+                continue
+            msg = self._message(int(i), now)
+            if self.channel.send(self.possible_agents[i], encode_message(msg)):
+                self._seq[i] = (self._seq[i] + 1) % 65536
+                self.sender.sent(int(i), now, loc.x[i], bool(balls.exists[i]), balls.x[i], balls.P[i])
+
+    def _message(self, i: int, now: float) -> TeamMessage:
+        """Robot ``i``'s own estimates as a message: pose, ball, then the robots it tracks
+        (named teammates first, then the others nearest first)."""
+        loc, balls, tb = self.localizer, self.balls, self.tracks
+        good = np.flatnonzero(tb.alive[i] & tb.confirmed[i])
+        mates = [k for k in good if tb.team[i, k] > 0 and tb.ident[i, k] >= 0]
+        others = sorted((k for k in good if tb.team[i, k] <= 0),
+                        key=lambda k: float(np.hypot(*(tb.mean[i, k] - loc.x[i, :2]))))
+        robots = tuple(RobotReport(tb.mean[i, k], tb.cov[i, k], 1 if tb.team[i, k] > 0 else (-1 if tb.team[i, k] < 0 else 0),
+                                   int(tb.ident[i, k])) for k in mates + others)
+        has_ball = bool(balls.exists[i])
+        return TeamMessage(i, 0 if self.team_signs[i] > 0 else 1, now, int(self._seq[i]), loc.x[i], loc.P[i],
+                           balls.x[i] if has_ball else None, balls.P[i] if has_ball else None,
+                           float(balls.age[i]) if has_ball else 0.0, robots)
+
+    # ------------------------------------------------------------------ beliefs
+    def _picture(self, time: float) -> BeliefArrays:
+        local = super()._picture(time)
+        team = self._team
+        if team is None:
+            return local
+        fp = self.fusion_params
+        n = len(self.possible_agents)
+        bexists, bx, bP, bage = team["ball"]
+        usable = team["usable"]
+        owner, tm, ident, mean, cov, age = [], [], [], [], [], []
+        loc_own = local.owner
+        for i in range(n):
+            rows = np.flatnonzero(loc_own == i)
+            own_mate = {int(local.ident[r]): r for r in rows if local.team[r] > 0}
+            for j in np.flatnonzero(self._mate[i]):
+                cand = []
+                if self.rep_ok[i, j] and usable[i, j]:
+                    a = time - self.rep_time[i, j]
+                    cand.append((self.rep_pose[i, j, :2], self.rep_pose_cov[i, j, :2, :2] + (fp.walk_sigma * a) ** 2 * np.eye(2), a))
+                if j in own_mate:
+                    r = own_mate[j]
+                    cand.append((local.mean[r], local.cov[r], float(local.age[r])))
+                if cand:
+                    m_, c_, a_ = min(cand, key=lambda c: np.trace(c[1]))
+                    owner.append(i), tm.append(1), ident.append(j), mean.append(m_), cov.append(c_), age.append(a_)
+            for m_, c_, a_ in self._opponents(i, time, local, rows, usable):
+                owner.append(i), tm.append(-1), ident.append(-1), mean.append(m_), cov.append(c_), age.append(a_)
+        return BeliefArrays(time, local.self_mean, local.self_cov, local.self_age, bexists, bx, bP, bage,
+                            np.array(owner, dtype=int), np.array(tm, dtype=int), np.array(ident, dtype=int),
+                            np.array(mean).reshape(-1, 2), np.array(cov).reshape(-1, 2, 2), np.array(age, dtype=float),
+                            team["trust"])
+
+    def _opponents(self, i: int, time: float, local: BeliefArrays, rows: np.ndarray, usable: np.ndarray):
+        """Receiver ``i``'s opponents: its own tracks plus the teammates' reported opponents
+        (merged by covariance intersection) that no own track explains."""
+        own = [(local.mean[r], local.cov[r], float(local.age[r])) for r in rows if local.team[r] <= 0]
+        rep = self._reported_opponents(i, time, usable)
+        if rep is None:
+            return own
+        rm, rc, ra = rep
+        if own:
+            om = np.array([o[0] for o in own])
+            oc = np.array([o[1] for o in own])
+            d = rm[:, None, :] - om[None, :, :]
+            S = rc[:, None] + oc[None, :]
+            d2 = np.einsum("abi,abi->ab", d, np.linalg.solve(S, d[..., None])[..., 0])
+            explained = (d2 <= chi2_bound(2, self.fusion_params.gate_prob)).any(axis=1)
+        else:
+            explained = np.zeros(len(rm), dtype=bool)
+        return own + [(rm[k], rc[k], float(ra[k])) for k in np.flatnonzero(~explained)]
+
+    def _reported_opponents(self, i: int, time: float, usable: np.ndarray):
+        """The opponents reported by receiver ``i``'s usable teammates, propagated to
+        ``time`` and merged into one set (cached until a new report arrives), or None."""
+        key = self._opp_cache.get(i)
+        if key is None:
+            sets = []
+            for j in np.flatnonzero(self._mate[i] & usable[i]):
+                t, robots = self.rep_robots.get((i, int(j)), (None, ()))
+                opp = [r for r in robots if r.team <= 0]
+                if opp:
+                    sets.append((np.array([r.position for r in opp]), np.array([r.cov for r in opp]),
+                                 np.full(len(opp), t)))
+            if not sets:
+                self._opp_cache[i] = (None,)
+                return None
+            m_, c_, t_, _ = merge_track_sets(sets, rule="ci") if len(sets) > 1 else (*sets[0], None)
+            self._opp_cache[i] = key = (m_, c_, t_)
+        if key[0] is None:
+            return None
+        m_, c_, t_ = key
+        age = time - t_
+        return m_, c_ + ((self.fusion_params.walk_sigma * age) ** 2)[:, None, None] * np.eye(2), age
+
+    # ------------------------------------------------------------------ statistics
+    def comm_stats(self) -> dict[str, int]:
+        """Message statistics since the last reset: the radio's counts summed over both
+        teams (sent, delivered, lost, late, refused), the receivers' rejections, and the
+        budget per team and the most either team used."""
+        out = {"sent": 0, "delivered": 0, "lost": 0, "late": 0, "refused": 0}
+        for a in self.possible_agents:
+            c = self.channel.counts(a)
+            for k in out:
+                out[k] += int(c.get(k, 0))
+        out["rejected"] = sum(v for r in self.receivers for k, v in r.counts.items() if k != "accepted")
+        out["budget"] = int(self.config.message_budget)
+        out["used"] = max(int(self.channel.team_counts(t)["used"]) for t in ("blue", "red"))
+        return out
+
+    # ------------------------------------------------------------------ overlay
+    def _draw(self, canvas) -> None:
+        super()._draw(canvas)
+        if self.overlay_agent not in self.beliefs:
+            return
+        b = self.beliefs[self.overlay_agent]
+        me = b.self_pose.mean[:2]
+        for mate, t in b.trust.items():
+            e = b.teammates.get(mate)
+            if e is None:
+                continue
+            colour = (int(255 * (1 - t)), int(255 * t), 0)  # green trusted .. red flagged
+            canvas.line(me, e.mean[:2], colour, width_m=0.02 + 0.04 * t)
+            canvas.ellipse(e.mean[:2], e.cov[:2, :2], colour)
