@@ -11,10 +11,13 @@ from __future__ import annotations
 
 from typing import Any
 
+from .comm import Channel, Delivery
 from .config import (
     FIELD_PRESETS,
     BallConfig,
     CameraConfig,
+    CommConfig,
+    FaultsConfig,
     FieldConfig,
     GlobalEyeConfig,
     NoiseConfig,
@@ -34,7 +37,7 @@ __all__ = [
     "parallel_env", "env", "raw_env", "RoboCupEnv", "RoboCupConfig", "FieldConfig", "RobotConfig",
     "BallConfig", "CameraConfig", "GlobalEyeConfig", "NoiseConfig", "RulesConfig", "FIELD_PRESETS",
     "make_config", "WorldState", "CameraFrame", "Detection", "Field", "Landmark", "LANDMARK_TYPES",
-    "ObservationLayout", "wrap_angle",
+    "ObservationLayout", "wrap_angle", "CommConfig", "FaultsConfig", "Channel", "Delivery",
 ]
 
 __version__ = "0.1.0"

@@ -19,6 +19,10 @@ Camera model (defaults from ``CameraConfig``, numbers from the SPL and B-Human):
   measured range (the robot does not know the true one).
 * False positives: up to two ghost balls and two ghost robots per frame, each present
   with probability ``rate / 2``, uniform in the cone and range.
+* Injected faults (:mod:`robocup_env.faults`, off by default): the misled robot's
+  landmarks are seen from T(pose) (cone, range, occlusion by the other robots' true
+  footprints, noise), and the ghost-seeing camera detects a persistent false ball at the
+  ghost spot like a real one. With no fault the sensor stream is exactly as without them.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ import numpy as np
 
 from .arrays import rank_in_groups
 from .config import RoboCupConfig
+from .faults import SensorFaults
 from .field import Field
 from .geometry import wrap_angle
 from .spaces import HEADER, SLOT_WIDTH, ObservationLayout
@@ -132,7 +137,7 @@ class Sensors:
     # ------------------------------------------------------------------ public
     def observe(self, poses: np.ndarray, ball: np.ndarray, heads: np.ndarray, walking: np.ndarray,
                 time: float, odometry: np.ndarray, rng: np.random.Generator,
-                camera_on: bool = True) -> np.ndarray:
+                camera_on: bool = True, faults: SensorFaults | None = None) -> np.ndarray:
         """Every robot's observation, float64 (n, layout.size).
 
         Args:
@@ -144,6 +149,8 @@ class Sensors:
             odometry: (n, 3) measured odometry of this step.
             rng: the sensor generator.
             camera_on: False on periods without a camera frame (header only, no slots).
+            faults: the injected sensor faults of this frame (see :mod:`robocup_env.faults`),
+                or None; their draws come from their own generator, never from ``rng``.
         """
         obs = np.zeros((self.n, self.layout.size))
         obs[:, 0] = time
@@ -151,45 +158,26 @@ class Sensors:
         obs[:, 4] = heads
         if camera_on:
             if self.config.sensor_mode == "camera":
-                self._camera(obs, poses, ball, heads, walking, rng)
+                self._camera(obs, poses, ball, heads, walking, rng, faults)
             else:
-                self._global_eye(obs, poses, ball, rng)
+                self._global_eye(obs, poses, ball, rng, faults)
         return obs
 
     # ------------------------------------------------------------------ camera
-    def _camera(self, obs, poses, ball, heads, walking, rng) -> None:
-        cfg, cam, n = self.config, self.config.camera, self.n
-        targets = np.concatenate([ball[None, :2], poses[:, :2], self._landmarks])  # (T, 2)
-        rel = targets[None, :, :] - poses[:, None, :2]  # (n, T, 2)
-        dist = np.hypot(rel[..., 0], rel[..., 1])
-        bearing = np.arctan2(rel[..., 1], rel[..., 0]) - poses[:, 2:3]
-        off_axis = np.abs(wrap_angle(bearing - heads[:, None]))
-        cand = (off_axis <= cam.fov / 2) & (dist <= self._max_range) & (dist >= self._min_range)
-        cand[:, 1:1 + n] &= self._not_self
-        obs_i, tgt_j = np.nonzero(cand)
-        d = dist[obs_i, tgt_j]
-        # occlusion: robot k's footprint crosses the segment from observer i to target j
-        u = rel[obs_i, tgt_j] / np.maximum(d, 1e-9)[:, None]  # (M, 2)
-        v = poses[None, :, :2] - poses[obs_i, None, :2]  # (M, n, 2)
-        along = u[:, None, 0] * v[..., 0] + u[:, None, 1] * v[..., 1]
-        perp = np.abs(u[:, None, 0] * v[..., 1] - u[:, None, 1] * v[..., 0])
-        blocked = (along > 0) & (along < d[:, None]) & (perp < cfg.robot.radius)
-        blocked &= self._occ_ok[tgt_j] & self._not_self[obs_i]
-        mr = self._max_range[tgt_j]
-        p_det = cam.detection_prob_near + (cam.detection_prob_far - cam.detection_prob_near) * (d / mr)
-        keep = ~blocked.any(axis=1) & (rng.random(len(d)) < p_det)
-        obs_i, tgt_j, d = obs_i[keep], tgt_j[keep], d[keep]
+    def _camera(self, obs, poses, ball, heads, walking, rng, faults=None) -> None:
+        cam = self.config.camera
         sb = np.where(walking, cam.bearing_sigma_walking, cam.bearing_sigma_standing)
-        z = rng.standard_normal((len(d), 2))
-        r_meas = np.abs(d + range_sigma(d, cam.height, cam.radial_angle_sigma) * z[:, 0])
-        b_meas = wrap_angle(bearing[obs_i, tgt_j] + sb[obs_i] * z[:, 1])
-
+        obs_i, tgt_j, r_meas, b_meas = self._true_detections(poses, ball, heads, sb, rng, faults)
         gi, g_is_robot, g_r, g_b, g_team = self._ghosts(heads, rng)
+        if faults is not None and faults.ghost >= 0:  # the ghost-seeing camera's false ball
+            fi, f_r, f_b = self._fault_ghost(poses, heads, sb, faults)
+            gi, g_r, g_b = np.concatenate([gi, fi]), np.concatenate([g_r, f_r]), np.concatenate([g_b, f_b])
+            g_is_robot = np.concatenate([g_is_robot, np.zeros(len(fi), dtype=bool)])
+            g_team = np.concatenate([g_team, np.zeros(len(fi))])
         zeros = np.zeros(len(gi))
         section = np.concatenate([self._section[tgt_j], g_is_robot.astype(np.int64)])
         who = np.concatenate([obs_i, gi])
         rng_all = np.concatenate([r_meas, g_r])
-        bear_all = np.concatenate([b_meas, g_b])
         team_all = np.concatenate([self._team_rel_t[obs_i, tgt_j], g_team])
         ident_all = np.concatenate([self._ident_t[tgt_j], zeros])
         type_all = np.concatenate([self._type_t[tgt_j], zeros])
@@ -198,7 +186,7 @@ class Sensors:
         rows = np.empty((len(who), 8))
         rows[:, 0] = 1.0
         rows[:, 1] = rng_all
-        rows[:, 2] = bear_all
+        rows[:, 2] = np.concatenate([b_meas, g_b])
         rows[:, 3] = range_sigma(rng_all, cam.height, cam.radial_angle_sigma) ** 2
         rows[:, 4] = sb[who] ** 2
         rows[:, 5] = team_all
@@ -210,10 +198,70 @@ class Sensors:
         sec = section[order]
         fits = rank < self._section_slots[sec]
         slot = self._section_start[sec] + rank
-        slots = obs[:, len(HEADER):].reshape(n, -1, SLOT_WIDTH)
+        slots = obs[:, len(HEADER):].reshape(self.n, -1, SLOT_WIDTH)
         slots[who[order][fits], slot[fits]] = rows[order][fits]
         # every value lies inside the layout's bounds by construction (bearings wrapped,
         # ranges and variances unbounded above), so no clipping is needed
+
+    def _true_detections(self, poses, ball, heads, sb, rng, faults):
+        """Detections of real targets: (observer, target, measured range, measured bearing) arrays.
+
+        Each (observer, target) pair is seen from the observer's true pose, except the
+        misled robot's landmarks (``faults.biased``), seen from ``faults.biased_pose``.
+        """
+        cfg, cam, n = self.config, self.config.camera, self.n
+        targets = np.concatenate([ball[None, :2], poses[:, :2], self._landmarks])  # (T, 2)
+        if faults is not None and faults.biased >= 0:
+            origin = np.repeat(poses[:, None, :], self.n_targets, axis=1)  # (n, T, 3) pose seen from
+            origin[faults.biased, 1 + n:] = faults.biased_pose
+        else:
+            origin = poses[:, None, :]  # (n, 1, 3)
+        rel = targets[None, :, :] - origin[..., :2]  # (n, T, 2)
+        dist = np.hypot(rel[..., 0], rel[..., 1])
+        bearing = np.arctan2(rel[..., 1], rel[..., 0]) - origin[..., 2]
+        off_axis = np.abs(wrap_angle(bearing - heads[:, None]))
+        cand = (off_axis <= cam.fov / 2) & (dist <= self._max_range) & (dist >= self._min_range)
+        cand[:, 1:1 + n] &= self._not_self
+        obs_i, tgt_j = np.nonzero(cand)
+        d = dist[obs_i, tgt_j]
+        # occlusion: robot k's footprint crosses the segment from observer i to target j
+        u = rel[obs_i, tgt_j] / np.maximum(d, 1e-9)[:, None]  # (M, 2)
+        src = origin[obs_i, tgt_j if origin.shape[1] > 1 else 0, :2]  # (M, 2)
+        v = poses[None, :, :2] - src[:, None, :]  # (M, n, 2)
+        along = u[:, None, 0] * v[..., 0] + u[:, None, 1] * v[..., 1]
+        perp = np.abs(u[:, None, 0] * v[..., 1] - u[:, None, 1] * v[..., 0])
+        blocked = (along > 0) & (along < d[:, None]) & (perp < cfg.robot.radius)
+        blocked &= self._occ_ok[tgt_j] & self._not_self[obs_i]
+        mr = self._max_range[tgt_j]
+        p_det = cam.detection_prob_near + (cam.detection_prob_far - cam.detection_prob_near) * (d / mr)
+        keep = ~blocked.any(axis=1) & (rng.random(len(d)) < p_det)
+        obs_i, tgt_j, d = obs_i[keep], tgt_j[keep], d[keep]
+        z = rng.standard_normal((len(d), 2))
+        r_meas = np.abs(d + range_sigma(d, cam.height, cam.radial_angle_sigma) * z[:, 0])
+        b_meas = wrap_angle(bearing[obs_i, tgt_j] + sb[obs_i] * z[:, 1])
+        return obs_i, tgt_j, r_meas, b_meas
+
+    def _fault_ghost(self, poses, heads, sb, faults: SensorFaults):
+        """The ghost-seeing camera's false ball at ``faults.ghost_spot``, seen like a real ball
+        (cone, range, occlusion, the noise model) with probability ``faults.ghost_prob``.
+        Draws three variates from ``faults.rng`` per frame whether or not it is seen.
+        Returns (observer, range, bearing) arrays of length 0 or 1."""
+        cam, i = self.config.camera, faults.ghost
+        u = faults.rng.random()
+        z = faults.rng.standard_normal(2)
+        rel = faults.ghost_spot - poses[i, :2]
+        d = math.hypot(rel[0], rel[1])
+        bearing = math.atan2(rel[1], rel[0]) - poses[i, 2]
+        seen = abs(wrap_angle(bearing - heads[i])) <= cam.fov / 2 and cam.min_ground_range <= d <= cam.ball_range
+        if seen and d > 0:
+            v = np.delete(poses[:, :2], i, axis=0) - poses[i, :2]  # other robots, relative
+            along = (rel[0] * v[:, 0] + rel[1] * v[:, 1]) / d
+            perp = np.abs(rel[0] * v[:, 1] - rel[1] * v[:, 0]) / d
+            seen = not ((along > 0) & (along < d) & (perp < self.config.robot.radius)).any()
+        if not (seen and u < faults.ghost_prob):
+            return np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0)
+        r = abs(d + float(range_sigma(d, cam.height, cam.radial_angle_sigma)) * z[0])
+        return np.array([i]), np.array([r]), np.array([wrap_angle(bearing + sb[i] * z[1])])
 
     def _ghosts(self, heads: np.ndarray, rng: np.random.Generator):
         """False positives: per observer up to _GHOSTS balls then _GHOSTS robots, uniform in
@@ -230,7 +278,7 @@ class Sensors:
         return gi, g_is_robot, g_r, g_b, g_team
 
     # ------------------------------------------------------------------ global eye
-    def _global_eye(self, obs, poses, ball, rng) -> None:
+    def _global_eye(self, obs, poses, ball, rng, faults=None) -> None:
         ge, n = self.config.global_eye, self.n
         keep = rng.random((n, 1 + n)) >= ge.dropout
         z = rng.standard_normal((n, 1 + n, 3))
@@ -246,6 +294,15 @@ class Sensors:
         r[..., 4:6] = ps ** 2
         r[..., 6] = hs ** 2
         r[..., 7] = np.arange(n) + 1.0
+        if faults is not None:
+            if faults.biased >= 0:  # the misled robot measures itself at T(pose)
+                k = faults.biased
+                r[k, k, 1:3] = faults.biased_pose[:2] + ps * z[k, 1 + k, :2]
+                r[k, k, 3] = wrap_angle(float(faults.biased_pose[2] + hs * z[k, 1 + k, 2]))
+            if faults.ghost >= 0 and faults.rng.random() < faults.ghost_prob:  # one variate per frame
+                k = faults.ghost  # its ball measurement is the ghost spot, present
+                b[k, 0] = 1.0
+                b[k, 1:3] = faults.ghost_spot + ps * z[k, 0, :2]
         h = len(HEADER)
         slots = obs[:, h:].reshape(n, -1, SLOT_WIDTH)
         slots *= slots[..., :1]

@@ -27,6 +27,8 @@ __all__ = [
     "GlobalEyeConfig",
     "NoiseConfig",
     "RulesConfig",
+    "CommConfig",
+    "FaultsConfig",
     "RoboCupConfig",
     "FIELD_PRESETS",
     "make_config",
@@ -318,6 +320,113 @@ class RulesConfig:
 
 
 @dataclass(frozen=True)
+class CommConfig:
+    """The team radio (:class:`robocup_env.comm.Channel`): SPL budget, latency, burst loss.
+
+    Latency of a delivery: ``base_latency`` plus an exponential jitter of scale
+    ``latency_jitter`` or, with probability ``tail_prob``, a heavy-tail delay
+    log-uniform (density proportional to 1 / delay) between ``late_after`` and
+    ``max_latency``; every delay is capped at ``max_latency``. Loss follows a
+    Gilbert-Elliott chain per receiving robot, stepped once per control period: good ->
+    bad with ``p_good_to_bad``, bad -> good with ``p_bad_to_good``; a delivery is lost
+    with ``loss_good`` or ``loss_bad`` depending on the receiver's state when it is sent.
+
+    Attributes:
+        max_payload: bytes per message (SPL: 128).
+        budget_per_game: messages per team per game (SPL 2023+: 1200).
+        game_duration: s the budget is for (two 10-minute halves).
+        base_latency: s, the minimum delay.
+        latency_jitter: s, scale of the exponential jitter.
+        tail_prob: probability that a delivery takes a heavy-tail delay.
+        max_latency: s, cap of every delay.
+        late_after: s; a delivery slower than this counts as late.
+        p_good_to_bad: per control period, per receiver.
+        p_bad_to_good: per control period, per receiver.
+        loss_good: loss probability in the good state.
+        loss_bad: loss probability in the bad state.
+    """
+
+    max_payload: int = 128
+    budget_per_game: int = 1200
+    game_duration: float = 1200.0
+    base_latency: float = 0.05
+    latency_jitter: float = 0.03
+    tail_prob: float = 0.03
+    max_latency: float = 2.0
+    late_after: float = 0.5
+    p_good_to_bad: float = 0.02
+    p_bad_to_good: float = 0.25
+    loss_good: float = 0.02
+    loss_bad: float = 0.7
+
+    def __post_init__(self) -> None:
+        for f in ("max_payload", "budget_per_game"):
+            v = getattr(self, f)
+            _check(isinstance(v, int) and not isinstance(v, bool) and v >= 1, f"comm.{f}", v,
+                   "must be an integer >= 1")
+        for f in ("game_duration", "max_latency", "late_after"):
+            _positive(f"comm.{f}", getattr(self, f))
+        for f in ("base_latency", "latency_jitter"):
+            _non_negative(f"comm.{f}", getattr(self, f))
+        for f in ("tail_prob", "p_good_to_bad", "p_bad_to_good", "loss_good", "loss_bad"):
+            _probability(f"comm.{f}", getattr(self, f))
+        _check(self.base_latency <= self.max_latency, "comm.base_latency", self.base_latency,
+               f"must not exceed comm.max_latency={self.max_latency}")
+        _check(self.late_after <= self.max_latency, "comm.late_after", self.late_after,
+               f"must not exceed comm.max_latency={self.max_latency}")
+
+
+@dataclass(frozen=True)
+class FaultsConfig:
+    """Injected faults (:mod:`robocup_env.faults`), all off by default.
+
+    Attributes:
+        biased_agent: agent whose self-localisation is misled ("" = none): its landmark
+            detections are computed as if it stood at T(pose).
+        bias_mode: ``"offset"`` (T translates by ``bias_offset`` in a direction drawn per
+            reset) or ``"mirror"`` (T rotates the world by pi about the centre spot).
+        bias_offset: m, the translation of ``"offset"`` mode.
+        ghost_agent: agent whose camera sees a persistent ghost ball ("" = none).
+        ghost_detection_prob: per frame while the ghost spot is in that camera's view.
+        burst_loss_periods: ``((start_s, end_s), ...)``: every message sent at a time t
+            with start <= t < end is lost for every receiver.
+        start_time: s after reset when the biased and ghost faults begin.
+    """
+
+    biased_agent: str = ""
+    bias_mode: str = "offset"
+    bias_offset: float = 1.0
+    ghost_agent: str = ""
+    ghost_detection_prob: float = 0.8
+    burst_loss_periods: tuple = ()
+    start_time: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in ("biased_agent", "ghost_agent"):
+            _check(isinstance(getattr(self, f), str), f"faults.{f}", getattr(self, f), "must be a str")
+        _check(self.bias_mode in ("offset", "mirror"), "faults.bias_mode", self.bias_mode,
+               "must be 'offset' or 'mirror'")
+        _non_negative("faults.bias_offset", self.bias_offset)
+        _probability("faults.ghost_detection_prob", self.ghost_detection_prob)
+        _non_negative("faults.start_time", self.start_time)
+        object.__setattr__(self, "burst_loss_periods", _periods(self.burst_loss_periods))
+
+
+def _periods(value: Any) -> tuple[tuple[float, float], ...]:
+    """``faults.burst_loss_periods`` as a tuple of (start, end) float pairs, validated."""
+    name = "faults.burst_loss_periods"
+    _check(isinstance(value, (tuple, list)), name, value, "must be a sequence of (start_s, end_s) pairs")
+    out = []
+    for p in value:
+        ok = isinstance(p, (tuple, list)) and len(p) == 2 and all(
+            isinstance(t, (int, float)) and not isinstance(t, bool) and math.isfinite(t) for t in p)
+        _check(ok and 0 <= p[0] < p[1], name, value,
+               f"period {p!r} must be a pair of finite numbers 0 <= start_s < end_s")
+        out.append((float(p[0]), float(p[1])))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
 class RoboCupConfig:
     """The whole configuration of one match.
 
@@ -329,6 +438,9 @@ class RoboCupConfig:
         max_cycles: the episode is truncated after this many steps.
         sensor_mode: ``"camera"`` or ``"global_eye"``.
         camera_period: camera frames every this many control periods.
+        comm: the team radio (:class:`CommConfig`).
+        faults: injected faults (:class:`FaultsConfig`); agent names are checked against
+            ``team_size``.
     """
 
     field: FieldConfig = _dc_field(default_factory=FieldConfig)
@@ -344,6 +456,8 @@ class RoboCupConfig:
     global_eye: GlobalEyeConfig = _dc_field(default_factory=GlobalEyeConfig)
     noise: NoiseConfig = _dc_field(default_factory=NoiseConfig)
     rules: RulesConfig = _dc_field(default_factory=RulesConfig)
+    comm: CommConfig = _dc_field(default_factory=CommConfig)
+    faults: FaultsConfig = _dc_field(default_factory=FaultsConfig)
 
     def __post_init__(self) -> None:
         if isinstance(self.field, str):
@@ -362,11 +476,16 @@ class RoboCupConfig:
                "must be 'camera' or 'global_eye'")
         for name, cls in (("robot", RobotConfig), ("ball", BallConfig), ("camera", CameraConfig),
                           ("global_eye", GlobalEyeConfig), ("noise", NoiseConfig),
-                          ("rules", RulesConfig)):
+                          ("rules", RulesConfig), ("comm", CommConfig), ("faults", FaultsConfig)):
             _check(isinstance(getattr(self, name), cls), name, getattr(self, name),
                    f"must be a {cls.__name__}")
         _check(self.field.goal_width / 2 + self.field.goal_post_diameter > self.ball.radius * 2,
                "field.goal_width", self.field.goal_width, "goal too narrow for the ball")
+        agents = [f"{t}_{i}" for t in ("blue", "red") for i in range(self.team_size)]
+        for name in ("biased_agent", "ghost_agent"):
+            v = getattr(self.faults, name)
+            _check(v == "" or v in agents, f"faults.{name}", v,
+                   f"not an agent of a {self.team_size}-a-side match; expected '' or one of {agents}")
 
     @property
     def n_agents(self) -> int:
@@ -382,6 +501,14 @@ class RoboCupConfig:
         every ``camera_period`` control periods. Between frames observations carry the
         header (time, odometry, head yaw) and empty slots."""
         return round(time / self.dt) % self.camera_period == 0
+
+    @property
+    def message_budget(self) -> int:
+        """Messages per team for this match: ``comm.budget_per_game`` scaled by the match
+        length ``max_cycles * dt`` over ``comm.game_duration``, rounded down (with a 1e-9
+        guard against floating-point round-off), at least 1."""
+        c = self.comm
+        return max(1, int(c.budget_per_game * self.max_cycles * self.dt / c.game_duration + 1e-9))
 
     @property
     def substep_dt(self) -> float:
@@ -400,6 +527,8 @@ _SECTIONS = {
     "global_eye": GlobalEyeConfig,
     "noise": NoiseConfig,
     "rules": RulesConfig,
+    "comm": CommConfig,
+    "faults": FaultsConfig,
 }
 
 

@@ -46,7 +46,18 @@ first goal. Afterwards ``agents`` is empty and ``step`` raises until ``reset``.
 
 ``infos[agent]``: ``camera`` (:class:`CameraFrame`), ``goal`` (scoring team of this
 step or None), ``kickoff`` (True when the formation was restored this step, so poses
-jumped), ``ball_out`` (True when the ball was put back in play this step).
+jumped), ``ball_out`` (True when the ball was put back in play this step), ``comm``
+(the team radio's counts: ``sent`` and ``refused`` by this robot, ``delivered``,
+``lost`` and ``late`` to it, and its team's ``team_used`` and ``team_remaining``
+messages of the budget).
+
+## Team radio and faults
+
+``env.unwrapped.channel`` is the :class:`robocup_env.comm.Channel` (reset by ``reset``,
+advanced by ``step`` after physics): ``channel.send(agent, payload)`` between steps,
+``channel.receive(agent)`` after a step. Injected faults (``faults`` section, off by
+default, see :mod:`robocup_env.faults`): ``fault_pose(agent)`` and ``ghost_spot()`` tell
+benchmarks what a faulty robot is misled to.
 
 ## Arguments
 
@@ -69,7 +80,9 @@ from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 
 from .camera import Sensors, head_yaws, measure_odometry
+from .comm import Channel
 from .config import RoboCupConfig, make_config
+from .faults import FaultInjector
 from .field import Field
 from .geometry import wrap_angle
 from .physics import World, WorldState
@@ -106,6 +119,8 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self.world = World(cfg, self.field)
         self.referee = Referee(cfg, self.field)
         self.sensors = Sensors(cfg, self.field, self.layout)
+        self.channel = Channel(cfg, self.possible_agents)
+        self.faults = FaultInjector(cfg, self.possible_agents)
         rc = cfg.robot
         self._walk_low = np.array([-rc.max_backward, -rc.max_sideways, -rc.max_turn])
         self._walk_high = np.array([rc.max_forward, rc.max_sideways, rc.max_turn])
@@ -129,6 +144,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
     def max_cycles(self, value: int) -> None:
         from dataclasses import replace
         self.config = replace(self.config, max_cycles=value)
+        self.channel.config = self.config  # the message budget scales with the match length
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> spaces.Box:
@@ -146,9 +162,12 @@ class RoboCupEnv(ParallelEnv, EzPickle):
     def reset(self, seed: int | None = None, options: dict | None = None):
         """Start a match. See the module docstring for ``options``."""
         ss = np.random.SeedSequence(seed)
-        motion_ss, sensor_ss = ss.spawn(2)
+        # SeedSequence children are index-stable: motion and sensor streams are as before comm and faults
+        motion_ss, sensor_ss, comm_ss, faults_ss = ss.spawn(4)
         self._rng_motion = np.random.default_rng(motion_ss)
         self._rng_sensor = np.random.default_rng(sensor_ss)
+        self.channel.reset(np.random.default_rng(comm_ss))
+        self.faults.reset(np.random.default_rng(faults_ss))
         poses, ball = self.referee.kickoff("blue")
         poses, ball = self._apply_options(options or {}, poses, ball)
         self.world.reset(poses, ball)
@@ -159,8 +178,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self._snapshot()
         n = len(self.possible_agents)
         obs = self._sense(np.zeros((n, 3)), np.zeros(n, dtype=bool))
-        infos = {a: {"camera": self._frames[a], "goal": None, "kickoff": True, "ball_out": False}
-                 for a in self.agents}
+        infos = self._infos(None, True, False)
         if self.render_mode == "human":
             self.render()
         return obs, infos
@@ -236,6 +254,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self.world.step(walk, kick)
         self._time = (self._cycles + 1) * cfg.dt
         self._cycles += 1
+        self.channel.advance(self._time)
         snap = self.world.snapshot()
         poses, ball = snap[0], snap[2]
         decision = self.referee.judge(ball)
@@ -259,13 +278,23 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         trunc = self._cycles >= cfg.max_cycles
         terminations = {a: done for a in self.possible_agents}
         truncations = {a: trunc and not done for a in self.possible_agents}
-        infos = {a: {"camera": self._frames[a], "goal": decision.goal, "kickoff": kickoff,
-                     "ball_out": decision.out} for a in self.possible_agents}
+        infos = self._infos(decision.goal, kickoff, decision.out)
         if done or trunc:
             self.agents = []
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terminations, truncations, infos
+
+    def _infos(self, goal: str | None, kickoff: bool, ball_out: bool) -> dict[str, dict[str, Any]]:
+        ch = self.channel
+        left = {t: ch.budget_left(t) for t in ch.teams}
+        infos = {}
+        for a in self.possible_agents:
+            team = ch.team_of(a)
+            comm = {**ch.counts(a), "team_used": ch.budget - left[team], "team_remaining": left[team]}
+            infos[a] = {"camera": self._frames[a], "goal": goal, "kickoff": kickoff, "ball_out": ball_out,
+                        "comm": comm}
+        return infos
 
     def _validate_actions(self, actions: dict[str, Any]) -> np.ndarray:
         if not isinstance(actions, dict):
@@ -325,8 +354,9 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         heads = head_yaws(self.config, self._time, n)
         self._heads = heads
         camera_on = self.config.camera_frame_at(self._time)
+        faults = self.faults.sensor_faults(self._poses, self._time) if camera_on else None
         obs64 = self.sensors.observe(self._poses, self._state.ball, heads, walking, self._time, odom,
-                                     self._rng_sensor, camera_on)
+                                     self._rng_sensor, camera_on, faults)
         self._obs64 = obs64
         obs32 = obs64.astype(np.float32)
         layout = self.layout
@@ -363,6 +393,21 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         n = len(self.possible_agents)
         size = 6 * n + 4 + 3
         return spaces.Box(-np.inf, np.inf, (size,), np.float32)
+
+    def fault_pose(self, agent: str) -> np.ndarray | None:
+        """The pose T(pose) (3,) = (x, y, theta), field frame, that ``agent``'s misled
+        self-localisation is led to (``faults.biased_agent`` once ``faults.start_time`` has
+        passed), or None for a healthy robot. Truth, for benchmarks."""
+        if self._state is None:
+            raise RuntimeError("fault_pose() called before reset()")
+        return self.faults.fault_pose(self._check_agent(agent), self._poses, self._time)
+
+    def ghost_spot(self) -> np.ndarray | None:
+        """The field position (2,) in m of the ghost ball ``faults.ghost_agent``'s camera
+        sees (once ``faults.start_time`` has passed), or None. Truth, for benchmarks."""
+        if self._state is None:
+            raise RuntimeError("ghost_spot() called before reset()")
+        return self.faults.ghost_spot(self._time)
 
     def camera_frame(self, agent: str) -> CameraFrame:
         """The latest camera frame of ``agent``."""
