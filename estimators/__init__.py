@@ -7,6 +7,19 @@ Wrappers replace each robot's raw observation with a flat belief vector and offe
 from .belief import Belief, BeliefLayout, Estimate
 from .ekf import EKFBelief
 from .mean_fusion import MeanFusionBelief
+from .messages import (
+    MAX_MESSAGE_BYTES,
+    REJECTION_REASONS,
+    MessageError,
+    MessageReceiver,
+    RobotReport,
+    TeamMessage,
+    decode_message,
+    encode_message,
+    message_size,
+)
 from .wrappers import BeliefWrapper, OracleBelief
 
-__all__ = ["Belief", "BeliefLayout", "Estimate", "BeliefWrapper", "OracleBelief", "EKFBelief", "MeanFusionBelief"]
+__all__ = ["Belief", "BeliefLayout", "Estimate", "BeliefWrapper", "OracleBelief", "EKFBelief", "MeanFusionBelief",
+           "MAX_MESSAGE_BYTES", "REJECTION_REASONS", "MessageError", "MessageReceiver", "RobotReport", "TeamMessage",
+           "decode_message", "encode_message", "message_size"]

@@ -1,0 +1,326 @@
+"""The team message codec and receiver: sizes, quantisation, covariance safety, rejection of bad bytes."""
+
+import math
+import re
+import zlib
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from estimators import (
+    MAX_MESSAGE_BYTES,
+    REJECTION_REASONS,
+    MessageError,
+    MessageReceiver,
+    RobotReport,
+    TeamMessage,
+    decode_message,
+    encode_message,
+    message_size,
+)
+from estimators.messages import SIGMA_MAX, SIGMA_MIN, SIGMA_STEP
+
+SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def cov_from(sigmas, factor=None):
+    """Covariance with the given sigmas and the correlation of the factor (None: uncorrelated)."""
+    s = np.asarray(sigmas, float)
+    if factor is None:
+        return np.diag(s**2)
+    a = np.asarray(factor, float).reshape(s.size, -1)
+    a = a / np.linalg.norm(a, axis=1, keepdims=True)
+    return np.outer(s, s) * (a @ a.T)
+
+
+def make_message(n_robots=10, has_ball=True, seed=0, **changes):
+    rng = np.random.default_rng(seed)
+    robots = tuple(RobotReport(position=rng.uniform(-4, 4, 2), cov=cov_from(rng.uniform(0.05, 1, 2), rng.normal(size=4)),
+                               team=(1, -1, 0)[i % 3], ident=(i % 14) if i % 4 else -1) for i in range(n_robots))
+    fields = dict(sender=3, team=1, time=61.37, seq=1234, pose=(1.234, -2.5, 0.7),
+                  pose_cov=cov_from([0.1, 0.2, 0.05], rng.normal(size=9)),
+                  ball=(0.5, -0.25, 1.5, -0.5) if has_ball else None,
+                  ball_cov=cov_from([0.3, 0.2, 0.5, 0.4], rng.normal(size=16)) if has_ball else None,
+                  ball_age=1.25 if has_ball else 0.0, robots=robots, flags=0xA5)
+    fields.update(changes)
+    return TeamMessage(**fields)
+
+
+def dominates(big, small):
+    """big - small is positive semi-definite (relative tolerance 1e-9 of the diagonal)."""
+    d = 1 / np.sqrt(np.diag(big))
+    return np.linalg.eigvalsh((big - small) * np.outer(d, d))[0] >= -1e-9
+
+
+# ---------------------------------------------------------------------------------------- sizes
+
+
+def test_size_table_of_the_module_doc():
+    assert message_size(False, 0) == 22
+    assert message_size(True, 0) == 38
+    assert [message_size(True, k) - message_size(True, 0) for k in (1, 2, 3, 4)] == [7, 13, 20, 26]  # 52 bits each
+    assert message_size(True, 10) == 103
+    assert message_size(True, 13) == 123 and message_size(True, 14) == 129
+    assert message_size(False, 15) == 120
+    for ball in (False, True):
+        for k in (0, 1, 2, 7, 10):
+            assert len(encode_message(make_message(k, ball))) == message_size(ball, k)
+
+
+def test_full_message_fits_in_128_bytes():
+    data = encode_message(make_message(10, True))
+    assert len(data) == 103 <= MAX_MESSAGE_BYTES
+    assert len(decode_message(data).robots) == 10
+
+
+@pytest.mark.parametrize("ball,max_bytes,kept", [(True, 128, 13), (False, 128, 15), (True, 60, 3), (True, 38, 0)])
+def test_trailing_robots_that_do_not_fit_are_dropped(ball, max_bytes, kept):
+    msg = make_message(40, ball)
+    data = encode_message(msg, max_bytes=max_bytes)
+    assert len(data) == message_size(ball, kept) <= max_bytes
+    dec = decode_message(data)
+    assert len(dec.robots) == kept
+    for sent, got in zip(msg.robots, dec.robots):   # the first k, in order
+        assert np.max(np.abs(got.position - sent.position)) <= 0.005 + 1e-9
+        assert (got.team, got.ident) == (sent.team, sent.ident)
+
+
+# ---------------------------------------------------------------------------------------- round trip
+
+sigma = st.floats(2e-4, 10.0)
+unit = st.floats(-1.0, 1.0)
+
+
+@st.composite
+def covs(draw, n):
+    sigmas = draw(st.lists(sigma, min_size=n, max_size=n))
+    if draw(st.booleans()):
+        return cov_from(sigmas)
+    factor = draw(st.lists(unit, min_size=n * n, max_size=n * n))
+    if min(np.linalg.norm(np.reshape(factor, (n, n)), axis=1)) < 1e-3:
+        return cov_from(sigmas)
+    return cov_from(sigmas, factor)
+
+
+@st.composite
+def messages(draw):
+    coord, speed = st.floats(-12.0, 12.0), st.floats(-6.0, 6.0)
+    robots = tuple(RobotReport(position=draw(st.tuples(coord, coord)), cov=draw(covs(2)), team=draw(st.sampled_from([-1, 0, 1])),
+                               ident=draw(st.integers(-1, 13))) for _ in range(draw(st.integers(0, 13))))
+    has_ball = draw(st.booleans())
+    return TeamMessage(sender=draw(st.integers(0, 13)), team=draw(st.integers(0, 1)), time=draw(st.floats(0.0, 7200.0)),
+                       seq=draw(st.integers(0, 65535)), pose=draw(st.tuples(coord, coord, st.floats(-math.pi, math.pi))),
+                       pose_cov=draw(covs(3)), ball=draw(st.tuples(coord, coord, speed, speed)) if has_ball else None,
+                       ball_cov=draw(covs(4)) if has_ball else None, ball_age=draw(st.floats(0.0, 30.0)), robots=robots,
+                       flags=draw(st.integers(0, 255)))
+
+
+def assert_fixed(got, sent, resolution, limit):
+    expected = np.clip(sent, -limit, limit - resolution)
+    assert np.all(np.abs(np.asarray(got) - expected) <= resolution / 2 + 1e-9), (got, sent)
+
+
+def assert_cov(got, sent):
+    s_sent = np.maximum(np.sqrt(np.diag(sent)), SIGMA_MIN)
+    ratio = np.sqrt(np.diag(got)) / s_sent
+    offdiag = sent - np.diag(np.diag(sent))
+    bound = SIGMA_STEP if not offdiag.any() else SIGMA_STEP * math.sqrt(1 + 2**-4)   # module doc: +3.96 %, +7.2 %
+    assert np.all(ratio >= 1 - 1e-12) and np.all(ratio <= bound + 1e-12), ratio
+    assert np.array_equal(got, got.T) and np.linalg.eigvalsh(got)[0] > 0
+    assert dominates(got, sent)
+
+
+@SETTINGS
+@given(msg=messages())
+def test_round_trip_within_quantisation(msg):
+    data = encode_message(msg)
+    dec = decode_message(data)
+    assert (dec.sender, dec.team, dec.seq, dec.flags) == (msg.sender, msg.team, msg.seq, msg.flags)
+    assert msg.time - 0.01 < dec.time <= msg.time + 1e-8   # rounded down
+    assert_fixed(dec.pose[:2], msg.pose[:2], 0.01, 10.24)
+    assert abs(math.remainder(dec.pose[2] - msg.pose[2], 2 * math.pi)) <= math.pi / 1024 + 1e-12
+    assert -math.pi < dec.pose[2] <= math.pi
+    assert_cov(dec.pose_cov, msg.pose_cov)
+    assert (dec.ball is None) == (msg.ball is None)
+    if msg.ball is not None:
+        assert_fixed(dec.ball[:2], msg.ball[:2], 0.01, 10.24)
+        assert_fixed(dec.ball[2:], msg.ball[2:], 0.01, 5.12)
+        assert_cov(dec.ball_cov, msg.ball_cov)
+        expected_age = min(msg.ball_age, 25.5)
+        assert expected_age - 1e-7 <= dec.ball_age < expected_age + 0.1   # rounded up
+    assert len(dec.robots) == len(msg.robots)
+    for got, sent in zip(dec.robots, msg.robots):
+        assert_fixed(got.position, sent.position, 0.01, 10.24)
+        assert_cov(got.cov, sent.cov)
+        assert (got.team, got.ident) == (sent.team, sent.ident)
+    assert encode_message(dec) == data      # decoded values are fixed points of the codec
+
+
+def test_singular_and_tiny_covariances_decode_positive_definite_and_dominating():
+    for cov in (np.ones((2, 2)), np.zeros((2, 2)), np.array([[1e-8, 0], [0, 4.0]]), 0.01 * np.ones((2, 2))):
+        got = decode_message(encode_message(make_message(1, robots=(RobotReport((0, 0), cov, 1),)))).robots[0].cov
+        assert np.linalg.eigvalsh(got)[0] > 0 and dominates(got, cov)
+        assert np.all(np.sqrt(np.diag(got)) >= SIGMA_MIN)
+    big = decode_message(encode_message(make_message(1, robots=(RobotReport((0, 0), np.diag([1e4, 1.0]), 1),)))).robots[0]
+    assert np.sqrt(big.cov[0, 0]) == pytest.approx(SIGMA_MAX)   # documented saturation at 20 m
+
+
+def test_honest_message_is_never_from_the_future():
+    receiver = MessageReceiver(agent_index=0, team=1)
+    for i, t in enumerate((0.3, 0.7, 1.1, 2.9, 1234.5, 7199.9)):
+        assert receiver.accept(encode_message(make_message(0, time=t, seq=i)), now=t) is not None
+    assert receiver.counts["accepted"] == 6
+
+
+# ---------------------------------------------------------------------------------------- bad bytes
+
+
+@SETTINGS
+@given(data=st.binary(max_size=200))
+def test_random_bytes_are_rejected(data):
+    with pytest.raises(MessageError) as err:
+        decode_message(data)
+    assert err.value.reason in ("truncated", "oversized", "bad_magic", "corrupted")
+
+
+@SETTINGS
+@given(ball=st.booleans(), n_robots=st.integers(0, 13), body=st.binary(min_size=130, max_size=130))
+def test_random_bodies_with_valid_length_and_crc_decode_or_are_corrupted(ball, n_robots, body):
+    size = message_size(ball, n_robots)
+    if size > MAX_MESSAGE_BYTES:
+        return
+    random_bits = int.from_bytes(body[:8], "big") & ((1 << 56) - 1) & ~(0x1F << 2)   # all but magic, has_ball, count
+    head = (0xC1 << 56) | random_bits | (int(ball) << 6) | (n_robots << 2)
+    payload = (head.to_bytes(8, "big") + body[8:])[: size - 4]
+    data = payload + zlib.crc32(payload).to_bytes(4, "big")
+    try:
+        msg = decode_message(data)
+    except MessageError as err:
+        assert err.reason == "corrupted"
+    else:
+        assert len(msg.robots) == n_robots and (msg.ball is not None) == ball
+        assert np.linalg.eigvalsh(msg.pose_cov)[0] > 0
+
+
+@pytest.mark.parametrize("n_robots,ball", [(0, False), (10, True)])
+def test_every_single_bit_flip_is_rejected(n_robots, ball):
+    data = encode_message(make_message(n_robots, ball))
+    reasons = {}
+    for bit in range(8 * len(data)):
+        flipped = bytearray(data)
+        flipped[bit // 8] ^= 0x80 >> (bit % 8)
+        with pytest.raises(MessageError) as err:
+            decode_message(bytes(flipped))
+        reasons[err.value.reason] = reasons.get(err.value.reason, 0) + 1
+    # the magic byte (8 bits), has_ball and the robot count (5 bits) change the length; the CRC catches the rest.
+    # No ball, 0 robots: every length flip asks for more bytes. Ball, 10 robots (0b1010): dropping the ball or
+    # clearing the 8 or the 2 bit asks for fewer bytes, setting the 4 or the 1 bit for more.
+    length_flips = {"truncated": 5} if n_robots == 0 else {"truncated": 2, "oversized": 3}
+    assert reasons == {"bad_magic": 8, **length_flips, "corrupted": 8 * len(data) - 13}
+
+
+# ---------------------------------------------------------------------------------------- receiver
+
+
+def test_every_rejection_reason_is_counted_once():
+    rx = MessageReceiver(agent_index=2, team=1, max_age=2.5)
+    assert rx.counts == {"accepted": 0, **{r: 0 for r in REJECTION_REASONS}}
+    good = encode_message(make_message(2, time=10.0, seq=100))
+    assert rx.accept(good, now=10.5) == decode_message(good)
+    corrupt = bytearray(good)
+    corrupt[-1] ^= 1
+    cases = [
+        ("truncated", good[:-1], 10.5), ("oversized", good + b"\x00", 10.5), ("bad_magic", b"\x00" + good[1:], 10.5),
+        ("corrupted", bytes(corrupt), 10.5), ("other_team", encode_message(make_message(2, team=0, seq=101)), 61.5),
+        ("from_self", encode_message(make_message(2, sender=2, seq=101)), 61.5), ("replayed", good, 10.6),
+        ("out_of_order", encode_message(make_message(2, time=10.2, seq=99)), 10.6),
+        ("too_old", encode_message(make_message(2, time=10.0, seq=101)), 12.51),
+        ("from_future", encode_message(make_message(2, time=10.7, seq=101)), 10.6),
+    ]
+    for reason, data, now in cases:
+        assert rx.accept(data, now=now) is None, reason
+    assert rx.counts == {"accepted": 1, **{r: 1 for r in REJECTION_REASONS}}
+    assert rx.accept(encode_message(make_message(2, time=10.7, seq=101)), now=10.7) is not None  # rejections kept no state
+    rx.reset()
+    assert rx.counts == {"accepted": 0, **{r: 0 for r in REJECTION_REASONS}}
+    assert rx.accept(good, now=10.5) is not None      # history forgotten
+
+
+def test_sequence_numbers_wrap_as_serial_numbers():
+    rx = MessageReceiver(agent_index=0, team=1)
+    seqs = (65534, 65535, 0, 65535, 1, 32769, 32768, 1, 16, 40000)
+    accepted = [rx.accept(encode_message(make_message(0, seq=seq)), now=61.37) is not None for seq in seqs]
+    # 0 follows 65535; 65535 again is a replay; 32769 is exactly 2^15 after 1 (undefined: counted as older);
+    # 32768 is newer than 1; 16 is older than 32768 (by 32752); 40000 is newer
+    assert accepted == [True, True, True, False, True, False, True, False, False, True]
+    assert (rx.counts["accepted"], rx.counts["replayed"], rx.counts["out_of_order"]) == (6, 2, 2)
+
+
+@SETTINGS
+@given(data=st.binary(max_size=160))
+def test_receiver_never_raises_for_bad_bytes(data):
+    rx = MessageReceiver(agent_index=0, team=0)
+    assert rx.accept(data, now=1.0) is None
+    assert rx.counts["accepted"] == 0 and sum(rx.counts.values()) == 1
+
+
+def test_receiver_argument_errors():
+    with pytest.raises(TypeError, match="needs bytes, got str"):
+        MessageReceiver(0, 0).accept("hello", now=0.0)
+    with pytest.raises(TypeError, match="needs bytes, got NoneType"):
+        decode_message(None)
+    for kwargs, text in (({"agent_index": 14, "team": 0}, "agent_index=14"), ({"agent_index": 0, "team": 2}, "team=2"),
+                         ({"agent_index": 0, "team": 0, "max_age": 0.0}, "max_age=0.0")):
+        with pytest.raises(ValueError, match=re.escape(f"invalid MessageReceiver: {text}")):
+            MessageReceiver(**kwargs)
+    with pytest.raises(ValueError, match="invalid MessageError: reason='lost'"):
+        MessageError("lost")
+
+
+# ---------------------------------------------------------------------------------------- encoder errors
+
+NOT_PSD = np.diag([1.0, -1.0, 1.0])
+ASYMMETRIC = np.array([[1.0, 0.5, 0], [0, 1, 0], [0, 0, 1]])
+NAN_COV = np.array([[1.0, 0], [0, np.nan]])
+ROBOT = RobotReport((0, 0), np.eye(2), 1)
+BAD = [  # changes to a valid message, field name, value as quoted, why
+    ({"sender": 14}, "sender", 14, "must be in 0..13"), ({"sender": -1}, "sender", -1, "must be in 0..13"),
+    ({"team": 2}, "team", 2, "must be in 0..1"), ({"seq": 65536}, "seq", 65536, "must be in 0..65535"),
+    ({"seq": 1.5}, "seq", 1.5, "must be an integer"), ({"flags": 256}, "flags", 256, "must be in 0..255"),
+    ({"time": -0.5}, "time", -0.5, "must be a number in [0, 10485.75] s"),
+    ({"time": math.nan}, "time", math.nan, "must be a number in [0, 10485.75] s"),
+    ({"time": 20000.0}, "time", 20000.0, "must be a number in [0, 10485.75] s"),
+    ({"pose": (0.0, math.nan, 0.0)}, "pose", np.array([0.0, math.nan, 0.0]), "must be finite"),
+    ({"ball": (0.0, 0.0, math.inf, 0.0)}, "ball", np.array([0.0, 0.0, math.inf, 0.0]), "must be finite"),
+    ({"ball_age": -1.0}, "ball_age", -1.0, "must be a number >= 0"),
+    ({"ball_age": math.nan}, "ball_age", math.nan, "must be a number >= 0"),
+    ({"pose_cov": NOT_PSD}, "pose_cov", NOT_PSD, "must be positive semi-definite; smallest eigenvalue -1"),
+    ({"pose_cov": ASYMMETRIC}, "pose_cov", ASYMMETRIC, "must be symmetric"),
+    ({"robots": (RobotReport((0, 0), np.eye(2), team=2),)}, "robots[0].team", 2, "must be in -1..1"),
+    ({"robots": (ROBOT, RobotReport((0, 0), np.eye(2), 1, ident=14))}, "robots[1].ident", 14, "must be in 0..13 or one of (-1,)"),
+    ({"robots": (ROBOT, RobotReport((0, 0), NAN_COV, 1))}, "robots[1].cov", NAN_COV, "must be finite"),
+    ({"robots": (ROBOT, "robot")}, "robots[1]", "robot", "must be a RobotReport"),
+]
+
+
+@pytest.mark.parametrize("changes,name,value,why", BAD, ids=[f"{b[1]}={b[2]!r}"[:30] for b in BAD])
+def test_encoder_errors_name_field_and_value(changes, name, value, why):
+    msg = make_message(0, **changes)
+    with pytest.raises(ValueError) as err:
+        encode_message(msg)
+    assert str(err.value) == f"invalid TeamMessage: {name}={value!r} ({why})"
+
+
+def test_construction_and_budget_errors():
+    with pytest.raises(ValueError, match=re.escape("invalid TeamMessage: pose has shape (2,) (must be (3,))")):
+        make_message(0, pose=(1.0, 2.0))
+    with pytest.raises(ValueError, match=re.escape("invalid TeamMessage: ball=None with ball_cov=")):
+        make_message(0, ball=None)
+    with pytest.raises(ValueError, match=re.escape("invalid RobotReport: cov has shape (3, 3) (must be (2, 2))")):
+        RobotReport((0, 0), np.eye(3), 1)
+    with pytest.raises(ValueError, match=re.escape("invalid max_bytes=129 (must be an integer in 38..128 for a message with")):
+        encode_message(make_message(0), max_bytes=129)
+    with pytest.raises(ValueError, match=re.escape("invalid max_bytes=21 (must be an integer in 22..128 for a message without")):
+        encode_message(make_message(0, has_ball=False), max_bytes=21)
