@@ -209,15 +209,19 @@ class EKFBelief(BeliefWrapper):
         sig = np.sqrt(np.maximum(tb.cov[..., 0, 0], tb.cov[..., 1, 1]))
         return near | (tb.alive & (d < reach + 2 * sig)).any(axis=1)
 
-    def _ball_expected(self, pc: Percepts) -> np.ndarray:
-        """(N,) whether each robot's ball estimate lies well inside its current view and
-        no robot it tracks stands in front of it ("should have seen it")."""
+    def _ball_expected(self, pc: Percepts, ball_x: np.ndarray | None = None,
+                       ball_P: np.ndarray | None = None) -> np.ndarray:
+        """(N,) whether each robot's ball estimate (default its own; else ``ball_x`` (N, 4)
+        with ``ball_P`` (N, 4, 4)) lies well inside its current view and no robot it tracks
+        stands in front of it ("should have seen it")."""
         cam = self.config.camera
-        loc, b = self.localizer.x, self.balls.x
+        loc = self.localizer.x
+        b = self.balls.x if ball_x is None else ball_x
+        ball_P = self.balls.P if ball_P is None else ball_P
         d = b[:, :2] - loc[:, :2]
         r = np.hypot(d[:, 0], d[:, 1])
         off = np.abs(wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - loc[:, 2] - pc.head_yaw))
-        sig = np.sqrt(np.maximum(self.balls.P[:, 0, 0], self.balls.P[:, 1, 1]))
+        sig = np.sqrt(np.maximum(ball_P[:, 0, 0], ball_P[:, 1, 1]))
         inside = (off < 0.9 * cam.fov / 2) & (r < 0.8 * cam.ball_range) & (r > cam.min_ground_range + 0.2)
         inside &= sig < 0.5
         # a tracked robot in front of the ball may hide it

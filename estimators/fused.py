@@ -74,6 +74,7 @@ class FusionParams:
     keep_report: float = 8.0  # s since the sender's sighting a reported ball is kept
     walk_sigma: float = 0.25  # m/s random walk of reported positions
     report_sigma: float = 0.9  # m: the team ball is in the belief while its position sigma is below
+    track_sigma: float = 0.6  # m: reported robots are in the belief while their position sigma is below
     evidence_age: float = 1.0  # s: sightings older than this are not compared (trust evidence)
 
     def __post_init__(self) -> None:
@@ -167,6 +168,7 @@ class FusedEKFBelief(EKFBelief):
         self.rep_robots: dict[tuple[int, int], tuple] = {}
         self._opp_cache: dict[int, tuple] = {}
         self._new = np.zeros((n, n), dtype=bool)
+        self._miss = np.zeros(n, dtype=int)
         self._prev_pose: dict[tuple[int, int], tuple[float, np.ndarray]] = {}
 
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
@@ -188,7 +190,7 @@ class FusedEKFBelief(EKFBelief):
         if now > 0:
             self._propagate_reports(self.config.dt)
         self._receive(now)
-        self._team = self._fuse(now)
+        self._team = self._fuse(now, pc)
         self._send(now)
         self.clock.lap("exchange")
 
@@ -205,9 +207,9 @@ class FusedEKFBelief(EKFBelief):
             for d in self.channel.receive(agent):
                 msg = self.receivers[i].accept(d.payload, now)
                 if msg is not None and self._mate[i, msg.sender]:
-                    self._store(i, msg, now)
+                    self._keep_report(i, msg, now)
 
-    def _store(self, i: int, msg: TeamMessage, now: float) -> None:
+    def _keep_report(self, i: int, msg: TeamMessage, now: float) -> None:
         """Keep ``msg`` as the newest report of its sender at receiver ``i``, its ball
         propagated from the message time to ``now``."""
         j = msg.sender
@@ -281,7 +283,7 @@ class FusedEKFBelief(EKFBelief):
         return self._mate & (np.nan_to_num(trust) >= flag), trust
 
     # ------------------------------------------------------------------ fusion
-    def _fuse(self, now: float) -> dict:
+    def _fuse(self, now: float, pc: Percepts) -> dict:
         fp = self.fusion_params
         n = len(self.possible_agents)
         usable, trust = self._usable(now)
@@ -297,8 +299,23 @@ class FusedEKFBelief(EKFBelief):
                                                              chi2_bound(2, fp.gate_prob), prefer=eye)
         if self.assessment != "none":
             self._assess_balls(now, x, P, src_age, src_ok, loo)
+        self._team_misses(pc, bexists, bx, bP, used)
         sig = np.sqrt(np.maximum(bP[:, 0, 0], bP[:, 1, 1]))
         return {"ball": (bexists & (sig <= fp.report_sigma), bx, bP, bage), "trust": trust, "usable": usable}
+
+    def _team_misses(self, pc: Percepts, exists, bx, bP, used) -> None:
+        """"Should have seen it" for the team ball: a receiver whose camera should show the
+        team ball (well inside its view) but did not see a ball there for ``max_misses``
+        frames in a row drops the reports it was built from (negative information)."""
+        if not self.config.camera_frame_at(pc.time) or pc.mode != "camera":
+            return
+        from_reports = exists & ~used[np.arange(len(exists)), np.arange(len(exists))]
+        expected = from_reports & self._ball_expected(pc, bx, bP)
+        self._miss = np.where(expected, self._miss + 1, 0)
+        gone = self._miss >= self.ball_params.max_misses
+        if gone.any():
+            self.rep_ball_ok[gone] &= ~used[gone]
+            self._miss[gone] = 0
 
     def _assess_balls(self, now, x, P, age, ok, loo) -> None:
         """Ball evidence about the teammates whose report is new: its NIS against the team
@@ -359,7 +376,9 @@ class FusedEKFBelief(EKFBelief):
                 cand = []
                 if self.rep_ok[i, j] and usable[i, j]:
                     a = time - self.rep_time[i, j]
-                    cand.append((self.rep_pose[i, j, :2], self.rep_pose_cov[i, j, :2, :2] + (fp.walk_sigma * a) ** 2 * np.eye(2), a))
+                    c = self.rep_pose_cov[i, j, :2, :2] + (fp.walk_sigma * a) ** 2 * np.eye(2)
+                    if max(c[0, 0], c[1, 1]) <= fp.track_sigma ** 2:
+                        cand.append((self.rep_pose[i, j, :2], c, a))
                 if j in own_mate:
                     r = own_mate[j]
                     cand.append((local.mean[r], local.cov[r], float(local.age[r])))
@@ -390,7 +409,8 @@ class FusedEKFBelief(EKFBelief):
             explained = (d2 <= chi2_bound(2, self.fusion_params.gate_prob)).any(axis=1)
         else:
             explained = np.zeros(len(rm), dtype=bool)
-        return own + [(rm[k], rc[k], float(ra[k])) for k in np.flatnonzero(~explained)]
+        precise = np.maximum(rc[:, 0, 0], rc[:, 1, 1]) <= self.fusion_params.track_sigma ** 2
+        return own + [(rm[k], rc[k], float(ra[k])) for k in np.flatnonzero(~explained & precise)]
 
     def _reported_opponents(self, i: int, time: float, usable: np.ndarray):
         """The opponents reported by receiver ``i``'s usable teammates, propagated to

@@ -24,10 +24,10 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment, minimize, minimize_scalar
 from scipy.stats import chi2
 
-from .bank import symmetrize
+from .bank import mahalanobis2, symmetrize
 
 __all__ = ["information_fusion", "covariance_intersection", "nis", "chi2_gate", "chi2_bound", "random_walk_position",
-           "associate", "merge_track_sets"]
+           "associate", "merge_track_sets", "fuse_ball_sources"]
 
 _NO_MATCH = 1e12  # Hungarian cost of a pair beyond the gate (finite: scipy rejects all-infinite rows)
 
@@ -270,3 +270,83 @@ def merge_track_sets(sets: list[tuple[np.ndarray, np.ndarray, np.ndarray]], gate
     ages = np.array([min(m[2] for m in ms) for ms in members], dtype=float)
     support = np.array([len(ms) for ms in members], dtype=int)
     return means, covs, ages, support
+
+
+def fuse_ball_sources(x: np.ndarray, P: np.ndarray, age: np.ndarray, ok: np.ndarray, fresh_age: float,
+                      gate: float, prefer: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The team ball of N receivers from S sources each (their own estimate and teammates' reports).
+
+    Rule (see :mod:`estimators.fused`): sources seen within ``fresh_age`` have independent
+    errors (different cameras, little unseen motion since) and are fused by the
+    information sum, after dropping the one most inconsistent with the others (NIS of its
+    position against the information sum of the other fresh sources above ``gate``; of two
+    that disagree, the one not in ``prefer``, e.g. a teammate's report rather than the
+    receiver's own camera). Without fresh sources the stale ones share the
+    ball's unseen motion since their sightings (correlated errors): the ones consistent with
+    the most precise of them are combined by covariance intersection with the fast weights
+    w_s ~ 1 / trace(P_s).
+
+    Args:
+        x: (N, S, 4) ball estimates (x, y, vx, vy) at the receiving time, field frame.
+        P: (N, S, 4, 4) their covariances.
+        age: (N, S) seconds since each source's last sighting.
+        ok: (N, S) which sources exist (and may be used).
+        fresh_age: s.
+        gate: chi-square bound (2 dof) of the position NIS.
+        prefer: (N, S) sources kept when two disagree equally (default none).
+
+    Returns:
+        (x (N, 4), P (N, 4, 4), age (N,), exists (N,), used (N, S), loo (N, S)): the fused
+        ball, the age of its freshest source, whether there is one, which sources it used,
+        and each source's position NIS against the fused fresh sources other than itself
+        (NaN where there are none).
+    """
+    N, S = ok.shape
+    eye4 = np.eye(4)
+    Pinv = np.linalg.inv(np.where(ok[..., None, None], P, eye4))  # P_s^-1
+    info = Pinv @ x[..., None]  # P_s^-1 x_s, (N, S, 4, 1)
+    fresh = ok & (age <= fresh_age)
+    loo = _leave_one_out_nis(x, P, Pinv, info, fresh)
+    # drop the most inconsistent fresh source where it fails the gate (of two equal ones, not the preferred)
+    pref = np.zeros((N, S)) if prefer is None else prefer.astype(float)
+    bad = np.where(fresh, np.nan_to_num(loo, nan=-np.inf) * (1.0 - 1e-6 * pref), -np.inf)
+    worst = np.argmax(bad, axis=1)
+    drop = bad[np.arange(N), worst] > gate
+    fresh[np.arange(N)[drop], worst[drop]] = False
+    if drop.any():
+        loo_after = _leave_one_out_nis(x, P, Pinv, info, fresh)
+        loo = np.where(fresh | ~ok, loo_after, loo)
+    # stale rows: covariance intersection of the sources consistent with the most precise one
+    tr = np.where(ok, P[..., 0, 0] + P[..., 1, 1], np.inf)
+    anchor = np.argmin(tr, axis=1)
+    xa, Pa = x[np.arange(N), anchor], P[np.arange(N), anchor]
+    d = x[..., :2] - xa[:, None, :2]
+    consistent = ok & (mahalanobis2(d, P[..., :2, :2] + Pa[:, None, :2, :2]) <= gate)
+    consistent[np.arange(N), anchor] &= ok[np.arange(N), anchor]
+    w_ci = np.where(consistent, 1.0 / tr, 0.0)
+    w_ci /= np.maximum(w_ci.sum(axis=1, keepdims=True), 1e-300)  # w_s ~ 1 / tr(P_s), sum w = 1
+    has_fresh = fresh.any(axis=1)
+    w = np.where(has_fresh[:, None], fresh.astype(float), w_ci)  # information sum where fresh, else CI
+    used = w > 0
+    exists = used.any(axis=1)
+    Y = np.einsum("ns,nsij->nij", w, Pinv) + (~exists)[:, None, None] * eye4  # P^-1 = sum w_s P_s^-1
+    P_f = symmetrize(np.linalg.inv(Y))
+    x_f = (P_f @ np.einsum("ns,nsij->nij", w, info))[..., 0]  # x = P sum w_s P_s^-1 x_s
+    age_f = np.where(used, age, np.inf).min(axis=1)
+    return x_f, P_f, np.where(exists, age_f, 0.0), exists, used, loo
+
+
+def _leave_one_out_nis(x, P, Pinv, info, fresh) -> np.ndarray:
+    """(N, S) NIS of each source's position against the information sum of the *other*
+    fresh sources of its row (NaN where there is no other)."""
+    Yall = np.einsum("ns,nsij->nij", fresh.astype(float), Pinv)
+    yall = np.einsum("ns,nsij->nij", fresh.astype(float), info)
+    Y = Yall[:, None] - np.where(fresh[..., None, None], Pinv, 0.0)  # information of the others
+    yv = yall[:, None] - np.where(fresh[..., None, None], info, 0.0)
+    others = fresh.sum(axis=1, keepdims=True) - fresh
+    has = others > 0
+    Y = np.where(has[..., None, None], Y, np.eye(4))
+    Po = np.linalg.inv(Y)
+    xo = (Po @ yv)[..., 0]
+    nis = mahalanobis2(x[..., :2] - xo[..., :2], P[..., :2, :2] + Po[..., :2, :2])
+    return np.where(has, nis, np.nan)
