@@ -317,6 +317,8 @@ def _combine_or_vacuous(masses) -> Mass:
 class TrustAssessor:
     """Dempster-Shafer trust of every observer in each of its teammates (all observers of both teams at once).
 
+    Query times must not decrease between resets: evidence that has left the window is dropped.
+
     Args:
         n_agents: number of robots (both teams); observers and teammates are indices 0..n-1.
         params: :class:`TrustParams` (defaults if None).
