@@ -78,3 +78,118 @@ def test_numpy_call_count_is_deterministic_and_counts_the_estimator_only():
     from benchmarks.throughput import ekf_calls_per_step
     a, b = ekf_calls_per_step(20), ekf_calls_per_step(20)
     assert a == b > 50
+
+
+# ---------------------------------------------------------------- issue 7: ball GOSPA, scenarios, pairs, reliability
+def _world(ball_xy, n=2, time=0.0):
+    from robocup_env import WorldState
+    return WorldState(np.zeros((n, 3)), np.zeros((n, 3)), np.array([*ball_xy, 0.0, 0.0]), time, (0, 0))
+
+
+@pytest.mark.parametrize("offset, expected", [(None, 0.5), (0.3, 0.09), (2.0, 1.0)])
+def test_ball_gospa_of_hand_made_beliefs(offset, expected):
+    from benchmarks.metrics import ErrorAccumulator, ball_gospa
+    from estimators.belief import Belief, Estimate
+    ball = None if offset is None else Estimate(np.array([1.0, offset, 0.0, 0.0]), np.eye(4))
+    acc = ErrorAccumulator()
+    beliefs = {a: Belief(a, 0.0, Estimate(np.zeros(3), np.eye(3)), ball) for a in ("blue_0", "red_0")}
+    acc.add(_world((1.0, 0.0)), beliefs, ["blue_0", "red_0"])
+    s = acc.summary()
+    assert s["ball_gospa_m2"] == pytest.approx(expected)
+    parts = (s["ball_gospa_localisation_m2"], s["ball_gospa_missed_m2"], s["ball_gospa_false_m2"])
+    assert parts == pytest.approx({None: (0, 0.5, 0), 0.3: (0.09, 0, 0), 2.0: (0, 0.5, 0.5)}[offset])
+    assert sum(ball_gospa(np.array([1.0, 0.0]), None if ball is None else ball.mean)) == pytest.approx(expected)
+
+
+def test_accumulator_merge_and_ball_rmse_of_a_subset():
+    from benchmarks.metrics import ErrorAccumulator
+    from estimators.belief import Belief, Estimate
+    a, b, pooled = ErrorAccumulator(), ErrorAccumulator(), ErrorAccumulator()
+    for acc, err in ((a, 0.3), (b, 0.4)):
+        beliefs = {x: Belief(x, 0.0, Estimate(np.zeros(3), np.eye(3)),
+                             Estimate(np.array([err * (k + 1), 0.0, 0.0, 0.0]), np.eye(4)))
+                   for k, x in enumerate(("blue_0", "red_0"))}
+        acc.add(_world((0.0, 0.0)), beliefs, ["blue_0", "red_0"])
+        pooled.merge(acc)
+    assert pooled.ball_rmse_of(["blue_0"]) == pytest.approx(np.sqrt((0.09 + 0.16) / 2))
+    assert pooled.ball_rmse_of(["red_0"]) == pytest.approx(np.sqrt((0.36 + 0.64) / 2))
+    assert pooled.summary()["ball_rmse_m"] == pytest.approx(np.sqrt((0.09 + 0.16 + 0.36 + 0.64) / 4))
+    assert pooled.summary()["ball_gospa_m2"] == pytest.approx((0.09 + 0.16 + 0.36 + 0.64) / 4)
+    assert np.isnan(pooled.ball_rmse_of(["blue_1"]))
+
+
+def test_paired_difference_t_interval():
+    from scipy.stats import t
+    from benchmarks.metrics import paired_difference
+    a, b = [1.0, 2.0, 4.0], [0.5, 1.0, 2.0]  # differences 0.5, 1, 2: mean 7/6
+    d = paired_difference(a, b)
+    sd = np.std([0.5, 1.0, 2.0], ddof=1)
+    assert d["mean"] == pytest.approx(7 / 6) and d["n"] == 3
+    assert d["ci95"] == pytest.approx([7 / 6 - t.ppf(0.975, 2) * sd / np.sqrt(3), 7 / 6 + t.ppf(0.975, 2) * sd / np.sqrt(3)])
+    assert np.isnan(paired_difference([1.0], [0.0])["ci95"]).all()
+    with pytest.raises(ValueError, match="equal-length"):
+        paired_difference([1.0, 2.0], [1.0])
+
+
+def test_tiny_run_pairs_mean_against_ekf_seed_by_seed():
+    from benchmarks.estimation import PAIRED_KEYS, run_all
+    rows = run_all(["mean"], {"nominal": {}}, [0, 1], 60)
+    assert [r["estimator"] for r in rows] == ["mean", "ekf"]  # ekf added as the reference
+    mean, ekf = rows
+    assert [s["seed"] for s in mean["per_seed"]] == [0, 1] and "paired_vs_ekf" not in ekf
+    for k in PAIRED_KEYS:
+        want = np.mean([s[k] for s in mean["per_seed"]]) - np.mean([s[k] for s in ekf["per_seed"]])
+        got = mean["paired_vs_ekf"][k]
+        assert got["mean"] == pytest.approx(want, abs=1e-12) and got["n"] == 2
+        assert got["ci95"][0] <= got["mean"] <= got["ci95"][1]
+    # the pooled availability is the seed average (equal steps per seed)
+    assert mean["ball_availability"] == pytest.approx(np.mean([s["ball_availability"] for s in mean["per_seed"]]))
+
+
+def test_scenarios_table_and_unknown_names(capsys):
+    from benchmarks.estimation import LOSS30, SCENARIOS, scenario_overrides, stationary_loss
+    assert list(SCENARIOS) == ["nominal", "loss30", "latency500", "biased", "mirrored", "ghost"]
+    assert SCENARIOS["biased"] == {"faults.biased_agent": "blue_2", "faults.bias_offset": 1.0, "faults.start_time": 10.0}
+    assert SCENARIOS["latency500"]["comm.base_latency"] == 0.5
+    assert stationary_loss(*(LOSS30[f"comm.{k}"] for k in ("p_good_to_bad", "p_bad_to_good", "loss_good", "loss_bad"))) \
+        == pytest.approx(0.30)
+    assert stationary_loss(0.02, 0.25, 0.02, 0.7) == pytest.approx(0.02 / 0.27 * 0.7 + 0.25 / 0.27 * 0.02)
+    assert list(scenario_overrides(["ghost", "nominal"])) == ["ghost", "nominal"]
+    with pytest.raises(ValueError, match=r"unknown scenario 'storm'; choose from \['biased', 'ghost'"):
+        scenario_overrides(["nominal", "storm"])
+    assert main(["--scenarios", "nominal,storm", "--steps", "5"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown scenario 'storm'" in err and "'latency500', 'loss30', 'mirrored', 'nominal'" in err
+
+
+def test_detection_delays_and_false_alarms_of_a_synthetic_trust_series():
+    from benchmarks.metrics import TrustRecorder, detection_delays, reliability_summary
+    times = np.arange(1, 101) * 0.1  # 0.1 .. 10 s
+    flags = np.stack([times >= 3.0, np.zeros(100, bool), (times >= 2.5) | (times < 1.0)], axis=1)
+    assert detection_delays(times, flags, 2.0) == pytest.approx([1.0, np.inf, 0.5])
+    agents = ["blue_0", "blue_1", "blue_2", "red_0", "red_1"]
+
+    class B:  # a belief as the recorder reads it
+        def __init__(self, pose, trust):
+            self.self_pose, self.trust = type("E", (), {"mean": np.asarray(pose, float)})(), trust
+
+    rec = TrustRecorder(agents, "blue_2", start_time=1.0, onset="pose")
+    for t in times:
+        off = 0.6 if t >= 2.0 else 0.2  # the faulty robot's self-pose error passes 0.5 m at 2 s
+        beliefs = {a: B((0.0, 0.0, 0.0), {}) for a in agents}
+        beliefs["blue_2"] = B((off, 0.0, 0.0), {"blue_0": 0.9})
+        beliefs["blue_0"] = B((0, 0, 0), {"blue_2": 0.2 if t >= 3.0 else 0.9, "blue_1": 0.4 if t < 1.0 else 0.9})
+        beliefs["blue_1"] = B((0, 0, 0), {"blue_2": 0.9})
+        rec.add(_world((0.0, 0.0), n=5, time=float(t)), beliefs)
+    res = rec.result()
+    assert res["onset_s"] == pytest.approx(2.0) and res["delays_s"] == [pytest.approx(1.0), None]
+    # triples per step: blue_0 and blue_1 each judge one healthy mate, red_0 and red_1 each other: 4
+    assert res["false_triples"] == 400 and res["false_flags"] == 9  # blue_0 flags blue_1 at 0.1 .. 0.9 s
+    s = reliability_summary([res, {**res, "delays_s": [0.5, 2.0]}])
+    assert s["detected_share"] == pytest.approx(0.75) and s["observer_seeds"] == 4
+    assert s["detection_delay_median_s"] == pytest.approx(1.5)  # of 0.5, 1, 2, never
+    assert s["detection_delay_median_detected_s"] == pytest.approx(1.0)
+    assert s["false_alarm_pct"] == pytest.approx(100 * 18 / 800) and s["onset_share"] == 1.0
+    assert reliability_summary([res])["detection_delay_median_s"] is None  # half never: the median is never
+    with pytest.raises(ValueError, match="invalid TrustRecorder: faulty='blue_9'"):
+        TrustRecorder(agents, "blue_9")
