@@ -290,10 +290,13 @@ def format_blocks(rows: list[dict]) -> list[str]:
             q = r["reliability"]
             med = q["detection_delay_median_s"]
             ratio = r.get("vs_nominal", {}).get("healthy_ball_rmse_ratio")
-            lines.append(f"{r['scenario']:<11}{r['estimator']:<12}{q['faulty_agent'] or '-':<8}"
-                         f"{100 * q['detected_share']:>6.0f}%  {'never' if med is None else f'{med:.1f}':>6} / "
-                         f"{q['detection_delay_median_detected_s']:.1f}{q['false_alarm_pct']:>8.2f}%"
-                         f"{q.get('healthy_ball_rmse_m', float('nan')):>8.3f}"
+            if q["faulty_agent"] is None:
+                detection = f"{'-':<8}{'-':>7}  {'-':>6} / -  "
+            else:
+                detection = (f"{q['faulty_agent']:<8}{100 * q['detected_share']:>6.0f}%  "
+                             f"{'never' if med is None else f'{med:.1f}':>6} / {q['detection_delay_median_detected_s']:.1f}")
+            lines.append(f"{r['scenario']:<11}{r['estimator']:<12}{detection}{q['false_alarm_pct']:>8.2f}%"
+                         + ("" if q["faulty_agent"] is None else f"{q['healthy_ball_rmse_m']:>8.3f}")
                          + ("" if ratio is None else f" (x{ratio:.2f})"))
     return lines
 

@@ -120,6 +120,7 @@ def test_accumulator_merge_and_ball_rmse_of_a_subset():
 
 def test_paired_difference_t_interval():
     from scipy.stats import t
+
     from benchmarks.metrics import paired_difference
     a, b = [1.0, 2.0, 4.0], [0.5, 1.0, 2.0]  # differences 0.5, 1, 2: mean 7/6
     d = paired_difference(a, b)
@@ -193,3 +194,62 @@ def test_detection_delays_and_false_alarms_of_a_synthetic_trust_series():
     assert reliability_summary([res])["detection_delay_median_s"] is None  # half never: the median is never
     with pytest.raises(ValueError, match="invalid TrustRecorder: faulty='blue_9'"):
         TrustRecorder(agents, "blue_9")
+
+
+def _fake_trusting_ekf():
+    """An EKFBelief whose beliefs carry hand-made trust and which offers comm_stats()."""
+    from dataclasses import dataclass, field, fields
+
+    from estimators import EKFBelief
+    from estimators.belief import Belief
+
+    @dataclass(frozen=True)
+    class TrustBelief(Belief):
+        trust: dict = field(default_factory=dict)
+
+    class TrustingEKF(EKFBelief):
+        def _belief_of(self, i, time):
+            b = super()._belief_of(i, time)
+            a = b.agent
+            trust = {m: 0.9 for m in self.possible_agents if m != a and m[:3] == a[:3]}
+            if a in ("blue_0", "blue_1") and time >= 3.0 - 1e-9:
+                trust["blue_2"] = 0.2
+            if a == "red_0":
+                trust["red_1"] = 0.4
+            return TrustBelief(**{f.name: getattr(b, f.name) for f in fields(b)}, trust=trust)
+
+        def comm_stats(self):
+            return {"sent": 100, "delivered": 250, "lost": 40, "late": 10, "refused": 0, "rejected": 5,
+                    "budget": 200, "used": 50}
+
+    return TrustingEKF
+
+
+def test_message_and_reliability_blocks_of_a_trusting_estimator(monkeypatch):
+    import benchmarks.estimation as be
+    monkeypatch.setitem(be.ESTIMATORS, "trusting", _fake_trusting_ekf())
+    real = be._fault_of  # the fault is marked by a setting that leaves the trajectory unchanged
+    monkeypatch.setattr(be, "_fault_of", lambda c: ("blue_2", "start", 1.0) if c.rules.progress_weight == 0.2 else real(c))
+    rows = be.run_all(["trusting"], {"nominal": {}, "ghost": {"rules.progress_weight": 0.2}}, [0, 1], 60)
+    by = {(r["scenario"], r["estimator"]): r for r in rows}
+    nominal, fault = by["nominal", "trusting"], by["ghost", "trusting"]
+    assert nominal["comm"] == {"sent": 200, "delivered": 500, "lost": 80, "late": 20, "refused": 0, "rejected": 10,
+                               "budget": 400, "used": 100, "budget_used_pct": 25.0,
+                               "msgs_per_s_per_team": pytest.approx(200 / (2 * 12.0))}
+    assert "comm" not in by["nominal", "ekf"] and "reliability" not in by["nominal", "ekf"]
+    q = fault["reliability"]
+    assert q["faulty_agent"] == "blue_2" and q["onset_share"] == 1.0 and q["observer_seeds"] == 6
+    assert q["detected_share"] == pytest.approx(4 / 6)  # blue_0 and blue_1 flag it 2 s after the onset, blue_3 never
+    assert q["detection_delay_median_s"] == pytest.approx(2.0) and q["detection_delay_median_detected_s"] == pytest.approx(2.0)
+    assert q["false_alarm_pct"] == pytest.approx(100 / 18)  # red_0 -> red_1 in 1 of 18 healthy triples per step
+    assert q["healthy_ball_rmse_m"] == pytest.approx(be._rmse_of(fault, ["blue_0", "blue_1", "blue_3"]))
+    # fault-free: 24 triples per step; flagged: blue_0, blue_1 -> blue_2 in 31 of 60 steps, red_0 -> red_1 in all
+    assert nominal["reliability"]["false_alarm_pct"] == pytest.approx(100 * (2 * 31 + 60) / (24 * 60))
+    assert nominal["reliability"]["faulty_agent"] is None and "vs_nominal" not in nominal
+    assert fault["vs_nominal"]["healthy_ball_rmse_ratio"] == pytest.approx(1.0)  # same trajectory, same filter
+    assert fault["paired_vs_ekf"]["ball_rmse_m"]["mean"] == 0.0
+    text = "\n".join(be.format_blocks(rows))
+    assert "ghost      trusting    blue_2      67%     2.0 / 2.0    5.56%" in text and "(x1.00)" in text
+    assert "nominal    trusting    -             -       - / -      8.47%" in text
+    assert "nominal    trusting        200     80     20     10    25.0%    8.33" in text
+    assert "ghost      trusting    +0.000 [+0.000, +0.000]" in text
