@@ -79,6 +79,7 @@ SCENARIOS: dict[str, dict] = {
 }
 #: summary keys compared seed by seed against ``ekf``
 PAIRED_KEYS = ("ball_rmse_m", "ball_gospa_m2", "ball_availability", "gospa_m2")
+TEAM_SIZE = 4  # the benchmark plays 4 v 4
 COMM_KEYS = ("sent", "delivered", "lost", "late", "refused", "rejected", "budget", "used")
 
 
@@ -128,7 +129,7 @@ def _fault_of(config) -> tuple[str | None, str, float]:
 
 def _one_seed(estimator: str, seed: int, steps: int, unseen_move_rate: float | None, overrides: dict) -> dict:
     """One seed: its ErrorAccumulator, TrustRecorder, comm counts, seconds played and timing."""
-    base = robocup_env.parallel_env(team_size=4, max_cycles=steps, **overrides)
+    base = robocup_env.parallel_env(team_size=TEAM_SIZE, max_cycles=steps, **overrides)
     if estimator == "ekf" and unseen_move_rate is not None:
         env = EKFBelief(base, ball=ball_params_for(base.config, unseen_move_rate=unseen_move_rate))
     else:
@@ -141,7 +142,7 @@ def _one_seed(estimator: str, seed: int, steps: int, unseen_move_rate: float | N
         truth = base.truth()
         errors.add(truth, env.beliefs, agents)
         trust.add(truth, env.beliefs)
-        has_trust = has_trust or any(getattr(b, "trust", None) for b in env.beliefs.values())
+        has_trust = has_trust or any(getattr(env.beliefs[a], "trust", None) for a in agents)  # beliefs may be lazy
         n += 1
     comm = dict(env.comm_stats()) if hasattr(env, "comm_stats") else None
     return {"errors": errors, "trust": trust.result() if has_trust else None, "comm": comm, "faulty": faulty,
@@ -174,7 +175,7 @@ def run(estimator: str, seeds: list[int], steps: int, unseen_move_rate: float | 
     per_seed = [_one_seed(estimator, s, steps, unseen_move_rate, overrides) for s in seeds]
     for r in per_seed:
         pooled.merge(r["errors"])
-    M = len(seeds) * 8
+    M = len(seeds) * 2 * TEAM_SIZE
     lo, hi = chi2.ppf([0.025, 0.975], 3 * M) / M
     row = {"estimator": estimator, "scenario": scenario, **pooled.summary(), "anees_bounds": [float(lo), float(hi)],
            "us_per_step": 1e6 * sum(r["est_s"] for r in per_seed) / max(sum(r["est_calls"] for r in per_seed), 1),
@@ -194,7 +195,7 @@ def run(estimator: str, seeds: list[int], steps: int, unseen_move_rate: float | 
     return row
 
 
-def _healthy_mates(faulty: str, team_size: int = 4) -> list[str]:
+def _healthy_mates(faulty: str, team_size: int = TEAM_SIZE) -> list[str]:
     team = faulty.split("_")[0]
     return [f"{team}_{k}" for k in range(team_size) if f"{team}_{k}" != faulty]
 
@@ -331,7 +332,7 @@ def _choices(args: argparse.Namespace) -> tuple[list[str], dict[str, dict]]:
     scenarios = scenario_overrides(args.scenarios.split(","))
     for sc, ov in scenarios.items():
         try:
-            robocup_env.make_config(team_size=4, sensor_mode=args.sensor_mode, **ov)
+            robocup_env.make_config(team_size=TEAM_SIZE, sensor_mode=args.sensor_mode, **ov)
         except ValueError as e:
             raise ValueError(f"scenario {sc!r} cannot be built: {e}") from None
     return names, scenarios
@@ -348,6 +349,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     rows = run_all(names, scenarios, seeds, args.steps, args.unseen_move_rate, sensor_mode=args.sensor_mode)
     out: dict = {"seeds": seeds, "steps": args.steps, "sensor_mode": args.sensor_mode, "scenarios": scenarios, "rows": rows}
+    if args.yardsticks:
+        out["yardsticks"] = yardsticks(seeds, args.steps, sensor_mode=args.sensor_mode)
     print(f"{len(seeds)} seeds x {args.steps} steps, 4 v 4, {args.sensor_mode} ({time.perf_counter() - t0:.0f} s)")
     if rows:
         print("\n".join(format_table(rows, scenarios) + format_blocks(rows)))
@@ -358,9 +361,9 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             cells = [f"[{b['age_from_s']:g}, {b['age_to_s']:g}): {b['count']}, {b['rmse_m']:.2f}, {b['nees_median']:.1f}"
                      for b in r["ball_by_age"]]
-            print(f"{r['estimator']:<10}" + "   ".join(cells))
+            label = r["estimator"] if len(scenarios) == 1 else f"{r['scenario']}/{r['estimator']}"
+            print(f"{label:<10}" + "   ".join(cells))
     if args.yardsticks:
-        out["yardsticks"] = yardsticks(seeds, args.steps, sensor_mode=args.sensor_mode)
         print(format_yardsticks(out["yardsticks"]))
     if args.json:
         with open(args.json, "w") as fh:
