@@ -47,8 +47,9 @@ decoded covariance dominates the original (``P_decoded - P`` positive semi-defin
 sending the covariance of ``P + a diag(P)`` (sigmas times ``sqrt(1 + a)``, correlations
 divided by ``1 + a``), or else sigmas times ``sqrt(n)`` with no correlations. So a decoded
 sigma is within +0..+3.96 % of the original when ``a = 0`` (always for uncorrelated
-components), +0..+4.77 % with ``a <= 1/64`` (measured: more than 99.8 % of random 4x4
-covariances), +0..+7.2 % with ``a = 1/16``. The decoder shrinks correlations toward 0 when
+components), +0..+4.77 % with ``a <= 1/64``, +0..+7.2 % with ``a = 1/16``. Measured on
+500 random 4x4 covariances (Wishart, 4 degrees of freedom: often nearly singular): a = 0
+for 62 %, a <= 1/64 for all (0.15 % of 2000 needed 1/16). The decoder shrinks correlations toward 0 when
 rounding left the correlation matrix's smallest eigenvalue below 1e-3, so decoded
 covariances are always symmetric positive definite.
 """
@@ -291,10 +292,7 @@ def _cov_codes(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _put_cov(bits: _Bits, cov: np.ndarray) -> None:
-    s_codes, c_codes = _cov_codes(cov)
-    for code in s_codes:
-        bits.put(int(code), 8)
-    for code in c_codes:
+    for code in np.concatenate(_cov_codes(cov)):
         bits.put(int(code), 8)
 
 
@@ -353,7 +351,13 @@ def _put_robot(bits: _Bits, robot: RobotReport, cov: np.ndarray) -> None:
 def encode_message(msg: TeamMessage, max_bytes: int = MAX_MESSAGE_BYTES) -> bytes:
     """Pack ``msg`` (format in the module doc) into at most ``max_bytes`` bytes.
 
-    Robots are packed in the order given while they fit (at most 15); later ones are dropped.
+    Args:
+        msg: the message; arrays in the field frame, SI units.
+        max_bytes: budget in bytes, at least :func:`message_size` of ``msg`` with no robots.
+
+    Returns:
+        :func:`message_size` ``(msg.ball is not None, k)`` bytes, ``k`` the number of robots
+        packed: the first ones of ``msg.robots`` that fit (at most 15); later ones are dropped.
 
     Raises:
         ValueError: naming the field and value that cannot be encoded (NaN, out of range,
@@ -412,7 +416,11 @@ def _check_frame(data: bytes) -> tuple[bool, int]:
 
 
 def decode_message(data: bytes) -> TeamMessage:
-    """Unpack a message made by :func:`encode_message` (values at the resolutions of the module doc).
+    """Unpack a message made by :func:`encode_message`.
+
+    Returns:
+        The message, values at the resolutions of the module doc, covariances symmetric
+        positive definite and at least the sender's (``P_decoded - P`` PSD).
 
     Raises:
         TypeError: ``data`` is not bytes-like.
@@ -505,9 +513,12 @@ class MessageReceiver:
 
         Raises:
             TypeError: ``data`` is not bytes-like (bad bytes never raise).
+            ValueError: ``now`` is not a finite number.
         """
         if not isinstance(data, (bytes, bytearray, memoryview)):
             raise TypeError(f"MessageReceiver.accept needs bytes, got {type(data).__name__}")
+        if isinstance(now, bool) or not isinstance(now, numbers.Real) or not math.isfinite(now):
+            raise ValueError(f"invalid MessageReceiver.accept: now={now!r} (must be a finite number)")
         try:
             msg = decode_message(data)
         except MessageError as err:

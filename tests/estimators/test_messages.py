@@ -48,6 +48,12 @@ def make_message(n_robots=10, has_ball=True, seed=0, **changes):
     return TeamMessage(**fields)
 
 
+def corr_eigenvalue(cov):
+    """Smallest eigenvalue of the correlation matrix of cov."""
+    d = 1 / np.sqrt(np.diag(cov))
+    return np.linalg.eigvalsh(cov * np.outer(d, d))[0]
+
+
 def dominates(big, small):
     """big - small is positive semi-definite (relative tolerance 1e-9 of the diagonal)."""
     d = 1 / np.sqrt(np.diag(big))
@@ -155,7 +161,29 @@ def test_round_trip_within_quantisation(msg):
         assert_fixed(got.position, sent.position, 0.01, 10.24)
         assert_cov(got.cov, sent.cov)
         assert (got.team, got.ident) == (sent.team, sent.ident)
-    assert encode_message(dec) == data      # decoded values are fixed points of the codec
+    again = decode_message(encode_message(dec))
+    dec_covs = [dec.pose_cov, *([] if dec.ball is None else [dec.ball_cov]), *(r.cov for r in dec.robots)]
+    if min(corr_eigenvalue(c) for c in dec_covs) > 1.01e-3:    # no correlation shrink on decoding (module doc)
+        assert encode_message(dec) == data                     # then decoded values are fixed points of the codec
+    else:                                                      # else re-sending stays conservative
+        again_covs = [again.pose_cov, *([] if dec.ball is None else [again.ball_cov]), *(r.cov for r in again.robots)]
+        assert all(dominates(a, b) for a, b in zip(again_covs, dec_covs))
+
+
+def test_documented_sigma_precision_of_random_4x4_covariances():
+    rng = np.random.default_rng(7)
+    ratios = []
+    for _ in range(500):   # Wishart with 4 degrees of freedom (often nearly singular), sigmas 1 cm .. 3 m
+        a = rng.normal(size=(4, 4))
+        cov = cov_from(np.exp(rng.uniform(np.log(0.01), np.log(3.0), 4)), a)
+        got = decode_message(encode_message(make_message(0, ball_cov=cov))).ball_cov
+        assert dominates(got, cov)
+        ratios.append(np.max(np.sqrt(np.diag(got) / np.diag(cov))))
+    ratios = np.array(ratios)
+    assert np.all(ratios >= 1.0)
+    assert np.mean(ratios <= SIGMA_STEP * math.sqrt(1 + 2**-6) + 1e-12) >= 0.99   # module doc: +4.77 %
+    assert np.max(ratios) <= SIGMA_STEP * math.sqrt(1 + 2**-4) + 1e-12            # +7.2 %
+    assert 0.4 <= np.mean(ratios <= SIGMA_STEP + 1e-12) <= 0.8                    # a = 0 for about 60 %
 
 
 def test_singular_and_tiny_covariances_decode_positive_definite_and_dominating():
@@ -269,6 +297,8 @@ def test_receiver_never_raises_for_bad_bytes(data):
 def test_receiver_argument_errors():
     with pytest.raises(TypeError, match="needs bytes, got str"):
         MessageReceiver(0, 0).accept("hello", now=0.0)
+    with pytest.raises(ValueError, match=re.escape("invalid MessageReceiver.accept: now=nan (must be a finite number)")):
+        MessageReceiver(0, 0).accept(b"", now=math.nan)
     with pytest.raises(TypeError, match="needs bytes, got NoneType"):
         decode_message(None)
     for kwargs, text in (({"agent_index": 14, "team": 0}, "agent_index=14"), ({"agent_index": 0, "team": 2}, "team=2"),
