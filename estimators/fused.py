@@ -65,10 +65,11 @@ class FusionParams:
     """Tuning of :class:`FusedEKFBelief` (SI units)."""
 
     min_interval: float = 1.0  # s between two messages of one robot
-    max_interval: float = 6.0  # s: a heartbeat without any event
-    pose_threshold: float = 0.5  # m the sender's position moved from its last message
-    ball_threshold: float = 0.3  # m its ball is off the prediction from its last message
-    pacing_slack: float = 5.0  # s of budget the team may spend ahead of an even pace
+    max_interval: float = 10.0  # s: a heartbeat without any event
+    pose_threshold: float = 1.0  # m the sender's position moved from its last message
+    ball_threshold: float = 0.3  # m (plus twice its position sigma) its ball is off the prediction from its last message
+    pacing_slack: float = 6.0  # s of budget the team may spend ahead of an even pace
+    ball_reserve: float = 3.0  # s of that slack kept for ball events (pose events and heartbeats may not use it)
     fresh_age: float = 0.5  # s: ball estimates seen within are fused as independent
     gate_prob: float = 0.99  # chi-square gate between ball sources
     keep_report: float = 8.0  # s since the sender's sighting a reported ball is kept
@@ -98,19 +99,24 @@ class SendPolicy:
         self.ball = np.zeros((self.n, 4))
         self.ball_P = np.tile(np.diag([0.01, 0.01, 1e-4, 1e-4]), (self.n, 1, 1))
 
-    def due(self, now: float, pose: np.ndarray, ball_ok: np.ndarray, ball: np.ndarray) -> np.ndarray:
+    def due(self, now: float, pose: np.ndarray, ball_ok: np.ndarray, ball: np.ndarray, ball_P: np.ndarray) -> np.ndarray:
         """(N,) priority of a message now (0: none; 3 ball event, 2 pose event, 1 heartbeat)."""
         p = self.params
         since = now - self.last_time
         moved = np.hypot(*(pose[:, :2] - self.pose).T) > p.pose_threshold
         seen_lost = ball_ok != self.ball_ok
-        ball_off = ball_ok & self.ball_ok & (np.hypot(*(ball[:, :2] - self.ball[:, :2]).T) > p.ball_threshold)
+        sig = np.sqrt(np.maximum(ball_P[:, 0, 0], ball_P[:, 1, 1]))
+        off = np.hypot(*(ball[:, :2] - self.ball[:, :2]).T) > p.ball_threshold + 2 * sig
+        ball_off = ball_ok & self.ball_ok & off
         prio = np.where(seen_lost | ball_off, 3, np.where(moved, 2, np.where(since >= p.max_interval, 1, 0)))
         return np.where(since >= p.min_interval - 1e-9, prio, 0)
 
-    def allowance(self, now: float) -> float:
-        """Messages the team may have used by ``now`` on an even pace plus the slack."""
-        return self.budget * min(1.0, (now + self.params.pacing_slack) / self.match_seconds)
+    def allowance(self, now: float, priority: int) -> float:
+        """Messages the team may have used by ``now`` on an even pace plus the slack (less
+        the ball reserve for messages without a ball event)."""
+        p = self.params
+        ahead = p.pacing_slack - (0.0 if priority >= 3 else p.ball_reserve)
+        return self.budget * min(1.0, (now + ahead) / self.match_seconds)
 
     def sent(self, i: int, now: float, pose: np.ndarray, ball_ok: bool, ball: np.ndarray, ball_P: np.ndarray) -> None:
         self.last_time[i], self.pose[i], self.ball_ok[i] = now, pose[:2], ball_ok
@@ -327,7 +333,7 @@ class FusedEKFBelief(EKFBelief):
     # ------------------------------------------------------------------ send
     def _send(self, now: float) -> None:
         loc, balls = self.localizer, self.balls
-        prio = self.sender.due(now, loc.x, balls.exists, balls.x)
+        prio = self.sender.due(now, loc.x, balls.exists, balls.x, balls.P)
         if not prio.any():
             return
         for i in np.argsort(-prio, kind="stable"):
@@ -335,7 +341,7 @@ class FusedEKFBelief(EKFBelief):
                 break
             team = "blue" if self.team_signs[i] > 0 else "red"
             used = self.channel.team_counts(team)["used"]
-            if used + 1 > self.sender.allowance(now) or self.channel.budget_left(team) <= 0:
+            if used + 1 > self.sender.allowance(now, int(prio[i])) or self.channel.budget_left(team) <= 0:
                 continue
             msg = self._message(int(i), now)
             if self.channel.send(self.possible_agents[i], encode_message(msg)):

@@ -198,25 +198,19 @@ def test_detection_delays_and_false_alarms_of_a_synthetic_trust_series():
 
 def _fake_trusting_ekf():
     """An EKFBelief whose beliefs carry hand-made trust and which offers comm_stats()."""
-    from dataclasses import dataclass, field, fields
+    from dataclasses import replace
 
     from estimators import EKFBelief
-    from estimators.belief import Belief
-
-    @dataclass(frozen=True)
-    class TrustBelief(Belief):
-        trust: dict = field(default_factory=dict)
 
     class TrustingEKF(EKFBelief):
-        def _belief_of(self, i, time):
-            b = super()._belief_of(i, time)
-            a = b.agent
-            trust = {m: 0.9 for m in self.possible_agents if m != a and m[:3] == a[:3]}
-            if a in ("blue_0", "blue_1") and time >= 3.0 - 1e-9:
-                trust["blue_2"] = 0.2
-            if a == "red_0":
-                trust["red_1"] = 0.4
-            return TrustBelief(**{f.name: getattr(b, f.name) for f in fields(b)}, trust=trust)
+        def _picture(self, time):
+            pic = super()._picture(time)
+            ag = self.possible_agents
+            trust = np.array([[0.9 if m != a and m[:3] == a[:3] else np.nan for m in ag] for a in ag])
+            if time >= 3.0 - 1e-9:
+                trust[ag.index("blue_0"), ag.index("blue_2")] = trust[ag.index("blue_1"), ag.index("blue_2")] = 0.2
+            trust[ag.index("red_0"), ag.index("red_1")] = 0.4
+            return replace(pic, trust=trust)
 
         def comm_stats(self):
             return {"sent": 100, "delivered": 250, "lost": 40, "late": 10, "refused": 0, "rejected": 5,
