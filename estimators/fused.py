@@ -47,17 +47,22 @@ from dataclasses import dataclass
 import numpy as np
 
 from robocup_env import RoboCupEnv
+from robocup_env.geometry import wrap_angle
 
+from .bank import mahalanobis2
 from .belief import BeliefArrays
 from .ekf import EKFBelief
 from .fusion import chi2_bound, fuse_ball_sources, merge_track_sets
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .params import check_params
 from .percepts import Percepts
-from .trust import (ChiSquareTrust, TrustAssessor, TrustParams, evidence_from_jump, evidence_from_localisation,
-                    evidence_from_nis)
+from .trust import ChiSquareTrust, TrustAssessor, TrustParams, evidence_from_jump, evidence_from_localisation, evidence_from_nis
 
 __all__ = ["FusedEKFBelief", "FusionParams", "SendPolicy"]
+
+#: NIS given to "no own track where the teammate says it stands, though it lies well in
+#: view": chi-square p = 0.05 at 2 dof, mild evidence (the camera misses robots at times)
+_NO_TRACK_NIS = 6.0
 
 
 @dataclass(frozen=True)
@@ -193,6 +198,7 @@ class FusedEKFBelief(EKFBelief):
     # ------------------------------------------------------------------ exchange
     def _exchange(self, pc: Percepts, infos: dict) -> None:
         now = pc.time
+        self._heads = pc.head_yaw if pc.mode == "camera" else np.zeros(len(self.possible_agents))
         if now > 0:
             self._propagate_reports(self.config.dt)
         self._receive(now)
@@ -261,19 +267,63 @@ class FusedEKFBelief(EKFBelief):
             allowed = self.config.robot.max_forward * span + 3 * sigma + 0.3
             self._evidence(i, j, "jump", mass=evidence_from_jump(float(np.hypot(*(msg.pose[:2] - prev[1]))), allowed,
                                                                    tp.jump_strength), now=now)
-        # does my camera see it where it says it is?
+        self._assess_seen(i, j, msg.pose[:2], msg.pose_cov[:2, :2] + walk, now)
+        self._assess_tracks(i, j, msg, walk, now)
+
+    def _assess_tracks(self, i: int, j: int, msg: TeamMessage, walk: np.ndarray, now: float) -> None:
+        """Does teammate ``j`` see the robots where receiver ``i`` knows them? Its reported
+        own-team robots near ``i`` against ``i``'s own pose (when no other teammate is
+        reported near ``i``), and its reported opponents well inside ``i``'s view against
+        ``i``'s nearest fresh opponent track (none counts as mild evidence against); one
+        chi-square value with 2 dof per robot compared."""
+        me, me_P = self.localizer.x[i, :2], self.localizer.P[i, :2, :2]
+        near = self._mate[i] & self.rep_ok[i]
+        near[j] = False
+        others = self.rep_pose[i, near, :2]
+        alone = not (np.hypot(*(others - me).T) < 1.5).any() if len(others) else True
         tb = self.tracks
-        mine = tb.alive[i] & tb.confirmed[i] & (tb.ident[i] == j) & (tb.age[i] <= fp.evidence_age)
-        for k in np.flatnonzero(mine):
-            d = tb.mean[i, k] - msg.pose[:2]
-            S = tb.cov[i, k] + msg.pose_cov[:2, :2] + walk
-            self._evidence(i, j, "seen", nis=float(d @ np.linalg.solve(S, d)), now=now)
-        # does it see me where I know I am?
+        opp = np.flatnonzero(tb.alive[i] & tb.confirmed[i] & (tb.team[i] < 0) & (tb.age[i] <= self.fusion_params.evidence_age))
+        total, dof = 0.0, 0
         for r in msg.robots:
-            if r.ident == i:
-                d = r.position - self.localizer.x[i, :2]
-                S = r.cov + self.localizer.P[i, :2, :2] + walk
-                self._evidence(i, j, "seen", nis=float(d @ np.linalg.solve(S, d)), now=now)
+            if r.team > 0 and alone and np.hypot(*(r.position - me)) < 1.5:
+                e = r.position - me
+                total += float(e @ np.linalg.solve(r.cov + me_P + walk, e))
+            elif r.team < 0 and self._in_view(i, r.position):
+                if len(opp):
+                    total += float(mahalanobis2(tb.mean[i, opp] - r.position, tb.cov[i, opp] + r.cov + walk).min())
+                else:
+                    total += _NO_TRACK_NIS
+            else:
+                continue
+            dof += 2
+        if dof:
+            self._evidence(i, j, "tracks", nis=total, dof=dof, now=now)
+
+    def _in_view(self, i: int, pos: np.ndarray) -> bool:
+        """Whether field point ``pos`` lies well inside receiver ``i``'s camera cone and robot range."""
+        cam = self.config.camera
+        pose = self.localizer.x[i]
+        d = pos - pose[:2]
+        r = float(np.hypot(*d))
+        off = abs(float(wrap_angle(np.arctan2(d[1], d[0]) - pose[2] - self._heads[i])))
+        return off < 0.35 * cam.fov and 0.5 < r < 0.7 * cam.robot_range
+
+    def _assess_seen(self, i: int, j: int, pos: np.ndarray, cov: np.ndarray, now: float) -> None:
+        """Does receiver ``i``'s camera see teammate ``j`` where ``j`` says it is? Only asked
+        when that spot lies well inside ``i``'s view: then the nearest confirmed, fresh
+        own-team track of ``i`` (by position, not by name: anonymous tracks are often
+        named wrongly) should explain it; no track at all counts as mild evidence against."""
+        if not self._in_view(i, pos):
+            return
+        tb = self.tracks
+        mine = tb.alive[i] & tb.confirmed[i] & (tb.team[i] > 0) & (tb.age[i] <= self.fusion_params.evidence_age)
+        k = np.flatnonzero(mine)
+        if len(k) == 0:
+            self._evidence(i, j, "seen", nis=_NO_TRACK_NIS, now=now)
+            return
+        e = tb.mean[i, k] - pos
+        S = tb.cov[i, k] + cov + self.localizer.P[i, :2, :2]
+        self._evidence(i, j, "seen", nis=float(mahalanobis2(e, S).min()), now=now)
 
     def _usable(self, now: float) -> tuple[np.ndarray, np.ndarray]:
         """(N, N) whether each teammate's reports are used by each receiver, and (N, N)
