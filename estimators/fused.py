@@ -71,7 +71,7 @@ class FusionParams:
 
     min_interval: float = 1.0  # s between two messages of one robot
     max_interval: float = 10.0  # s: a heartbeat without any event
-    pose_threshold: float = 1.0  # m the sender's position moved from its last message
+    pose_threshold: float = 0.6  # m the sender's position moved from its last message
     ball_threshold: float = 0.3  # m (plus twice its position sigma) its ball is off the prediction from its last message
     pacing_slack: float = 6.0  # s of budget the team may spend ahead of an even pace
     ball_reserve: float = 3.0  # s of that slack kept for ball events (pose events and heartbeats may not use it)
@@ -80,7 +80,7 @@ class FusionParams:
     keep_report: float = 8.0  # s since the sender's sighting a reported ball is kept
     walk_sigma: float = 0.25  # m/s random walk of reported positions
     report_sigma: float = 0.9  # m: the team ball is in the belief while its position sigma is below
-    track_sigma: float = 0.6  # m: reported robots are in the belief while their position sigma is below
+    track_sigma: float = 0.9  # m: reported robots are in the belief while their position sigma is below
     evidence_age: float = 1.0  # s: sightings older than this are not compared (trust evidence)
 
     def __post_init__(self) -> None:
@@ -143,6 +143,8 @@ class FusedEKFBelief(EKFBelief):
     """
 
     ASSESSMENTS = ("ds", "chi2", "none")
+    #: s between re-evaluations of the trust when no evidence arrives (expiring evidence)
+    TRUST_REFRESH = 0.5
 
     def __init__(self, env, fusion: FusionParams | None = None, trust: TrustParams | None = None,
                  assessment: str = "ds", **kwargs) -> None:
@@ -163,6 +165,8 @@ class FusedEKFBelief(EKFBelief):
         self.sender = SendPolicy(n, self.fusion_params, cfg.message_budget, cfg.max_cycles * cfg.dt)
         self._mate = (self.team_signs[:, None] == self.team_signs[None, :]) & ~np.eye(n, dtype=bool)
         self._seq = np.zeros(n, dtype=int)
+        self._mate_pairs = [(int(i), int(j)) for i, j in zip(*np.nonzero(self._mate))]
+        self._trust, self._trust_time, self._evidence_added = None, 0.0, False
         self._clear_reports()
 
     # ------------------------------------------------------------------ lifecycle
@@ -187,6 +191,7 @@ class FusedEKFBelief(EKFBelief):
         for r in self.receivers:
             r.reset()
         self.assessor.reset()
+        self._trust, self._trust_time, self._evidence_added = None, 0.0, False
         self._seq[:] = 0
 
     def _restart(self, poses: np.ndarray, ball_at_centre: bool) -> None:
@@ -245,6 +250,7 @@ class FusedEKFBelief(EKFBelief):
     # ------------------------------------------------------------------ trust evidence
     def _evidence(self, i: int, j: int, kind: str, nis: float | None = None, dof: int = 2, mass=None,
                   now: float = 0.0) -> None:
+        self._evidence_added = True
         if self.assessment == "chi2":
             if nis is not None:
                 self.assessor.add(i, j, nis, dof, now)
@@ -327,16 +333,18 @@ class FusedEKFBelief(EKFBelief):
 
     def _usable(self, now: float) -> tuple[np.ndarray, np.ndarray]:
         """(N, N) whether each teammate's reports are used by each receiver, and (N, N)
-        the trust (NaN where not a teammate)."""
-        n = len(self.possible_agents)
-        trust = np.full((n, n), np.nan)
+        the trust (NaN where not a teammate). The trust is re-evaluated when evidence
+        arrived and otherwise every ``TRUST_REFRESH`` seconds (as old evidence expires)."""
         if self.assessment == "none":
-            trust[self._mate] = 1.0
+            trust = np.where(self._mate, 1.0, np.nan)
             return self._mate.copy(), trust
-        for i, j in zip(*np.nonzero(self._mate)):
-            trust[i, j] = self.assessor.trust(int(i), int(j), now)
-        flag = self.trust_params.flag_threshold
-        return self._mate & (np.nan_to_num(trust) >= flag), trust
+        if self._trust is None or self._evidence_added or now - self._trust_time >= self.TRUST_REFRESH - 1e-9:
+            trust = np.full(self._mate.shape, np.nan)
+            for i, j in self._mate_pairs:
+                trust[i, j] = self.assessor.trust(i, j, now)
+            self._trust, self._trust_time, self._evidence_added = trust, now, False
+        trust = self._trust
+        return self._mate & (np.nan_to_num(trust) >= self.trust_params.flag_threshold), trust.copy()
 
     # ------------------------------------------------------------------ fusion
     def _fuse(self, now: float, pc: Percepts) -> dict:
@@ -415,58 +423,50 @@ class FusedEKFBelief(EKFBelief):
 
     # ------------------------------------------------------------------ beliefs
     def _picture(self, time: float) -> BeliefArrays:
+        """The team picture: own pose; the fused ball; teammates from their own reports (a
+        receiver's anonymous tracks of teammates are often misnamed, so a report replaces
+        the named track) or else the named track; opponents from the receiver's own tracks
+        plus reported ones no own track explains."""
         local = super()._picture(time)
         team = self._team
         if team is None:
             return local
         fp = self.fusion_params
-        n = len(self.possible_agents)
-        bexists, bx, bP, bage = team["ball"]
         usable = team["usable"]
-        owner, tm, ident, mean, cov, age = [], [], [], [], [], []
-        loc_own = local.owner
-        for i in range(n):
-            rows = np.flatnonzero(loc_own == i)
-            own_mate = {int(local.ident[r]): r for r in rows if local.team[r] > 0}
-            for j in np.flatnonzero(self._mate[i]):
-                cand = []
-                if self.rep_ok[i, j] and usable[i, j]:
-                    a = time - self.rep_time[i, j]
-                    c = self.rep_pose_cov[i, j, :2, :2] + (fp.walk_sigma * a) ** 2 * np.eye(2)
-                    if max(c[0, 0], c[1, 1]) <= fp.track_sigma ** 2:
-                        cand.append((self.rep_pose[i, j, :2], c, a))
-                if j in own_mate:
-                    r = own_mate[j]
-                    cand.append((local.mean[r], local.cov[r], float(local.age[r])))
-                if cand:
-                    m_, c_, a_ = min(cand, key=lambda c: np.trace(c[1]))
-                    owner.append(i), tm.append(1), ident.append(j), mean.append(m_), cov.append(c_), age.append(a_)
-            for m_, c_, a_ in self._opponents(i, time, local, rows, usable):
-                owner.append(i), tm.append(-1), ident.append(-1), mean.append(m_), cov.append(c_), age.append(a_)
-        return BeliefArrays(time, local.self_mean, local.self_cov, local.self_age, bexists, bx, bP, bage,
-                            np.array(owner, dtype=int), np.array(tm, dtype=int), np.array(ident, dtype=int),
-                            np.array(mean).reshape(-1, 2), np.array(cov).reshape(-1, 2, 2), np.array(age, dtype=float),
-                            team["trust"])
+        age = time - self.rep_time
+        C = self.rep_pose_cov[..., :2, :2] + ((fp.walk_sigma * age) ** 2)[..., None, None] * np.eye(2)
+        rep = self._mate & self.rep_ok & usable & (np.maximum(C[..., 0, 0], C[..., 1, 1]) <= fp.track_sigma ** 2)
+        ri, rj = np.nonzero(rep)
+        keep = (local.team <= 0) | ~rep[local.owner, np.maximum(local.ident, 0)]
+        parts = [(local.owner[keep], local.team[keep], local.ident[keep], local.mean[keep], local.cov[keep], local.age[keep]),
+                 (ri, np.ones(len(ri), dtype=int), rj, self.rep_pose[ri, rj, :2], C[ri, rj], age[ri, rj])]
+        for i in range(len(self.possible_agents)):
+            extra = self._extra_opponents(i, time, local, usable)
+            if extra is not None:
+                m_, c_, a_ = extra
+                parts.append((np.full(len(m_), i), np.full(len(m_), -1), np.full(len(m_), -1), m_, c_, a_))
+        owner, tm, ident, mean, cov, ages = (np.concatenate(z) for z in zip(*parts))
+        order = np.argsort(owner, kind="stable")
+        bexists, bx, bP, bage = team["ball"]
+        return BeliefArrays(time, local.self_mean, local.self_cov, local.self_age, bexists, bx, bP, bage, owner[order],
+                            tm[order], ident[order], mean[order], cov[order], ages[order], team["trust"])
 
-    def _opponents(self, i: int, time: float, local: BeliefArrays, rows: np.ndarray, usable: np.ndarray):
-        """Receiver ``i``'s opponents: its own tracks plus the teammates' reported opponents
-        (merged by covariance intersection) that no own track explains."""
-        own = [(local.mean[r], local.cov[r], float(local.age[r])) for r in rows if local.team[r] <= 0]
+    def _extra_opponents(self, i: int, time: float, local: BeliefArrays, usable: np.ndarray):
+        """The teammates' reported opponents (merged by covariance intersection) that no own
+        opponent track of receiver ``i`` explains and that are still precise, or None."""
         rep = self._reported_opponents(i, time, usable)
         if rep is None:
-            return own
+            return None
         rm, rc, ra = rep
-        if own:
-            om = np.array([o[0] for o in own])
-            oc = np.array([o[1] for o in own])
-            d = rm[:, None, :] - om[None, :, :]
-            S = rc[:, None] + oc[None, :]
-            d2 = np.einsum("abi,abi->ab", d, np.linalg.solve(S, d[..., None])[..., 0])
-            explained = (d2 <= chi2_bound(2, self.fusion_params.gate_prob)).any(axis=1)
-        else:
-            explained = np.zeros(len(rm), dtype=bool)
-        precise = np.maximum(rc[:, 0, 0], rc[:, 1, 1]) <= self.fusion_params.track_sigma ** 2
-        return own + [(rm[k], rc[k], float(ra[k])) for k in np.flatnonzero(~explained & precise)]
+        ok = np.maximum(rc[:, 0, 0], rc[:, 1, 1]) <= self.fusion_params.track_sigma ** 2
+        own = (local.owner == i) & (local.team <= 0)
+        if own.any() and ok.any():
+            d = rm[:, None, :] - local.mean[own][None]
+            S = rc[:, None] + local.cov[own][None]
+            ok &= ~(mahalanobis2(d, S) <= chi2_bound(2, self.fusion_params.gate_prob)).any(axis=1)
+        if not ok.any():
+            return None
+        return rm[ok], rc[ok], ra[ok]
 
     def _reported_opponents(self, i: int, time: float, usable: np.ndarray):
         """The opponents reported by receiver ``i``'s usable teammates, propagated to
