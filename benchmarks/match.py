@@ -22,13 +22,14 @@ from typing import Any
 
 import robocup_env
 from agents.scripted import RandomWalker
-from estimators import EKFBelief, MeanFusionBelief, OracleBelief
+from estimators import CentralizedBelief, EKFBelief, FusedEKFBelief, MeanFusionBelief, OracleBelief
 
 from .metrics import ErrorAccumulator
 
 log = logging.getLogger("robocup.match")
 
-ESTIMATORS = {"ekf": EKFBelief, "mean": MeanFusionBelief, "oracle": OracleBelief}
+ESTIMATORS = {"ekf": EKFBelief, "fused": FusedEKFBelief, "centralized": CentralizedBelief, "mean": MeanFusionBelief,
+              "oracle": OracleBelief}
 POLICIES = {"random": RandomWalker}
 
 
@@ -102,6 +103,7 @@ def run_match(config: Any = None, estimator: str = "ekf", policy: str = "random"
         "errors": errors.summary(),
         "wall_time_s": time.perf_counter() - t0,
         "video": video,
+        "comm": env.comm_stats() if hasattr(env, "comm_stats") else None,
     }
 
 
@@ -138,6 +140,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"estimator '{result['estimator']}': self-pose RMSE {e['self_pos_rmse_m']:.3f} m / "
           f"{e['self_heading_rmse_deg']:.2f} deg, ball RMSE {e['ball_rmse_m']:.3f} m, "
           f"ball availability {100 * e['ball_availability']:.1f} %")
+    if result["comm"]:
+        c = result["comm"]
+        print(f"radio: {c['sent']} messages sent, {c['delivered']} delivered, {c['lost']} lost, {c['late']} late, "
+              f"{c['rejected']} rejected; budget {c['budget']} per team, {c['used']} used")
     if result["video"]:
         print(f"video: {result['video']}")
     if args.json:

@@ -219,7 +219,8 @@ class BallTracker:
             x[:, 2:] = np.where(out, 0.0, x[:, 2:])
         return x
 
-    def propagate(self, x: np.ndarray, P: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def propagate(self, x: np.ndarray, P: np.ndarray, dt: float,
+                  contact: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Predict ball estimates that no camera of this tracker updates (teammates'
         reports) over ``dt``: the rolling/stopped model with free-rolling process noise,
         spread at ``unseen_move_rate`` (robots may move an unseen ball), capped and kept on
@@ -227,15 +228,19 @@ class BallTracker:
 
         Args:
             x, P: (k, 4), (k, 4, 4) field-frame ball estimates (not modified).
+            contact: (k,) estimates a robot is within reach of (contact noise, never stopped).
 
         Returns:
             (x', P'), the estimates ``dt`` later.
         """
         p = self.params
         vel_var = np.maximum(P[:, 2, 2], P[:, 3, 3])
+        if contact is not None:
+            vel_var = np.where(contact, np.inf, vel_var)
         x_new, F, stopped = batch_ball_predict(x, dt, p.deceleration, p.stop_speed, vel_var)
-        Q_free, _, Q_stopped = self._process_noise(dt)
-        P_new = F @ P @ F.swapaxes(-1, -2) + np.where(stopped[:, None, None], Q_stopped, Q_free)  # P = F P F' + Q
+        Q_free, Q_contact, Q_stopped = self._process_noise(dt)
+        Q = Q_free if contact is None else np.where(contact[:, None, None], Q_contact, Q_free)
+        P_new = F @ P @ F.swapaxes(-1, -2) + np.where(stopped[:, None, None], Q_stopped, Q)  # P = F P F' + Q
         P_new[:, 0, 0] += p.unseen_move_rate * dt
         P_new[:, 1, 1] += p.unseen_move_rate * dt
         return self._on_carpet(x_new), cap_covariance(symmetrize(P_new), self._cap)

@@ -145,6 +145,14 @@ class FusedEKFBelief(EKFBelief):
     ASSESSMENTS = ("ds", "chi2", "none")
     #: s between re-evaluations of the trust when no evidence arrives (expiring evidence)
     TRUST_REFRESH = 0.5
+    #: s of evidence the default assessment keeps: a teammate sends about every 4 s on the
+    #: SPL budget, so the window spans its last two or three messages
+    TRUST_WINDOW = 10.0
+    #: chi-square tail probability below which a report counts against its sender. The
+    #: filters' estimates are about 1.5 x overconfident (median NEES about 2 where a
+    #: chi-square with 2 dof has 1.39), so at the usual 0.1 a quarter of fault-free reports
+    #: would count against their senders; at 0.01 about 5 %
+    EVIDENCE_P = 0.01
 
     def __init__(self, env, fusion: FusionParams | None = None, trust: TrustParams | None = None,
                  assessment: str = "ds", **kwargs) -> None:
@@ -159,7 +167,7 @@ class FusedEKFBelief(EKFBelief):
         self.assessment = assessment
         self.channel = base.channel
         self.receivers = [MessageReceiver(i, 0 if self.team_signs[i] > 0 else 1) for i in range(n)]
-        self.trust_params = trust or TrustParams()
+        self.trust_params = trust or TrustParams(window=self.TRUST_WINDOW)
         self.assessor = (TrustAssessor(n, self.trust_params) if assessment == "ds"
                          else ChiSquareTrust(n, window=self.trust_params.window))
         self.sender = SendPolicy(n, self.fusion_params, cfg.message_budget, cfg.max_cycles * cfg.dt)
@@ -212,11 +220,24 @@ class FusedEKFBelief(EKFBelief):
         self.clock.lap("exchange")
 
     def _propagate_reports(self, dt: float) -> None:
-        """Reported balls one control period on (friction, process noise, unseen spreading);
-        the fusion ignores those whose sighting is older than ``keep_report``."""
+        """Reported balls one control period on (friction, process noise, unseen spreading,
+        and the contact noise where a robot the receiver knows of stands within reach: it
+        may have moved the ball); the fusion ignores those whose sighting is older than
+        ``keep_report``."""
         ok = self.rep_ball_ok
-        if ok.any():
-            self.rep_ball[ok], self.rep_ball_P[ok] = self.balls.propagate(self.rep_ball[ok], self.rep_ball_P[ok], dt)
+        if not ok.any():
+            return
+        oi, oj = np.nonzero(ok)
+        ball = self.rep_ball[oi, oj, :2]  # (k, 2)
+        reach = self.ball_params.contact_distance
+        tb = self.tracks
+        near = np.hypot(*(self.localizer.x[oi, :2] - ball).T) < reach
+        d_mates = np.hypot(*(self.rep_pose[oi, :, :2] - ball[:, None]).transpose(2, 0, 1))  # (k, N)
+        near |= ((d_mates < reach) & self.rep_ok[oi]).any(axis=1)
+        d_tracks = np.hypot(*(tb.mean[oi] - ball[:, None]).transpose(2, 0, 1))  # (k, K)
+        near |= ((d_tracks < reach) & tb.alive[oi]).any(axis=1)
+        self.rep_ball[oi, oj], self.rep_ball_P[oi, oj] = self.balls.propagate(self.rep_ball[oi, oj], self.rep_ball_P[oi, oj],
+                                                                              dt, contact=near)
 
     def _receive(self, now: float) -> None:
         self._new[:] = False
@@ -256,7 +277,7 @@ class FusedEKFBelief(EKFBelief):
                 self.assessor.add(i, j, nis, dof, now)
             return
         if mass is None:
-            mass = evidence_from_nis(float(nis), dof, self.trust_params.strength(kind))
+            mass = evidence_from_nis(float(nis), dof, self.trust_params.strength(kind), low=self.EVIDENCE_P)
         self.assessor.add(i, j, kind, mass, now)
 
     def _assess_report(self, i: int, j: int, msg: TeamMessage, now: float) -> None:
@@ -274,36 +295,6 @@ class FusedEKFBelief(EKFBelief):
             self._evidence(i, j, "jump", mass=evidence_from_jump(float(np.hypot(*(msg.pose[:2] - prev[1]))), allowed,
                                                                    tp.jump_strength), now=now)
         self._assess_seen(i, j, msg.pose[:2], msg.pose_cov[:2, :2] + walk, now)
-        self._assess_tracks(i, j, msg, walk, now)
-
-    def _assess_tracks(self, i: int, j: int, msg: TeamMessage, walk: np.ndarray, now: float) -> None:
-        """Does teammate ``j`` see the robots where receiver ``i`` knows them? Its reported
-        own-team robots near ``i`` against ``i``'s own pose (when no other teammate is
-        reported near ``i``), and its reported opponents well inside ``i``'s view against
-        ``i``'s nearest fresh opponent track (none counts as mild evidence against); one
-        chi-square value with 2 dof per robot compared."""
-        me, me_P = self.localizer.x[i, :2], self.localizer.P[i, :2, :2]
-        near = self._mate[i] & self.rep_ok[i]
-        near[j] = False
-        others = self.rep_pose[i, near, :2]
-        alone = not (np.hypot(*(others - me).T) < 1.5).any() if len(others) else True
-        tb = self.tracks
-        opp = np.flatnonzero(tb.alive[i] & tb.confirmed[i] & (tb.team[i] < 0) & (tb.age[i] <= self.fusion_params.evidence_age))
-        total, dof = 0.0, 0
-        for r in msg.robots:
-            if r.team > 0 and alone and np.hypot(*(r.position - me)) < 1.5:
-                e = r.position - me
-                total += float(e @ np.linalg.solve(r.cov + me_P + walk, e))
-            elif r.team < 0 and self._in_view(i, r.position):
-                if len(opp):
-                    total += float(mahalanobis2(tb.mean[i, opp] - r.position, tb.cov[i, opp] + r.cov + walk).min())
-                else:
-                    total += _NO_TRACK_NIS
-            else:
-                continue
-            dof += 2
-        if dof:
-            self._evidence(i, j, "tracks", nis=total, dof=dof, now=now)
 
     def _in_view(self, i: int, pos: np.ndarray) -> bool:
         """Whether field point ``pos`` lies well inside receiver ``i``'s camera cone and robot range."""
@@ -382,10 +373,13 @@ class FusedEKFBelief(EKFBelief):
             self._miss[gone] = 0
 
     def _assess_balls(self, now, x, P, age, ok, loo) -> None:
-        """Ball evidence about the teammates whose report is new: its NIS against the team
-        ball built without it (``loo``, (N, N) NaN where there is none)."""
-        fresh = self._new & ok & (age <= self.fusion_params.evidence_age) & np.isfinite(loo)
-        for i, j in zip(*np.nonzero(fresh)):
+        """Ball evidence about each teammate whose new report holds a recent sighting of a
+        slow ball: its NIS against the fresh team ball built without it (``loo``). Stale
+        estimates are not compared (an unseen kick makes the receiver's side wrong as often
+        as the sender's), nor rolling balls (velocity errors dominate)."""
+        slow = np.hypot(x[..., 2], x[..., 3]) < 0.5
+        new = self._new & self.rep_ball_ok & (age <= self.fusion_params.evidence_age) & np.isfinite(loo) & slow
+        for i, j in zip(*np.nonzero(new)):
             self._evidence(int(i), int(j), "ball", nis=float(loo[i, j]), now=now)
 
     # ------------------------------------------------------------------ send
