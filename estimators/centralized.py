@@ -38,7 +38,8 @@ class CentralizedBelief(EKFBelief):
         self._ctor_kwargs = dict(kwargs)
         m = self.config.team_size
         self.team_balls = BallTracker(2, self.ball_params)
-        self.team_tracks = TrackBank(2, self.config.max_robot_detections + 4, np.array([1, -1]), self.tracker_params)
+        self.team_tracks = TrackBank(2, self.config.max_robot_detections + 4, np.array([1, -1]), self.tracker_params,
+                                     n_agents=2 * m)
         #: (N,) row of each robot's team in the team filters (0 blue, 1 red)
         self.team_row = np.repeat([0, 1], m)
         #: (m, 2) agent index of the k-th robot of each team

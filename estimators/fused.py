@@ -63,6 +63,9 @@ __all__ = ["FusedEKFBelief", "FusionParams", "SendPolicy"]
 #: NIS given to "no own track where the teammate says it stands, though it lies well in
 #: view": chi-square p = 0.05 at 2 dof, mild evidence (the camera misses robots at times)
 _NO_TRACK_NIS = 6.0
+#: NIS given to a teammate's fresh ball report that the receiver's camera should have seen
+#: for ``max_misses`` frames but did not (chi-square p = 1e-4 at 2 dof)
+_MISSED_NIS = 18.4
 
 
 @dataclass(frozen=True)
@@ -70,7 +73,7 @@ class FusionParams:
     """Tuning of :class:`FusedEKFBelief` (SI units)."""
 
     min_interval: float = 1.0  # s between two messages of one robot
-    max_interval: float = 10.0  # s: a heartbeat without any event
+    max_interval: float = 10.0  # s: the longest gap between heartbeats (they spread the unused budget evenly)
     pose_threshold: float = 0.6  # m the sender's position moved from its last message
     ball_threshold: float = 0.3  # m (plus twice its position sigma) its ball is off the prediction from its last message
     pacing_slack: float = 6.0  # s of budget the team may spend ahead of an even pace
@@ -94,27 +97,41 @@ class SendPolicy:
     def __init__(self, n: int, params: FusionParams, budget: int, match_seconds: float) -> None:
         self.params, self.budget, self.match_seconds = params, budget, match_seconds
         self.n = n
+        self.n_team = n // 2
         self.reset(np.zeros((n, 3)))
 
     def reset(self, poses: np.ndarray, ball_known: bool = True) -> None:
-        """Teammates know ``poses`` (N, 3) and (at a kick-off) the ball on the centre spot."""
-        self.last_time = np.full(self.n, -np.inf)
+        """Teammates know ``poses`` (N, 3) and (at a kick-off) the ball on the centre spot:
+        nothing needs sending, but events may go out at once (the clock starts at the next
+        :meth:`due`, one ``min_interval`` in the past)."""
+        self.last_time = np.full(self.n, np.nan)
         self.pose = poses[:, :2].copy()
         self.ball_ok = np.full(self.n, ball_known)
         self.ball = np.zeros((self.n, 4))
         self.ball_P = np.tile(np.diag([0.01, 0.01, 1e-4, 1e-4]), (self.n, 1, 1))
 
-    def due(self, now: float, pose: np.ndarray, ball_ok: np.ndarray, ball: np.ndarray, ball_P: np.ndarray) -> np.ndarray:
-        """(N,) priority of a message now (0: none; 3 ball event, 2 pose event, 1 heartbeat)."""
+    def due(self, now: float, pose: np.ndarray, ball_ok: np.ndarray, ball: np.ndarray, ball_P: np.ndarray,
+            remaining: np.ndarray) -> np.ndarray:
+        """(N,) priority of a message now (0: none; 3 ball event, 2 pose event, 1 heartbeat);
+        ``remaining`` (N,) is the budget left to each robot's team."""
         p = self.params
+        self.last_time = np.where(np.isnan(self.last_time), now - p.min_interval, self.last_time)
         since = now - self.last_time
         moved = np.hypot(*(pose[:, :2] - self.pose).T) > p.pose_threshold
         seen_lost = ball_ok != self.ball_ok
         sig = np.sqrt(np.maximum(ball_P[:, 0, 0], ball_P[:, 1, 1]))
         off = np.hypot(*(ball[:, :2] - self.ball[:, :2]).T) > p.ball_threshold + 2 * sig
         ball_off = ball_ok & self.ball_ok & off
-        prio = np.where(seen_lost | ball_off, 3, np.where(moved, 2, np.where(since >= p.max_interval, 1, 0)))
+        heartbeat = since >= self.heartbeat_interval(now, remaining) - 1e-9
+        prio = np.where(seen_lost | ball_off, 3, np.where(moved, 2, np.where(heartbeat, 1, 0)))
         return np.where(since >= p.min_interval - 1e-9, prio, 0)
+
+    def heartbeat_interval(self, now: float, remaining: np.ndarray) -> np.ndarray:
+        """Seconds between heartbeats: what spreads the team's ``remaining`` messages evenly
+        over its robots and the rest of the match, within [min_interval, max_interval]."""
+        p = self.params
+        even = self.n_team * max(self.match_seconds - now, 0.0) / np.maximum(remaining, 1)
+        return np.minimum(np.maximum(even, p.min_interval), p.max_interval)
 
     def allowance(self, now: float, priority: int) -> float:
         """Messages the team may have used by ``now`` on an even pace plus the slack (less
@@ -174,6 +191,8 @@ class FusedEKFBelief(EKFBelief):
         self._mate = (self.team_signs[:, None] == self.team_signs[None, :]) & ~np.eye(n, dtype=bool)
         self._seq = np.zeros(n, dtype=int)
         self._mate_pairs = [(int(i), int(j)) for i, j in zip(*np.nonzero(self._mate))]
+        #: (N, team_size - 1) the teammates of each robot, in agent order
+        self._mate_cols = np.array([np.flatnonzero(row) for row in self._mate])
         self._trust, self._trust_time, self._evidence_added = None, 0.0, False
         self._clear_reports()
 
@@ -191,7 +210,7 @@ class FusedEKFBelief(EKFBelief):
         self.rep_robots: dict[tuple[int, int], tuple] = {}
         self._opp_cache: dict[int, tuple] = {}
         self._new = np.zeros((n, n), dtype=bool)
-        self._miss = np.zeros(n, dtype=int)
+        self._miss = np.zeros((n, n), dtype=int)
         self._prev_pose: dict[tuple[int, int], tuple[float, np.ndarray]] = {}
 
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
@@ -212,6 +231,7 @@ class FusedEKFBelief(EKFBelief):
     def _exchange(self, pc: Percepts, infos: dict) -> None:
         now = pc.time
         self._heads = pc.head_yaw if pc.mode == "camera" else np.zeros(len(self.possible_agents))
+        self._report_misses(pc)
         if now > 0:
             self._propagate_reports(self.config.dt)
         self._receive(now)
@@ -286,8 +306,9 @@ class FusedEKFBelief(EKFBelief):
         age = now - msg.time
         walk = (fp.walk_sigma * age) ** 2 * np.eye(2)
         sigma = float(np.sqrt(np.linalg.eigvalsh(msg.pose_cov[:2, :2])[-1]))
-        self._evidence(i, j, "localisation", mass=evidence_from_localisation(sigma, strength=tp.localisation_strength),
-                       now=now)
+        loc_mass = evidence_from_localisation(sigma, strength=tp.localisation_strength)
+        if loc_mass.unreliable > 0:  # a small sigma says little: a mislocalised robot is often confident
+            self._evidence(i, j, "localisation", mass=loc_mass, now=now)
         prev = self._prev_pose.get((i, j))
         if prev is not None:
             span = msg.time - prev[0]
@@ -295,6 +316,25 @@ class FusedEKFBelief(EKFBelief):
             self._evidence(i, j, "jump", mass=evidence_from_jump(float(np.hypot(*(msg.pose[:2] - prev[1]))), allowed,
                                                                    tp.jump_strength), now=now)
         self._assess_seen(i, j, msg.pose[:2], msg.pose_cov[:2, :2] + walk, now)
+        self._assess_mates_seen(i, j, msg, walk, now)
+
+    def _assess_mates_seen(self, i: int, j: int, msg: TeamMessage, walk: np.ndarray, now: float) -> None:
+        """Does teammate ``j`` see its teammates where they are? Each own-team robot it
+        reports is compared with the nearest teammate position receiver ``i`` knows (its
+        own pose and the other teammates' reports, predicted to now); one chi-square value
+        with 2 dof per reported robot."""
+        fp = self.fusion_params
+        known = self._mate[i] & self.rep_ok[i]
+        known[j] = False
+        age = now - self.rep_time[i, known]
+        pos = np.vstack([self.localizer.x[i, :2], self.rep_pose[i, known, :2]])
+        cov = np.concatenate([self.localizer.P[i, None, :2, :2],
+                              self.rep_pose_cov[i, known, :2, :2] + ((fp.walk_sigma * age) ** 2)[:, None, None] * np.eye(2)])
+        mates = [r for r in msg.robots if r.team > 0]
+        if not mates:
+            return
+        total = sum(float(mahalanobis2(pos - r.position, cov + r.cov + walk).min()) for r in mates)
+        self._evidence(i, j, "tracks", nis=total, dof=2 * len(mates), now=now)
 
     def _in_view(self, i: int, pos: np.ndarray) -> bool:
         """Whether field point ``pos`` lies well inside receiver ``i``'s camera cone and robot range."""
@@ -354,23 +394,38 @@ class FusedEKFBelief(EKFBelief):
                                                              chi2_bound(2, fp.gate_prob), prefer=eye)
         if self.assessment != "none":
             self._assess_balls(now, x, P, src_age, src_ok, loo)
-        self._team_misses(pc, bexists, bx, bP, used)
         sig = np.sqrt(np.maximum(bP[:, 0, 0], bP[:, 1, 1]))
         return {"ball": (bexists & (sig <= fp.report_sigma), bx, bP, bage), "trust": trust, "usable": usable}
 
-    def _team_misses(self, pc: Percepts, exists, bx, bP, used) -> None:
-        """"Should have seen it" for the team ball: a receiver whose camera should show the
-        team ball (well inside its view) but did not see a ball there for ``max_misses``
-        frames in a row drops the reports it was built from (negative information)."""
-        if not self.config.camera_frame_at(pc.time) or pc.mode != "camera":
+    def _report_misses(self, pc: Percepts) -> None:
+        """"Should have seen it" for teammates' balls: a receiver whose camera should show
+        a teammate's reported ball (well inside its view, nothing tracked in front) but saw
+        no ball there for ``max_misses`` frames in a row drops that report, and the miss
+        counts against the sender when its report held a recent sighting (a ghost, or a
+        robot that is wrong about where it stands)."""
+        if not self.config.camera_frame_at(pc.time) or pc.mode != "camera" or not self.rep_ball_ok.any():
             return
-        from_reports = exists & ~used[np.arange(len(exists)), np.arange(len(exists))]
-        expected = from_reports & self._ball_expected(pc, bx, bP)
-        self._miss = np.where(expected, self._miss + 1, 0)
-        gone = self._miss >= self.ball_params.max_misses
-        if gone.any():
-            self.rep_ball_ok[gone] &= ~used[gone]
-            self._miss[gone] = 0
+        n = len(self.possible_agents)
+        rows = np.arange(n)
+        gate = chi2_bound(2, self.fusion_params.gate_prob)
+        own, balls = self.balls.x, self.balls
+        for k in range(self.config.team_size - 1):  # the k-th teammate of every receiver at once
+            j = self._mate_cols[:, k]
+            ok = self.rep_ball_ok[rows, j]
+            if not ok.any():
+                continue
+            x, P = self.rep_ball[rows, j], self.rep_ball_P[rows, j]
+            expected = ok & self._ball_expected(pc, x, P)
+            d = own[:, :2] - x[:, :2]
+            seen = balls.updated & balls.exists & (mahalanobis2(d, balls.P[:, :2, :2] + P[:, :2, :2]) <= gate)
+            miss = self._miss[rows, j]
+            self._miss[rows, j] = np.where(seen, 0, miss + expected)
+            gone = self._miss[rows, j] >= self.ball_params.max_misses
+            for i in np.flatnonzero(gone):
+                if pc.time - self.rep_ball_seen[i, j[i]] <= self.fusion_params.evidence_age and self.assessment != "none":
+                    self._evidence(int(i), int(j[i]), "ball", nis=_MISSED_NIS, now=pc.time)
+                self.rep_ball_ok[i, j[i]] = False
+                self._miss[i, j[i]] = 0
 
     def _assess_balls(self, now, x, P, age, ok, loo) -> None:
         """Ball evidence about each teammate whose new report holds a recent sighting of a
@@ -385,7 +440,9 @@ class FusedEKFBelief(EKFBelief):
     # ------------------------------------------------------------------ send
     def _send(self, now: float) -> None:
         loc, balls = self.localizer, self.balls
-        prio = self.sender.due(now, loc.x, balls.exists, balls.x, balls.P)
+        left = {t: self.channel.budget_left(t) for t in ("blue", "red")}
+        remaining = np.where(self.team_signs > 0, left["blue"], left["red"])
+        prio = self.sender.due(now, loc.x, balls.exists, balls.x, balls.P, remaining)
         if not prio.any():
             return
         for i in np.argsort(-prio, kind="stable"):

@@ -83,8 +83,11 @@ class TrackBank:
         params: tuning.
     """
 
-    def __init__(self, n: int, capacity: int, team_of: np.ndarray, params: TrackerParams | None = None) -> None:
+    def __init__(self, n: int, capacity: int, team_of: np.ndarray, params: TrackerParams | None = None,
+                 n_agents: int | None = None) -> None:
         self.n, self.K = n, capacity
+        #: agents that detections may name (identities 0 .. n_agents - 1; default: the observers)
+        self.n_agents = n if n_agents is None else n_agents
         self.params = params or TrackerParams()
         self.team_of = np.asarray(team_of)
         self.reset()
@@ -101,8 +104,9 @@ class TrackBank:
         self.hits = np.zeros((n, K), dtype=int)
         self.misses = np.zeros((n, K), dtype=int)
         self.confirmed = np.zeros((n, K), dtype=bool)
-        #: (n, n, 2) last known position of each agent per observer (teammates only used)
-        self.last_known = np.zeros((n, n, 2)) if poses is None else np.broadcast_to(poses[None, :, :2], (n, n, 2)).copy()
+        #: (n, n_agents, 2) last known position of each agent per observer (teammates only used)
+        na = self.n_agents
+        self.last_known = np.zeros((n, na, 2)) if poses is None else np.broadcast_to(poses[None, :, :2], (n, na, 2)).copy()
 
     # ------------------------------------------------------------------ predict
     def predict(self, dt: float) -> None:
