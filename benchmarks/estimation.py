@@ -38,6 +38,7 @@ faulty robot's healthy teammates and, when ``nominal`` ran too, the ratios to it
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 import time
@@ -45,25 +46,17 @@ import time
 from scipy.stats import chi2
 
 import robocup_env
-from estimators import EKFBelief, MeanFusionBelief, OracleBelief
+from estimators import CentralizedBelief, EKFBelief, FusedEKFBelief, MeanFusionBelief, OracleBelief
 from estimators.ekf import ball_params_for
 
 from .metrics import ErrorAccumulator, TrustRecorder, paired_difference, reliability_summary
 from .yardsticks import format_yardsticks, truth_driven_steps, yardsticks
 
-ESTIMATORS = {"oracle": OracleBelief, "mean": MeanFusionBelief, "ekf": EKFBelief}
-try:
-    from estimators import FusedEKFBelief
-
-    ESTIMATORS["fused"] = FusedEKFBelief
-except ImportError:  # not merged yet
-    pass
-try:
-    from estimators import CentralizedBelief
-
-    ESTIMATORS["centralized"] = CentralizedBelief
-except ImportError:
-    pass
+ESTIMATORS = {"oracle": OracleBelief, "mean": MeanFusionBelief, "ekf": EKFBelief, "centralized": CentralizedBelief,
+              "fused": FusedEKFBelief,
+              # the fused wrapper with the windowed chi-square baseline, and without any assessment
+              "fused_chi2": functools.partial(FusedEKFBelief, assessment="chi2"),
+              "fused_none": functools.partial(FusedEKFBelief, assessment="none")}
 
 #: Gilbert-Elliott burst loss of ``loss30``: P(bad) = 0.05 / (0.05 + 0.1) = 1/3 per
 #: receiver, bursts of 1 / 0.1 = 10 control periods (1 s) on average; stationary loss
@@ -306,7 +299,7 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.estimation", description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", default="0-19")
     ap.add_argument("--steps", type=int, default=1000)
-    ap.add_argument("--estimators", default="oracle,mean,ekf", help="comma-separated, or 'none' (yardsticks only)")
+    ap.add_argument("--estimators", default="oracle,mean,ekf,centralized,fused", help="comma-separated, or 'none' (yardsticks only)")
     ap.add_argument("--scenarios", default="nominal", help=f"comma-separated, from {', '.join(SCENARIOS)}")
     ap.add_argument("--sensor-mode", default="camera", choices=["camera", "global_eye"])
     ap.add_argument("--ball-ages", action="store_true",

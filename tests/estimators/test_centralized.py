@@ -17,13 +17,8 @@ from estimators.belief import Belief
 STILL = np.zeros(4, np.float32)
 
 
-#: TrackBank.last_known is (observers, observers, 2), but CentralizedBelief's team bank has 2
-#: observers (the teams) and is fed agent indices as identities: IndexError once a track is named
-NAMED_TRACKS_BUG = pytest.mark.xfail(strict=True, raises=IndexError,
-                                     reason="team TrackBank indexes last_known (2, 2, 2) by agent index (tracks.py:159)")
 
-
-@pytest.mark.parametrize("mode", ["camera", pytest.param("global_eye", marks=NAMED_TRACKS_BUG)])
+@pytest.mark.parametrize("mode", ["camera", "global_eye"])
 def test_passes_parallel_api_test(mode):
     env = CentralizedBelief(robocup_env.parallel_env(team_size=2, sensor_mode=mode, max_cycles=60))
     parallel_api_test(env, num_cycles=80)
@@ -64,7 +59,6 @@ def test_belief_of_an_unknown_agent_raises():
         env.belief("red_5")
 
 
-@NAMED_TRACKS_BUG
 def test_opponents_tracked_with_full_identity():
     env = CentralizedBelief(robocup_env.parallel_env(team_size=2, robot_identity="full", ghost_robot_rate=0.0))
     poses = {"blue_0": (0.0, 0.0, 0.0), "blue_1": (-2.0, 0.4, np.pi), "red_0": (2.0, -0.5, np.pi), "red_1": (1.5, 0.5, 0.0)}

@@ -217,8 +217,6 @@ def test_full_game_never_exceeds_the_budget(full_game):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="send policy idles: measured 715 (blue) and 599 (red) of 1200 messages used "
-                                       "in a 20-minute game with random actions (heartbeat only every max_interval=10 s)")
 def test_full_game_uses_most_of_the_budget(full_game):
     _, used, _ = full_game
     assert min(used[-1].values()) >= 0.6 * 1200, used[-1]
@@ -333,8 +331,6 @@ def _mean_trust_over_run(seed, steps=300):
     return np.mean(faulty), np.mean(healthy), err
 
 
-@pytest.mark.xfail(strict=True, reason="trust does not single out a mirrored teammate: measured mean trust 0.80 in it "
-                                       "vs 0.81 in healthy teammates over 300 steps (seeds 0-2)")
 def test_mirrored_teammate_is_trusted_less():
     res = [_mean_trust_over_run(seed) for seed in range(3)]
     assert all(err > 2.0 for _, _, err in res)  # the fault took hold: blue_2 believes it stands on the other half
@@ -396,9 +392,6 @@ def test_delayed_reports_arrive_and_are_used(latency):
     assert all(err is not None and err < 0.5 for t, _, err in rows if t >= arrival)
 
 
-@pytest.mark.xfail(strict=True, reason="every robot sends a heartbeat at reset (SendPolicy.last_time=-inf), so min_interval "
-                                       "holds back blue_1's first ball report until t=1.0: with 0.5 s latency it arrives "
-                                       "1.3 s after blue_1 first has the ball")
 def test_delayed_ball_report_within_a_second_of_the_first_sighting():
     rows, _ = _ball_scene(FusedEKFBelief, 0.5)
     sighting = _first(rows, lambda seen1, err: seen1)
