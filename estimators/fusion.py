@@ -273,7 +273,8 @@ def merge_track_sets(sets: list[tuple[np.ndarray, np.ndarray, np.ndarray]], gate
 
 
 def fuse_ball_sources(x: np.ndarray, P: np.ndarray, age: np.ndarray, ok: np.ndarray, fresh_age: float,
-                      gate: float, prefer: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                      gate: float, prefer: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The team ball of N receivers from S sources each (their own estimate and teammates' reports).
 
     Rule (see :mod:`estimators.fused`): sources seen within ``fresh_age`` have independent
