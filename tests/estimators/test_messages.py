@@ -202,6 +202,48 @@ def test_honest_message_is_never_from_the_future():
     assert receiver.counts["accepted"] == 6
 
 
+# ---------------------------------------------------------------------------------------- pinned bytes
+
+
+def pinned_messages():
+    """Three fixed messages whose covariances walk the encoder's shrink ladder (a = 0 .. 1/16 and the fallback)."""
+    robots = tuple(RobotReport(p, c, t, i) for p, c, t, i in (
+        ((1.234, -2.5), cov_from([0.089, 0.103], [[0.75, 1.63], [0.27, -1.23]]), 1, 4),          # a = 0
+        ((-3.3, 0.004), cov_from([0.082, 2.269], [[-0.84, 1.45], [0.57, 2.43]]), -1, 13),       # a = 1/256
+        ((12.0, -11.0), cov_from([0.986, 1.003], [[0.42], [1.14]]), 0, -1),                     # rank 1: a = 1/64
+        ((0.0, 0.0), np.ones((2, 2)), 1, 0), ((0.5, 0.5), np.zeros((2, 2)), -1, -1),
+        ((-0.005, 0.015), np.diag([1e-8, 4.0]), 0, 7),
+        ((4.5, -2.25), np.diag([1e4, 1.0]), 1, 2), ((-4.5, 2.25), [[1e4, -50.0], [-50.0, 1.0]], -1, 11),  # beyond 20 m
+        ((2.0, 3.0), [[0.04, -0.0399], [-0.0399, 0.04]], 1, 5), ((-1.0, -7.0), [[0.25, 0.1], [0.1, 0.09]], 0, 9)))
+    full = TeamMessage(sender=3, team=1, time=61.37, seq=1234, pose=(1.234, -2.5, -2.9),        # pose a = 1/64
+                       pose_cov=cov_from([1.724, 0.545, 0.016], [[-0.09, -0.53, -1.35], [-0.09, 0.02, -0.18], [-1.14, -0.6, -0.68]]),
+                       ball=(0.5, -0.25, 6.0, -0.5), ball_age=math.inf, robots=robots, flags=0xA5,   # ball a = 1/16
+                       ball_cov=cov_from([0.027, 1.413, 0.011, 0.013],
+                                         [[0.58, 0.74, -0.49], [0.85, -0.1, -0.4], [2.27, 0.58, -0.55], [-0.9, 1.32, -0.85]]))
+    empty = TeamMessage(sender=13, team=0, time=10485.75, seq=65535, pose=(-10.5, 10.235, math.pi),
+                        pose_cov=np.diag([0.01, 2.5e-3, 0.04]), ball=None, ball_cov=None)
+    truncated = TeamMessage(sender=0, team=1, time=0.004, seq=0, pose=(0.0, 0.0, 0.0),               # pose, ball a = 1/256
+                            pose_cov=cov_from([0.845, 1.815, 0.198], [[0.1, -0.84], [0.1, -1.05], [1.79, -0.92]]),
+                            ball=(-1.0, 2.0, -0.3, 0.2), ball_age=0.31, robots=robots[::-1], flags=0,
+                            ball_cov=cov_from([0.591, 0.013, 0.084, 0.898], [[0.59, -0.45, -0.12, -0.01], [0.13, -0.54, 0.14, -0.36],
+                                                                              [-0.27, 0.59, -1.6, -1.37], [0.66, 1.77, -1.61, 0.74]]))
+    return full, empty, truncated
+
+
+PINNED_BYTES = (  # made by the codec of commit 815f369: the wire bytes of a message must never change
+    "c1380bfc826952e83df0689f068d21993d68197e77ffce56bc3f43495e366ed9eaff0f7c19d1e26d4d6c001cb2172d7ff002cacdf4f00000"
+    "2cac9fd00640c8000002f0000080310007385c7ffeec012c7c387feec02b1904b22626095f39512864d509c4b2e024",
+    "c1d7ffffffff8002003ff801dd9624000000c38e288c",
+    "c10800000000004c00000002bb0a25f91d13ce0c8f8814a54373b04ceff2f99e3604f39512864d5091904b22626095c7c387feec02b08a761522",
+)
+
+
+def test_pinned_messages_encode_to_the_same_bytes():
+    for msg, max_bytes, expected in zip(pinned_messages(), (128, 128, 60), PINNED_BYTES):
+        assert encode_message(msg, max_bytes).hex() == expected
+    assert [len(decode_message(bytes.fromhex(h)).robots) for h in PINNED_BYTES] == [10, 0, 3]
+
+
 # ---------------------------------------------------------------------------------------- bad bytes
 
 
