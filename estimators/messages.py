@@ -52,6 +52,13 @@ components), +0..+4.77 % with ``a <= 1/64``, +0..+7.2 % with ``a = 1/16``. Measu
 for 62 %, a <= 1/64 for all (0.15 % of 2000 needed 1/16). The decoder shrinks correlations toward 0 when
 rounding left the correlation matrix's smallest eigenvalue below 1e-3, so decoded
 covariances are always symmetric positive definite.
+
+Both directions compute in plain Python floats (about 0.12 ms to encode and 0.04 ms to
+decode a message with a ball and 10 robots): eigenvalue tests in closed form (2x2) or by
+LDL' pivots (3x3, 4x4), with margins a thousand times their rounding or more, ``math.log`` in
+place of ``np.log``; whenever a test or a code is too close to call, the straightforward
+numpy formulation (``np.linalg.eigvalsh``) decides, so the bytes and decoded values are
+exactly those of that formulation.
 """
 
 from __future__ import annotations
@@ -81,6 +88,11 @@ _LOG_STEP = math.log(SIGMA_MAX / SIGMA_MIN) / _SIGMA_CODES
 SIGMA_STEP = math.exp(_LOG_STEP)    # ratio of consecutive sigma codes, 1.0396
 CORRELATION_STEP = 1 / 127
 _SHRINKS = (0.0, 2.0**-8, 2.0**-6, 2.0**-4, 2.0**-2, 1.0)
+_SHRINK_STEPS = tuple((math.sqrt(1.0 + a), 1.0 + a, math.log(math.sqrt(1.0 + a)) / _LOG_STEP) for a in _SHRINKS)
+_SQRT2 = math.sqrt(2.0)
+_SIGMA_MIN2 = SIGMA_MIN**2
+_NEAR_ONE = 1.0 - 1e-10
+_SQRT2_SHIFT = math.log(_SQRT2) / _LOG_STEP
 _MIN_CORR_EIGENVALUE = 1e-3
 _UPPER = {n: np.triu_indices(n, 1) for n in (2, 3, 4)}   # correlation order: upper triangle, row by row
 _HEADER_BITS, _POSE_BITS, _BALL_BITS, _ROBOT_BITS, _CRC_BYTES = 62, 80, 130, 52, 4
@@ -203,20 +215,20 @@ def _fail(name: str, value, why: str):
 
 
 def _check_int(name: str, value, low: int, high: int, allowed: tuple[int, ...] = ()) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+    if type(value) is not int and (isinstance(value, bool) or not isinstance(value, numbers.Integral)):
         _fail(name, value, "must be an integer")
     if not (low <= value <= high or value in allowed):
         _fail(name, value, f"must be in {low}..{high}" + (f" or one of {allowed}" if allowed else ""))
     return int(value)
 
 
-def _check_finite(name: str, value) -> None:
-    if not np.all(np.isfinite(value)):
+def _check_finite(name: str, value: np.ndarray) -> None:
+    if not all(map(math.isfinite, value.ravel().tolist())):
         _fail(name, value, "must be finite")
 
 
 def _check_cov(name: str, cov: np.ndarray) -> np.ndarray:
-    """The symmetrised ``cov``, or ValueError when it is not finite, symmetric and PSD."""
+    """The symmetrised ``cov``, or ValueError when it is not finite, symmetric and PSD (the reference check)."""
     _check_finite(name, cov)
     scale = max(float(np.max(np.abs(cov))), 1e-300)
     if np.max(np.abs(cov - cov.T)) > 1e-6 * scale:
@@ -228,29 +240,61 @@ def _check_cov(name: str, cov: np.ndarray) -> np.ndarray:
     return sym
 
 
-# ----------------------------------------------------------------------------- bits
-
-class _Bits:
-    """Big-endian bit writer/reader over one Python integer."""
-
-    def __init__(self, value: int = 0, nbits: int = 0) -> None:
-        self.value, self.nbits, self.pos = value, nbits, 0
-
-    def put(self, code: int, nbits: int) -> None:
-        self.value = (self.value << nbits) | (code & ((1 << nbits) - 1))
-        self.nbits += nbits
-
-    def take(self, nbits: int, signed: bool = False) -> int:
-        self.pos += nbits
-        code = (self.value >> (self.nbits - self.pos)) & ((1 << nbits) - 1)
-        return code - (1 << nbits) if signed and code >> (nbits - 1) else code
+def _checked_rows(name: str, cov: np.ndarray) -> list[list[float]]:
+    """:func:`_check_cov` as (n, n) nested lists: decided in plain floats, by the reference when in doubt."""
+    rows = cov.tolist()
+    flat = [v for row in rows for v in row]
+    if all(map(math.isfinite, flat)):
+        n, scale = len(rows), max(max(map(abs, flat)), 1e-300)
+        if max(abs(rows[i][j] - rows[j][i]) for i in range(n) for j in range(i)) <= 1e-6 * scale:
+            sym = [[0.5 * (rows[i][j] + rows[j][i]) for j in range(n)] for i in range(n)]   # as 0.5 (cov + cov')
+            if _lowest_eigenvalue_above(sym, -1e-9 * scale, 1e-11 * scale, scale):
+                return sym
+    return _check_cov(name, cov).tolist()   # raises, or decides a PSD test too close to call
 
 
-def _fixed(value: float, resolution: float, nbits: int) -> int:
-    """Nearest signed code of ``value`` in steps of ``resolution``, saturated to ``nbits``."""
-    half = 1 << (nbits - 1)
-    return int(min(max(round(value / resolution), -half), half - 1))
+# ----------------------------------------------------------------------------- eigenvalue tests
 
+def _positive_definite(m: list[list[float]], shift: float) -> bool:
+    """Whether every pivot of the LDL' factorisation of ``m - shift I`` ((n, n), n in 2..4, lower triangle read) is > 0."""
+    p0 = m[0][0] - shift
+    if not p0 > 0.0:
+        return False
+    l10 = m[1][0] / p0
+    p1 = (m[1][1] - shift) - l10 * m[1][0]
+    if not p1 > 0.0:
+        return False
+    if len(m) == 2:
+        return True
+    l20 = m[2][0] / p0
+    a21 = m[2][1] - l20 * m[1][0]                    # Schur complements, unrolled
+    p2 = (m[2][2] - shift) - l20 * m[2][0] - (a21 / p1) * a21
+    if not p2 > 0.0:
+        return False
+    if len(m) == 3:
+        return True
+    l30 = m[3][0] / p0
+    a31 = m[3][1] - l30 * m[1][0]
+    a32 = m[3][2] - l30 * m[2][0] - (a31 / p1) * a21
+    return (m[3][3] - shift) - l30 * m[3][0] - (a31 / p1) * a31 - (a32 / p2) * a32 > 0.0
+
+
+def _lowest_eigenvalue_above(rows: list[list[float]], bound: float, tol: float, size: float) -> bool | None:
+    """Whether the smallest eigenvalue of the symmetric ``rows`` is above ``bound``; None when too close to call.
+
+    True when it is surely above ``bound + tol``, False when surely below ``bound - tol`` (a
+    factorisation's rounding, about 1e-15 ``size``, is far below ``tol``), None in between or
+    when ``size`` (the largest magnitude of an entry) is outside [1e-100, 1e100], where
+    plain floats could under- or overflow: then the caller asks ``np.linalg.eigvalsh``.
+    """
+    if not 1e-100 <= size <= 1e100:
+        return None
+    if _positive_definite(rows, bound + tol):
+        return True
+    return False if not _positive_definite(rows, bound - tol) else None
+
+
+# ----------------------------------------------------------------------------- covariance codes
 
 def _sigma_codes(sigmas: np.ndarray) -> np.ndarray:
     """Codes of standard deviations, rounded up (1e-9 of a step of slack keeps decoded sigmas fixed points)."""
@@ -258,10 +302,30 @@ def _sigma_codes(sigmas: np.ndarray) -> np.ndarray:
     return np.clip(np.ceil(ratio - 1e-9), 0, _SIGMA_CODES).astype(np.int64)
 
 
-def _cov_from_codes(sigma_codes: np.ndarray, corr_codes: np.ndarray) -> np.ndarray:
-    """(n, n) covariance from n sigma codes and the n(n-1)/2 correlation codes of its upper triangle."""
-    n = sigma_codes.size
-    sigmas = SIGMA_MIN * np.exp(sigma_codes * _LOG_STEP)
+def _log_ratios(sigmas: list[float]) -> list[float]:
+    """Sigmas in steps above SIGMA_MIN, less the 1e-9 of slack of :func:`_sigma_codes`."""
+    return [math.log(max(s, SIGMA_MIN) / SIGMA_MIN) / _LOG_STEP - 1e-9 for s in sigmas]
+
+
+def _sigma_codes_fast(sigmas: list[float], ratios: list[float], root: float, shift: float) -> list[int]:
+    """:func:`_sigma_codes` of ``sigmas * root`` from their :func:`_log_ratios` (``shift`` = log(root) in steps).
+
+    A ratio here differs from the reference's (``np.log`` of the scaled sigma) by about 1e-13
+    at most, so away from a code boundary both round up to the same code; within 1e-10 of one
+    the reference decides.
+    """
+    codes = []
+    for ratio in ratios:
+        ratio += shift
+        code = math.ceil(ratio)
+        if not 1e-10 < code - ratio < _NEAR_ONE:      # near a code boundary
+            return _sigma_codes(np.array(sigmas) * root).tolist()
+        codes.append(code if code < _SIGMA_CODES else _SIGMA_CODES)
+    return codes
+
+
+def _corr_matrix(corr_codes: np.ndarray, n: int) -> np.ndarray:
+    """(n, n) decoded correlation matrix, shrunk toward I when its smallest eigenvalue is below 1e-3."""
     corr = np.eye(n)
     iu = _UPPER[n]
     corr[iu] = corr_codes * CORRELATION_STEP
@@ -270,38 +334,155 @@ def _cov_from_codes(sigma_codes: np.ndarray, corr_codes: np.ndarray) -> np.ndarr
     if smallest < _MIN_CORR_EIGENVALUE:            # shrink toward I: eigenvalues (1 - w) lam + w
         w = (_MIN_CORR_EIGENVALUE - smallest) / (1.0 - smallest)
         corr = (1.0 - w) * corr + w * np.eye(n)
-    cov = sigmas[:, None] * corr * sigmas[None, :]
-    return 0.5 * (cov + cov.T)                       # exactly symmetric
+    return corr
 
 
-def _cov_codes(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Sigma and correlation codes of ``cov`` whose decoded covariance dominates it (module doc)."""
-    n = cov.shape[0]
-    floor = np.maximum(SIGMA_MIN**2 - np.diag(cov), 0.0)
-    target = cov + np.diag(floor)                   # sigmas of at least SIGMA_MIN; target >= cov
-    sigmas = np.sqrt(np.diag(target))
-    corr = (target / sigmas[:, None] / sigmas[None, :])[_UPPER[n]]
-    for a in _SHRINKS:                              # send P + a diag(P): dominates P by a diag(P)
-        s_codes = _sigma_codes(sigmas * math.sqrt(1.0 + a))
-        c_codes = np.clip(np.rint(corr / (1.0 + a) / CORRELATION_STEP), -127, 127).astype(np.int64)
-        decoded = _cov_from_codes(s_codes, c_codes)
-        scale = 1.0 / np.sqrt(np.diag(decoded))
-        if np.linalg.eigvalsh((decoded - target) * scale[:, None] * scale[None, :])[0] >= -1e-9:
-            return s_codes, c_codes
-    return _sigma_codes(sigmas * math.sqrt(n)), np.zeros(corr.size, np.int64)  # diag(n P) >= P
+_SIGMAS = tuple((SIGMA_MIN * np.exp(np.arange(_SIGMA_CODES + 1) * _LOG_STEP)).tolist())   # decoded sigma of each code
+_PAIRS = {n: tuple(zip(*(iu.tolist() for iu in _UPPER[n]))) for n in (2, 3, 4)}
+_SATURATED_CORR = {c: _corr_matrix(np.array([c]), 2).tolist() for c in (-127, 127)}    # the only shrunk 2x2 ones
 
 
-def _put_cov(bits: _Bits, cov: np.ndarray) -> None:
-    for code in np.concatenate(_cov_codes(cov)):
-        bits.put(int(code), 8)
+def _corr_rows(corr_codes: list[int], n: int) -> list[list[float]] | None:
+    """The (n, n) decoded correlation matrix of :func:`_corr_matrix` (n = 3, 4), or None when it is not shrunk.
+
+    Not shrunk when the LDL' pivots of ``corr - (1e-3 + 1e-9) I`` are positive (rounding about
+    1e-15), else decided by the reference.
+    """
+    r = [code * CORRELATION_STEP for code in corr_codes]
+    if n == 3:
+        rows = [[1.0, r[0], r[1]], [r[0], 1.0, r[2]], [r[1], r[2], 1.0]]
+    else:
+        rows = [[1.0, r[0], r[1], r[2]], [r[0], 1.0, r[3], r[4]], [r[1], r[3], 1.0, r[5]], [r[2], r[4], r[5], 1.0]]
+    if _positive_definite(rows, _MIN_CORR_EIGENVALUE + 1e-9):
+        return None
+    return _corr_matrix(np.array(corr_codes), n).tolist()
 
 
-def _take_cov(bits: _Bits, n: int) -> np.ndarray:
-    s_codes = np.array([bits.take(8) for _ in range(n)])
-    c_codes = np.array([bits.take(8, signed=True) for _ in range(n * (n - 1) // 2)])
-    if np.any(c_codes < -127):
+def _decoded_rows(sigma_codes: list[int], corr_codes: list[int]) -> list[list[float]]:
+    """(n, n) covariance (n = 3, 4) from n sigma codes and the n(n-1)/2 correlation codes of its upper triangle.
+
+    Exactly symmetric: ``0.5 (C + C')`` of ``C = sigma_i corr_ij sigma_j``, in this order of operations.
+    """
+    n = len(sigma_codes)
+    s = [_SIGMAS[code] for code in sigma_codes]
+    k = _corr_rows(corr_codes, n)
+    rows = [[si * si if i == j else 0.0 for j in range(n)] for i, si in enumerate(s)]   # (s 1) s, twice, halved
+    if k is None:
+        for (i, j), code in zip(_PAIRS[n], corr_codes):
+            r = code * CORRELATION_STEP
+            rows[i][j] = rows[j][i] = 0.5 * ((s[i] * r) * s[j] + (s[j] * r) * s[i])
+        return rows
+    for i in range(n):
+        for j in range(i + 1):
+            rows[i][j] = rows[j][i] = 0.5 * ((s[i] * k[i][j]) * s[j] + (s[j] * k[j][i]) * s[i])   # the same sum both ways
+    return rows
+
+
+def _dominates_exact(decoded: list[list[float]], sym: list[list[float]], scale: list[float]) -> bool:
+    """The reference test: ``decoded - target`` PSD, scaled by the decoded sigmas, with -1e-9 of slack."""
+    sym_arr, scale_arr = np.array(sym), np.array(scale)
+    target = sym_arr + np.diag(np.maximum(SIGMA_MIN**2 - np.diag(sym_arr), 0.0))
+    return bool(np.linalg.eigvalsh((np.array(decoded) - target) * scale_arr[:, None] * scale_arr[None, :])[0] >= -1e-9)
+
+
+def _dominates(decoded: list[list[float]], sym: list[list[float]], target_diag: list[float]) -> bool:
+    """:func:`_dominates_exact` by LDL' pivots in plain floats, by the reference when too close to call."""
+    scale = [1.0 / math.sqrt(row[i]) for i, row in enumerate(decoded)]
+    diff = [[((d - t) * v) * w for d, t, w in zip(row, sym_row[:i], scale)] + [((row[i] - target_diag[i]) * v) * v]
+            for i, (row, sym_row, v) in enumerate(zip(decoded, sym, scale))]   # lower triangle of (D - T) / (s s')
+    size = 1.0 + max(max(map(abs, row)) for row in diff)
+    verdict = _lowest_eigenvalue_above(diff, -1e-9, 1e-11 * size, size)
+    return _dominates_exact(decoded, sym, scale) if verdict is None else verdict
+
+
+def _cov_codes(sym: list[list[float]]) -> list[int]:
+    """Sigma then correlation codes of the symmetric ``sym`` whose decoded covariance dominates it (module doc)."""
+    n = len(sym)
+    target_diag = [d + max(_SIGMA_MIN2 - d, 0.0) for d in (sym[i][i] for i in range(n))]   # sigmas >= SIGMA_MIN
+    sigmas = [math.sqrt(t) for t in target_diag]
+    ratios = _log_ratios(sigmas)
+    corr = [(sym[i][j] / sigmas[i]) / sigmas[j] for i, j in _PAIRS[n]]
+    failed = None
+    for root, factor, shift in _SHRINK_STEPS:         # send P + a diag(P): dominates P by a diag(P)
+        codes = _sigma_codes_fast(sigmas, ratios, root, shift)
+        for c in corr:
+            c = round(c / factor / CORRELATION_STEP)
+            codes.append(127 if c > 127 else -127 if c < -127 else c)
+        if codes != failed:                            # the same codes as the last step fail the same way
+            if _dominates(_decoded_rows(codes[:n], codes[n:]), sym, target_diag):
+                return codes
+            failed = codes
+    root = math.sqrt(n)                                # diag(n P) >= P
+    return _sigma_codes_fast(sigmas, ratios, root, math.log(root) / _LOG_STEP) + [0] * len(corr)
+
+
+def _robot_cov(index: int, cov: np.ndarray) -> tuple[float, float, float]:
+    """:func:`_check_cov` of a (2, 2) covariance as its symmetrised xx, xy, yy; closed form, the reference in doubt."""
+    (a, b), (c, d) = cov.tolist()
+    scale = max(abs(a), abs(b), abs(c), abs(d))
+    if math.isfinite(a + b + c + d) and 1e-100 <= scale <= 1e100 and abs(b - c) <= 1e-6 * scale:
+        q = 0.5 * (b + c)
+        if 0.5 * (a + d) - math.hypot(0.5 * (a - d), q) > -0.99e-9 * scale:   # smallest eigenvalue, +-1e-15 scale
+            return a, q, d
+    (a, q), (_, d) = _check_cov(f"robots[{index}].cov", cov).tolist()   # raises, or decides a PSD test too close to call
+    return a, q, d
+
+
+def _robot_decoded(s0: int, s1: int, c: int) -> tuple[float, float, float]:
+    """The (2, 2) case of :func:`_decoded_rows` (same operations) as its xx, xy, yy."""
+    u0, u1 = _SIGMAS[s0], _SIGMAS[s1]
+    if c == 127 or c == -127:
+        (k00, k01), (k10, k11) = _SATURATED_CORR[c]
+        return (u0 * k00) * u0, 0.5 * ((u0 * k01) * u1 + (u1 * k10) * u0), (u1 * k11) * u1
+    r = c * CORRELATION_STEP
+    return u0 * u0, 0.5 * ((u0 * r) * u1 + (u1 * r) * u0), u1 * u1
+
+
+def _robot_codes(a: float, q: float, d: float) -> tuple[int, int, int]:
+    """:func:`_cov_codes` of the (2, 2) covariance [[a, q], [q, d]], unrolled, eigenvalues in closed form."""
+    t0 = a if a >= _SIGMA_MIN2 else a + (_SIGMA_MIN2 - a)      # a + max(SIGMA_MIN^2 - a, 0), exactly
+    t1 = d if d >= _SIGMA_MIN2 else d + (_SIGMA_MIN2 - d)
+    s0, s1 = math.sqrt(t0), math.sqrt(t1)
+    r0 = math.log((s0 if s0 > SIGMA_MIN else SIGMA_MIN) / SIGMA_MIN) / _LOG_STEP - 1e-9     # as _log_ratios
+    r1 = math.log((s1 if s1 > SIGMA_MIN else SIGMA_MIN) / SIGMA_MIN) / _LOG_STEP - 1e-9
+    k = (q / s0) / s1
+    failed = None
+    for root, factor, shift in _SHRINK_STEPS:
+        x0, x1 = r0 + shift, r1 + shift
+        c0, c1 = math.ceil(x0), math.ceil(x1)
+        if 1e-10 < c0 - x0 < _NEAR_ONE and 1e-10 < c1 - x1 < _NEAR_ONE:
+            c0, c1 = min(c0, _SIGMA_CODES), min(c1, _SIGMA_CODES)
+        else:                                         # near a code boundary (see _sigma_codes_fast)
+            c0, c1 = _sigma_codes(np.array((s0, s1)) * root).tolist()
+        c = round(k / factor / CORRELATION_STEP)
+        c = 127 if c > 127 else -127 if c < -127 else c
+        if (c0, c1, c) == failed:                      # the same codes as the last step fail the same way
+            continue
+        failed = c0, c1, c
+        if c == 127 or c == -127:
+            d00, d01, d11 = _robot_decoded(c0, c1, c)
+        else:                                         # as _robot_decoded
+            u0, u1, r = _SIGMAS[c0], _SIGMAS[c1], c * CORRELATION_STEP
+            d00, d01, d11 = u0 * u0, 0.5 * ((u0 * r) * u1 + (u1 * r) * u0), u1 * u1
+        v0, v1 = 1.0 / math.sqrt(d00), 1.0 / math.sqrt(d11)
+        m00, m11, m10 = ((d00 - t0) * v0) * v0, ((d11 - t1) * v1) * v1, ((d01 - q) * v1) * v0
+        size = 1.0 + abs(m00) + abs(m11) + abs(m10)
+        smallest = 0.5 * (m00 + m11) - math.hypot(0.5 * (m00 - m11), m10)      # +-1e-15 size
+        if size <= 1e100 and abs(smallest + 1e-9) > 1e-11 * size:
+            if smallest > -1e-9:
+                return c0, c1, c
+        elif _dominates_exact([[d00, d01], [d01, d11]], [[a, q], [q, d]], [v0, v1]):
+            return c0, c1, c
+    c0, c1 = _sigma_codes_fast([s0, s1], [r0, r1], _SQRT2, _SQRT2_SHIFT)
+    return c0, c1, 0
+
+
+def _cov_array(codes: bytes, n: int) -> list[list[float]]:
+    """Decoded (n, n) covariance rows from its received codes (n unsigned, then signed), or MessageError."""
+    c_codes = [c - 256 if c > 127 else c for c in codes[n:]]
+    if -128 in c_codes:
         raise MessageError("corrupted", "correlation code -128")
-    return _cov_from_codes(s_codes, c_codes)
+    return _decoded_rows(list(codes[:n]), c_codes)
 
 
 # ----------------------------------------------------------------------------- codec
@@ -318,34 +499,52 @@ def _check_message(msg: TeamMessage) -> None:
     _check_int("team", msg.team, 0, 1)
     _check_int("seq", msg.seq, 0, 65535)
     _check_int("flags", msg.flags, 0, 255)
-    if not (isinstance(msg.time, numbers.Real) and 0 <= msg.time <= _TIME_TICKS * TIME_RESOLUTION):
+    if not ((type(msg.time) is float or isinstance(msg.time, numbers.Real)) and 0 <= msg.time <= _TIME_TICKS * TIME_RESOLUTION):
         _fail("time", msg.time, f"must be a number in [0, {_TIME_TICKS * TIME_RESOLUTION}] s")
     _check_finite("pose", msg.pose)
     if msg.ball is not None:
         _check_finite("ball", msg.ball)
-    if not (isinstance(msg.ball_age, numbers.Real) and msg.ball_age >= 0):   # NaN fails too; inf saturates
+    if not ((type(msg.ball_age) is float or isinstance(msg.ball_age, numbers.Real)) and msg.ball_age >= 0):   # NaN fails; inf saturates
         _fail("ball_age", msg.ball_age, "must be a number >= 0")
     for i, robot in enumerate(msg.robots):
         if not isinstance(robot, RobotReport):
             _fail(f"robots[{i}]", robot, "must be a RobotReport")
-        _check_finite(f"robots[{i}].position", robot.position)
-        _check_int(f"robots[{i}].team", robot.team, -1, 1)
-        _check_int(f"robots[{i}].ident", robot.ident, 0, MAX_AGENTS - 1, allowed=(-1,))
+        if not all(map(math.isfinite, robot.position.tolist())):
+            _fail(f"robots[{i}].position", robot.position, "must be finite")
+        if type(robot.team) is not int or not -1 <= robot.team <= 1:        # plain ints in range pass quickly
+            _check_int(f"robots[{i}].team", robot.team, -1, 1)
+        if type(robot.ident) is not int or not -1 <= robot.ident < MAX_AGENTS:
+            _check_int(f"robots[{i}].ident", robot.ident, 0, MAX_AGENTS - 1, allowed=(-1,))
 
 
-def _put_ball(bits: _Bits, msg: TeamMessage, cov: np.ndarray) -> None:
-    for value, res, n in zip(msg.ball, (POSITION_RESOLUTION,) * 2 + (VELOCITY_RESOLUTION,) * 2, (11, 11, 10, 10)):
-        bits.put(_fixed(value, res, n), n)
-    _put_cov(bits, cov)
-    bits.put(math.ceil(min(msg.ball_age / BALL_AGE_RESOLUTION, 255.0) - 1e-6), 8)   # rounded up: never younger
+def _fixed(value: float, resolution: float, nbits: int) -> int:
+    """Nearest signed code of ``value`` in steps of ``resolution``, saturated to ``nbits`` (two's complement)."""
+    half = 1 << (nbits - 1)
+    return int(min(max(round(value / resolution), -half), half - 1)) & ((half << 1) - 1)
 
 
-def _put_robot(bits: _Bits, robot: RobotReport, cov: np.ndarray) -> None:
-    bits.put(_fixed(robot.position[0], POSITION_RESOLUTION, 11), 11)
-    bits.put(_fixed(robot.position[1], POSITION_RESOLUTION, 11), 11)
-    _put_cov(bits, cov)
-    bits.put(_TEAM_CODES[robot.team], 2)
-    bits.put(_UNKNOWN_IDENT if robot.ident < 0 else robot.ident, 4)
+def _put_codes(value: int, codes: list[int]) -> int:
+    """``value`` followed by the 8-bit ``codes`` (signed ones in two's complement)."""
+    for code in codes:
+        value = (value << 8) | (code & 0xFF)
+    return value
+
+
+def _put_ball(value: int, msg: TeamMessage, cov: list[list[float]]) -> int:
+    x, y, vx, vy = msg.ball.tolist()
+    value = (value << 42) | (_fixed(x, POSITION_RESOLUTION, 11) << 31) | (_fixed(y, POSITION_RESOLUTION, 11) << 20) | \
+        (_fixed(vx, VELOCITY_RESOLUTION, 10) << 10) | _fixed(vy, VELOCITY_RESOLUTION, 10)
+    value = _put_codes(value, _cov_codes(cov))
+    return (value << 8) | math.ceil(min(msg.ball_age / BALL_AGE_RESOLUTION, 255.0) - 1e-6)   # rounded up: never younger
+
+
+def _put_robot(value: int, robot: RobotReport, cov: tuple[float, float, float]) -> int:
+    x, y = robot.position.tolist()
+    x, y = round(x / POSITION_RESOLUTION), round(y / POSITION_RESOLUTION)       # as _fixed, 11 bits
+    c0, c1, c = _robot_codes(*cov)
+    value = (value << 46) | ((min(max(x, -1024), 1023) & 0x7FF) << 35) | ((min(max(y, -1024), 1023) & 0x7FF) << 24) | \
+        (c0 << 16) | (c1 << 8) | (c & 0xFF)
+    return (value << 6) | (_TEAM_CODES[robot.team] << 4) | (_UNKNOWN_IDENT if robot.ident < 0 else int(robot.ident))
 
 
 def encode_message(msg: TeamMessage, max_bytes: int = MAX_MESSAGE_BYTES) -> bytes:
@@ -370,25 +569,24 @@ def encode_message(msg: TeamMessage, max_bytes: int = MAX_MESSAGE_BYTES) -> byte
         raise ValueError(f"invalid max_bytes={max_bytes!r} (must be an integer in {smallest}..{MAX_MESSAGE_BYTES} "
                          f"for a message {'with' if has_ball else 'without'} a ball)")
     _check_message(msg)
-    pose_cov = _check_cov("pose_cov", msg.pose_cov)
-    ball_cov = _check_cov("ball_cov", msg.ball_cov) if has_ball else None
-    robot_covs = [_check_cov(f"robots[{i}].cov", r.cov) for i, r in enumerate(msg.robots)]
+    pose_cov = _checked_rows("pose_cov", msg.pose_cov)
+    ball_cov = _checked_rows("ball_cov", msg.ball_cov) if has_ball else None
+    robot_covs = [_robot_cov(i, r.cov) for i, r in enumerate(msg.robots)]
     free_bits = 8 * (max_bytes - _CRC_BYTES) - _HEADER_BITS - _POSE_BITS - (_BALL_BITS if has_ball else 0)
     n_robots = min(len(msg.robots), _MAX_ROBOTS, free_bits // _ROBOT_BITS)
-    bits = _Bits()
-    for code, n in ((MAGIC_VERSION, 8), (msg.sender, 4), (msg.team, 1),
-                    (math.floor(msg.time / TIME_RESOLUTION + 1e-6), 20),   # rounded down: never from the future
-                    (msg.seq, 16), (msg.flags, 8), (int(has_ball), 1), (n_robots, 4),
-                    (_fixed(msg.pose[0], POSITION_RESOLUTION, 11), 11), (_fixed(msg.pose[1], POSITION_RESOLUTION, 11), 11),
-                    (round(msg.pose[2] / HEADING_RESOLUTION) % 1024, 10)):
-        bits.put(int(code), n)
-    _put_cov(bits, pose_cov)
+    ticks = math.floor(msg.time / TIME_RESOLUTION + 1e-6)   # rounded down: never from the future
+    value = (MAGIC_VERSION << 54) | (int(msg.sender) << 50) | (int(msg.team) << 49) | ((ticks & _TIME_TICKS) << 29) | \
+        (int(msg.seq) << 13) | (int(msg.flags) << 5) | (int(has_ball) << 4) | n_robots
+    x, y, theta = msg.pose.tolist()
+    value = (value << 32) | (_fixed(x, POSITION_RESOLUTION, 11) << 21) | (_fixed(y, POSITION_RESOLUTION, 11) << 10) | \
+        (round(theta / HEADING_RESOLUTION) % 1024)
+    value = _put_codes(value, _cov_codes(pose_cov))
     if has_ball:
-        _put_ball(bits, msg, ball_cov)
+        value = _put_ball(value, msg, ball_cov)
     for robot, cov in zip(msg.robots[:n_robots], robot_covs):
-        _put_robot(bits, robot, cov)
-    bits.put(0, -bits.nbits % 8)
-    body = bits.value.to_bytes(bits.nbits // 8, "big")
+        value = _put_robot(value, robot, cov)
+    nbits = _HEADER_BITS + _POSE_BITS + (_BALL_BITS if has_ball else 0) + _ROBOT_BITS * n_robots
+    body = (value << (-nbits % 8)).to_bytes((nbits + 7) // 8, "big")
     return body + zlib.crc32(body).to_bytes(_CRC_BYTES, "big")
 
 
@@ -403,9 +601,7 @@ def _check_frame(data: bytes) -> tuple[bool, int]:
         raise MessageError("bad_magic", f"first byte 0x{data[0]:02x} (expected 0x{MAGIC_VERSION:02x})")
     if size < message_size(False, 0):
         raise MessageError("truncated", f"{size} B < {message_size(False, 0)} B (the smallest message)")
-    header = _Bits(int.from_bytes(data[:8], "big"), 64)
-    header.take(57)
-    has_ball, n_robots = bool(header.take(1)), header.take(4)
+    has_ball, n_robots = bool(data[7] & 0x40), (data[7] >> 2) & 0xF     # header bits 57 and 58..61
     expected = message_size(has_ball, n_robots)
     if size != expected:
         raise MessageError("truncated" if size < expected else "oversized",
@@ -413,6 +609,24 @@ def _check_frame(data: bytes) -> tuple[bool, int]:
     if zlib.crc32(data[:-_CRC_BYTES]) != int.from_bytes(data[-_CRC_BYTES:], "big"):
         raise MessageError("corrupted", "CRC-32 mismatch")
     return has_ball, n_robots
+
+
+def _signed(code: int, nbits: int) -> int:
+    half = 1 << (nbits - 1)
+    return (code ^ half) - half
+
+
+def _frozen(cls, **values):
+    """An instance of the frozen dataclass ``cls`` holding ``values`` as they are (already valid, read-only arrays)."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(values)     # frozen: __setattr__ refuses, the instance dict does not
+    return obj
+
+
+def _read_only(rows) -> np.ndarray:
+    arr = np.array(rows, dtype=np.float64)
+    arr.setflags(write=False)
+    return arr
 
 
 def decode_message(data: bytes) -> TeamMessage:
@@ -431,35 +645,53 @@ def decode_message(data: bytes) -> TeamMessage:
         raise TypeError(f"decode_message needs bytes, got {type(data).__name__}")
     data = bytes(data)
     has_ball, n_robots = _check_frame(data)
-    bits = _Bits(int.from_bytes(data[:-_CRC_BYTES], "big"), 8 * (len(data) - _CRC_BYTES))
-    bits.take(8)
-    sender, team, ticks, seq, flags = bits.take(4), bits.take(1), bits.take(20), bits.take(16), bits.take(8)
-    bits.take(5)
+    nbits = 8 * (len(data) - _CRC_BYTES)
+    value = int.from_bytes(data[:-_CRC_BYTES], "big")
+    head = value >> (nbits - _HEADER_BITS - _POSE_BITS)          # header and pose blocks, 142 bits
+    sender = (head >> 130) & 0xF
     if sender >= MAX_AGENTS:
         raise MessageError("corrupted", f"sender code {sender}")
-    x, y = bits.take(11, True) * POSITION_RESOLUTION, bits.take(11, True) * POSITION_RESOLUTION
-    theta = bits.take(10) * HEADING_RESOLUTION
-    pose = (x, y, theta - 2 * math.pi if theta > math.pi else theta)
-    pose_cov = _take_cov(bits, 3)
+    theta = ((head >> 48) & 0x3FF) * HEADING_RESOLUTION
+    pose = (_signed((head >> 69) & 0x7FF, 11) * POSITION_RESOLUTION, _signed((head >> 58) & 0x7FF, 11) * POSITION_RESOLUTION,
+            theta - 2 * math.pi if theta > math.pi else theta)
+    pose_cov = _cov_array((head & ((1 << 48) - 1)).to_bytes(6, "big"), 3)
+    pos = _HEADER_BITS + _POSE_BITS
     ball = ball_cov = None
     ball_age = 0.0
     if has_ball:
-        ball = tuple(bits.take(n, True) * res for n, res in ((11, POSITION_RESOLUTION), (11, POSITION_RESOLUTION),
-                                                              (10, VELOCITY_RESOLUTION), (10, VELOCITY_RESOLUTION)))
-        ball_cov = _take_cov(bits, 4)
-        ball_age = bits.take(8) * BALL_AGE_RESOLUTION
-    robots = tuple(_take_robot(bits) for _ in range(n_robots))
-    return TeamMessage(sender=sender, team=team, time=ticks * TIME_RESOLUTION, seq=seq, pose=pose, pose_cov=pose_cov,
-                       ball=ball, ball_cov=ball_cov, ball_age=ball_age, robots=robots, flags=flags)
+        pos += _BALL_BITS
+        block = (value >> (nbits - pos)) & ((1 << _BALL_BITS) - 1)
+        ball = _read_only([_signed(block >> 119, 11) * POSITION_RESOLUTION, _signed((block >> 108) & 0x7FF, 11) * POSITION_RESOLUTION,
+                           _signed((block >> 98) & 0x3FF, 10) * VELOCITY_RESOLUTION,
+                           _signed((block >> 88) & 0x3FF, 10) * VELOCITY_RESOLUTION])
+        ball_cov = _read_only(_cov_array(((block >> 8) & ((1 << 80) - 1)).to_bytes(10, "big"), 4))
+        ball_age = (block & 0xFF) * BALL_AGE_RESOLUTION
+    robots = _take_robots(value, nbits - pos, n_robots)
+    return _frozen(TeamMessage, sender=sender, team=(head >> 129) & 1, time=((head >> 109) & _TIME_TICKS) * TIME_RESOLUTION,
+                   seq=(head >> 93) & 0xFFFF, pose=_read_only(pose), pose_cov=_read_only(pose_cov), ball=ball,
+                   ball_cov=ball_cov, ball_age=ball_age, robots=robots, flags=(head >> 85) & 0xFF)
 
 
-def _take_robot(bits: _Bits) -> RobotReport:
-    position = (bits.take(11, True) * POSITION_RESOLUTION, bits.take(11, True) * POSITION_RESOLUTION)
-    cov = _take_cov(bits, 2)
-    team_code, ident = bits.take(2), bits.take(4)
-    if team_code == 3 or ident == MAX_AGENTS:
-        raise MessageError("corrupted", f"robot team code {team_code}, ident code {ident}")
-    return RobotReport(position=position, cov=cov, team=(0, 1, -1)[team_code], ident=-1 if ident == _UNKNOWN_IDENT else ident)
+def _take_robots(value: int, below: int, n_robots: int) -> tuple[RobotReport, ...]:
+    """The ``n_robots`` robot blocks of the body ``value``, the first one starting ``below`` bits above its end."""
+    positions, covs, labels = [], [], []
+    for k in range(n_robots):
+        block = (value >> (below - _ROBOT_BITS * (k + 1))) & ((1 << _ROBOT_BITS) - 1)
+        x, y, c = block >> 41, (block >> 30) & 0x7FF, (block >> 6) & 0xFF
+        positions += ((x ^ 0x400) - 0x400) * POSITION_RESOLUTION, ((y ^ 0x400) - 0x400) * POSITION_RESOLUTION
+        if c == 0x80:
+            raise MessageError("corrupted", "correlation code -128")
+        xx, xy, yy = _robot_decoded((block >> 22) & 0xFF, (block >> 14) & 0xFF, (c ^ 0x80) - 0x80)
+        covs += xx, xy, xy, yy
+        team_code, ident = (block >> 4) & 3, block & 0xF
+        if team_code == 3 or ident == MAX_AGENTS:
+            raise MessageError("corrupted", f"robot team code {team_code}, ident code {ident}")
+        labels.append(((0, 1, -1)[team_code], -1 if ident == _UNKNOWN_IDENT else ident))
+    if not n_robots:
+        return ()
+    positions, covs = _read_only(positions).reshape(n_robots, 2), _read_only(covs).reshape(n_robots, 2, 2)
+    return tuple(_frozen(RobotReport, position=p, cov=c, team=team, ident=ident)   # read-only views of one block
+                 for p, c, (team, ident) in zip(positions, covs, labels))
 
 
 # ----------------------------------------------------------------------------- receiver

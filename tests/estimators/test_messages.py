@@ -6,7 +6,7 @@ import zlib
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from estimators import (
@@ -242,6 +242,103 @@ def test_pinned_messages_encode_to_the_same_bytes():
     for msg, max_bytes, expected in zip(pinned_messages(), (128, 128, 60), PINNED_BYTES):
         assert encode_message(msg, max_bytes).hex() == expected
     assert [len(decode_message(bytes.fromhex(h)).robots) for h in PINNED_BYTES] == [10, 0, 3]
+
+
+def reference_decoded(s_codes, c_codes):
+    """The decoder's covariance rule in plain numpy: sigmas, correlations, shrink toward I below 1e-3."""
+    n = len(s_codes)
+    sigmas = SIGMA_MIN * np.exp(np.asarray(s_codes) * (math.log(SIGMA_MAX / SIGMA_MIN) / 255))
+    corr = np.eye(n)
+    iu = np.triu_indices(n, 1)
+    corr[iu] = np.asarray(c_codes) * (1 / 127)
+    corr.T[iu] = corr[iu]
+    smallest = float(np.linalg.eigvalsh(corr)[0])
+    if smallest < 1e-3:
+        w = (1e-3 - smallest) / (1.0 - smallest)
+        corr = (1.0 - w) * corr + w * np.eye(n)
+    cov = sigmas[:, None] * corr * sigmas[None, :]
+    return 0.5 * (cov + cov.T)
+
+
+def reference_round_trip(cov):
+    """The encoder's covariance rule of the module doc in plain numpy (eigvalsh for every test), then decoded."""
+    n, iu = len(cov), np.triu_indices(len(cov), 1)
+    cov = 0.5 * (cov + cov.T)
+    target = cov + np.diag(np.maximum(SIGMA_MIN**2 - np.diag(cov), 0.0))
+    sigmas = np.sqrt(np.diag(target))
+    corr = (target / sigmas[:, None] / sigmas[None, :])[iu]
+
+    def sigma_codes(s):
+        ratio = np.log(np.maximum(s, SIGMA_MIN) / SIGMA_MIN) / (math.log(SIGMA_MAX / SIGMA_MIN) / 255)
+        return np.clip(np.ceil(ratio - 1e-9), 0, 255).astype(int)
+
+    for a in (0.0, 2.0**-8, 2.0**-6, 2.0**-4, 2.0**-2, 1.0):
+        decoded = reference_decoded(sigma_codes(sigmas * math.sqrt(1.0 + a)),
+                                    np.clip(np.rint(corr / (1.0 + a) / (1 / 127)), -127, 127).astype(int))
+        scale = 1.0 / np.sqrt(np.diag(decoded))
+        if np.linalg.eigvalsh((decoded - target) * scale[:, None] * scale[None, :])[0] >= -1e-9:
+            return decoded
+    return reference_decoded(sigma_codes(sigmas * math.sqrt(n)), np.zeros(len(corr), int))
+
+
+@st.composite
+def hard_covs(draw, n):
+    """Covariances near the codec's decisions: sigmas on or next to code boundaries, rank-deficient, nearly +-1 correlated."""
+    codes = st.integers(0, 255).map(lambda k: SIGMA_MIN * SIGMA_STEP**k)
+    nudge = st.sampled_from([1.0, 1 + 1e-12, 1 - 1e-12, 1 + 3.88e-11, 1 + 4e-11, 1 + 1e-6])
+    sigmas = [draw(st.one_of(sigma, st.builds(lambda s, f: s * f, codes, nudge))) for _ in range(n)]
+    rank = draw(st.integers(1, n))
+    factor = np.reshape(draw(st.lists(unit, min_size=n * rank, max_size=n * rank)), (n, rank))
+    if draw(st.booleans()):
+        factor = factor + draw(st.sampled_from([1.0, -1.0])) * np.ones((n, rank))   # strongly correlated
+    if min(np.linalg.norm(factor, axis=1)) < 1e-3:
+        return cov_from(sigmas)
+    return cov_from(sigmas, factor)
+
+
+NEAR_SINGULAR_CORR = np.array([[127, 100, 120], [100, 127, 120], [120, 120, 127]]) / 127   # exact correlation codes
+
+
+@SETTINGS
+@given(pose_cov=hard_covs(3), ball_cov=hard_covs(4), robot_cov=hard_covs(2))
+@example(pose_cov=NEAR_SINGULAR_CORR * np.outer([0.1, 0.2, 0.05], [0.1, 0.2, 0.05]), ball_cov=np.ones((4, 4)),
+         robot_cov=np.full((2, 2), 0.04))
+def test_decoded_covariances_are_those_of_the_plain_numpy_rule_bit_for_bit(pose_cov, ball_cov, robot_cov):
+    msg = make_message(0, pose_cov=pose_cov, ball_cov=ball_cov, robots=(RobotReport((0.0, 0.0), robot_cov, 1),))
+    dec = decode_message(encode_message(msg))
+    for got, sent in ((dec.pose_cov, pose_cov), (dec.ball_cov, ball_cov), (dec.robots[0].cov, robot_cov)):
+        assert np.array_equal(got, reference_round_trip(sent)), (got, sent)
+
+
+def with_pose_cov_codes(data, codes):
+    """``data`` with the 6 pose covariance codes (bits 94..141) replaced, CRC recomputed."""
+    nbits = 8 * (len(data) - 4)
+    shift = nbits - 94 - 48
+    body = int.from_bytes(data[:-4], "big") & ~(((1 << 48) - 1) << shift) | (int.from_bytes(bytes(c & 0xFF for c in codes), "big") << shift)
+    payload = body.to_bytes(len(data) - 4, "big")
+    return payload + zlib.crc32(payload).to_bytes(4, "big")
+
+
+@pytest.mark.parametrize("corr_codes", [(100, 120, 120), (-100, -120, 120), (126, 126, -126), (30, -40, 50)])
+def test_received_correlations_are_shrunk_exactly_when_nearly_singular(corr_codes):
+    corr = np.eye(3)
+    corr[np.triu_indices(3, 1)] = np.array(corr_codes) / 127
+    smallest = np.linalg.eigvalsh(corr + corr.T - np.eye(3))[0]
+    data = with_pose_cov_codes(encode_message(make_message(2)), (10, 20, 30, *corr_codes))
+    got = decode_message(data).pose_cov
+    assert np.array_equal(got, reference_decoded((10, 20, 30), corr_codes))
+    assert corr_eigenvalue(got) == pytest.approx(max(smallest, 1e-3), rel=1e-9)   # shrunk to 1e-3 only when below
+
+
+def test_decoded_robot_arrays_are_read_only_and_numpy_integers_encode():
+    msg = make_message(3, robots=(RobotReport((1.0, 2.0), np.eye(2), np.int64(-1), np.int64(13)),))
+    dec = decode_message(encode_message(msg))
+    assert (dec.robots[0].team, dec.robots[0].ident) == (-1, 13)
+    for arr in (dec.robots[0].position, dec.robots[0].cov, dec.pose_cov, dec.ball_cov):
+        assert arr.dtype == np.float64 and not arr.flags.writeable
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = 0.0
+    assert dec == decode_message(encode_message(dec)) and dec.robots[0].cov.shape == (2, 2)
 
 
 # ---------------------------------------------------------------------------------------- bad bytes
