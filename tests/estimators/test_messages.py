@@ -6,7 +6,7 @@ import zlib
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from estimators import (
@@ -200,6 +200,145 @@ def test_honest_message_is_never_from_the_future():
     for i, t in enumerate((0.3, 0.7, 1.1, 2.9, 1234.5, 7199.9)):
         assert receiver.accept(encode_message(make_message(0, time=t, seq=i)), now=t) is not None
     assert receiver.counts["accepted"] == 6
+
+
+# ---------------------------------------------------------------------------------------- pinned bytes
+
+
+def pinned_messages():
+    """Three fixed messages whose covariances walk the encoder's shrink ladder (a = 0 .. 1/16 and the fallback)."""
+    robots = tuple(RobotReport(p, c, t, i) for p, c, t, i in (
+        ((1.234, -2.5), cov_from([0.089, 0.103], [[0.75, 1.63], [0.27, -1.23]]), 1, 4),          # a = 0
+        ((-3.3, 0.004), cov_from([0.082, 2.269], [[-0.84, 1.45], [0.57, 2.43]]), -1, 13),       # a = 1/256
+        ((12.0, -11.0), cov_from([0.986, 1.003], [[0.42], [1.14]]), 0, -1),                     # rank 1: a = 1/64
+        ((0.0, 0.0), np.ones((2, 2)), 1, 0), ((0.5, 0.5), np.zeros((2, 2)), -1, -1),
+        ((-0.005, 0.015), np.diag([1e-8, 4.0]), 0, 7),
+        ((4.5, -2.25), np.diag([1e4, 1.0]), 1, 2), ((-4.5, 2.25), [[1e4, -50.0], [-50.0, 1.0]], -1, 11),  # beyond 20 m
+        ((2.0, 3.0), [[0.04, -0.0399], [-0.0399, 0.04]], 1, 5), ((-1.0, -7.0), [[0.25, 0.1], [0.1, 0.09]], 0, 9)))
+    full = TeamMessage(sender=3, team=1, time=61.37, seq=1234, pose=(1.234, -2.5, -2.9),        # pose a = 1/64
+                       pose_cov=cov_from([1.724, 0.545, 0.016], [[-0.09, -0.53, -1.35], [-0.09, 0.02, -0.18], [-1.14, -0.6, -0.68]]),
+                       ball=(0.5, -0.25, 6.0, -0.5), ball_age=math.inf, robots=robots, flags=0xA5,   # ball a = 1/16
+                       ball_cov=cov_from([0.027, 1.413, 0.011, 0.013],
+                                         [[0.58, 0.74, -0.49], [0.85, -0.1, -0.4], [2.27, 0.58, -0.55], [-0.9, 1.32, -0.85]]))
+    empty = TeamMessage(sender=13, team=0, time=10485.75, seq=65535, pose=(-10.5, 10.235, math.pi),
+                        pose_cov=np.diag([0.01, 2.5e-3, 0.04]), ball=None, ball_cov=None)
+    truncated = TeamMessage(sender=0, team=1, time=0.004, seq=0, pose=(0.0, 0.0, 0.0),               # pose, ball a = 1/256
+                            pose_cov=cov_from([0.845, 1.815, 0.198], [[0.1, -0.84], [0.1, -1.05], [1.79, -0.92]]),
+                            ball=(-1.0, 2.0, -0.3, 0.2), ball_age=0.31, robots=robots[::-1], flags=0,
+                            ball_cov=cov_from([0.591, 0.013, 0.084, 0.898], [[0.59, -0.45, -0.12, -0.01], [0.13, -0.54, 0.14, -0.36],
+                                                                              [-0.27, 0.59, -1.6, -1.37], [0.66, 1.77, -1.61, 0.74]]))
+    return full, empty, truncated
+
+
+PINNED_BYTES = (  # made by the codec of commit 815f369: the wire bytes of a message must never change
+    "c1380bfc826952e83df0689f068d21993d68197e77ffce56bc3f43495e366ed9eaff0f7c19d1e26d4d6c001cb2172d7ff002cacdf4f00000"
+    "2cac9fd00640c8000002f0000080310007385c7ffeec012c7c387feec02b1904b22626095f39512864d509c4b2e024",
+    "c1d7ffffffff8002003ff801dd9624000000c38e288c",
+    "c10800000000004c00000002bb0a25f91d13ce0c8f8814a54373b04ceff2f99e3604f39512864d5091904b22626095c7c387feec02b08a761522",
+)
+
+
+def test_pinned_messages_encode_to_the_same_bytes():
+    for msg, max_bytes, expected in zip(pinned_messages(), (128, 128, 60), PINNED_BYTES):
+        assert encode_message(msg, max_bytes).hex() == expected
+    assert [len(decode_message(bytes.fromhex(h)).robots) for h in PINNED_BYTES] == [10, 0, 3]
+
+
+def reference_decoded(s_codes, c_codes):
+    """The decoder's covariance rule in plain numpy: sigmas, correlations, shrink toward I below 1e-3."""
+    n = len(s_codes)
+    sigmas = SIGMA_MIN * np.exp(np.asarray(s_codes) * (math.log(SIGMA_MAX / SIGMA_MIN) / 255))
+    corr = np.eye(n)
+    iu = np.triu_indices(n, 1)
+    corr[iu] = np.asarray(c_codes) * (1 / 127)
+    corr.T[iu] = corr[iu]
+    smallest = float(np.linalg.eigvalsh(corr)[0])
+    if smallest < 1e-3:
+        w = (1e-3 - smallest) / (1.0 - smallest)
+        corr = (1.0 - w) * corr + w * np.eye(n)
+    cov = sigmas[:, None] * corr * sigmas[None, :]
+    return 0.5 * (cov + cov.T)
+
+
+def reference_round_trip(cov):
+    """The encoder's covariance rule of the module doc in plain numpy (eigvalsh for every test), then decoded."""
+    n, iu = len(cov), np.triu_indices(len(cov), 1)
+    cov = 0.5 * (cov + cov.T)
+    target = cov + np.diag(np.maximum(SIGMA_MIN**2 - np.diag(cov), 0.0))
+    sigmas = np.sqrt(np.diag(target))
+    corr = (target / sigmas[:, None] / sigmas[None, :])[iu]
+
+    def sigma_codes(s):
+        ratio = np.log(np.maximum(s, SIGMA_MIN) / SIGMA_MIN) / (math.log(SIGMA_MAX / SIGMA_MIN) / 255)
+        return np.clip(np.ceil(ratio - 1e-9), 0, 255).astype(int)
+
+    for a in (0.0, 2.0**-8, 2.0**-6, 2.0**-4, 2.0**-2, 1.0):
+        decoded = reference_decoded(sigma_codes(sigmas * math.sqrt(1.0 + a)),
+                                    np.clip(np.rint(corr / (1.0 + a) / (1 / 127)), -127, 127).astype(int))
+        scale = 1.0 / np.sqrt(np.diag(decoded))
+        if np.linalg.eigvalsh((decoded - target) * scale[:, None] * scale[None, :])[0] >= -1e-9:
+            return decoded
+    return reference_decoded(sigma_codes(sigmas * math.sqrt(n)), np.zeros(len(corr), int))
+
+
+@st.composite
+def hard_covs(draw, n):
+    """Covariances near the codec's decisions: sigmas on or next to code boundaries, rank-deficient, nearly +-1 correlated."""
+    codes = st.integers(0, 255).map(lambda k: SIGMA_MIN * SIGMA_STEP**k)
+    nudge = st.sampled_from([1.0, 1 + 1e-12, 1 - 1e-12, 1 + 3.88e-11, 1 + 4e-11, 1 + 1e-6])
+    sigmas = [draw(st.one_of(sigma, st.builds(lambda s, f: s * f, codes, nudge))) for _ in range(n)]
+    rank = draw(st.integers(1, n))
+    factor = np.reshape(draw(st.lists(unit, min_size=n * rank, max_size=n * rank)), (n, rank))
+    if draw(st.booleans()):
+        factor = factor + draw(st.sampled_from([1.0, -1.0])) * np.ones((n, rank))   # strongly correlated
+    if min(np.linalg.norm(factor, axis=1)) < 1e-3:
+        return cov_from(sigmas)
+    return cov_from(sigmas, factor)
+
+
+NEAR_SINGULAR_CORR = np.array([[127, 100, 120], [100, 127, 120], [120, 120, 127]]) / 127   # exact correlation codes
+
+
+@SETTINGS
+@given(pose_cov=hard_covs(3), ball_cov=hard_covs(4), robot_cov=hard_covs(2))
+@example(pose_cov=NEAR_SINGULAR_CORR * np.outer([0.1, 0.2, 0.05], [0.1, 0.2, 0.05]), ball_cov=np.ones((4, 4)),
+         robot_cov=np.full((2, 2), 0.04))
+def test_decoded_covariances_are_those_of_the_plain_numpy_rule_bit_for_bit(pose_cov, ball_cov, robot_cov):
+    msg = make_message(0, pose_cov=pose_cov, ball_cov=ball_cov, robots=(RobotReport((0.0, 0.0), robot_cov, 1),))
+    dec = decode_message(encode_message(msg))
+    for got, sent in ((dec.pose_cov, pose_cov), (dec.ball_cov, ball_cov), (dec.robots[0].cov, robot_cov)):
+        assert np.array_equal(got, reference_round_trip(sent)), (got, sent)
+
+
+def with_pose_cov_codes(data, codes):
+    """``data`` with the 6 pose covariance codes (bits 94..141) replaced, CRC recomputed."""
+    nbits = 8 * (len(data) - 4)
+    shift = nbits - 94 - 48
+    body = int.from_bytes(data[:-4], "big") & ~(((1 << 48) - 1) << shift) | (int.from_bytes(bytes(c & 0xFF for c in codes), "big") << shift)
+    payload = body.to_bytes(len(data) - 4, "big")
+    return payload + zlib.crc32(payload).to_bytes(4, "big")
+
+
+@pytest.mark.parametrize("corr_codes", [(100, 120, 120), (-100, -120, 120), (126, 126, -126), (30, -40, 50)])
+def test_received_correlations_are_shrunk_exactly_when_nearly_singular(corr_codes):
+    corr = np.eye(3)
+    corr[np.triu_indices(3, 1)] = np.array(corr_codes) / 127
+    smallest = np.linalg.eigvalsh(corr + corr.T - np.eye(3))[0]
+    data = with_pose_cov_codes(encode_message(make_message(2)), (10, 20, 30, *corr_codes))
+    got = decode_message(data).pose_cov
+    assert np.array_equal(got, reference_decoded((10, 20, 30), corr_codes))
+    assert corr_eigenvalue(got) == pytest.approx(max(smallest, 1e-3), rel=1e-9)   # shrunk to 1e-3 only when below
+
+
+def test_decoded_robot_arrays_are_read_only_and_numpy_integers_encode():
+    msg = make_message(3, robots=(RobotReport((1.0, 2.0), np.eye(2), np.int64(-1), np.int64(13)),))
+    dec = decode_message(encode_message(msg))
+    assert (dec.robots[0].team, dec.robots[0].ident) == (-1, 13)
+    for arr in (dec.robots[0].position, dec.robots[0].cov, dec.pose_cov, dec.ball_cov):
+        assert arr.dtype == np.float64 and not arr.flags.writeable
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = 0.0
+    assert dec == decode_message(encode_message(dec)) and dec.robots[0].cov.shape == (2, 2)
 
 
 # ---------------------------------------------------------------------------------------- bad bytes
