@@ -80,9 +80,9 @@ class FusionParams:
     ball_reserve: float = 3.0  # s of that slack kept for ball events (pose events and heartbeats may not use it)
     fresh_age: float = 0.5  # s: ball estimates seen within are fused as independent
     gate_prob: float = 0.99  # chi-square gate between ball sources
-    keep_report: float = 8.0  # s since the sender's sighting a reported ball is kept
+    keep_report: float = 5.0  # s since the sender's sighting a reported ball is kept
     walk_sigma: float = 0.25  # m/s random walk of reported positions
-    report_sigma: float = 0.9  # m: the team ball is in the belief while its position sigma is below
+    report_sigma: float = 0.5  # m: the team ball is in the belief while its position sigma is below
     track_sigma: float = 0.9  # m: reported robots are in the belief while their position sigma is below
     evidence_age: float = 1.0  # s: sightings older than this are not compared (trust evidence)
 
