@@ -4,7 +4,8 @@ Run::
 
     python -m benchmarks.throughput [--steps 5000] [--repeats 3] [--json out.json]
 
-It also steps the camera env wrapped in ``EKFBelief`` (a fifth of the steps), and puts the
+It also steps the camera env wrapped in ``EKFBelief``, ``FusedEKFBelief`` and
+``CentralizedBelief`` (a fifth of the steps each), and puts the
 EKF's cost in units of one small numpy call timed in the same run, next to the number of
 numpy function calls the EKF makes per step (counted with ``sys.setprofile``). Both
 envs step with uniformly random actions drawn in advance from one generator (so
@@ -165,8 +166,10 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     ours = robocup_rate(args.steps, args.repeats)
     ours_ge = robocup_rate(args.steps, args.repeats, sensor_mode="global_eye")
-    from estimators import EKFBelief
+    from estimators import CentralizedBelief, EKFBelief, FusedEKFBelief
     ours_ekf = robocup_rate(max(args.steps // 5, 1), args.repeats, wrapper=EKFBelief)
+    ours_fused = robocup_rate(max(args.steps // 5, 1), args.repeats, wrapper=FusedEKFBelief)
+    ours_central = robocup_rate(max(args.steps // 5, 1), args.repeats, wrapper=CentralizedBelief)
     theirs = mpe2_rate(args.steps, args.repeats)
     base, peak = memory_mb()
     parts = component_costs()
@@ -177,6 +180,8 @@ def main(argv: list[str] | None = None) -> int:
         ("robocup 4v4 camera", ours, ours / theirs),
         ("robocup 4v4 global_eye", ours_ge, ours_ge / theirs),
         ("robocup 4v4 camera+EKF", ours_ekf, ours_ekf / theirs),
+        ("robocup 4v4 camera+fused", ours_fused, ours_fused / theirs),
+        ("robocup 4v4 camera+central", ours_central, ours_central / theirs),
         ("mpe2 simple_tag 4+4", theirs, 1.0),
     ]
     print(f"{'env':<26}{'steps/s':>10}{'x mpe2':>9}")
@@ -188,6 +193,9 @@ def main(argv: list[str] | None = None) -> int:
     added = 1e6 / ours_ekf - 1e6 / ours
     print(f"EKFBelief's cost is {added / unit:.0f} x one small numpy call ({unit:.2f} us in this run); "
           f"the 150 us aim allows {150 / unit:.0f}; it makes at least {calls:.0f} numpy function calls per step")
+    fused_added = 1e6 / ours_fused - 1e6 / ours
+    print(f"FusedEKFBelief adds {fused_added:.0f} us per step, {fused_added / added:.2f} x EKFBelief's (aim <= 1.5 x -> "
+          f"{'met' if fused_added <= 1.5 * added else 'not met'}); CentralizedBelief adds {1e6 / ours_central - 1e6 / ours:.0f} us")
     print("EKFBelief per step: " + ", ".join(f"{EKF_STAGES[k]} {v:.0f} us" for k, v in stages.items()))
     print(f"per step: {1e6 / ours:.0f} us in all; pymunk world {parts['physics_us']:.0f} us, "
           f"camera for all robots {parts['sensors_us']:.0f} us")
@@ -195,7 +203,8 @@ def main(argv: list[str] | None = None) -> int:
           f"aim < 100 MB -> {'met' if peak < 100 else 'not met'}")
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump({"robocup_camera": ours, "robocup_global_eye": ours_ge, "robocup_camera_ekf": ours_ekf, "mpe2_simple_tag": theirs,
+            json.dump({"robocup_camera": ours, "robocup_global_eye": ours_ge, "robocup_camera_ekf": ours_ekf,
+                       "robocup_camera_fused": ours_fused, "robocup_camera_centralized": ours_central, "mpe2_simple_tag": theirs,
                        "ratio": ours / theirs, "numpy_call_us": unit, "ekf_calls_per_step": calls,
                        "ekf_stage_us": stages,
                        "rss_imports_mb": base, "rss_peak_mb": peak, **parts}, fh, indent=2)

@@ -505,6 +505,8 @@ class FusedEKFBelief(EKFBelief):
     def _extra_opponents(self, i: int, time: float, local: BeliefArrays, usable: np.ndarray):
         """The teammates' reported opponents (merged by covariance intersection) that no own
         opponent track of receiver ``i`` explains and that are still precise, or None."""
+        if not self.rep_ok[i].any():
+            return None
         rep = self._reported_opponents(i, time, usable)
         if rep is None:
             return None
