@@ -1,0 +1,63 @@
+"""Team fusion against the per-robot EKF on fixed seeds (the statistical promises of issue 7).
+
+Both teams random-walk on the truth (``benchmarks.estimation``), so every estimator sees the
+same trajectories and percepts. Figures measured when the tests were written are in the
+comments; the asserted margins leave room around them.
+"""
+
+import pytest
+
+from benchmarks import estimation as E
+
+SEEDS, STEPS = [0, 1, 2, 3], 600
+
+
+@pytest.fixture(scope="module")
+def rows():
+    scenarios = {"nominal": {}, "mirrored": dict(E.SCENARIOS["mirrored"])}
+    out = E.run_all(["fused", "fused_none"], scenarios, SEEDS, STEPS)
+    return {(r["scenario"], r["estimator"]): r for r in out}
+
+
+@pytest.mark.slow
+def test_fused_ball_beats_the_per_robot_ekf(rows):
+    fused, ekf = rows["nominal", "fused"], rows["nominal", "ekf"]
+    # measured: RMSE 1.24 vs 1.55 m, availability 27.3 vs 11.2 %, ball GOSPA 0.399 vs 0.465 m^2
+    assert fused["ball_rmse_m"] < 0.9 * ekf["ball_rmse_m"]
+    assert fused["ball_availability"] > 2.0 * ekf["ball_availability"]
+    assert fused["ball_gospa_m2"] < 0.9 * ekf["ball_gospa_m2"]
+    # other robots: teammates from their own reports (measured GOSPA 2.31 vs 2.99 m^2)
+    assert fused["gospa_m2"] < 0.85 * ekf["gospa_m2"]
+    # paired over the same seeds, every seed agrees on availability
+    assert fused["paired_vs_ekf"]["ball_availability"]["ci95"][0] > 0
+
+
+@pytest.mark.slow
+def test_fused_estimates_are_consistent(rows):
+    """No double counting: the self-pose ANEES stays inside its chi-square bounds and the
+    ball's median NEES near the chi-square median (1.39 for 2 dof; measured 1.12), neither
+    overconfident (as a filter counting its teammates' reports twice would be, above 2)
+    nor grossly conservative."""
+    fused = rows["nominal", "fused"]
+    lo, hi = fused["anees_bounds"]
+    assert lo <= fused["self_anees"] <= hi
+    assert 0.8 <= fused["ball_nees_median"] <= 2.0
+
+
+@pytest.mark.slow
+def test_mirrored_teammate_is_flagged_and_false_alarms_stay_rare(rows):
+    ds, nominal = rows["mirrored", "fused"]["reliability"], rows["nominal", "fused"]["reliability"]
+    # measured: half of the observer-seeds flag the mirrored blue_2, after 8 s (median);
+    # false alarms 0.11 % of healthy teammate-seconds on fault-free runs
+    assert ds["faulty_agent"] == "blue_2" and ds["detected_share"] >= 0.25
+    assert nominal["false_alarm_pct"] < 0.5
+    assert rows["mirrored", "fused_none"]["reliability"]["detected_share"] == 0.0
+
+
+@pytest.mark.slow
+def test_assessment_protects_the_healthy_teammates(rows):
+    """With a mirrored teammate, the healthy robots' ball is better with the assessment than
+    with fusion that trusts everyone (measured 2.84 vs 3.01 m)."""
+    with_ds = rows["mirrored", "fused"]["reliability"]["healthy_ball_rmse_m"]
+    without = rows["mirrored", "fused_none"]["reliability"]["healthy_ball_rmse_m"]
+    assert with_ds < without
