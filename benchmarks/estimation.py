@@ -120,11 +120,15 @@ def _fault_of(config) -> tuple[str | None, str, float]:
     return None, "pose", float(getattr(faults, "start_time", 0.0))
 
 
-def _one_seed(estimator: str, seed: int, steps: int, unseen_move_rate: float | None, overrides: dict) -> dict:
+def _one_seed(estimator: str, seed: int, steps: int, unseen_move_rate: float | None, overrides: dict,
+              ball_max_age: float | None = None) -> dict:
     """One seed: its ErrorAccumulator, TrustRecorder, comm counts, seconds played and timing."""
     base = robocup_env.parallel_env(team_size=TEAM_SIZE, max_cycles=steps, **overrides)
-    if estimator == "ekf" and unseen_move_rate is not None:
-        env = EKFBelief(base, ball=ball_params_for(base.config, unseen_move_rate=unseen_move_rate))
+    changes = {k: v for k, v in (("unseen_move_rate", unseen_move_rate), ("max_age", ball_max_age)) if v is not None}
+    if ball_max_age is not None:  # a ball kept longer may also grow vaguer before it is dropped
+        changes["max_sigma"] = 2.0
+    if estimator == "ekf" and changes:
+        env = EKFBelief(base, ball=ball_params_for(base.config, **changes))
     else:
         env = ESTIMATORS[estimator](base)
     agents = env.possible_agents
@@ -152,7 +156,7 @@ def _comm_summary(seeds: list[dict]) -> dict:
             "msgs_per_s_per_team": tot["sent"] / (2 * seconds) if seconds else float("nan")}
 
 
-def run(estimator: str, seeds: list[int], steps: int, unseen_move_rate: float | None = None,
+def run(estimator: str, seeds: list[int], steps: int, unseen_move_rate: float | None = None, ball_max_age: float | None = None,
         scenario: str = "nominal", **overrides) -> dict:
     """Score one estimator on ``seeds``; ``unseen_move_rate`` overrides the EKF's
     ``BallParams`` value; ``overrides`` go to ``robocup_env.parallel_env`` (``scenario``
@@ -165,7 +169,7 @@ def run(estimator: str, seeds: list[int], steps: int, unseen_move_rate: float | 
         statistics) and ``reliability`` (with ``faulty_agent`` and ``healthy_ball_rmse_m``).
     """
     pooled = ErrorAccumulator(consistency=True)
-    per_seed = [_one_seed(estimator, s, steps, unseen_move_rate, overrides) for s in seeds]
+    per_seed = [_one_seed(estimator, s, steps, unseen_move_rate, overrides, ball_max_age) for s in seeds]
     for r in per_seed:
         pooled.merge(r["errors"])
     M = len(seeds) * 2 * TEAM_SIZE
@@ -222,13 +226,13 @@ def add_comparisons(rows: list[dict]) -> None:
 
 
 def run_all(estimators: list[str], scenarios: dict[str, dict], seeds: list[int], steps: int,
-            unseen_move_rate: float | None = None, **overrides) -> list[dict]:
+            unseen_move_rate: float | None = None, ball_max_age: float | None = None, **overrides) -> list[dict]:
     """Every estimator in every scenario (``ekf`` added when another estimator needs it as
     the paired reference), with :func:`add_comparisons` applied."""
     names = list(estimators)
     if "ekf" not in names and names:
         names.append("ekf")
-    rows = [run(n, seeds, steps, unseen_move_rate, scenario=sc, **{**overrides, **ov})
+    rows = [run(n, seeds, steps, unseen_move_rate, ball_max_age, scenario=sc, **{**overrides, **ov})
             for sc, ov in scenarios.items() for n in names]
     add_comparisons(rows)
     return rows
@@ -306,6 +310,8 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
                     help="also print ball RMSE and median NEES by the age of the estimate")
     ap.add_argument("--unseen-move-rate", type=float, default=None,
                     help="the EKF's BallParams.unseen_move_rate (m^2/s; default: its own)")
+    ap.add_argument("--ball-max-age", type=float, default=None,
+                    help="the EKF's BallParams.max_age (s an unseen ball is kept; default 2), with max_sigma 2 m")
     ap.add_argument("--yardsticks", action="store_true", help="also print the no-estimator yardsticks")
     ap.add_argument("--json", default=None)
     return ap.parse_args(argv)
@@ -340,7 +346,8 @@ def main(argv: list[str] | None = None) -> int:
         print(e, file=sys.stderr)
         return 2
     t0 = time.perf_counter()
-    rows = run_all(names, scenarios, seeds, args.steps, args.unseen_move_rate, sensor_mode=args.sensor_mode)
+    rows = run_all(names, scenarios, seeds, args.steps, args.unseen_move_rate, args.ball_max_age,
+                   sensor_mode=args.sensor_mode)
     out: dict = {"seeds": seeds, "steps": args.steps, "sensor_mode": args.sensor_mode, "scenarios": scenarios, "rows": rows}
     if args.yardsticks:
         out["yardsticks"] = yardsticks(seeds, args.steps, sensor_mode=args.sensor_mode)
