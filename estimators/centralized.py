@@ -102,7 +102,8 @@ class CentralizedBelief(EKFBelief):
             vis = self.team_tracks.visible(loc.x[rows], heads[rows], cam.fov, cam.robot_range)
             if pc.mode != "camera":
                 vis = self.team_tracks.alive.copy()
-            self.team_tracks.update(rb_seen[rows], rp[rows], rC[rows], rb_team[rows], rb_ident[rows], vis)
+            self.team_tracks.update(rb_seen[rows], rp[rows], rC[rows], rb_team[rows], rb_ident[rows], vis,
+                                    frame_end=k == self._members.shape[0] - 1)
 
     def _near_teammate(self, pts: np.ndarray, radius: float = 0.5) -> np.ndarray:
         """(N, S) whether each detection lies within ``radius`` of one of its observer's

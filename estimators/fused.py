@@ -19,7 +19,8 @@ only (its *local* estimates), and adds the exchange phase:
 3. **Fuse** (:func:`~estimators.fusion.fuse_ball_sources`). Every report is propagated to
    the receiving time: balls with the friction model, process noise and the unseen
    spreading (so delayed messages, up to the receiver's ``max_age``, are used exactly
-   as a late measurement of that time would be, propagated); poses and tracked robots as
+   as a late measurement of that time would be, propagated; a reported ball whose sighting
+   is older than ``keep_report`` is no longer used); poses and tracked robots as
    a random walk at ``walk_sigma``. Reports carry only the sender's own-camera estimates,
    never what it was told, so no information of the receiver ever comes back to it.
    *Fresh* ball estimates (seen within ``fresh_age``) have independent errors (different
@@ -52,7 +53,7 @@ from robocup_env.geometry import wrap_angle
 from .bank import mahalanobis2
 from .belief import BeliefArrays
 from .ekf import EKFBelief
-from .fusion import chi2_bound, fuse_ball_sources, merge_track_sets
+from .fusion import chi2_bound, fuse_ball_sources, leave_one_out_nis, merge_track_sets
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .params import check_params
 from .percepts import Percepts
@@ -88,6 +89,9 @@ class FusionParams:
 
     def __post_init__(self) -> None:
         check_params(self, positive=tuple(self.__dataclass_fields__), unit=("gate_prob",))
+        if self.ball_reserve >= self.pacing_slack:
+            raise ValueError(f"invalid FusionParams: ball_reserve={self.ball_reserve!r} (must be < pacing_slack="
+                             f"{self.pacing_slack!r})")
 
 
 class SendPolicy:
@@ -140,6 +144,17 @@ class SendPolicy:
         ahead = p.pacing_slack - (0.0 if priority >= 3 else p.ball_reserve)
         return self.budget * min(1.0, (now + ahead) / self.match_seconds)
 
+    def propagate(self, tracker, dt: float) -> None:
+        """The ball of each robot's last message, predicted on by ``dt`` with the model its
+        teammates use (``tracker.propagate``): what they believe of its ball now."""
+        ok = self.ball_ok
+        if ok.any():
+            self.ball[ok], self.ball_P[ok] = tracker.propagate(self.ball[ok], self.ball_P[ok], dt)
+
+    def told(self, ball_ok: np.ndarray, ball: np.ndarray, ball_P: np.ndarray) -> None:
+        """The referee told every robot where the ball is (put back on a line): so did its teammates."""
+        self.ball_ok, self.ball, self.ball_P = ball_ok.copy(), ball.copy(), ball_P.copy()
+
     def sent(self, i: int, now: float, pose: np.ndarray, ball_ok: bool, ball: np.ndarray, ball_P: np.ndarray) -> None:
         self.last_time[i], self.pose[i], self.ball_ok[i] = now, pose[:2], ball_ok
         if ball_ok:
@@ -152,7 +167,9 @@ class FusedEKFBelief(EKFBelief):
     Args:
         env: a ``robocup_env`` parallel env (its ``channel`` carries the messages).
         fusion: :class:`FusionParams`.
-        trust: :class:`~estimators.trust.TrustParams` of the Dempster-Shafer assessment.
+        trust: :class:`~estimators.trust.TrustParams` of the assessment (default
+            ``TrustParams(window=FusedEKFBelief.TRUST_WINDOW)``, 10 s; a ``TrustParams`` given
+            here is used as it is, its own window included).
         assessment: ``"ds"`` (Dempster-Shafer), ``"chi2"`` (windowed chi-square baseline)
             or ``"none"`` (every teammate trusted).
         localizer, ball, tracker, trust_reset_poses, opponent_slots, overlay_agent: see
@@ -210,6 +227,7 @@ class FusedEKFBelief(EKFBelief):
         self.rep_robots: dict[tuple[int, int], tuple] = {}
         self._opp_cache: dict[int, tuple] = {}
         self._new = np.zeros((n, n), dtype=bool)
+        self._usable_last = self._mate.copy()
         self._miss = np.zeros((n, n), dtype=int)
         self._prev_pose: dict[tuple[int, int], tuple[float, np.ndarray]] = {}
 
@@ -220,12 +238,27 @@ class FusedEKFBelief(EKFBelief):
         self.assessor.reset()
         self._trust, self._trust_time, self._evidence_added = None, 0.0, False
         self._seq[:] = 0
+        self._discard_before, self._ball_discard_before = -np.inf, -np.inf
+        self.discarded = 0  # messages made before a kick-off, received after it
 
     def _restart(self, poses: np.ndarray, ball_at_centre: bool) -> None:
         super()._restart(poses, ball_at_centre)
         self._clear_reports()
         self.sender.reset(poses, ball_known=ball_at_centre)
         self._team = None
+
+    def _predict(self, pc: Percepts, info: dict, actions: dict | None) -> bool:
+        """As :class:`EKFBelief`, and what a restart means for the radio: messages made
+        before a kick-off (still in flight) describe the world before the formation, and
+        balls reported before the referee put the ball back are out of date."""
+        restarted = super()._predict(pc, info, actions)
+        if restarted:
+            self._discard_before = pc.time
+        elif info.get("ball_out"):
+            self._ball_discard_before = pc.time
+            self.rep_ball_ok[:] = False
+            self.sender.told(self.balls.exists, self.balls.x, self.balls.P)
+        return restarted
 
     # ------------------------------------------------------------------ exchange
     def _exchange(self, pc: Percepts, infos: dict) -> None:
@@ -234,6 +267,7 @@ class FusedEKFBelief(EKFBelief):
         self._report_misses(pc)
         if now > 0:
             self._propagate_reports(self.config.dt)
+            self.sender.propagate(self.balls, self.config.dt)
         self._receive(now)
         self._team = self._fuse(now, pc)
         self._send(now)
@@ -264,8 +298,12 @@ class FusedEKFBelief(EKFBelief):
         for i, agent in enumerate(self.possible_agents):
             for d in self.channel.receive(agent):
                 msg = self.receivers[i].accept(d.payload, now)
-                if msg is not None and self._mate[i, msg.sender]:
-                    self._keep_report(i, msg, now)
+                if msg is None or not self._mate[i, msg.sender]:
+                    continue
+                if msg.time < self._discard_before - 1e-9:
+                    self.discarded += 1
+                    continue
+                self._keep_report(i, msg, now)
 
     def _keep_report(self, i: int, msg: TeamMessage, now: float) -> None:
         """Keep ``msg`` as the newest report of its sender at receiver ``i``, its ball
@@ -275,8 +313,10 @@ class FusedEKFBelief(EKFBelief):
             self._prev_pose[i, j] = (self.rep_time[i, j], self.rep_pose[i, j, :2].copy())
         self.rep_ok[i, j], self.rep_time[i, j] = True, msg.time
         self.rep_pose[i, j], self.rep_pose_cov[i, j] = msg.pose, msg.pose_cov
-        self.rep_ball_ok[i, j] = msg.ball is not None
-        if msg.ball is not None:
+        ball = msg.ball is not None and msg.time >= self._ball_discard_before - 1e-9
+        self.rep_ball_ok[i, j] = ball
+        self._miss[i, j] = 0
+        if ball:
             x, P = msg.ball[None].copy(), msg.ball_cov[None].copy()
             for _ in range(int(round((now - msg.time) / self.config.dt))):
                 x, P = self.balls.propagate(x, P, self.config.dt)
@@ -324,7 +364,7 @@ class FusedEKFBelief(EKFBelief):
         own pose and the other teammates' reports, predicted to now); one chi-square value
         with 2 dof per reported robot."""
         fp = self.fusion_params
-        known = self._mate[i] & self.rep_ok[i]
+        known = self._mate[i] & self.rep_ok[i] & self._usable_last[i]
         known[j] = False
         age = now - self.rep_time[i, known]
         pos = np.vstack([self.localizer.x[i, :2], self.rep_pose[i, known, :2]])
@@ -353,7 +393,7 @@ class FusedEKFBelief(EKFBelief):
         if not self._in_view(i, pos):
             return
         tb = self.tracks
-        mine = tb.alive[i] & tb.confirmed[i] & (tb.team[i] > 0) & (tb.age[i] <= self.fusion_params.evidence_age)
+        mine = tb.alive[i] & tb.confirmed[i] & (tb.team[i] >= 0) & (tb.age[i] <= self.fusion_params.evidence_age)
         k = np.flatnonzero(mine)
         if len(k) == 0:
             self._evidence(i, j, "seen", nis=_NO_TRACK_NIS, now=now)
@@ -390,10 +430,11 @@ class FusedEKFBelief(EKFBelief):
         x = np.where(eye[..., None], self.balls.x[:, None], self.rep_ball)
         scale = np.where(eye, 1.0, 1.0 / np.clip(np.nan_to_num(trust, nan=1.0), 0.05, 1.0))
         P = np.where(eye[..., None, None], self.balls.P[:, None], self.rep_ball_P) * scale[..., None, None]
-        bx, bP, bage, bexists, used, loo = fuse_ball_sources(x, P, src_age, src_ok, fp.fresh_age,
-                                                             chi2_bound(2, fp.gate_prob), prefer=eye)
-        if self.assessment != "none":
-            self._assess_balls(now, x, P, src_age, src_ok, loo)
+        bx, bP, bage, bexists, used, _ = fuse_ball_sources(x, P, src_age, src_ok, fp.fresh_age,
+                                                           chi2_bound(2, fp.gate_prob), prefer=eye)
+        self._usable_last = usable
+        if self.assessment != "none" and self._new.any():
+            self._assess_balls(now, x, src_age, src_ok)
         sig = np.sqrt(np.maximum(bP[:, 0, 0], bP[:, 1, 1]))
         return {"ball": (bexists & (sig <= fp.report_sigma), bx, bP, bage), "trust": trust, "usable": usable}
 
@@ -427,11 +468,18 @@ class FusedEKFBelief(EKFBelief):
                 self.rep_ball_ok[i, j[i]] = False
                 self._miss[i, j[i]] = 0
 
-    def _assess_balls(self, now, x, P, age, ok, loo) -> None:
+    def _assess_balls(self, now, x, age, ok) -> None:
         """Ball evidence about each teammate whose new report holds a recent sighting of a
-        slow ball: its NIS against the fresh team ball built without it (``loo``). Stale
-        estimates are not compared (an unseen kick makes the receiver's side wrong as often
-        as the sender's), nor rolling balls (velocity errors dominate)."""
+        slow ball: its NIS against the fresh team ball built without it, with the
+        covariances as claimed (not divided by the trust: the evidence would then excuse
+        the distrusted). Stale estimates are not compared (an unseen kick makes the
+        receiver's side wrong as often as the sender's), nor rolling balls (velocity errors
+        dominate)."""
+        n = len(self.possible_agents)
+        eye = np.eye(n, dtype=bool)
+        P = np.where(eye[..., None, None], self.balls.P[:, None], self.rep_ball_P)
+        fresh = (ok | (self._new & self.rep_ball_ok)) & (age <= self.fusion_params.fresh_age)
+        loo = leave_one_out_nis(x, P, fresh)
         slow = np.hypot(x[..., 2], x[..., 3]) < 0.5
         new = self._new & self.rep_ball_ok & (age <= self.fusion_params.evidence_age) & np.isfinite(loo) & slow
         for i, j in zip(*np.nonzero(new)):
@@ -504,7 +552,8 @@ class FusedEKFBelief(EKFBelief):
 
     def _extra_opponents(self, i: int, time: float, local: BeliefArrays, usable: np.ndarray):
         """The teammates' reported opponents (merged by covariance intersection) that no own
-        opponent track of receiver ``i`` explains and that are still precise, or None."""
+        opponent track of receiver ``i`` explains, that are still precise and that do not
+        stand where the receiver or a teammate stands, or None."""
         if not self.rep_ok[i].any():
             return None
         rep = self._reported_opponents(i, time, usable)
@@ -512,6 +561,9 @@ class FusedEKFBelief(EKFBelief):
             return None
         rm, rc, ra = rep
         ok = np.maximum(rc[:, 0, 0], rc[:, 1, 1]) <= self.fusion_params.track_sigma ** 2
+        # a robot of unknown team reported where the receiver or a teammate stands is one of them
+        mates = np.vstack([self.localizer.x[i, :2], self.rep_pose[i, self._mate[i] & self.rep_ok[i], :2]])
+        ok &= (np.hypot(*(rm[:, None, :] - mates[None]).transpose(2, 0, 1)) >= 0.5).all(axis=1)
         own = (local.owner == i) & (local.team <= 0)
         if own.any() and ok.any():
             d = rm[:, None, :] - local.mean[own][None]
@@ -522,27 +574,32 @@ class FusedEKFBelief(EKFBelief):
         return rm[ok], rc[ok], ra[ok]
 
     def _reported_opponents(self, i: int, time: float, usable: np.ndarray):
-        """The opponents reported by receiver ``i``'s usable teammates, propagated to
-        ``time`` and merged into one set (cached until a new report arrives), or None."""
+        """The opponents (and robots of unknown team) reported by receiver ``i``'s usable
+        teammates, merged into one set and propagated to ``time``, or None. Each
+        teammate's set is first predicted (random walk) to the newest report's time, so
+        that gating and covariance intersection compare estimates of one time; the merged
+        set is cached until a report arrives or the usable teammates change."""
+        mates = self._mate[i] & usable[i]
         key = self._opp_cache.get(i)
-        if key is None:
-            sets = []
-            for j in np.flatnonzero(self._mate[i] & usable[i]):
-                t, robots = self.rep_robots.get((i, int(j)), (None, ()))
-                opp = [r for r in robots if r.team <= 0]
-                if opp:
-                    sets.append((np.array([r.position for r in opp]), np.array([r.cov for r in opp]),
-                                 np.full(len(opp), t)))
-            if not sets:
-                self._opp_cache[i] = (None,)
-                return None
-            m_, c_, t_, _ = merge_track_sets(sets, rule="ci") if len(sets) > 1 else (*sets[0], None)
-            self._opp_cache[i] = key = (m_, c_, t_)
-        if key[0] is None:
+        if key is None or not np.array_equal(key[0], mates):
+            walk = self.fusion_params.walk_sigma
+            reports = [self.rep_robots.get((i, int(j)), (None, ())) for j in np.flatnonzero(mates)]
+            reports = [(t, [r for r in robots if r.team <= 0]) for t, robots in reports]
+            reports = [(t, opp) for t, opp in reports if opp]
+            merged = None
+            if reports:
+                t_ref = max(t for t, _ in reports)
+                sets = [(np.array([r.position for r in opp]),
+                         np.array([r.cov for r in opp]) + (walk * (t_ref - t)) ** 2 * np.eye(2),
+                         np.full(len(opp), t_ref - t)) for t, opp in reports]
+                m_, c_, a_, _ = merge_track_sets(sets, rule="ci") if len(sets) > 1 else (*sets[0], None)
+                merged = (m_, c_, a_, t_ref)
+            self._opp_cache[i] = key = (mates.copy(), merged)
+        if key[1] is None:
             return None
-        m_, c_, t_ = key
-        age = time - t_
-        return m_, c_ + ((self.fusion_params.walk_sigma * age) ** 2)[:, None, None] * np.eye(2), age
+        m_, c_, a_, t_ref = key[1]
+        span = time - t_ref
+        return m_, c_ + (self.fusion_params.walk_sigma * span) ** 2 * np.eye(2), a_ + span
 
     # ------------------------------------------------------------------ statistics
     def comm_stats(self) -> dict[str, int]:
@@ -554,7 +611,8 @@ class FusedEKFBelief(EKFBelief):
             c = self.channel.counts(a)
             for k in out:
                 out[k] += int(c.get(k, 0))
-        out["rejected"] = sum(v for r in self.receivers for k, v in r.counts.items() if k != "accepted")
+        # rejected: by the receivers' checks, plus messages made before a kick-off that arrived after it
+        out["rejected"] = sum(v for r in self.receivers for k, v in r.counts.items() if k != "accepted") + self.discarded
         out["budget"] = int(self.config.message_budget)
         out["used"] = max(int(self.channel.team_counts(t)["used"]) for t in ("blue", "red"))
         return out

@@ -27,7 +27,7 @@ from scipy.stats import chi2
 from .bank import mahalanobis2, symmetrize
 
 __all__ = ["information_fusion", "covariance_intersection", "nis", "chi2_gate", "chi2_bound", "random_walk_position",
-           "associate", "merge_track_sets", "fuse_ball_sources"]
+           "associate", "merge_track_sets", "fuse_ball_sources", "leave_one_out_nis"]
 
 _NO_MATCH = 1e12  # Hungarian cost of a pair beyond the gate (finite: scipy rejects all-infinite rows)
 
@@ -307,7 +307,7 @@ def fuse_ball_sources(x: np.ndarray, P: np.ndarray, age: np.ndarray, ok: np.ndar
     Pinv = np.linalg.inv(np.where(ok[..., None, None], P, eye4))  # P_s^-1
     info = Pinv @ x[..., None]  # P_s^-1 x_s, (N, S, 4, 1)
     fresh = ok & (age <= fresh_age)
-    loo = _leave_one_out_nis(x, P, Pinv, info, fresh)
+    loo = _leave_one_out(x, P, Pinv, info, fresh)
     # drop the most inconsistent fresh source where it fails the gate (of two equal ones, not the preferred)
     pref = np.zeros((N, S)) if prefer is None else prefer.astype(float)
     bad = np.where(fresh, np.nan_to_num(loo, nan=-np.inf) * (1.0 - 1e-6 * pref), -np.inf)
@@ -315,7 +315,7 @@ def fuse_ball_sources(x: np.ndarray, P: np.ndarray, age: np.ndarray, ok: np.ndar
     drop = bad[np.arange(N), worst] > gate
     fresh[np.arange(N)[drop], worst[drop]] = False
     if drop.any():
-        loo_after = _leave_one_out_nis(x, P, Pinv, info, fresh)
+        loo_after = _leave_one_out(x, P, Pinv, info, fresh)
         loo = np.where(fresh | ~ok, loo_after, loo)
     # stale rows: covariance intersection of the sources consistent with the most precise one
     tr = np.where(ok, P[..., 0, 0] + P[..., 1, 1], np.inf)
@@ -337,7 +337,7 @@ def fuse_ball_sources(x: np.ndarray, P: np.ndarray, age: np.ndarray, ok: np.ndar
     return x_f, P_f, np.where(exists, age_f, 0.0), exists, used, loo
 
 
-def _leave_one_out_nis(x, P, Pinv, info, fresh) -> np.ndarray:
+def _leave_one_out(x, P, Pinv, info, fresh) -> np.ndarray:
     """(N, S) NIS of each source's position against the information sum of the *other*
     fresh sources of its row (NaN where there is no other)."""
     Yall = np.einsum("ns,nsij->nij", fresh.astype(float), Pinv)
@@ -351,3 +351,11 @@ def _leave_one_out_nis(x, P, Pinv, info, fresh) -> np.ndarray:
     xo = (Po @ yv)[..., 0]
     nis = mahalanobis2(x[..., :2] - xo[..., :2], P[..., :2, :2] + Po[..., :2, :2])
     return np.where(has, nis, np.nan)
+
+
+def leave_one_out_nis(x: np.ndarray, P: np.ndarray, fresh: np.ndarray) -> np.ndarray:
+    """(N, S) NIS of each source's position against the information sum of the other
+    ``fresh`` sources of its row (NaN where there is no other), as in
+    :func:`fuse_ball_sources` (``x`` (N, S, 4), ``P`` (N, S, 4, 4), ``fresh`` (N, S))."""
+    Pinv = np.linalg.inv(np.where(fresh[..., None, None], P, np.eye(4)))
+    return _leave_one_out(x, P, Pinv, Pinv @ x[..., None], fresh)

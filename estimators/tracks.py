@@ -104,6 +104,8 @@ class TrackBank:
         self.hits = np.zeros((n, K), dtype=int)
         self.misses = np.zeros((n, K), dtype=int)
         self.confirmed = np.zeros((n, K), dtype=bool)
+        self._frame_updated = np.zeros((n, K), dtype=bool)  # tracks updated / in view so far this frame
+        self._frame_visible = np.zeros((n, K), dtype=bool)
         #: (n, n_agents, 2) last known position of each agent per observer (teammates only used)
         na = self.n_agents
         self.last_known = np.zeros((n, na, 2)) if poses is None else np.broadcast_to(poses[None, :, :2], (n, na, 2)).copy()
@@ -123,7 +125,7 @@ class TrackBank:
 
     # ------------------------------------------------------------------ update
     def update(self, seen: np.ndarray, pts: np.ndarray, C: np.ndarray, teams: np.ndarray, idents: np.ndarray,
-               visible: np.ndarray) -> None:
+               visible: np.ndarray, frame_end: bool = True) -> None:
         """Associate and update with this frame's detections.
 
         Args:
@@ -133,11 +135,15 @@ class TrackBank:
             teams: (N, S) +1 teammate, -1 opponent, 0 unknown.
             idents: (N, S) agent index or -1.
             visible: (N, K) whether each track lies where the camera should see it.
+            frame_end: whether these are the frame's last detections. An observer fed by
+                several cameras in turn (a team) passes False for all but the last: the
+                confirmation window and the miss counts then move once per frame, with a
+                track counted updated (visible) when any camera updated it (should see it).
         """
         p = self.params
         N, K = self.n, self.K
         oi, sj, tk = self._associate(seen, pts, C, teams, idents)
-        updated = np.zeros((N, K), dtype=bool)
+        updated = self._frame_updated
         if len(oi):
             self.mean[oi, tk], self.cov[oi, tk], _ = bank_update_position(self.mean[oi, tk], self.cov[oi, tk],
                                                                          pts[oi, sj], C[oi, sj])
@@ -147,20 +153,27 @@ class TrackBank:
             self.team[oi, tk] = np.where(team == 0, teams[oi, sj], team)
             self.ident[oi, tk] = np.where(ident < 0, idents[oi, sj], ident)
             updated[oi, tk] = True
+        self._frame_visible |= visible
         unassigned = seen.copy()
         unassigned[oi, sj] = False
-        window = (1 << p.confirm_window) - 1
-        self.hits = np.where(self.alive, ((self.hits << 1) | updated) & window, 0)
-        self.misses = np.where(updated, 0, self.misses + (self.alive & visible & ~updated))
-        self.alive &= self.misses < p.max_misses
-        newly = self.alive & ~self.confirmed & (_POPCOUNT[self.hits] >= p.confirm_hits)
-        self.confirmed |= newly
+        newly = np.zeros((N, K), dtype=bool)
+        if frame_end:
+            visible = self._frame_visible
+            window = (1 << p.confirm_window) - 1
+            self.hits = np.where(self.alive, ((self.hits << 1) | updated) & window, 0)
+            self.misses = np.where(updated, 0, self.misses + (self.alive & visible & ~updated))
+            self.alive &= self.misses < p.max_misses
+            newly = self.alive & ~self.confirmed & (_POPCOUNT[self.hits] >= p.confirm_hits)
+            self.confirmed |= newly
+            self._frame_updated = np.zeros((N, K), dtype=bool)
+            self._frame_visible = np.zeros((N, K), dtype=bool)
         self._spawn(unassigned, pts, C, teams, idents, newly)
-        self.confirmed &= self.alive
-        self._name_teammates(newly)
-        good = self.alive & self.confirmed & (self.ident >= 0)
-        oi, k = good.nonzero()
-        self.last_known[oi, self.ident[oi, k]] = self.mean[oi, k]
+        if frame_end:
+            self.confirmed &= self.alive
+            self._name_teammates(newly)
+            good = self.alive & self.confirmed & (self.ident >= 0)
+            oi, k = good.nonzero()
+            self.last_known[oi, self.ident[oi, k]] = self.mean[oi, k]
 
     def _associate(self, seen, pts, C, teams, idents) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Gated Hungarian assignment of detections to tracks.

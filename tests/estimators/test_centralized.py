@@ -112,3 +112,28 @@ def test_team_filter_has_the_ball_far_more_often_than_each_robot_alone():
     for c, e in zip(central, ekf):
         assert c >= e + 0.15, (central, ekf)
     assert np.mean(central) >= 2.5 * np.mean(ekf), (central, ekf)
+
+
+def test_team_track_seen_by_one_robot_is_confirmed_once_per_frame():
+    """A team bank fed by four cameras in turn moves its confirmation window once per frame:
+    an opponent only one robot sees is confirmed after confirm_hits frames (fed every call
+    it was never confirmed: one hit in four calls)."""
+    from estimators.tracks import TrackBank, TrackerParams
+
+    params = TrackerParams()
+    tb = TrackBank(2, 8, np.array([1, -1]), params, n_agents=8)
+    S = 3
+    confirmed_at = None
+    for frame in range(10):
+        tb.predict(0.1)
+        for k in range(4):
+            seen = np.zeros((2, S), bool)
+            pts = np.zeros((2, S, 2))
+            if k == 1:
+                seen[0, 0], pts[0, 0] = True, (1.0, 1.0)
+            tb.update(seen, pts, np.tile(0.01 * np.eye(2), (2, S, 1, 1)), np.where(seen, -1, 0), np.full((2, S), -1),
+                      np.zeros((2, 8), bool), frame_end=k == 3)
+        if confirmed_at is None and tb.confirmed[0].any():
+            confirmed_at = frame
+    assert confirmed_at == params.confirm_hits - 1
+    assert tb.alive[0].sum() == 1 and tb.confirmed[1].sum() == 0

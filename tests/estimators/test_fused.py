@@ -436,3 +436,22 @@ def test_render_draws_trust_colours():
     t = env.belief("blue_0").trust["blue_1"]
     colour = (int(255 * (1 - t)), int(255 * t), 0)  # green trusted .. red flagged
     assert 0 < t < 1 and _count(raw, colour) == 0 and _count(fused, colour) > 50, (t, colour)
+
+
+def test_messages_made_before_a_kickoff_are_dropped_after_it():
+    """A goal restores the formation: reports still in flight describe the world before it
+    and must not be used (they are counted as rejected)."""
+    fusion = FusionParams(min_interval=0.1, max_interval=0.1, pacing_slack=200.0, ball_reserve=3.0)
+    env = FusedEKFBelief(robocup_env.parallel_env(max_cycles=3000), fusion=fusion)
+    env.reset(seed=0, options={"ball": (2.5, 0.3, 2.5, 0.0), "poses": {"red_0": (0.0, 2.5, 0.0)}})
+    zero = {a: np.zeros(4, np.float32) for a in env.agents}
+    for _ in range(60):
+        _, _, _, _, infos = env.step(zero)
+        if infos["blue_0"]["goal"]:
+            break
+    assert infos["blue_0"]["goal"] == "blue" and infos["blue_0"]["kickoff"]
+    assert env.discarded > 0 and env.comm_stats()["rejected"] >= env.discarded
+    truth = env.unwrapped.truth()
+    b = env.belief("blue_1")
+    for mate, e in b.teammates.items():  # everyone stands in the formation, and blue_1 knows it
+        assert np.hypot(*(e.mean - truth.poses[env.possible_agents.index(mate), :2])) < 0.2, mate
