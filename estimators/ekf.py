@@ -171,15 +171,20 @@ class EKFBelief(BeliefWrapper):
     def _ball_put_back(self, b: BallTracker) -> None:
         """The referee put the ball back on the line it crossed, at rest (``infos["ball_out"]``):
         every estimate of tracker ``b`` moves onto the nearest outer line and stops."""
+        rows = b.exists.nonzero()[0]
+        on_line, var = self._put_back(b.x[rows], b.P[rows])
+        b.place(rows, on_line, var)
+
+    def _put_back(self, x: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(k, 2) positions on the nearest outer line and (k, 2) position variances of ball
+        estimates ``x`` (k, 4), ``P`` (k, 4, 4) that the referee put back."""
         fc = self.config.field
         hl, hw = fc.half_length, fc.half_width
-        rows = b.exists.nonzero()[0]
-        x = b.x[rows, :2].copy()
+        x = x[:, :2]
         side = hw - np.abs(x[:, 1]) < hl - np.abs(x[:, 0])  # nearer a touch line than a goal line
         on_line = np.where(side[:, None], np.column_stack([np.clip(x[:, 0], -hl, hl), np.sign(x[:, 1]) * hw]),
                            np.column_stack([np.sign(x[:, 0]) * hl, np.clip(x[:, 1], -hw, hw)]))
-        var = np.column_stack([b.P[rows, 0, 0] + 0.01, b.P[rows, 1, 1] + 0.01])
-        b.place(rows, on_line, var)
+        return on_line, np.column_stack([P[:, 0, 0] + 0.01, P[:, 1, 1] + 0.01])
 
     def _own_kicks(self, actions: dict | None, ball_xy: np.ndarray | None = None,
                    known: np.ndarray | None = None) -> np.ndarray:

@@ -238,7 +238,7 @@ class FusedEKFBelief(EKFBelief):
         self.assessor.reset()
         self._trust, self._trust_time, self._evidence_added = None, 0.0, False
         self._seq[:] = 0
-        self._discard_before, self._ball_discard_before = -np.inf, -np.inf
+        self._discard_before, self._put_back_time = -np.inf, -np.inf
         self.discarded = 0  # messages made before a kick-off, received after it
 
     def _restart(self, poses: np.ndarray, ball_at_centre: bool) -> None:
@@ -250,15 +250,26 @@ class FusedEKFBelief(EKFBelief):
     def _predict(self, pc: Percepts, info: dict, actions: dict | None) -> bool:
         """As :class:`EKFBelief`, and what a restart means for the radio: messages made
         before a kick-off (still in flight) describe the world before the formation, and
-        balls reported before the referee put the ball back are out of date."""
+        balls reported before the referee put the ball back are put back too."""
         restarted = super()._predict(pc, info, actions)
         if restarted:
             self._discard_before = pc.time
         elif info.get("ball_out"):
-            self._ball_discard_before = pc.time
-            self.rep_ball_ok[:] = False
+            self._put_back_time = pc.time
+            ok = self.rep_ball_ok
+            if ok.any():
+                self._put_back_reports(ok)
             self.sender.told(self.balls.exists, self.balls.x, self.balls.P)
         return restarted
+
+    def _put_back_reports(self, rows: np.ndarray) -> None:
+        """The reported balls of the (N, N) mask ``rows``, put back on the line at rest."""
+        xy, var = self._put_back(self.rep_ball[rows], self.rep_ball_P[rows])
+        P = np.zeros((len(xy), 4, 4))
+        P[:, 0, 0], P[:, 1, 1] = var[:, 0], var[:, 1]
+        P[:, 2, 2] = P[:, 3, 3] = 1e-4
+        self.rep_ball[rows] = np.column_stack([xy, np.zeros((len(xy), 2))])
+        self.rep_ball_P[rows] = P
 
     # ------------------------------------------------------------------ exchange
     def _exchange(self, pc: Percepts, infos: dict) -> None:
@@ -313,7 +324,7 @@ class FusedEKFBelief(EKFBelief):
             self._prev_pose[i, j] = (self.rep_time[i, j], self.rep_pose[i, j, :2].copy())
         self.rep_ok[i, j], self.rep_time[i, j] = True, msg.time
         self.rep_pose[i, j], self.rep_pose_cov[i, j] = msg.pose, msg.pose_cov
-        ball = msg.ball is not None and msg.time >= self._ball_discard_before - 1e-9
+        ball = msg.ball is not None
         self.rep_ball_ok[i, j] = ball
         self._miss[i, j] = 0
         if ball:
@@ -322,6 +333,10 @@ class FusedEKFBelief(EKFBelief):
                 x, P = self.balls.propagate(x, P, self.config.dt)
             self.rep_ball[i, j], self.rep_ball_P[i, j] = x[0], P[0]
             self.rep_ball_seen[i, j] = msg.time - msg.ball_age
+            if msg.time < self._put_back_time - 1e-9:  # made before the referee put the ball back
+                only = np.zeros_like(self.rep_ball_ok)
+                only[i, j] = True
+                self._put_back_reports(only)
         self.rep_robots[i, j] = (msg.time, msg.robots)
         self._opp_cache.pop(i, None)
         self._new[i, j] = True
