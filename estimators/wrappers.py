@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from pettingzoo import ParallelEnv
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from robocup_env import RoboCupEnv
@@ -57,15 +58,13 @@ class BeliefWrapper(BaseParallelWrapper):
     held from an earlier step keeps that step's values.
 
     Args:
-        env: a ``robocup_env`` parallel env (possibly wrapped).
+        env: a ``robocup_env`` parallel env, possibly wrapped, but not by a belief wrapper.
         opponent_slots: opponent track slots of the belief vector (default team_size + 2).
         overlay_agent: whose belief ``render()`` draws (default the first blue robot).
     """
 
     def __init__(self, env, opponent_slots: int | None = None, overlay_agent: str | None = None) -> None:
-        if not isinstance(getattr(env, "unwrapped", None), RoboCupEnv):
-            raise TypeError(f"{type(self).__name__} wraps a robocup_env parallel env (robocup_env.parallel_env()), "
-                            f"got {type(getattr(env, 'unwrapped', env)).__name__}")
+        self._check_wrappable(env)
         super().__init__(env)
         if not hasattr(self, "_ctor_kwargs"):
             self._ctor_kwargs = {"opponent_slots": opponent_slots, "overlay_agent": overlay_agent}
@@ -88,6 +87,31 @@ class BeliefWrapper(BaseParallelWrapper):
         self.clock = StageClock()
         if hasattr(base, "add_overlay"):
             base.add_overlay(self._draw)
+
+    def _check_wrappable(self, env) -> None:
+        """Refuse anything but a robocup_env parallel env, and belief wrappers anywhere in
+        ``env``'s wrapper chain (a belief wrapper reads raw camera observations, which an
+        inner one has replaced by belief vectors).
+
+        Raises:
+            TypeError: naming this class and what was passed.
+        """
+        name, passed = type(self).__name__, type(env).__name__
+        base = getattr(env, "unwrapped", None)
+        want = f"{name} wraps a robocup_env parallel env (robocup_env.parallel_env())"
+        if not isinstance(base, RoboCupEnv):
+            got = type(base if base is not None else env).__name__
+            raise TypeError(f"{want}, got {got}" + ("" if got == passed else f" (passed {passed})"))
+        if not isinstance(env, ParallelEnv):
+            raise TypeError(f"{want}, got {passed}, the AEC form (robocup_env.env()): pass the parallel form")
+        inner, seen = env, set()
+        while inner is not base and id(inner) not in seen:
+            if isinstance(inner, BeliefWrapper):
+                raise TypeError(f"{name} cannot wrap {passed}: it already holds the belief wrapper "
+                                f"{type(inner).__name__}, whose observations are belief vectors, not camera "
+                                f"frames; belief wrappers do not stack, wrap robocup_env.parallel_env() directly")
+            seen.add(id(inner))
+            inner = getattr(inner, "env", base)
 
     @property
     def estimate_seconds(self) -> float:

@@ -36,6 +36,8 @@ Shared by a team, see :mod:`robocup_env.rules`: ``sparse`` (+1 scored, -1 conced
 The kick-off formation (blue kicks off), or the poses and ball given in
 ``reset(options={"poses": {agent: (x, y, theta)}, "ball": (x, y[, vx, vy])})``.
 ``teleport(agent, pose)`` moves a robot between steps without telling it (a kidnapping).
+``reset(seed=s)`` seeds every random stream; a later ``reset()`` without a seed continues
+from ``s`` (Gymnasium's convention), so seeded runs with automatic resets repeat.
 
 ## Episode End
 
@@ -126,6 +128,8 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self._walk_high = np.array([rc.max_forward, rc.max_sideways, rc.max_turn])
         self._renderer = None
         self._overlays: list = []
+        #: generator of the seeds of unseeded resets, from the last seeded reset (None before one)
+        self._seeder: np.random.Generator | None = None
         self._rng_motion: np.random.Generator | None = None
         self._rng_sensor: np.random.Generator | None = None
         self._state: WorldState | None = None
@@ -160,8 +164,14 @@ class RoboCupEnv(ParallelEnv, EzPickle):
 
     # ------------------------------------------------------------------ reset
     def reset(self, seed: int | None = None, options: dict | None = None):
-        """Start a match. See the module docstring for ``options``."""
-        ss = np.random.SeedSequence(seed)
+        """Start a match. See the module docstring for ``options``.
+
+        ``seed`` seeds every random stream of the episode. ``seed=None`` after a seeded
+        reset continues that seed's generator (Gymnasium's convention: the next seed is
+        drawn from it, so automatic resets of a seeded run repeat); entropy is drawn only
+        when the env was never reset with a seed.
+        """
+        ss = np.random.SeedSequence(self._episode_seed(seed))
         # SeedSequence children are index-stable: motion and sensor streams are as before comm and faults
         motion_ss, sensor_ss, comm_ss, faults_ss = ss.spawn(4)
         self._rng_motion = np.random.default_rng(motion_ss)
@@ -182,6 +192,17 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         if self.render_mode == "human":
             self.render()
         return obs, infos
+
+    def _episode_seed(self, seed: int | None) -> int | None:
+        """The seed of this episode's SeedSequence: ``seed`` itself when given (the
+        streams of a seeded reset never change), else the next draw of the last seeded
+        reset's generator, else None (fresh entropy)."""
+        if seed is not None:
+            self._seeder = np.random.default_rng(seed)
+            return seed
+        if self._seeder is None:
+            return None
+        return int(self._seeder.integers(0, 2**63 - 1))
 
     def _apply_options(self, options: dict, poses: np.ndarray, ball: np.ndarray):
         unknown = set(options) - {"poses", "ball"}

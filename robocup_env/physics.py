@@ -78,6 +78,12 @@ class World:
         self._robots: list[pymunk.Body] = []
         self._controls: list[pymunk.Body] = []
         self._ball: pymunk.Body | None = None
+        # pymunk.batch.Buffer's native arrays are never freed (pymunk 7.4): one read and one
+        # write buffer per World, reused by every reset and step, keep the memory flat
+        self._buffer = pb.Buffer()
+        self._write_buffer = pb.Buffer()
+        #: (bodies * 6,) float64 records written to the space each step, exported by _write_buffer
+        self._write = np.zeros(0)
 
     # ------------------------------------------------------------------ building
     def reset(self, poses: np.ndarray, ball: np.ndarray) -> None:
@@ -91,9 +97,12 @@ class World:
         self._ball = ball_body
         self.space = space
         # map bodies to rows of the batched buffers (native iteration order)
-        self._buffer = pb.Buffer()
+        self._buffer.clear()
         pb.get_space_bodies(space, _F.BODY_ID, self._buffer)
         ids = list(np.frombuffer(self._buffer.int_buf(), dtype=np.uintp))
+        if self._write.size != len(ids) * _STRIDE:  # the first reset: the body count never changes after it
+            self._write = np.zeros(len(ids) * _STRIDE)
+            self._write_buffer.set_float_buf(self._write)
         row = {int(b): k for k, b in enumerate(ids)}
         self._robot_rows = np.array([row[b.id] for b in self._robots])
         self._control_rows = np.array([row[b.id] for b in self._controls])
@@ -227,10 +236,8 @@ class World:
         rows[self._control_rows] = ctrl
         if kick_velocity is not None:
             rows[self._ball_row, 3:5] += kick_velocity
-        self._write = np.ascontiguousarray(rows.ravel())
-        wbuf = pb.Buffer()
-        wbuf.set_float_buf(self._write)
-        pb.set_space_bodies(self.space, _FIELDS_SET, wbuf)
+        self._write[:] = rows.ravel()  # in place: the write buffer exports this array
+        pb.set_space_bodies(self.space, _FIELDS_SET, self._write_buffer)
         h = self.config.substep_dt
         space = self.space
         for _ in range(self.config.substeps):

@@ -45,6 +45,19 @@ class Detection(NamedTuple):
     frame: str = "robot"
     position: Optional[np.ndarray] = None
 
+    def __eq__(self, other: object) -> bool:
+        """Equal when every field is: arrays and floats by value with NaN equal to NaN
+        (field-frame detections carry NaN ``range``/``bearing``), the rest with ``==``."""
+        if not isinstance(other, Detection):
+            return NotImplemented
+        return all(_same(a, b) for a, b in zip(self, other))
+
+    def __ne__(self, other: object) -> bool:
+        eq = self.__eq__(other)
+        return eq if eq is NotImplemented else not eq
+
+    __hash__ = None  # holds arrays: compared by value, not hashable
+
 
 class CameraFrame:
     """What one robot sensed during one control period.
@@ -91,9 +104,34 @@ class CameraFrame:
         """The detections of one kind (``"ball"``, ``"robot"`` or ``"landmark"``)."""
         return tuple(d for d in self.detections if d.kind == kind)
 
+    def __eq__(self, other: object) -> bool:
+        """Equal when agent, time, odometry, head yaw and every detection are (by value,
+        NaN equal to NaN), so two runs with one seed give equal frames."""
+        if not isinstance(other, CameraFrame):
+            return NotImplemented
+        if self is other:
+            return True
+        return (self.agent == other.agent and _same(self.time, other.time) and _same(self.head_yaw, other.head_yaw)
+                and _same(self.odometry, other.odometry) and self.detections == other.detections)
+
+    __hash__ = None  # mutable (lazily built) and holds arrays: not hashable
+
     def __repr__(self) -> str:
         return (f"CameraFrame(agent={self.agent!r}, time={self.time:.2f}, "
                 f"head_yaw={self.head_yaw:.3f}, detections={len(self.detections)})")
 
     def __reduce__(self):
         return (CameraFrame, (self.agent, self.time, self.odometry, self.head_yaw, self.detections))
+
+
+def _same(a, b) -> bool:
+    """Value equality of two fields: None only equals None, strings compare with ``==``,
+    numbers and arrays with ``np.array_equal`` (shape and values, NaN equal to NaN)."""
+    if a is None or b is None:
+        return a is b
+    if isinstance(a, str) or isinstance(b, str):
+        return a == b
+    a, b = np.asarray(a), np.asarray(b)
+    if a.dtype.kind in "fc" and b.dtype.kind in "fc":
+        return bool(np.array_equal(a, b, equal_nan=True))
+    return bool(np.array_equal(a, b))

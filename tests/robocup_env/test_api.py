@@ -1,9 +1,12 @@
 import pickle
 
 import cloudpickle
+import gymnasium
 import numpy as np
 import pytest
-from pettingzoo.test import max_cycles_test, parallel_api_test, render_test
+from gymnasium.envs.registration import EnvSpec
+from gymnasium.utils.env_checker import check_env, check_reset_seed_determinism, check_step_determinism
+from pettingzoo.test import max_cycles_test, parallel_api_test, parallel_seed_test, render_test, seed_test
 
 import robocup_env
 from robocup_env import CameraFrame, Detection
@@ -98,3 +101,96 @@ def test_truncation_at_max_cycles_then_step_raises():
     assert all(trunc.values()) and not any(term.values()) and env.agents == []
     with pytest.raises(RuntimeError, match="after the episode ended"):
         env.step({"blue_0": np.zeros(4), "red_0": np.zeros(4)})
+
+
+# ---------------------------------------------------------------- value equality and ecosystem checkers
+def _field_detection(**changes):
+    d = Detection("robot", float("nan"), float("nan"), np.diag([0.01, 0.01, 0.02]), team="red", agent="red_1",
+                  frame="field", position=np.array([1.0, -2.0, 0.5]))
+    return d._replace(**changes)
+
+
+def test_detections_compare_by_value_with_nan_equal_to_nan():
+    a, b = _field_detection(), _field_detection()
+    assert a == b and not (a != b)
+    assert a == _field_detection(position=np.array([1.0, -2.0, 0.5], dtype=np.float32))  # values, not dtypes
+    for change in ({"position": np.array([1.0, -2.0, 0.51])}, {"cov": np.diag([0.01, 0.01, 0.03])},
+                   {"team": None}, {"agent": "red_2"}, {"range": 1.0}, {"frame": "robot"}, {"landmark_id": 3},
+                   {"position": np.array([1.0, -2.0])}):
+        assert a != _field_detection(**change) and not (a == _field_detection(**change)), change
+    robot = Detection("landmark", 2.5, -0.3, np.diag([0.04, 0.001]), landmark_id=4, landmark_type="L")
+    assert robot == robot._replace(cov=np.diag([0.04, 0.001])) and robot != robot._replace(landmark_id=5)
+    assert a != ("robot",) and a != "robot"
+    with pytest.raises(TypeError, match="unhashable"):
+        hash(a)
+
+
+def test_camera_frames_compare_by_value():
+    odo = np.array([0.01, 0.0, 0.02])
+    dets = (_field_detection(),)
+    frame = CameraFrame("blue_0", 0.5, odo, 0.1, dets)
+    assert frame == CameraFrame("blue_0", 0.5, odo.copy(), 0.1, build=lambda: (_field_detection(),))
+    assert frame == pickle.loads(pickle.dumps(frame))
+    for other in (CameraFrame("blue_1", 0.5, odo, 0.1, dets), CameraFrame("blue_0", 0.6, odo, 0.1, dets),
+                  CameraFrame("blue_0", 0.5, odo + 1e-9, 0.1, dets), CameraFrame("blue_0", 0.5, odo, 0.2, dets),
+                  CameraFrame("blue_0", 0.5, odo, 0.1, ()),
+                  CameraFrame("blue_0", 0.5, odo, 0.1, (_field_detection(agent="red_0"),))):
+        assert frame != other and not (frame == other)
+    with pytest.raises(TypeError, match="unhashable"):
+        hash(frame)
+
+
+@pytest.mark.parametrize("mode", ["camera", "global_eye"])
+def test_same_seed_gives_equal_camera_frames_different_seed_does_not(mode):
+    frames = [robocup_env.parallel_env(team_size=2, sensor_mode=mode).reset(seed=s)[1] for s in (5, 5, 6)]
+    assert sum(len(frames[0][a]["camera"].detections) for a in frames[0]) > 0
+    assert all(frames[0][a]["camera"] == frames[1][a]["camera"] for a in frames[0])
+    assert any(frames[0][a]["camera"] != frames[2][a]["camera"] for a in frames[0])
+
+
+@pytest.mark.parametrize("mode", ["camera", "global_eye"])
+def test_pettingzoo_parallel_seed_test(mode):
+    parallel_seed_test(lambda: robocup_env.parallel_env(max_cycles=60, sensor_mode=mode), num_cycles=60)
+
+
+def test_pettingzoo_seed_test_on_the_aec_form():
+    seed_test(lambda: robocup_env.env(max_cycles=60), num_cycles=60)
+
+
+@pytest.mark.parametrize("wrapper", ["EKFBelief", "FusedEKFBelief", "CentralizedBelief", "MeanFusionBelief", "OracleBelief"])
+def test_pettingzoo_parallel_seed_test_on_belief_wrappers(wrapper):
+    import estimators
+    cls = getattr(estimators, wrapper)
+    parallel_seed_test(lambda: cls(robocup_env.parallel_env(max_cycles=40)), num_cycles=40)
+
+
+class _OneRobot(gymnasium.Env):
+    """blue_0 of a 1 v 1 match as a gymnasium Env (red_0 stands still): a harness for gymnasium's checkers.
+
+    Its spec declares it deterministic, so ``check_env`` also checks that ``reset()`` after
+    ``reset(seed=123)`` repeats.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self) -> None:
+        self.match = robocup_env.parallel_env(team_size=1, max_cycles=50)
+        self.observation_space = self.match.observation_space("blue_0")
+        self.action_space = self.match.action_space("blue_0")
+        self.spec = EnvSpec("RoboCupOneRobot-v0", nondeterministic=False)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        obs, infos = self.match.reset(seed=seed, options=options)
+        return obs["blue_0"], infos["blue_0"]
+
+    def step(self, action):
+        obs, rew, term, trunc, infos = self.match.step({"blue_0": action, "red_0": np.zeros(4, np.float32)})
+        return obs["blue_0"], float(rew["blue_0"]), term["blue_0"], trunc["blue_0"], infos["blue_0"]
+
+
+def test_gymnasium_determinism_checks_on_a_single_robot_view():
+    env = _OneRobot()
+    check_reset_seed_determinism(env)
+    check_step_determinism(env)
+    check_env(env, skip_render_check=True, skip_close_check=True)
