@@ -208,6 +208,9 @@ class FusedEKFBelief(EKFBelief):
         self._mate = (self.team_signs[:, None] == self.team_signs[None, :]) & ~np.eye(n, dtype=bool)
         self._seq = np.zeros(n, dtype=int)
         self._mate_pairs = [(int(i), int(j)) for i, j in zip(*np.nonzero(self._mate))]
+        #: whether the receiver's own tracks of teammates carry the right names (identities
+        #: from the sensor); with anonymous detections they are often misnamed
+        self._names_reliable = cfg.sensor_mode == "global_eye" or cfg.camera.robot_identity == "full"
         #: (N, team_size - 1) the teammates of each robot, in agent order
         self._mate_cols = np.array([np.flatnonzero(row) for row in self._mate])
         self._trust, self._trust_time, self._evidence_added = None, 0.0, False
@@ -539,8 +542,9 @@ class FusedEKFBelief(EKFBelief):
     def _picture(self, time: float) -> BeliefArrays:
         """The team picture: own pose; the fused ball; teammates from their own reports (a
         receiver's anonymous tracks of teammates are often misnamed, so a report replaces
-        the named track) or else the named track; opponents from the receiver's own tracks
-        plus reported ones no own track explains."""
+        the named track, unless the sensor names robots and the track is more precise) or
+        else the named track; opponents from the receiver's own tracks plus reported ones no
+        own track explains."""
         local = super()._picture(time)
         team = self._team
         if team is None:
@@ -550,6 +554,11 @@ class FusedEKFBelief(EKFBelief):
         age = time - self.rep_time
         C = self.rep_pose_cov[..., :2, :2] + ((fp.walk_sigma * age) ** 2)[..., None, None] * np.eye(2)
         rep = self._mate & self.rep_ok & usable & (np.maximum(C[..., 0, 0], C[..., 1, 1]) <= fp.track_sigma ** 2)
+        if self._names_reliable:  # a named own track more precise than the report replaces it
+            own = (local.team > 0) & (local.ident >= 0)
+            tr_own = np.full(rep.shape, np.inf)
+            tr_own[local.owner[own], local.ident[own]] = local.cov[own, 0, 0] + local.cov[own, 1, 1]
+            rep &= C[..., 0, 0] + C[..., 1, 1] < tr_own
         ri, rj = np.nonzero(rep)
         keep = (local.team <= 0) | ~rep[local.owner, np.maximum(local.ident, 0)]
         parts = [(local.owner[keep], local.team[keep], local.ident[keep], local.mean[keep], local.cov[keep], local.age[keep]),
