@@ -354,8 +354,8 @@ class FusedEKFBelief(EKFBelief):
         x = np.where(eye[..., None], self.balls.x[:, None], self.rep_ball)
         scale = np.where(eye, 1.0, 1.0 / np.clip(np.nan_to_num(trust, nan=1.0), 0.05, 1.0))
         P = np.where(eye[..., None, None], self.balls.P[:, None], self.rep_ball_P) * scale[..., None, None]
-        bx, bP, bage, bexists, used, _ = fuse_ball_sources(x, P, src_age, src_ok, fp.fresh_age,
-                                                           chi2_bound(2, fp.gate_prob), prefer=eye)
+        bx, bP, bage, bexists, _ = fuse_ball_sources(x, P, src_age, src_ok, fp.fresh_age, chi2_bound(2, fp.gate_prob),
+                                                     prefer=eye)
         self._usable_last = usable
         if self.assessment != "none" and self._new.any():
             self._assess_balls(now, x, src_age, src_ok)

@@ -169,19 +169,21 @@ def random_walk_position(mean: np.ndarray, cov: np.ndarray, dt: float, speed_sig
     Args:
         mean: (2,) or batched (k, 2) positions (m, field frame); returned unchanged (a copy).
         cov: (2, 2) or (k, 2, 2) covariances (m^2).
-        dt: s to propagate (e.g. the age of a received report); the added variance is the
-            same for -dt (retrodiction is as uncertain as prediction).
+        dt: s to propagate (e.g. the age of a received report), a number or one per
+            estimate (the batch shape of ``cov``); the added variance is the same for -dt
+            (retrodiction is as uncertain as prediction).
         speed_sigma: m/s standard deviation of the unknown walking velocity.
 
     Returns:
         (mean, cov + (speed_sigma dt)^2 I).
     """
-    if not np.isfinite(dt):
+    if not np.all(np.isfinite(dt)):
         raise ValueError(f"random_walk_position: dt={dt!r} (must be finite)")
     if not (np.isfinite(speed_sigma) and speed_sigma >= 0):
         raise ValueError(f"random_walk_position: speed_sigma={speed_sigma!r} (must be finite and >= 0)")
     P = np.asarray(cov, dtype=float)
-    return np.array(mean, dtype=float), P + (speed_sigma * dt) ** 2 * np.eye(2)  # P + (s dt)^2 I
+    var = (speed_sigma * np.asarray(dt, dtype=float)) ** 2
+    return np.array(mean, dtype=float), P + var[..., None, None] * np.eye(2)  # P + (s dt)^2 I
 
 
 def _cost_matrix(means_a, covs_a, means_b, covs_b) -> np.ndarray:
@@ -274,7 +276,7 @@ def merge_track_sets(sets: list[tuple[np.ndarray, np.ndarray, np.ndarray]], gate
 
 def fuse_ball_sources(x: np.ndarray, P: np.ndarray, age: np.ndarray, ok: np.ndarray, fresh_age: float,
                       gate: float, prefer: np.ndarray | None = None
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The team ball of N receivers from S sources each (their own estimate and teammates' reports).
 
     Rule (see :mod:`estimators.fused`): sources seen within ``fresh_age`` have independent
@@ -297,10 +299,9 @@ def fuse_ball_sources(x: np.ndarray, P: np.ndarray, age: np.ndarray, ok: np.ndar
         prefer: (N, S) sources kept when two disagree equally (default none).
 
     Returns:
-        (x (N, 4), P (N, 4, 4), age (N,), exists (N,), used (N, S), loo (N, S)): the fused
-        ball, the age of its freshest source, whether there is one, which sources it used,
-        and each source's position NIS against the fused fresh sources other than itself
-        (NaN where there are none).
+        (x (N, 4), P (N, 4, 4), age (N,), exists (N,), used (N, S)): the fused ball, the
+        age of its freshest source, whether there is one, and which sources it used
+        (:func:`leave_one_out_nis` gives each source's consistency with the others).
     """
     N, S = ok.shape
     eye4 = np.eye(4)
@@ -314,16 +315,12 @@ def fuse_ball_sources(x: np.ndarray, P: np.ndarray, age: np.ndarray, ok: np.ndar
     worst = np.argmax(bad, axis=1)
     drop = bad[np.arange(N), worst] > gate
     fresh[np.arange(N)[drop], worst[drop]] = False
-    if drop.any():
-        loo_after = _leave_one_out(x, P, Pinv, info, fresh)
-        loo = np.where(fresh | ~ok, loo_after, loo)
     # stale rows: covariance intersection of the sources consistent with the most precise one
     tr = np.where(ok, P[..., 0, 0] + P[..., 1, 1], np.inf)
     anchor = np.argmin(tr, axis=1)
     xa, Pa = x[np.arange(N), anchor], P[np.arange(N), anchor]
     d = x[..., :2] - xa[:, None, :2]
     consistent = ok & (mahalanobis2(d, P[..., :2, :2] + Pa[:, None, :2, :2]) <= gate)
-    consistent[np.arange(N), anchor] &= ok[np.arange(N), anchor]
     w_ci = np.where(consistent, 1.0 / tr, 0.0)
     w_ci /= np.maximum(w_ci.sum(axis=1, keepdims=True), 1e-300)  # w_s ~ 1 / tr(P_s), sum w = 1
     has_fresh = fresh.any(axis=1)
@@ -334,7 +331,7 @@ def fuse_ball_sources(x: np.ndarray, P: np.ndarray, age: np.ndarray, ok: np.ndar
     P_f = symmetrize(np.linalg.inv(Y))
     x_f = (P_f @ np.einsum("ns,nsij->nij", w, info))[..., 0]  # x = P sum w_s P_s^-1 x_s
     age_f = np.where(used, age, np.inf).min(axis=1)
-    return x_f, P_f, np.where(exists, age_f, 0.0), exists, used, loo
+    return x_f, P_f, np.where(exists, age_f, 0.0), exists, used
 
 
 def _leave_one_out(x, P, Pinv, info, fresh) -> np.ndarray:
