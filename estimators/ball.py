@@ -27,7 +27,7 @@ import numpy as np
 from .bank import bank_predict, bank_update_position, cap_covariance, mahalanobis2, symmetrize
 from .params import check_params
 
-__all__ = ["BallTracker", "BallParams", "batch_ball_predict", "batch_detection_to_field"]
+__all__ = ["BallTracker", "BallParams", "batch_ball_predict", "batch_detection_to_field", "at_rest"]
 
 
 @dataclass(frozen=True)
@@ -113,6 +113,18 @@ def batch_ball_predict(x: np.ndarray, dt: float, decel: float, stop_speed: float
     return x_new, F, stopped
 
 
+def at_rest(xy: np.ndarray, var: np.ndarray, speed_var: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
+    """Ball states (k, 4) at rest at ``xy`` (k, 2) and their covariances (k, 4, 4): position
+    variances ``var`` (k, 2), velocity variance ``speed_var`` (what the referee tells every
+    robot: a kick-off on the centre spot, a ball put back on a line)."""
+    x = np.zeros((len(xy), 4))
+    x[:, :2] = xy
+    P = np.zeros((len(xy), 4, 4))
+    P[:, 0, 0], P[:, 1, 1] = var[:, 0], var[:, 1]
+    P[:, 2, 2] = P[:, 3, 3] = speed_var
+    return x, P
+
+
 def batch_detection_to_field(poses: np.ndarray, pose_P: np.ndarray, z: np.ndarray, R: np.ndarray):
     """Field positions (N, K, 2) and covariances (N, K, 2, 2) of range/bearing detections.
 
@@ -165,15 +177,8 @@ class BallTracker:
         self._frame_time: float | None = None  # time of the last camera frame
 
     def place(self, rows: np.ndarray, xy: np.ndarray, var: np.ndarray, speed_var: float = 1e-4) -> None:
-        """Put the ball estimates of ``rows`` at rest at ``xy`` (k, 2) with position
-        variances ``var`` (k, 2) and velocity variance ``speed_var`` (what the referee tells
-        every robot: a kick-off on the centre spot, a ball put back on a line). Ages are kept."""
-        self.x[rows, :2] = xy
-        self.x[rows, 2:] = 0.0
-        P = np.zeros((len(rows), 4, 4))
-        P[:, 0, 0], P[:, 1, 1] = var[:, 0], var[:, 1]
-        P[:, 2, 2] = P[:, 3, 3] = speed_var
-        self.P[rows] = P
+        """Put the ball estimates of ``rows`` at rest (:func:`at_rest`); ages are kept."""
+        self.x[rows], self.P[rows] = at_rest(xy, var, speed_var)
         self.exists[rows] = True
 
     def predict(self, dt: float, contact: np.ndarray | None = None,

@@ -48,10 +48,11 @@ import numpy as np
 from robocup_env import RoboCupEnv
 from robocup_env.geometry import wrap_angle
 
+from .ball import at_rest
 from .bank import mahalanobis2
 from .belief import BeliefArrays
 from .ekf import EKFBelief
-from .fusion import chi2_bound, fuse_ball_sources, leave_one_out_nis, merge_track_sets
+from .fusion import chi2_bound, fuse_ball_sources, leave_one_out_nis, merge_track_sets, random_walk_position
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
@@ -171,14 +172,10 @@ class FusedEKFBelief(EKFBelief):
             self.sender.told(self.balls.exists, self.balls.x, self.balls.P)
         return restarted
 
-    def _put_back_reports(self, rows: np.ndarray) -> None:
-        """The reported balls of the (N, N) mask ``rows``, put back on the line at rest."""
-        xy, var = self._put_back(self.rep_ball[rows], self.rep_ball_P[rows])
-        P = np.zeros((len(xy), 4, 4))
-        P[:, 0, 0], P[:, 1, 1] = var[:, 0], var[:, 1]
-        P[:, 2, 2] = P[:, 3, 3] = 1e-4
-        self.rep_ball[rows] = np.column_stack([xy, np.zeros((len(xy), 2))])
-        self.rep_ball_P[rows] = P
+    def _put_back_reports(self, rows) -> None:
+        """The reported balls at index ``rows`` of the (N, N) report arrays (a mask or
+        index arrays), put back on the line at rest."""
+        self.rep_ball[rows], self.rep_ball_P[rows] = at_rest(*self._put_back(self.rep_ball[rows], self.rep_ball_P[rows]))
 
     # ------------------------------------------------------------------ exchange
     def _exchange(self, pc: Percepts, infos: dict) -> None:
@@ -243,9 +240,7 @@ class FusedEKFBelief(EKFBelief):
             self.rep_ball[i, j], self.rep_ball_P[i, j] = x[0], P[0]
             self.rep_ball_seen[i, j] = msg.time - msg.ball_age
             if msg.time < self._put_back_time - 1e-9:  # made before the referee put the ball back
-                only = np.zeros_like(self.rep_ball_ok)
-                only[i, j] = True
-                self._put_back_reports(only)
+                self._put_back_reports(([i], [j]))
         self.rep_robots[i, j] = (msg.time, msg.robots)
         self._opp_cache.pop(i, None)
         self._new[i, j] = True
@@ -290,10 +285,10 @@ class FusedEKFBelief(EKFBelief):
         fp = self.fusion_params
         known = self._mate[i] & self.rep_ok[i] & self._usable_last[i]
         known[j] = False
-        age = now - self.rep_time[i, known]
         pos = np.vstack([self.localizer.x[i, :2], self.rep_pose[i, known, :2]])
-        cov = np.concatenate([self.localizer.P[i, None, :2, :2],
-                              self.rep_pose_cov[i, known, :2, :2] + ((fp.walk_sigma * age) ** 2)[:, None, None] * np.eye(2)])
+        _, mates_cov = random_walk_position(pos[1:], self.rep_pose_cov[i, known, :2, :2], now - self.rep_time[i, known],
+                                            fp.walk_sigma)
+        cov = np.concatenate([self.localizer.P[i, None, :2, :2], mates_cov])
         mates = [r for r in msg.robots if r.team > 0]
         if not mates:
             return
@@ -411,18 +406,17 @@ class FusedEKFBelief(EKFBelief):
 
     # ------------------------------------------------------------------ send
     def _send(self, now: float) -> None:
-        loc, balls = self.localizer, self.balls
-        left = {t: self.channel.budget_left(t) for t in ("blue", "red")}
-        remaining = np.where(self.team_signs > 0, left["blue"], left["red"])
+        loc, balls, ch = self.localizer, self.balls, self.channel
+        teams = [ch.team_of(a) for a in self.possible_agents]
+        remaining = np.array([ch.budget_left(t) for t in teams])
         prio = self.sender.due(now, loc.x, balls.exists, balls.x, balls.P, remaining)
         if not prio.any():
             return
         for i in np.argsort(-prio, kind="stable"):
             if prio[i] == 0:
                 break
-            team = "blue" if self.team_signs[i] > 0 else "red"
-            used = self.channel.team_counts(team)["used"]
-            if used + 1 > self.sender.allowance(now, int(prio[i])) or self.channel.budget_left(team) <= 0:
+            left = ch.budget_left(teams[i])  # teammates may have sent in this loop
+            if ch.budget - left + 1 > self.sender.allowance(now, int(prio[i])) or left <= 0:
                 continue
             msg = self._message(int(i), now)
             if self.channel.send(self.possible_agents[i], encode_message(msg)):
@@ -458,7 +452,7 @@ class FusedEKFBelief(EKFBelief):
         fp = self.fusion_params
         usable = team["usable"]
         age = time - self.rep_time
-        C = self.rep_pose_cov[..., :2, :2] + ((fp.walk_sigma * age) ** 2)[..., None, None] * np.eye(2)
+        _, C = random_walk_position(self.rep_pose[..., :2], self.rep_pose_cov[..., :2, :2], age, fp.walk_sigma)
         rep = self._mate & self.rep_ok & usable & (np.maximum(C[..., 0, 0], C[..., 1, 1]) <= fp.track_sigma ** 2)
         if self._names_reliable:  # a named own track more precise than the report replaces it
             own = (local.team > 0) & (local.ident >= 0)
@@ -519,9 +513,8 @@ class FusedEKFBelief(EKFBelief):
             merged = None
             if reports:
                 t_ref = max(t for t, _ in reports)
-                sets = [(np.array([r.position for r in opp]),
-                         np.array([r.cov for r in opp]) + (walk * (t_ref - t)) ** 2 * np.eye(2),
-                         np.full(len(opp), t_ref - t)) for t, opp in reports]
+                sets = [(*random_walk_position(np.array([r.position for r in opp]), np.array([r.cov for r in opp]),
+                                               t_ref - t, walk), np.full(len(opp), t_ref - t)) for t, opp in reports]
                 m_, c_, a_, _ = merge_track_sets(sets, rule="ci") if len(sets) > 1 else (*sets[0], None)
                 merged = (m_, c_, a_, t_ref)
             self._opp_cache[i] = key = (mates.copy(), merged)
@@ -529,7 +522,7 @@ class FusedEKFBelief(EKFBelief):
             return None
         m_, c_, a_, t_ref = key[1]
         span = time - t_ref
-        return m_, c_ + (self.fusion_params.walk_sigma * span) ** 2 * np.eye(2), a_ + span
+        return (*random_walk_position(m_, c_, span, self.fusion_params.walk_sigma), a_ + span)
 
     # ------------------------------------------------------------------ statistics
     def comm_stats(self) -> dict[str, int]:
