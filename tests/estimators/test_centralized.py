@@ -6,27 +6,14 @@ import pickle
 import cloudpickle
 import numpy as np
 import pytest
-from pettingzoo.test import parallel_api_test
 
 import robocup_env
 from benchmarks.metrics import ErrorAccumulator
 from benchmarks.yardsticks import truth_driven_steps
 from estimators import CentralizedBelief, EKFBelief
-from estimators.belief import Belief
 
 STILL = np.zeros(4, np.float32)
 
-
-
-@pytest.mark.parametrize("mode", ["camera", "global_eye"])
-def test_passes_parallel_api_test(mode):
-    env = CentralizedBelief(robocup_env.parallel_env(team_size=2, sensor_mode=mode, max_cycles=60))
-    parallel_api_test(env, num_cycles=80)
-    obs, _ = env.reset(seed=0)
-    for a in env.possible_agents:
-        assert env.observation_space(a) is env.observation_space(a)
-        assert env.observation_space(a).contains(obs[a]) and obs[a].shape == (env.layout.size,)
-        assert isinstance(env.belief(a), Belief) and env.belief(a).trust == {}
 
 
 def test_pickles_by_constructor_arguments():

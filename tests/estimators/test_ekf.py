@@ -6,14 +6,14 @@ from pettingzoo.test import parallel_api_test
 from scipy.stats import chi2
 
 import robocup_env
-from estimators import EKFBelief, MeanFusionBelief, OracleBelief
+from estimators import CentralizedBelief, EKFBelief, FusedEKFBelief, MeanFusionBelief, OracleBelief
 from estimators.belief import Belief
 from robocup_env.geometry import wrap_angle
 
 STILL = np.zeros(4, np.float32)
 
 
-@pytest.mark.parametrize("wrapper", [EKFBelief, MeanFusionBelief, OracleBelief])
+@pytest.mark.parametrize("wrapper", [EKFBelief, MeanFusionBelief, OracleBelief, FusedEKFBelief, CentralizedBelief])
 @pytest.mark.parametrize("mode", ["camera", "global_eye"])
 def test_wrappers_pass_parallel_api_test(wrapper, mode):
     env = wrapper(robocup_env.parallel_env(team_size=2, sensor_mode=mode, max_cycles=60))
@@ -23,6 +23,8 @@ def test_wrappers_pass_parallel_api_test(wrapper, mode):
         assert env.observation_space(a) is env.observation_space(a)
         assert env.observation_space(a).contains(obs[a]) and obs[a].shape == (env.layout.size,)
         assert isinstance(env.belief(a), Belief)
+        if wrapper is not FusedEKFBelief:  # only the fused wrapper assesses its teammates
+            assert env.belief(a).trust == {}
 
 
 def test_belief_vector_encodes_the_belief():

@@ -7,7 +7,6 @@ import pickle
 import cloudpickle
 import numpy as np
 import pytest
-from pettingzoo.test import parallel_api_test
 
 import robocup_env
 from estimators import (
@@ -23,7 +22,6 @@ from estimators import (
     decode_message,
     encode_message,
 )
-from estimators.belief import Belief
 from estimators.messages import BALL_AGE_RESOLUTION, HEADING_RESOLUTION, POSITION_RESOLUTION, SIGMA_MIN, SIGMA_STEP, TIME_RESOLUTION
 from robocup_env.geometry import wrap_angle
 
@@ -58,17 +56,6 @@ def record_sends(env):
 
 
 # ---------------------------------------------------------------------------------------------- API
-
-
-@pytest.mark.parametrize("mode", ["camera", "global_eye"])
-def test_passes_parallel_api_test(mode):
-    env = FusedEKFBelief(robocup_env.parallel_env(team_size=2, sensor_mode=mode, max_cycles=60))
-    parallel_api_test(env, num_cycles=80)
-    obs, _ = env.reset(seed=0)
-    for a in env.possible_agents:
-        assert env.observation_space(a) is env.observation_space(a)
-        assert env.observation_space(a).contains(obs[a]) and obs[a].shape == (env.layout.size,)
-        assert isinstance(env.belief(a), Belief)
 
 
 def test_pickles_by_constructor_arguments():
