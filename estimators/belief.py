@@ -110,6 +110,12 @@ class BeliefLayout:
         self.max_age = max_age
         self.size = self.SELF + self.BALL + self.OTHER * (team_size - 1 + self.opponent_slots)
         self._space = spaces.Box(-np.inf, np.inf, (self.size,), np.float32)
+        n = len(self.agents)
+        #: (N, N) slot of agent j among observer i's teammates (agent order), -1 otherwise
+        self._mate_slots = np.full((n, n), -1)
+        for i, a in enumerate(self.agents):
+            for slot, mate in enumerate(self.teammates_of(a)):
+                self._mate_slots[i, self.agents.index(mate)] = slot
 
     def space(self) -> spaces.Box:
         return self._space
@@ -190,17 +196,6 @@ class BeliefLayout:
                                   pic.ball_cov, pic.ball_age, pic.owner[use], slot[use], pic.mean[use],
                                   pic.cov[use], pic.age[use])[:n]
 
-    @property
-    def _mate_slots(self) -> np.ndarray:
-        """(N, N) slot of agent j among observer i's teammates (agent order), -1 otherwise."""
-        if not hasattr(self, "_mate_slot_table"):
-            n = len(self.agents)
-            t = np.full((n, n), -1)
-            for i, a in enumerate(self.agents):
-                for s, mate in enumerate(self.teammates_of(a)):
-                    t[i, self.agents.index(mate)] = s
-            self._mate_slot_table = t
-        return self._mate_slot_table
 
 
 @dataclass(frozen=True)

@@ -63,15 +63,11 @@ class LocalizerParams:
 
 
 @functools.lru_cache(maxsize=16)
-def _eye3_cached(n: int) -> np.ndarray:
+def _eye3(n: int) -> np.ndarray:
+    """(n, 3, 3) identities (read-only, shared)."""
     e = np.tile(np.eye(3), (n, 1, 1))
     e.setflags(write=False)
     return e
-
-
-def _eye3(n: int) -> np.ndarray:
-    """(n, 3, 3) identities (read-only, shared)."""
-    return _eye3_cached(n)
 
 
 def batch_range_bearing(poses: np.ndarray, points: np.ndarray):
