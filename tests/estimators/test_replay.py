@@ -2,7 +2,7 @@
 
 Recorded at commit b2e49cf (the numpy estimators, before the numba kernels) on x86_64 with
 numpy 2.4.6 in /work/venv; bit-exact hashes depend on the platform and library versions.
-Regenerate with ``python tests/estimators/replay.py`` only for an intended change of
+Regenerate with ``python tests/replay.py`` only for an intended change of
 behaviour.
 """
 

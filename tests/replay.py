@@ -1,5 +1,5 @@
 """Replay hashes: fixed seeds of a 4 v 4 camera match, hashed over the raw observations
-and the structured beliefs of a wrapper (``python tests/estimators/replay.py`` prints them).
+and the structured beliefs of a wrapper (``python tests/replay.py`` prints them).
 
 The hash covers the *Belief contents* (own pose, ball, teammates by name, opponents in
 order: means, covariances, ages), not the belief vectors, whose scaling is not part of
