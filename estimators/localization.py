@@ -20,11 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robocup_env.camera import range_sigma
 from robocup_env.field import Field
 from robocup_env.geometry import wrap_angle
 
-from .bank import bank_predict, bank_update, bank_update_grouped, cap_covariance, mahalanobis2, symmetrize
+from .bank import bank_update, symmetrize
+from .kernels import localizer_associate, localizer_predict, localizer_update
 from .params import check_params
 from .percepts import Percepts, diagonal_covariance
 
@@ -94,11 +94,6 @@ def batch_range_bearing(poses: np.ndarray, points: np.ndarray):
     return zhat, H
 
 
-def _range_variance(height: float, angle_sigma: float, r: np.ndarray) -> np.ndarray:
-    """Camera-model range variance (m^2) at range r (picklable, unlike a lambda)."""
-    return range_sigma(r, height, angle_sigma) ** 2
-
-
 class SelfLocalizer:
     """Batched self-localisation EKF for N robots (see the module docstring).
 
@@ -108,19 +103,19 @@ class SelfLocalizer:
         params: tuning.
     """
 
-    def __init__(self, field: Field, n: int, params: LocalizerParams | None = None, range_variance=None) -> None:
+    def __init__(self, field: Field, n: int, params: LocalizerParams | None = None,
+                 camera_range: tuple[float, float] | None = None) -> None:
         self.field = field
-        #: optional callable: range variance (m^2) of a detection at a given true range; when
-        #: set, R is evaluated at the predicted range instead of the measured one
-        self.range_variance = range_variance
+        #: optional (camera height m, radial angle sigma rad): with it the range variance of a
+        #: landmark detection is the camera model's (:func:`robocup_env.camera.range_sigma`)
+        #: at the predicted range instead of the measured one
+        self.camera_range = camera_range
         self.n = n
         self.params = params or LocalizerParams()
         self.lm_xy = field.landmark_xy
         self.lm_type = field.landmark_type_codes
         self._max_var = np.square(self.params.max_sigma)
         self._floor_var = np.square(self.params.process_floor)
-        self._F = np.tile(np.eye(3), (n, 1, 1))  # motion Jacobian buffer (identity but the heading column)
-        self._Q = np.zeros((n, 3, 3))  # process noise buffer
         self.x = np.zeros((n, 3))
         self.P = np.tile(np.eye(3), (n, 1, 1))
         self.age = np.zeros(n)
@@ -140,8 +135,7 @@ class SelfLocalizer:
         cam = config.camera
         params = params or LocalizerParams(odometry_translation=max(config.noise.odometry_translation, 0.01),
                                            odometry_rotation=max(config.noise.odometry_rotation, 0.01))
-        return cls(field, config.n_agents, params,
-                   range_variance=functools.partial(_range_variance, cam.height, cam.radial_angle_sigma))
+        return cls(field, config.n_agents, params, camera_range=(float(cam.height), float(cam.radial_angle_sigma)))
 
     def reset(self, poses: np.ndarray, sigma: tuple[float, float, float] = (0.05, 0.05, 0.03),
               mask: np.ndarray | None = None) -> None:
@@ -179,58 +173,23 @@ class SelfLocalizer:
         (gx, gy), and G Q_odo G' the odometry noise rotated into the field frame.
         """
         p = self.params
-        x = self.x
-        th = x[:, 2]
-        c, s = np.cos(th), np.sin(th)
-        dx, dy, dth = odo[:, 0], odo[:, 1], odo[:, 2]
-        gx, gy = c * dx - s * dy, s * dx + c * dy
-        x_new = np.empty_like(x)
-        x_new[:, 0], x_new[:, 1], x_new[:, 2] = x[:, 0] + gx, x[:, 1] + gy, wrap_angle(th + dth)
-        F = self._F
-        F[:, 0, 2], F[:, 1, 2] = -gy, gx
-        tq = (p.odometry_translation ** 2) * (dx * dx + dy * dy)
-        q0, q1 = tq + self._floor_var[0], tq + self._floor_var[1]
-        Q = self._Q
-        Q[:, 0, 0], Q[:, 1, 1] = c * c * q0 + s * s * q1, s * s * q0 + c * c * q1
-        Q[:, 0, 1] = Q[:, 1, 0] = c * s * (q0 - q1)
-        Q[:, 2, 2] = (p.odometry_rotation * dth) ** 2 + self._floor_var[2]
-        self.x, P = bank_predict(x_new, self.P, F, Q)
-        self.P = cap_covariance(symmetrize(P), self._max_var)
+        self.x, self.P = localizer_predict(self.x, self.P, odo, p.odometry_translation ** 2, p.odometry_rotation,
+                                           self._floor_var, self._max_var)
         self.age += dt
 
     # ------------------------------------------------------------------ update
     def associate(self, pc: Percepts):
-        """Flat association of this frame's landmark detections.
+        """Flat association of this frame's landmark detections (one kernel call).
 
-        Returns (owner, landmark, y, H, r, d2): per detection the observing robot, the map
-        landmark (by id, or by Mahalanobis gating among landmarks of its type), residual
-        (2,), Jacobian (2, 3), range/bearing variances (2,) and Mahalanobis distance^2.
+        Returns (owner, landmark, y, H, r, d2, ok, seen_n, bad_n): per detection the
+        observing robot, the map landmark (by id, or by Mahalanobis gating among landmarks
+        of its type), residual (2,), Jacobian (2, 3), range/bearing variances (2,),
+        Mahalanobis distance^2 and whether it passes the gate; per robot the number of
+        detections and of gated-out ones.
         """
-        oi, sj = pc.lm_seen.nonzero()
-        z = pc.lm_z[oi, sj]
-        r = pc.lm_var[oi, sj]
-        ids = pc.lm_id[oi, sj]
-        need = ids < 0
-        if need.any():
-            q = need.nonzero()[0]
-            L = len(self.lm_xy)
-            zh, Hl = batch_range_bearing(self.x[oi[q]], np.broadcast_to(self.lm_xy, (len(q), L, 2)))
-            Sl = Hl @ self.P[oi[q], None] @ Hl.swapaxes(-1, -2)
-            Sl[..., 0, 0] += r[q, None, 0]
-            Sl[..., 1, 1] += r[q, None, 1]
-            yl = z[q, None, :] - zh
-            yl[..., 1] = wrap_angle(yl[..., 1])
-            d2l = np.where(pc.lm_type[oi[q], sj[q]][:, None] == self.lm_type[None, :], mahalanobis2(yl, Sl), np.inf)
-            ids[q] = np.argmin(d2l, axis=1)
-        zh, H = batch_range_bearing(self.x[oi], self.lm_xy[ids])
-        if self.range_variance is not None:
-            r[:, 0] = self.range_variance(zh[:, 0])
-        y = z - zh
-        y[:, 1] = wrap_angle(y[:, 1])
-        S = H @ self.P[oi] @ H.swapaxes(-1, -2)
-        S[:, 0, 0] += r[:, 0]
-        S[:, 1, 1] += r[:, 1]
-        return oi, ids, y, H, r, mahalanobis2(y, S)
+        height, angle_sigma = self.camera_range if self.camera_range is not None else (0.0, -1.0)
+        return localizer_associate(self.x, self.P, pc.lm_seen, pc.lm_z, pc.lm_var, pc.lm_id, pc.lm_type, self.lm_xy,
+                                   self.lm_type, height, angle_sigma, self.params.gate)
 
     def update(self, pc: Percepts) -> None:
         """Joint update with the gated landmark detections of this frame; kidnap check."""
@@ -243,10 +202,8 @@ class SelfLocalizer:
             self.used = np.zeros(self.n, dtype=int)
             self.nis = np.zeros(self.n)
             return
-        oi, ids, y, H, r, d2 = self.associate(pc)
-        ok = d2 < p.gate
-        seen_n = np.bincount(oi, minlength=self.n)
-        self._track_consistency(seen_n, np.bincount(oi[~ok], minlength=self.n))
+        oi, ids, y, H, r, d2, ok, seen_n, bad_n = self.associate(pc)
+        self._track_consistency(seen_n, bad_n)
         for i in (self._lost() & (seen_n >= 2)).nonzero()[0]:
             s = pc.lm_seen[i]
             pose = pose_from_landmarks(pc.lm_z[i][s], diagonal_covariance(pc.lm_var[i][s]), pc.lm_id[i][s], pc.lm_type[i][s], self.field,
@@ -259,12 +216,8 @@ class SelfLocalizer:
                 self._sum_seen[i] = self._sum_bad[i] = 0
                 self.reinitialised[i] = True
         if self.reinitialised.any():
-            oi, ids, y, H, r, d2 = self.associate(pc)
-            ok = d2 < p.gate
-        self.used = np.bincount(oi[ok], minlength=self.n)
-        x, P, nis = bank_update_grouped(self.x, self.P, oi[ok], y[ok], H[ok], r[ok])
-        x[:, 2] = wrap_angle(x[:, 2])
-        self.x, self.P, self.nis = x, symmetrize(P), nis
+            oi, ids, y, H, r, d2, ok, _, _ = self.associate(pc)
+        self.x, self.P, self.nis, self.used = localizer_update(self.x, self.P, oi, y, H, r, ok)
         self.age[self.used > 0] = 0.0
 
     def _track_consistency(self, seen: np.ndarray, bad: np.ndarray) -> None:

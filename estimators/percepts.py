@@ -81,7 +81,8 @@ def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None =
     Relies on the layout's promise that unused slots are all zero: their codes decode to
     "unknown" (team 0, id -1, type -1) without masking. With the control period ``dt``
     the time (float32 in the observation, so 1.2 s reads as 1.2000000477) is snapped to
-    its multiple of ``dt``, as a robot counting its own control periods knows it.
+    its multiple of ``dt``, as a robot counting its own control periods knows it. Camera
+    arrays are C-contiguous (the estimators' kernels compile for that layout).
     """
     obs = np.asarray(obs, dtype=np.float64)
     time = float(obs[0, 0])
@@ -96,9 +97,10 @@ def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None =
         codes = np.rint(slots[..., 5:8]).astype(int)  # robot: team, ident + 1; landmark: -, id + 1, type + 1
         z = slots[..., 1:3]
         b, r, lm = (layout.slot_range(k) for k in ("ball", "robot", "landmark"))
-        return Percepts(time, odo, head, "camera", seen[:, b], z[:, b], var[:, b], seen[:, r], z[:, r], var[:, r],
-                        codes[:, r, 0], codes[:, r, 1] - 1, seen[:, lm], z[:, lm], var[:, lm],
-                        codes[:, lm, 1] - 1, codes[:, lm, 2] - 1)
+        c = np.ascontiguousarray  # the kernels take contiguous arrays
+        return Percepts(time, c(odo), c(head), "camera", c(seen[:, b]), c(z[:, b]), c(var[:, b]), c(seen[:, r]), c(z[:, r]),
+                        c(var[:, r]), c(codes[:, r, 0]), c(codes[:, r, 1] - 1), c(seen[:, lm]), c(z[:, lm]), c(var[:, lm]),
+                        c(codes[:, lm, 1] - 1), c(codes[:, lm, 2] - 1))
     b = layout.slots(obs, "ball")[:, 0]
     r = layout.slots(obs, "robot")
     return Percepts(time, odo, head, "global_eye", ge_ball=b[:, 0:3],

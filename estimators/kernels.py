@@ -1,0 +1,392 @@
+"""Compiled kernels of the estimators' hot stages (numba, ``@njit(cache=True)``).
+
+One kernel per filter stage, called once per step for every robot at once: the
+self-localisation prediction, landmark association and grouped update; the ball
+filter's prediction, detection gating, update and confirmation; the robot tracks'
+prediction, gating and update; the EKF wrapper's contact / expected-visibility / own-kick
+helpers. Inputs are C-contiguous float64 / int64 / bool arrays and Python floats, so a
+kernel compiles once per signature and never again after warm-up (compiled code is
+cached in ``__pycache__`` next to this file; ``NUMBA_CACHE_DIR`` moves it).
+
+Bit-for-bit equal to the numpy code they replaced (kept beside the tests as the oracle):
+the same operations in the same order, no fastmath. Matrix products reproduce
+OpenBLAS's order (what numpy's ``@`` calls): a fused multiply-add chain over the inner
+index from zero (:func:`mm`, :func:`mm_bt`); numpy's matrix-vector products of width 2
+and 3 accumulate in the orders of :func:`mv2` and :func:`mv3`, and its vector-matrix
+products without fma (:func:`vm`). Linear solves call LAPACK (``np.linalg.solve``) as
+numpy does. ``NUMBA_DISABLE_JIT=1`` runs the same code as Python (with an exact fma).
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+import numpy as np
+from numba import config, njit, types
+from numba.extending import intrinsic
+
+__all__ = ["fma", "wrap", "mm", "mm_bt", "mv2", "mv3", "vm", "mahalanobis2_2",
+           "localizer_predict", "localizer_associate", "localizer_update"]
+
+_TWO_PI = 2 * np.pi
+
+if config.DISABLE_JIT:
+    def fma(a, b, c):
+        """a * b + c rounded once (exact rational arithmetic; the compiled form uses llvm.fma)."""
+        if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
+            return a * b + c
+        return float(Fraction(a) * Fraction(b) + Fraction(c))
+else:
+    from llvmlite import ir
+
+    @intrinsic
+    def fma(typingctx, a, b, c):
+        """a * b + c rounded once (``llvm.fma.f64``: the hardware fused multiply-add)."""
+        sig = types.float64(types.float64, types.float64, types.float64)
+
+        def codegen(context, builder, signature, args):
+            d = ir.DoubleType()
+            f = builder.module.declare_intrinsic("llvm.fma", [d], ir.FunctionType(d, [d, d, d]))
+            return builder.call(f, args)
+
+        return sig, codegen
+
+
+# ---------------------------------------------------------------------- small linear algebra
+@njit(cache=True)
+def wrap(a):
+    """An angle wrapped to (-pi, pi], exactly as :func:`robocup_env.geometry.wrap_angle`."""
+    return np.pi - (np.pi - a) % _TWO_PI
+
+
+@njit(cache=True)
+def mm(A, B, out):
+    """out = A @ B for small 2-D matrices, in OpenBLAS's order (fma chain over k from 0)."""
+    n, k = A.shape
+    m = B.shape[1]
+    for r in range(n):
+        for c in range(m):
+            s = 0.0
+            for j in range(k):
+                s = fma(A[r, j], B[j, c], s)
+            out[r, c] = s
+
+
+@njit(cache=True)
+def mm_bt(A, B, out):
+    """out = A @ B' for small 2-D matrices (OpenBLAS order, as :func:`mm`)."""
+    n, k = A.shape
+    m = B.shape[0]
+    for r in range(n):
+        for c in range(m):
+            s = 0.0
+            for j in range(k):
+                s = fma(A[r, j], B[c, j], s)
+            out[r, c] = s
+
+
+@njit(cache=True)
+def mv2(A, v, out):
+    """out = A @ v for (n, 2) A: numpy's order, fma(a0, v0, a1 v1)."""
+    for r in range(A.shape[0]):
+        out[r] = fma(A[r, 0], v[0], A[r, 1] * v[1])
+
+
+@njit(cache=True)
+def mv3(A, v, out):
+    """out = A @ v for (n, 3) A: numpy's order, fma(a2, v2, fma(a0, v0, a1 v1))."""
+    for r in range(A.shape[0]):
+        out[r] = fma(A[r, 2], v[2], fma(A[r, 0], v[0], A[r, 1] * v[1]))
+
+
+@njit(cache=True)
+def vm(v, A, out):
+    """out = v @ A (a row vector times a matrix): numpy's order, a plain sum from 0 (no fma)."""
+    k, m = A.shape
+    for c in range(m):
+        s = 0.0
+        for j in range(k):
+            s = s + v[j] * A[j, c]
+        out[c] = s
+
+
+@njit(cache=True)
+def mahalanobis2_2(y0, y1, a, b, d):
+    """y' S^-1 y of a 2-vector with S = [[a, b], [b, d]] (as :func:`estimators.bank.mahalanobis2`)."""
+    det = max(a * d - b * b, 1e-300)
+    return (d * (y0 * y0) - 2 * b * y0 * y1 + a * (y1 * y1)) / det
+
+
+@njit(cache=True)
+def _symmetrize_into(A, out):
+    n = A.shape[0]
+    for r in range(n):
+        for c in range(n):
+            out[r, c] = 0.5 * (A[r, c] + A[c, r])
+
+
+@njit(cache=True)
+def _cap_into(P, max_var):
+    """Scale covariance P (n, n) in place so no diagonal entry exceeds ``max_var`` (n,)
+    (as :func:`estimators.bank.cap_covariance`, which leaves uncapped ones bit for bit)."""
+    n = P.shape[0]
+    over = False
+    for r in range(n):
+        if not P[r, r] <= max_var[r]:
+            over = True
+    if not over:
+        return
+    scale = np.empty(n)
+    for r in range(n):
+        scale[r] = math.sqrt(min(1.0, max_var[r] / max(P[r, r], 1e-300)))
+    for r in range(n):
+        for c in range(n):
+            P[r, c] = P[r, c] * scale[r] * scale[c]
+
+
+@njit(cache=True)
+def _any_over(P, max_var):
+    """Whether any covariance of the bank P (N, n, n) has a diagonal entry above ``max_var``."""
+    for i in range(P.shape[0]):
+        for r in range(P.shape[1]):
+            if not P[i, r, r] <= max_var[r]:
+                return True
+    return False
+
+
+@njit(cache=True)
+def _cap_bank(P, max_var):
+    """:func:`estimators.bank.cap_covariance` of a bank (N, n, n), in place: all or nothing,
+    as numpy's version (which returns P itself when nothing exceeds the cap)."""
+    if not _any_over(P, max_var):
+        return
+    n = P.shape[1]
+    scale = np.empty(n)
+    for i in range(P.shape[0]):
+        for r in range(n):
+            scale[r] = math.sqrt(min(1.0, max_var[r] / max(P[i, r, r], 1e-300)))
+        for r in range(n):
+            for c in range(n):
+                P[i, r, c] = P[i, r, c] * scale[r] * scale[c]
+
+
+# ---------------------------------------------------------------------- self-localisation
+@njit(cache=True)
+def localizer_predict(x, P, odo, trans2, rot, floor_var, max_var):
+    """Odometry prediction of every robot (:meth:`SelfLocalizer.predict`).
+
+    Args:
+        x, P: (N, 3), (N, 3, 3) pose estimates.
+        odo: (N, 3) robot-frame motion.
+        trans2: odometry_translation squared; rot: odometry_rotation.
+        floor_var, max_var: (3,) process-noise floor and cap variances.
+
+    Returns:
+        (x', P') new arrays: x' = x + R(theta) (dx, dy), P' = cap(sym(F P F' + Q)).
+    """
+    n = x.shape[0]
+    xn = np.empty_like(x)
+    Pn = np.empty_like(P)
+    F = np.eye(3)
+    Q = np.zeros((3, 3))
+    FP = np.empty((3, 3))
+    FPF = np.empty((3, 3))
+    for i in range(n):
+        th = x[i, 2]
+        c, s = math.cos(th), math.sin(th)
+        dx, dy, dth = odo[i, 0], odo[i, 1], odo[i, 2]
+        gx, gy = c * dx - s * dy, s * dx + c * dy
+        xn[i, 0], xn[i, 1], xn[i, 2] = x[i, 0] + gx, x[i, 1] + gy, wrap(th + dth)
+        F[0, 2], F[1, 2] = -gy, gx
+        tq = trans2 * (dx * dx + dy * dy)
+        q0, q1 = tq + floor_var[0], tq + floor_var[1]
+        Q[0, 0], Q[1, 1] = c * c * q0 + s * s * q1, s * s * q0 + c * c * q1
+        Q[0, 1] = Q[1, 0] = c * s * (q0 - q1)
+        t = rot * dth
+        Q[2, 2] = t * t + floor_var[2]
+        mm(F, P[i], FP)
+        mm_bt(FP, F, FPF)
+        for r in range(3):
+            for k in range(3):
+                FPF[r, k] = FPF[r, k] + Q[r, k]
+        _symmetrize_into(FPF, Pn[i])
+    _cap_bank(Pn, max_var)
+    return xn, Pn
+
+
+@njit(cache=True)
+def _range_bearing(px, py, th, lx, ly, zh, H):
+    """Predicted range/bearing ``zh`` (2,) of field point (lx, ly) from pose (px, py, th)
+    and its Jacobian ``H`` (2, 3) wrt the pose (as ``batch_range_bearing``)."""
+    dx = lx - px
+    dy = ly - py
+    q = max(dx * dx + dy * dy, 1e-12)
+    r = math.sqrt(q)
+    zh[0] = r
+    zh[1] = wrap(math.atan2(dy, dx) - th)
+    H[0, 0], H[0, 1], H[0, 2] = -dx / r, -dy / r, 0.0
+    H[1, 0], H[1, 1], H[1, 2] = dy / q, -dx / q, -1.0
+
+
+@njit(cache=True)
+def _innovation_cov(H, P, r0, r1, HP, S):
+    """S = H P H' + diag(r0, r1) for H (2, 3) and P (3, 3)."""
+    mm(H, P, HP)
+    mm_bt(HP, H, S)
+    S[0, 0] = S[0, 0] + r0
+    S[1, 1] = S[1, 1] + r1
+
+
+@njit(cache=True)
+def localizer_associate(x, P, seen, z, var, lm_id, lm_type, map_xy, map_type, height, angle_sigma, gate):
+    """Flat association of every robot's landmark detections (:meth:`SelfLocalizer.associate`).
+
+    Args:
+        x, P: (N, 3), (N, 3, 3) pose estimates.
+        seen, z, var, lm_id, lm_type: (N, S) landmark percepts (bool, (N, S, 2) range and
+            bearing, (N, S, 2) their variances, ids or -1, type codes or -1).
+        map_xy, map_type: (L, 2), (L,) the landmark map.
+        height, angle_sigma: camera model of the range variance at the predicted range
+            (``angle_sigma`` < 0: use the percept's range variance).
+        gate: Mahalanobis gate.
+
+    Returns:
+        (owner, landmark, y, H, r, d2, ok, seen_n, bad_n): per detection (row-major) the
+        robot, map landmark (by id, or the nearest by Mahalanobis distance among its
+        type), residual (2,), Jacobian (2, 3), variances (2,), distance^2 and whether it
+        passes the gate; per robot the counts of detections and of gated-out ones.
+    """
+    N, S = seen.shape
+    L = map_xy.shape[0]
+    m = 0
+    for i in range(N):
+        for j in range(S):
+            if seen[i, j]:
+                m += 1
+    owner = np.empty(m, dtype=np.int64)
+    ids = np.empty(m, dtype=np.int64)
+    y = np.empty((m, 2))
+    H = np.empty((m, 2, 3))
+    r = np.empty((m, 2))
+    d2 = np.empty(m)
+    ok = np.empty(m, dtype=np.bool_)
+    seen_n = np.zeros(N, dtype=np.int64)
+    bad_n = np.zeros(N, dtype=np.int64)
+    zh = np.empty(2)
+    Hl = np.empty((2, 3))
+    HP = np.empty((2, 3))
+    Sm = np.empty((2, 2))
+    far = 0.95 * height / math.tan(angle_sigma) if angle_sigma > 0 else np.inf
+    k = 0
+    for i in range(N):
+        px, py, th = x[i, 0], x[i, 1], x[i, 2]
+        for j in range(S):
+            if not seen[i, j]:
+                continue
+            r0, r1 = var[i, j, 0], var[i, j, 1]
+            lid = lm_id[i, j]
+            if lid < 0:
+                best = np.inf
+                lid = 0
+                for ll in range(L):
+                    _range_bearing(px, py, th, map_xy[ll, 0], map_xy[ll, 1], zh, Hl)
+                    _innovation_cov(Hl, P[i], r0, r1, HP, Sm)
+                    if lm_type[i, j] == map_type[ll]:
+                        dl = mahalanobis2_2(z[i, j, 0] - zh[0], wrap(z[i, j, 1] - zh[1]), Sm[0, 0], Sm[0, 1], Sm[1, 1])
+                    else:
+                        dl = np.inf
+                    if ll == 0 or dl < best:
+                        best = dl
+                        lid = ll
+            _range_bearing(px, py, th, map_xy[lid, 0], map_xy[lid, 1], zh, H[k])
+            if angle_sigma >= 0:
+                d = min(max(zh[0], 1e-3), far)
+                sd = height / math.tan(math.atan(height / d) - angle_sigma) - d
+                r0 = sd * sd
+            y[k, 0] = z[i, j, 0] - zh[0]
+            y[k, 1] = wrap(z[i, j, 1] - zh[1])
+            _innovation_cov(H[k], P[i], r0, r1, HP, Sm)
+            d2[k] = mahalanobis2_2(y[k, 0], y[k, 1], Sm[0, 0], Sm[0, 1], Sm[1, 1])
+            ok[k] = d2[k] < gate
+            owner[k], ids[k], r[k, 0], r[k, 1] = i, lid, r0, r1
+            seen_n[i] += 1
+            if not ok[k]:
+                bad_n[i] += 1
+            k += 1
+    return owner, ids, y, H, r, d2, ok, seen_n, bad_n
+
+
+@njit(cache=True)
+def localizer_update(x, P, owner, y, H, r, ok):
+    """Joint update of every robot with its gated landmark detections
+    (:func:`estimators.bank.bank_update_grouped` of the ``ok`` ones, then the heading
+    wrapped and P symmetrised, as :meth:`SelfLocalizer.update`).
+
+    Returns:
+        (x', P', nis, used): new arrays, and the (N,) count of detections used per robot.
+    """
+    N = x.shape[0]
+    m = 0
+    for k in range(len(ok)):
+        if ok[k]:
+            m += 1
+    used = np.zeros(N, dtype=np.int64)
+    xn = x.copy()
+    Pu = P.copy()
+    nis = np.zeros(N)
+    if m > 0:
+        A = np.zeros((N, 4, 4))  # per robot: [[Lam, b], [b', c]] = sum Ha' R^-1 Ha with Ha = [H | y]
+        Ha = np.empty((2, 4))
+        G = np.empty((4, 2))
+        for k in range(len(ok)):
+            if not ok[k]:
+                continue
+            i = owner[k]
+            used[i] += 1
+            for d in range(2):
+                Ha[d, 0], Ha[d, 1], Ha[d, 2], Ha[d, 3] = H[k, d, 0], H[k, d, 1], H[k, d, 2], y[k, d]
+            for a in range(4):
+                for d in range(2):
+                    G[a, d] = Ha[d, a] / r[k, d]
+            for a in range(4):
+                for b in range(4):
+                    A[i, a, b] = A[i, a, b] + fma(G[a, 1], Ha[1, b], G[a, 0] * Ha[0, b])
+        Lam = np.empty((3, 3))
+        PL = np.empty((3, 3))
+        M = np.empty((3, 3))
+        KH = np.empty((3, 3))
+        IKH = np.empty((3, 3))
+        T = np.empty((3, 3))
+        T2 = np.empty((3, 3))
+        T3 = np.empty((3, 3))
+        bv = np.empty(3)
+        Pib = np.empty(3)
+        for i in range(N):
+            for a in range(3):
+                bv[a] = A[i, a, 3]
+                for b in range(3):
+                    Lam[a, b] = A[i, a, b]
+            mm(P[i], Lam, PL)
+            for a in range(3):
+                for b in range(3):
+                    M[a, b] = (1.0 if a == b else 0.0) + PL[a, b]
+            Pi = np.linalg.solve(M, P[i])  # (P^-1 + Lam)^-1 = (I + P Lam)^-1 P
+            mv3(Pi, bv, Pib)
+            mm(Pi, Lam, KH)
+            for a in range(3):
+                for b in range(3):
+                    IKH[a, b] = (1.0 if a == b else 0.0) - KH[a, b]
+            mm(IKH, P[i], T)
+            mm_bt(T, IKH, T2)
+            mm(KH, Pi, T3)
+            for a in range(3):
+                xn[i, a] = x[i, a] + Pib[a]
+                for b in range(3):
+                    Pu[i, a, b] = T2[a, b] + T3[a, b]
+            nis[i] = A[i, 3, 3] - (bv[0] * Pib[0] + bv[1] * Pib[1] + bv[2] * Pib[2])
+    Pn = np.empty_like(P)
+    for i in range(N):
+        xn[i, 2] = wrap(xn[i, 2])
+        _symmetrize_into(Pu[i], Pn[i])
+    return xn, Pn, nis, used
