@@ -24,7 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bank import bank_predict, bank_update_position, cap_covariance, mahalanobis2, symmetrize
+from .bank import cap_covariance, symmetrize
+from .kernels import ball_predict, ball_update, detections_to_field, detections_to_field_full
 from .params import check_params
 
 __all__ = ["BallTracker", "BallParams", "batch_ball_predict", "batch_detection_to_field", "at_rest"]
@@ -133,20 +134,9 @@ def batch_detection_to_field(poses: np.ndarray, pose_P: np.ndarray, z: np.ndarra
     The heading column of J_p equals the bearing column j of J_z, so
     J_p P J_p' = P_xy + j m' + m j' + P_tt j j' with m = P[:2, 2].
     """
-    r, b = z[..., 0], z[..., 1]
-    a = poses[:, None, 2] + b
-    c, s = np.cos(a), np.sin(a)
-    rc, rs = r * c, r * s
-    p = np.empty(z.shape)
-    p[..., 0], p[..., 1] = poses[:, None, 0] + rc, poses[:, None, 1] + rs
-    Jz = np.empty(z.shape[:-1] + (2, 2))
-    Jz[..., 0, 0], Jz[..., 0, 1], Jz[..., 1, 0], Jz[..., 1, 1] = c, -rs, s, rc
-    JzR = Jz * R[..., None, :] if R.shape == z.shape else Jz @ R
-    j = Jz[..., :, 1]
-    jm = j[..., :, None] * pose_P[:, None, None, :2, 2]
-    C = JzR @ Jz.swapaxes(-1, -2) + pose_P[:, None, :2, :2] + jm + jm.swapaxes(-1, -2)
-    C += pose_P[:, None, 2, 2, None, None] * (j[..., :, None] * j[..., None, :])
-    return p, C
+    c = np.ascontiguousarray
+    args = (c(poses, dtype=float), c(pose_P, dtype=float), c(z, dtype=float), c(R, dtype=float))
+    return detections_to_field(*args) if R.shape == z.shape else detections_to_field_full(*args)
 
 
 class BallTracker:
@@ -159,6 +149,8 @@ class BallTracker:
         self._cap = np.array([(2 * p.max_sigma) ** 2] * 2 + [4.0 ** 2] * 2)  # variance cap of x, y, vx, vy
         self._half_extent = np.asarray(p.field_half_extent, dtype=float)
         self._Q_dt = None
+        self._no_kick = np.zeros((n, 2))
+        self._no_contact = np.zeros(n, dtype=bool)
         self.reset()
 
     def reset(self) -> None:
@@ -196,24 +188,13 @@ class BallTracker:
         p = self.params
         if not self.exists.any():
             return  # only estimates that exist are predicted
-        if kick is not None and kick.any():
-            self.x[:, 2:4] += kick
-            kicked = (kick != 0).any(axis=1)
-            self.P[kicked, 2, 2] += (p.kick_speed_sigma) ** 2
-            self.P[kicked, 3, 3] += (p.kick_speed_sigma) ** 2
-        vel_var = np.maximum(self.P[:, 2, 2], self.P[:, 3, 3])
-        if contact is not None:
-            vel_var = np.where(contact, np.inf, vel_var)  # a touched ball is never "stopped"
-        x_new, F, stopped = batch_ball_predict(self.x, dt, p.deceleration, p.stop_speed, vel_var)
+        use_kick = kick is not None and bool(kick.any())
         Q_free, Q_contact, Q_stopped = self._process_noise(dt)
-        Q = Q_free if contact is None else np.where(contact[:, None, None], Q_contact, Q_free)
-        Q = np.where(stopped[:, None, None], Q_stopped, Q)
-        x, P = bank_predict(x_new, self.P, F, Q, self.exists, self.x)
-        self.P = cap_covariance(symmetrize(P), self._cap)
-        self.age += dt * self.exists
-        self.x = self._on_carpet(x)
-        too_vague = np.maximum(self.P[:, 0, 0], self.P[:, 1, 1]) > p.max_sigma ** 2
-        self.exists &= (self.age <= p.max_age) & ~too_vague
+        self.x, self.P = ball_predict(self.x, self.P, self.exists, self.age, kick if use_kick else self._no_kick,
+                                      use_kick, self._no_contact if contact is None else contact, contact is not None,
+                                      float(dt), p.deceleration, p.stop_speed, p.stop_speed ** 2, p.kick_speed_sigma ** 2,
+                                      Q_free, Q_contact, Q_stopped, self._cap, self._half_extent, p.max_age,
+                                      p.max_sigma ** 2)
 
     def _on_carpet(self, x: np.ndarray) -> np.ndarray:
         """The ball cannot leave the carpet (walls): estimates beyond its edge stop there (in place)."""
@@ -278,91 +259,20 @@ class BallTracker:
                 missed ``max_misses`` frames in a row while expected is dropped.
         """
         p = self.params
-        self.updated[:] = False
-        if not seen.any():
-            self._end_frame(expected, time)
-            return
         if field_frame:
-            pts, C = z, R
+            pts, C = np.ascontiguousarray(z, dtype=float), np.ascontiguousarray(R, dtype=float)
+            rng_key = np.zeros(seen.shape)
         else:
             pts, C = batch_detection_to_field(poses, pose_P, z, R)
-        seen = seen & (np.abs(pts) <= self._half_extent).all(axis=-1)
-        d2 = np.where(seen, mahalanobis2(pts - self.x[:, None, :2], self.P[:, None, :2, :2] + C), np.inf)
-        k = np.argmin(d2, axis=1)
-        rows = np.arange(self.n)
-        accept = self.exists & (d2[rows, k] < p.gate)
-        self.nis = np.zeros(self.n)
-        if accept.any():
-            a = accept.nonzero()[0]
-            x, P, self.nis[a] = bank_update_position(self.x[a], self.P[a], pts[a, k[a]], C[a, k[a]])
-            self.x[a], self.P[a] = x, symmetrize(P)
-            self.age[a] = 0.0
-            self.updated[a] = True
-        self._end_frame(expected, time)
-        # detections not explaining the track: candidates for a new (or kicked) ball
-        any_seen = seen.any(axis=1)
-        if not any_seen.any():
-            return
-        free = any_seen & ~accept
-        if not free.any():
-            return
-        # the nearest-range detection is the most reliable one
-        rng_key = np.where(seen, z[..., 0] if not field_frame else 0.0, np.inf)
-        j = np.where(self.exists, k, np.argmin(rng_key, axis=1))
-        self._candidates(free, pts[rows, j], C[rows, j], time)
-
-    def _candidates(self, free: np.ndarray, cand: np.ndarray, candC: np.ndarray, time: float) -> None:
-        """Chain the unexplained detections (N, 2) / (N, 2, 2) of the ``free`` robots into
-        candidates; a chain of ``confirm_hits`` starts (or restarts) the ball track."""
-        p = self.params
-        span = np.clip(time - self._cand_t, 0.0, 1e3)
-        fresh = (time - self._cand_t) <= p.confirm_time + 1e-9
-        Sc = candC + self._cand_C + ((p.confirm_speed * np.where(fresh, span, 0.0)) ** 2)[:, None, None] * np.eye(2)
-        near = mahalanobis2(cand - self._cand, Sc) < p.confirm_gate
-        precise = np.maximum(candC[:, 0, 0], candC[:, 1, 1]) <= p.confirm_max_sigma ** 2
-        chain = free & near & fresh & precise  # consistent with the candidate: one more hit
-        self._cand_hits = np.where(chain, self._cand_hits + 1, np.where(free, precise.astype(int), self._cand_hits))
-        confirm = free & precise & (self._cand_hits >= p.confirm_hits)
-        for i in confirm.nonzero()[0]:
-            # the two detections give position and velocity: v = (p2 - p1) / dt with
-            # Cov(v) = (C1 + C2) / dt^2 and Cov(p2, v) = C2 / dt; when that velocity is
-            # vaguer than init_speed_sigma the ball starts at rest with that sigma instead
-            span = max(time - self._cand_t[i], 1e-3)
-            Cv = (candC[i] + self._cand_C[i]) / span ** 2
-            self.P[i] = np.zeros((4, 4))
-            self.P[i, :2, :2] = candC[i]
-            v = (cand[i] - self._cand[i]) / span
-            if chain[i] and np.max(np.diag(Cv)) <= p.init_speed_sigma ** 2 and np.hypot(*v) <= p.max_speed:
-                self.x[i] = (cand[i, 0], cand[i, 1], v[0], v[1])
-                self.P[i, :2, 2:] = self.P[i, 2:, :2] = candC[i] / span
-                self.P[i, 2:, 2:] = Cv
-            else:
-                self.x[i] = (cand[i, 0], cand[i, 1], 0.0, 0.0)
-                self.P[i, 2:, 2:] = np.eye(2) * p.init_speed_sigma ** 2
-            self.exists[i] = True
-            self.age[i] = 0.0
-            self.updated[i] = True
-        self._cand_hits[confirm] = 0
-        follow = free & ~confirm  # the newest detection becomes (or extends) the candidate
-        self._cand[follow] = cand[follow]
-        self._cand_C[follow] = candC[follow]
-        self._cand_t[follow] = time
-        self._cand_t[confirm] = -np.inf
-
-    def _end_frame(self, expected: np.ndarray | None, time: float) -> None:
-        """After a frame's updates: spread the balls not seen since the last frame
-        (``unseen_move_rate``) and count the misses of those that should have been seen."""
+            rng_key = np.ascontiguousarray(z[..., 0])
         span = 0.0 if self._frame_time is None else max(time - self._frame_time, 0.0)
         self._frame_time = time
-        rate = self.params.unseen_move_rate
-        if rate > 0 and span > 0:
-            unseen = self.exists & ~self.updated
-            self.P[unseen, 0, 0] += rate * span
-            self.P[unseen, 1, 1] += rate * span
-        if expected is None:
-            return
-        missed = self.exists & expected & ~self.updated
-        self.misses = np.where(self.updated, 0, self.misses + missed)
-        drop = self.misses >= self.params.max_misses
-        self.exists[drop] = False
-        self.misses[drop] = 0
+        rate = p.unseen_move_rate
+        nis = ball_update(self.x, self.P, self.exists, self.age, self.updated, self.misses, self._cand, self._cand_C,
+                          self._cand_t, self._cand_hits, np.ascontiguousarray(seen), pts, C, rng_key, self._half_extent,
+                          p.gate, rate * span if rate > 0 and span > 0 else 0.0, expected is not None,
+                          self._no_contact if expected is None else np.ascontiguousarray(expected), p.max_misses,
+                          float(time), p.confirm_time + 1e-9, p.confirm_speed, p.confirm_gate, p.confirm_max_sigma ** 2,
+                          p.confirm_hits, p.init_speed_sigma ** 2, p.max_speed, 2.0)
+        if seen.any():
+            self.nis = nis

@@ -390,3 +390,294 @@ def localizer_update(x, P, owner, y, H, r, ok):
         xn[i, 2] = wrap(xn[i, 2])
         _symmetrize_into(Pu[i], Pn[i])
     return xn, Pn, nis, used
+
+
+@njit(cache=True)
+def spow(x, e):
+    """libm ``pow(x, e)``: what numpy scalars and Python floats compute for ``x ** e``
+    (which differs from ``x * x`` in the last bit now and then). ``e`` must come in as a
+    run-time value: with a constant 2.0, LLVM would fold the call into ``x * x``."""
+    return math.pow(x, e)
+
+
+# ---------------------------------------------------------------------- detections
+@njit(cache=True)
+def _detection_into(px, py, th, P, r, b, R00, R01, R10, R11, diag, out_p, out_C):
+    """Field position (2,) and covariance (2, 2) of one range/bearing detection
+    (as :func:`estimators.ball.batch_detection_to_field`): ``diag`` means R is given as
+    the variances (R00, R11) only."""
+    a = th + b
+    c, s = math.cos(a), math.sin(a)
+    rc, rs = r * c, r * s
+    out_p[0], out_p[1] = px + rc, py + rs
+    J00, J01, J10, J11 = c, -rs, s, rc
+    if diag:
+        A00, A01, A10, A11 = J00 * R00, J01 * R11, J10 * R00, J11 * R11  # Jz * R[None, :]
+    else:  # Jz @ R
+        A00, A01 = fma(J01, R10, J00 * R00), fma(J01, R11, J00 * R01)
+        A10, A11 = fma(J11, R10, J10 * R00), fma(J11, R11, J10 * R01)
+    j0, j1 = J01, J11
+    m0, m1 = P[0, 2], P[1, 2]
+    p22 = P[2, 2]
+    # (Jz R) Jz' + P_xy + j m' + m j' + P_tt j j'
+    out_C[0, 0] = fma(A01, J01, A00 * J00) + P[0, 0] + j0 * m0 + j0 * m0 + p22 * (j0 * j0)
+    out_C[0, 1] = fma(A01, J11, A00 * J10) + P[0, 1] + j0 * m1 + j1 * m0 + p22 * (j0 * j1)
+    out_C[1, 0] = fma(A11, J01, A10 * J00) + P[1, 0] + j1 * m0 + j0 * m1 + p22 * (j1 * j0)
+    out_C[1, 1] = fma(A11, J11, A10 * J10) + P[1, 1] + j1 * m1 + j1 * m1 + p22 * (j1 * j1)
+
+
+@njit(cache=True)
+def detections_to_field(poses, pose_P, z, var):
+    """Field positions (N, K, 2) and covariances (N, K, 2, 2) of range/bearing detections
+    ``z`` (N, K, 2) with independent range/bearing variances ``var`` (N, K, 2)."""
+    N, K = z.shape[0], z.shape[1]
+    p = np.empty((N, K, 2))
+    C = np.empty((N, K, 2, 2))
+    for i in range(N):
+        for k in range(K):
+            _detection_into(poses[i, 0], poses[i, 1], poses[i, 2], pose_P[i], z[i, k, 0], z[i, k, 1],
+                            var[i, k, 0], 0.0, 0.0, var[i, k, 1], True, p[i, k], C[i, k])
+    return p, C
+
+
+@njit(cache=True)
+def detections_to_field_full(poses, pose_P, z, R):
+    """As :func:`detections_to_field` with full (N, K, 2, 2) covariances ``R``."""
+    N, K = z.shape[0], z.shape[1]
+    p = np.empty((N, K, 2))
+    C = np.empty((N, K, 2, 2))
+    for i in range(N):
+        for k in range(K):
+            _detection_into(poses[i, 0], poses[i, 1], poses[i, 2], pose_P[i], z[i, k, 0], z[i, k, 1],
+                            R[i, k, 0, 0], R[i, k, 0, 1], R[i, k, 1, 0], R[i, k, 1, 1], False, p[i, k], C[i, k])
+    return p, C
+
+
+@njit(cache=True)
+def _update_position_into(x, P, z0, z1, R, xo, Po, sym):
+    """Joseph-form update of one filter whose first two states are measured directly
+    (as :func:`estimators.bank.bank_update_position`; then symmetrised if ``sym``);
+    returns the nis."""
+    n = x.shape[0]
+    y = np.empty(2)
+    y[0], y[1] = z0 - x[0], z1 - x[1]
+    S00, S01, S10, S11 = P[0, 0] + R[0, 0], P[0, 1] + R[0, 1], P[1, 0] + R[1, 0], P[1, 1] + R[1, 1]
+    det = S00 * S11 - S01 * S10
+    Si = np.empty((2, 2))
+    Si[0, 0], Si[1, 1], Si[0, 1], Si[1, 0] = S11 / det, S00 / det, -S01 / det, -S10 / det
+    K = np.empty((n, 2))
+    mm(P[:, :2], Si, K)
+    Ky = np.empty(n)
+    mv2(K, y, Ky)
+    IKH = np.empty((n, n))
+    for a in range(n):
+        for b in range(n):
+            IKH[a, b] = (1.0 if a == b else 0.0) - (K[a, b] if b < 2 else 0.0)
+    T = np.empty((n, n))
+    T2 = np.empty((n, n))
+    mm(IKH, P, T)
+    mm_bt(T, IKH, T2)
+    KR = np.empty((n, 2))
+    mm(K, R, KR)
+    T3 = np.empty((n, n))
+    mm_bt(KR, K, T3)
+    for a in range(n):
+        xo[a] = x[a] + Ky[a]
+        for b in range(n):
+            T[a, b] = T2[a, b] + T3[a, b]
+    if sym:
+        _symmetrize_into(T, Po)
+    else:
+        Po[:] = T
+    t = np.empty(2)
+    vm(y, Si, t)
+    return 0.0 + t[0] * y[0] + t[1] * y[1]
+
+
+# ---------------------------------------------------------------------- ball
+@njit(cache=True)
+def ball_predict(x, P, exists, age, kick, use_kick, contact, use_contact, dt, decel, stop_speed, stop2, kick_var,
+                 Q_free, Q_contact, Q_stopped, cap, half, max_age, max_var):
+    """Prediction of every ball estimate (:meth:`BallTracker.predict`).
+
+    The own kick ``kick`` (N, 2) is added in place to ``x`` (and ``kick_var`` to the
+    velocity variances of the kicked ones) when ``use_kick``; ``contact`` (N,) marks
+    touched balls when ``use_contact``. ``exists`` and ``age`` (N,) change in place.
+
+    Returns:
+        (x', P') new arrays: the rolling/stopped model of the existing estimates, P
+        symmetrised and capped at ``cap`` (4,), estimates kept on the carpet ``half`` (2,).
+    """
+    N = x.shape[0]
+    if use_kick:
+        for i in range(N):
+            x[i, 2] = x[i, 2] + kick[i, 0]
+            x[i, 3] = x[i, 3] + kick[i, 1]
+            if kick[i, 0] != 0 or kick[i, 1] != 0:
+                P[i, 2, 2] = P[i, 2, 2] + kick_var
+                P[i, 3, 3] = P[i, 3, 3] + kick_var
+    xo = np.empty_like(x)
+    Po = np.empty_like(P)
+    F = np.zeros((4, 4))
+    FP = np.empty((4, 4))
+    FPF = np.empty((4, 4))
+    k = 0.5 * decel * dt * dt
+    for i in range(N):
+        touched = use_contact and contact[i]
+        vel_var = np.inf if touched else max(P[i, 2, 2], P[i, 3, 3])
+        vx, vy = x[i, 2], x[i, 3]
+        v = math.hypot(vx, vy)
+        stopped = (v < stop_speed) and (vel_var < stop2)
+        if not exists[i]:
+            xo[i] = x[i]
+            _symmetrize_into(P[i], Po[i])
+            continue
+        safe = max(v, 1e-12)
+        t = min(dt, safe / decel)
+        dist = safe * t - 0.5 * decel * t * t
+        ux, uy = vx / safe, vy / safe
+        sp = max(safe - decel * t, 0.0)
+        if safe > decel * dt:  # rolls through the step
+            ap, bp, av, bv = dt - k / safe, k / (safe * safe), 1.0 - decel * dt / safe, decel * dt / (safe * safe)
+        else:
+            ap, bp, av, bv = safe / (2 * decel), 1.0 / (2 * decel), 0.0, 0.0
+        F[:] = 0.0
+        F[0, 0] = F[1, 1] = 1.0
+        if stopped:
+            xo[i, 0], xo[i, 1], xo[i, 2], xo[i, 3] = x[i, 0], x[i, 1], 0.0, 0.0
+        else:
+            xo[i, 0], xo[i, 1], xo[i, 2], xo[i, 3] = x[i, 0] + ux * dist, x[i, 1] + uy * dist, ux * sp, uy * sp
+            F[0, 2], F[0, 3], F[1, 2], F[1, 3] = bp * (vx * ux) + ap, bp * (vx * uy), bp * (vy * ux), bp * (vy * uy) + ap
+            F[2, 2], F[2, 3], F[3, 2], F[3, 3] = bv * (vx * ux) + av, bv * (vx * uy), bv * (vy * ux), bv * (vy * uy) + av
+        Q = Q_stopped if stopped else (Q_contact if touched else Q_free)
+        mm(F, P[i], FP)
+        mm_bt(FP, F, FPF)
+        for a in range(4):
+            for b in range(4):
+                FPF[a, b] = FPF[a, b] + Q[a, b]
+        _symmetrize_into(FPF, Po[i])
+    _cap_bank(Po, cap)
+    for i in range(N):
+        age[i] = age[i] + (dt if exists[i] else 0.0)
+        for a in range(2):
+            if abs(xo[i, a]) > half[a]:
+                xo[i, a] = min(max(xo[i, a], -half[a]), half[a])
+                xo[i, 2 + a] = 0.0
+        vague = max(Po[i, 0, 0], Po[i, 1, 1]) > max_var
+        exists[i] = exists[i] and (age[i] <= max_age) and not vague
+    return xo, Po
+
+
+@njit(cache=True)
+def ball_update(x, P, exists, age, updated, misses, cand, cand_C, cand_t, cand_hits, seen, pts, C, rng_key,
+                half, gate, spread, use_expected, expected, max_misses, time, confirm_time, confirm_speed,
+                confirm_gate, max_var_confirm, confirm_hits, init_var, max_speed, two):
+    """One camera frame of every ball filter (:meth:`BallTracker.update`), state in place.
+
+    Args:
+        x, P, exists, age, updated, misses: the filters ((N, 4), (N, 4, 4), (N,) ...).
+        cand, cand_C, cand_t, cand_hits: the candidate chains ((N, 2), (N, 2, 2), (N,), (N,)).
+        seen, pts, C: (N, K) detections as field points (N, K, 2) with covariances.
+        rng_key: (N, K) which detection starts a candidate when there is no track (smallest).
+        spread: position variance added to existing balls not updated (unseen motion).
+        use_expected, expected: (N,) balls the camera should have seen (misses counted).
+        two: 2.0, as a run-time value (see :func:`spow`).
+
+    Returns:
+        (N,) normalised innovation squared of the accepted updates (0 elsewhere).
+    """
+    N, K = seen.shape
+    nis = np.zeros(N)
+    accept = np.zeros(N, dtype=np.bool_)
+    best = np.zeros(N, dtype=np.int64)
+    ok = np.zeros((N, K), dtype=np.bool_)
+    xo = np.empty(4)
+    Po = np.empty((4, 4))
+    for i in range(N):
+        updated[i] = False
+        d2min = np.inf
+        for k in range(K):
+            ok[i, k] = seen[i, k] and abs(pts[i, k, 0]) <= half[0] and abs(pts[i, k, 1]) <= half[1]
+            if ok[i, k]:
+                d2 = mahalanobis2_2(pts[i, k, 0] - x[i, 0], pts[i, k, 1] - x[i, 1], P[i, 0, 0] + C[i, k, 0, 0],
+                                    P[i, 0, 1] + C[i, k, 0, 1], P[i, 1, 1] + C[i, k, 1, 1])
+                if d2 < d2min:
+                    d2min = d2
+                    best[i] = k
+        accept[i] = exists[i] and d2min < gate
+        if accept[i]:
+            k = best[i]
+            nis[i] = _update_position_into(x[i], P[i], pts[i, k, 0], pts[i, k, 1], C[i, k], xo, Po, True)
+            x[i] = xo
+            P[i] = Po
+            age[i] = 0.0
+            updated[i] = True
+    # end of frame: unseen balls spread; misses of balls that should have been seen
+    for i in range(N):
+        if spread > 0 and exists[i] and not updated[i]:
+            P[i, 0, 0] = P[i, 0, 0] + spread
+            P[i, 1, 1] = P[i, 1, 1] + spread
+        if use_expected:
+            if updated[i]:
+                misses[i] = 0
+            elif exists[i] and expected[i]:
+                misses[i] += 1
+            if misses[i] >= max_misses:
+                exists[i] = False
+                misses[i] = 0
+    # detections not explaining the track: candidates for a new (or kicked) ball
+    for i in range(N):
+        if accept[i]:
+            continue
+        j = -1
+        key = np.inf
+        for k in range(K):
+            if ok[i, k] and (j < 0 or rng_key[i, k] < key):
+                j, key = k, rng_key[i, k]
+        if j < 0:
+            continue  # nothing seen
+        if exists[i]:
+            j = best[i]
+        c0, c1 = pts[i, j, 0], pts[i, j, 1]
+        cC = C[i, j]
+        dtc = time - cand_t[i]
+        span = min(max(dtc, 0.0), 1e3)
+        fresh = dtc <= confirm_time
+        w = confirm_speed * (span if fresh else 0.0)
+        w2 = w * w
+        near = mahalanobis2_2(c0 - cand[i, 0], c1 - cand[i, 1], (cC[0, 0] + cand_C[i, 0, 0]) + w2,
+                              (cC[0, 1] + cand_C[i, 0, 1]) + w2 * 0.0, (cC[1, 1] + cand_C[i, 1, 1]) + w2) < confirm_gate
+        precise = max(cC[0, 0], cC[1, 1]) <= max_var_confirm
+        chain = near and fresh and precise
+        cand_hits[i] = cand_hits[i] + 1 if chain else (1 if precise else 0)
+        if precise and cand_hits[i] >= confirm_hits:
+            # the two detections give position and velocity: v = (p2 - p1) / dt with
+            # Cov(v) = (C1 + C2) / dt^2 and Cov(p2, v) = C2 / dt; when that velocity is
+            # vaguer than init_speed_sigma the ball starts at rest with that sigma instead
+            s = max(time - cand_t[i], 1e-3)
+            s2 = spow(s, two)
+            Cv00, Cv01 = (cC[0, 0] + cand_C[i, 0, 0]) / s2, (cC[0, 1] + cand_C[i, 0, 1]) / s2
+            Cv10, Cv11 = (cC[1, 0] + cand_C[i, 1, 0]) / s2, (cC[1, 1] + cand_C[i, 1, 1]) / s2
+            P[i] = 0.0
+            P[i, 0, 0], P[i, 0, 1], P[i, 1, 0], P[i, 1, 1] = cC[0, 0], cC[0, 1], cC[1, 0], cC[1, 1]
+            v0, v1 = (c0 - cand[i, 0]) / s, (c1 - cand[i, 1]) / s
+            if chain and max(Cv00, Cv11) <= init_var and math.hypot(v0, v1) <= max_speed:
+                x[i, 0], x[i, 1], x[i, 2], x[i, 3] = c0, c1, v0, v1
+                for a in range(2):
+                    for b in range(2):
+                        P[i, a, 2 + b] = cC[a, b] / s
+                        P[i, 2 + a, b] = cC[a, b] / s
+                P[i, 2, 2], P[i, 2, 3], P[i, 3, 2], P[i, 3, 3] = Cv00, Cv01, Cv10, Cv11
+            else:
+                x[i, 0], x[i, 1], x[i, 2], x[i, 3] = c0, c1, 0.0, 0.0
+                P[i, 2, 2], P[i, 2, 3], P[i, 3, 2], P[i, 3, 3] = init_var, 0.0, 0.0, init_var
+            exists[i] = True
+            age[i] = 0.0
+            updated[i] = True
+            cand_hits[i] = 0
+            cand_t[i] = -np.inf
+        else:  # the newest detection becomes (or extends) the candidate
+            cand[i, 0], cand[i, 1] = c0, c1
+            cand_C[i] = cC
+            cand_t[i] = time
+    return nis
