@@ -681,3 +681,200 @@ def ball_update(x, P, exists, age, updated, misses, cand, cand_C, cand_t, cand_h
             cand_C[i] = cC
             cand_t[i] = time
     return nis
+
+
+# ---------------------------------------------------------------------- robot tracks
+@njit(cache=True)
+def tracks_predict(cov, age, alive, q, cap, dt, max_age):
+    """Random-walk prediction of every track (:meth:`TrackBank.predict`), in place:
+    variance ``q`` added per axis, covariances whose larger variance passed ``cap``
+    shrunk (both axes alike), ``dt`` added to the ages and tracks older than ``max_age``
+    dropped."""
+    N, K = age.shape
+    for i in range(N):
+        for k in range(K):
+            c = cov[i, k]
+            c[0, 0] = c[0, 0] + q
+            c[1, 1] = c[1, 1] + q
+            big = max(c[0, 0], c[1, 1])
+            if big > cap:
+                f = math.sqrt(min(1.0, cap / big))
+                for a in range(2):
+                    for b in range(2):
+                        c[a, b] = c[a, b] * f
+            age[i, k] = age[i, k] + dt
+            alive[i, k] = alive[i, k] and age[i, k] <= max_age
+
+
+@njit(cache=True)
+def tracks_gate(alive, mean, cov, team, ident, seen, pts, C, teams, idents, gate):
+    """Gated candidate pairs of live tracks and detections of the same observer
+    (:meth:`TrackBank._associate` before the assignment).
+
+    Returns:
+        (observer, track slot, detection slot, d2, shared): every pair whose Mahalanobis
+        distance^2 passes ``gate`` and whose team colours and identities agree (unknown
+        agrees with anything), in (observer, track, detection) order, and whether its
+        track or its detection has another gated pair (a conflict to assign).
+    """
+    N, K = alive.shape
+    S = seen.shape[1]
+    m = 0
+    for i in range(N):
+        for k in range(K):
+            if alive[i, k]:
+                for j in range(S):
+                    if seen[i, j]:
+                        m += 1
+    oi = np.empty(m, dtype=np.int64)
+    ki = np.empty(m, dtype=np.int64)
+    sj = np.empty(m, dtype=np.int64)
+    d2 = np.empty(m)
+    n = 0
+    for i in range(N):
+        for k in range(K):
+            if not alive[i, k]:
+                continue
+            tt, ti = team[i, k], ident[i, k]
+            for j in range(S):
+                if not seen[i, j]:
+                    continue
+                c = cov[i, k]
+                dC = C[i, j]
+                d = mahalanobis2_2(pts[i, j, 0] - mean[i, k, 0], pts[i, j, 1] - mean[i, k, 1], c[0, 0] + dC[0, 0],
+                                   c[0, 1] + dC[0, 1], c[1, 1] + dC[1, 1])
+                dt_, di = teams[i, j], idents[i, j]
+                if d < gate and (tt == 0 or dt_ == 0 or tt == dt_) and (ti < 0 or di < 0 or ti == di):
+                    oi[n], ki[n], sj[n], d2[n] = i, k, j, d
+                    n += 1
+    tcount = np.zeros((N, K), dtype=np.int64)
+    dcount = np.zeros((N, S), dtype=np.int64)
+    for p in range(n):
+        tcount[oi[p], ki[p]] += 1
+        dcount[oi[p], sj[p]] += 1
+    shared = np.empty(n, dtype=np.bool_)
+    for p in range(n):
+        shared[p] = tcount[oi[p], ki[p]] > 1 or dcount[oi[p], sj[p]] > 1
+    return oi[:n].copy(), ki[:n].copy(), sj[:n].copy(), d2[:n].copy(), shared
+
+
+@njit(cache=True)
+def tracks_update(alive, mean, cov, team, ident, age, hits, misses, confirmed, frame_updated, frame_visible,
+                  last_known, oi, sj, tk, seen, pts, C, teams, idents, visible, frame_end, confirm_window,
+                  max_misses, confirm_hits, named_at_birth):
+    """Update of every observer's tracks with its assigned detections, then (at the end
+    of a frame) M-of-N confirmation and misses, and new tentative tracks from the
+    unassigned detections (:meth:`TrackBank.update` but the teammate naming). In place.
+
+    Args:
+        oi, sj, tk: (M,) assigned (observer, detection slot, track slot) pairs.
+        named_at_birth: whether a new track is confirmed at once (``confirm_hits <= 1``).
+
+    Returns:
+        newly: (N, K) tracks confirmed in this frame (to be named by the caller), and
+        whether any of them is an anonymous own-team track (the caller names those and
+        then records the last known positions again).
+    """
+    N, K = alive.shape
+    S = seen.shape[1]
+    xo = np.empty(2)
+    Po = np.empty((2, 2))
+    unassigned = seen.copy()
+    for p in range(len(oi)):
+        i, j, k = oi[p], sj[p], tk[p]
+        _update_position_into(mean[i, k], cov[i, k], pts[i, j, 0], pts[i, j, 1], C[i, j], xo, Po, False)
+        mean[i, k] = xo
+        cov[i, k] = Po
+        age[i, k] = 0.0
+        # a track takes the team colour / name of its first detection that has one
+        if team[i, k] == 0:
+            team[i, k] = teams[i, j]
+        if ident[i, k] < 0:
+            ident[i, k] = idents[i, j]
+        frame_updated[i, k] = True
+        unassigned[i, j] = False
+    newly = np.zeros((N, K), dtype=np.bool_)
+    for i in range(N):
+        for k in range(K):
+            frame_visible[i, k] = frame_visible[i, k] or visible[i, k]
+    if frame_end:
+        window = (1 << confirm_window) - 1
+        for i in range(N):
+            for k in range(K):
+                u = frame_updated[i, k]
+                if alive[i, k]:
+                    hits[i, k] = ((hits[i, k] << 1) | (1 if u else 0)) & window
+                else:
+                    hits[i, k] = 0
+                if u:
+                    misses[i, k] = 0
+                elif alive[i, k] and frame_visible[i, k]:
+                    misses[i, k] += 1
+                alive[i, k] = alive[i, k] and misses[i, k] < max_misses
+                h, count = hits[i, k], 0
+                while h:
+                    count += h & 1
+                    h >>= 1
+                newly[i, k] = alive[i, k] and not confirmed[i, k] and count >= confirm_hits
+                confirmed[i, k] = confirmed[i, k] or newly[i, k]
+                frame_updated[i, k] = False
+                frame_visible[i, k] = False
+    # new tentative tracks in the free slots (lowest first), detections in slot order
+    for i in range(N):
+        k = 0
+        for j in range(S):
+            if not unassigned[i, j]:
+                continue
+            while k < K and alive[i, k]:
+                k += 1
+            if k == K:
+                break
+            alive[i, k] = True
+            mean[i, k, 0], mean[i, k, 1] = pts[i, j, 0], pts[i, j, 1]
+            cov[i, k] = C[i, j]
+            team[i, k], ident[i, k] = teams[i, j], idents[i, j]
+            age[i, k] = 0.0
+            hits[i, k] = 1
+            misses[i, k] = 0
+            confirmed[i, k] = idents[i, j] >= 0 or named_at_birth  # a named robot needs no confirmation
+            newly[i, k] = False
+    anonymous_mates = False
+    if frame_end:
+        for i in range(N):
+            for k in range(K):
+                confirmed[i, k] = confirmed[i, k] and alive[i, k]
+                if newly[i, k] and team[i, k] > 0 and ident[i, k] < 0:
+                    anonymous_mates = True
+        _record_last_known(alive, confirmed, ident, mean, last_known)
+    return newly, anonymous_mates
+
+
+@njit(cache=True)
+def _record_last_known(alive, confirmed, ident, mean, last_known):
+    N, K = alive.shape
+    for i in range(N):
+        for k in range(K):
+            if alive[i, k] and confirmed[i, k] and ident[i, k] >= 0:
+                last_known[i, ident[i, k], 0] = mean[i, k, 0]
+                last_known[i, ident[i, k], 1] = mean[i, k, 1]
+
+
+@njit(cache=True)
+def record_last_known(alive, confirmed, ident, mean, last_known):
+    """last_known[i, ident] = mean of every confirmed, named live track (in place)."""
+    _record_last_known(alive, confirmed, ident, mean, last_known)
+
+
+@njit(cache=True)
+def tracks_visible(mean, poses, heads, half_fov, max_range):
+    """(N, K) whether each track lies well inside its observer's camera cone
+    (|bearing| < ``half_fov``) and range (< ``max_range``) (:meth:`TrackBank.visible`)."""
+    N, K = mean.shape[0], mean.shape[1]
+    out = np.empty((N, K), dtype=np.bool_)
+    for i in range(N):
+        for k in range(K):
+            dx, dy = mean[i, k, 0] - poses[i, 0], mean[i, k, 1] - poses[i, 1]
+            r = math.hypot(dx, dy)
+            b = wrap(math.atan2(dy, dx) - poses[i, 2] - heads[i])
+            out[i, k] = abs(b) < half_fov and r < max_range
+    return out

@@ -23,10 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from robocup_env.arrays import rank_in_groups
-from robocup_env.geometry import wrap_angle
-
-from .bank import bank_update_position, mahalanobis2
+from .kernels import record_last_known, tracks_gate, tracks_predict, tracks_update, tracks_visible
 from .params import check_params
 
 __all__ = ["TrackBank", "TrackerParams", "assign_identities"]
@@ -113,15 +110,7 @@ class TrackBank:
     # ------------------------------------------------------------------ predict
     def predict(self, dt: float) -> None:
         p = self.params
-        q = (p.walk_speed * dt) ** 2
-        self.cov[..., 0, 0] += q  # P = P + Q (random walk)
-        self.cov[..., 1, 1] += q
-        cap = p.max_sigma ** 2
-        big = np.maximum(self.cov[..., 0, 0], self.cov[..., 1, 1])
-        if big.max() > cap:  # shrink (both axes alike) the tracks whose larger variance passed the cap
-            self.cov *= np.sqrt(np.minimum(1.0, cap / big))[..., None, None]
-        self.age += dt
-        self.alive &= self.age <= p.max_age
+        tracks_predict(self.cov, self.age, self.alive, (p.walk_speed * dt) ** 2, p.max_sigma ** 2, float(dt), p.max_age)
 
     # ------------------------------------------------------------------ update
     def update(self, seen: np.ndarray, pts: np.ndarray, C: np.ndarray, teams: np.ndarray, idents: np.ndarray,
@@ -141,39 +130,16 @@ class TrackBank:
                 track counted updated (visible) when any camera updated it (should see it).
         """
         p = self.params
-        N, K = self.n, self.K
+        c = np.ascontiguousarray
+        seen, pts, C, teams, idents = c(seen), c(pts, dtype=float), c(C, dtype=float), c(teams, dtype=np.int64), c(idents, dtype=np.int64)
         oi, sj, tk = self._associate(seen, pts, C, teams, idents)
-        updated = self._frame_updated
-        if len(oi):
-            self.mean[oi, tk], self.cov[oi, tk], _ = bank_update_position(self.mean[oi, tk], self.cov[oi, tk],
-                                                                         pts[oi, sj], C[oi, sj])
-            self.age[oi, tk] = 0.0
-            team, ident = self.team[oi, tk], self.ident[oi, tk]
-            # a track takes the team colour / name of its first detection that has one
-            self.team[oi, tk] = np.where(team == 0, teams[oi, sj], team)
-            self.ident[oi, tk] = np.where(ident < 0, idents[oi, sj], ident)
-            updated[oi, tk] = True
-        self._frame_visible |= visible
-        unassigned = seen.copy()
-        unassigned[oi, sj] = False
-        newly = np.zeros((N, K), dtype=bool)
-        if frame_end:
-            visible = self._frame_visible
-            window = (1 << p.confirm_window) - 1
-            self.hits = np.where(self.alive, ((self.hits << 1) | updated) & window, 0)
-            self.misses = np.where(updated, 0, self.misses + (self.alive & visible & ~updated))
-            self.alive &= self.misses < p.max_misses
-            newly = self.alive & ~self.confirmed & (_POPCOUNT[self.hits] >= p.confirm_hits)
-            self.confirmed |= newly
-            self._frame_updated = np.zeros((N, K), dtype=bool)
-            self._frame_visible = np.zeros((N, K), dtype=bool)
-        self._spawn(unassigned, pts, C, teams, idents, newly)
-        if frame_end:
-            self.confirmed &= self.alive
+        newly, anonymous_mates = tracks_update(
+            self.alive, self.mean, self.cov, self.team, self.ident, self.age, self.hits, self.misses, self.confirmed,
+            self._frame_updated, self._frame_visible, self.last_known, oi, sj, tk, seen, pts, C, teams, idents,
+            c(visible), frame_end, p.confirm_window, p.max_misses, p.confirm_hits, p.confirm_hits <= 1)
+        if anonymous_mates:
             self._name_teammates(newly)
-            good = self.alive & self.confirmed & (self.ident >= 0)
-            oi, k = good.nonzero()
-            self.last_known[oi, self.ident[oi, k]] = self.mean[oi, k]
+            record_last_known(self.alive, self.confirmed, self.ident, self.mean, self.last_known)
 
     def _associate(self, seen, pts, C, teams, idents) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Gated Hungarian assignment of detections to tracks.
@@ -181,16 +147,10 @@ class TrackBank:
         Returns (observer, detection slot, track slot) of each assigned pair. Only pairs of
         a live track and a detection of the same observer are scored.
         """
-        p = self.params
-        oi, ki, sj = np.nonzero(self.alive[:, :, None] & seen[:, None, :])
-        tt, dt_, ti, di = self.team[oi, ki], teams[oi, sj], self.ident[oi, ki], idents[oi, sj]
-        d2 = mahalanobis2(pts[oi, sj] - self.mean[oi, ki], self.cov[oi, ki] + C[oi, sj])
-        ok = (d2 < p.gate) & ((tt == 0) | (dt_ == 0) | (tt == dt_)) & ((ti < 0) | (di < 0) | (ti == di))
-        oi, ki, sj, d2 = oi[ok], ki[ok], sj[ok], d2[ok]
+        oi, ki, sj, d2, shared = tracks_gate(self.alive, self.mean, self.cov, self.team, self.ident, seen, pts, C, teams,
+                                             idents, self.params.gate)
         # without conflicts (every gated track has one gated detection and vice versa) the
         # Hungarian assignment is the set of gated pairs itself: only solve where they compete
-        tkey, dkey = oi * self.K + ki, oi * seen.shape[1] + sj
-        shared = (np.bincount(tkey)[tkey] > 1) | (np.bincount(dkey)[dkey] > 1)
         if not shared.any():
             return oi, sj, ki
         competing = np.zeros(self.n, dtype=bool)
@@ -207,28 +167,6 @@ class TrackBank:
             good = np.isfinite(sub[r, c])
             out.append((np.full(good.sum(), i), cols[c[good]], rows[r[good]]))
         return tuple(np.concatenate(z) for z in zip(*out))
-
-    def _spawn(self, new: np.ndarray, pts, C, teams, idents, newly: np.ndarray) -> None:
-        """Start tentative tracks from the (N, S) unassigned detections ``new`` in free slots."""
-        p = self.params
-        ni, nj = new.nonzero()  # row-major: grouped by observer
-        if len(ni):
-            rank = rank_in_groups(ni)
-            free = ~self.alive
-            slots = np.argsort(~free, axis=1, kind="stable")  # free slots first
-            fits = rank < free.sum(axis=1)[ni]
-            ni, nj, k = ni[fits], nj[fits], slots[ni[fits], rank[fits]]
-            self.alive[ni, k] = True
-            self.mean[ni, k] = pts[ni, nj]
-            self.cov[ni, k] = C[ni, nj]
-            self.team[ni, k] = teams[ni, nj]
-            self.ident[ni, k] = idents[ni, nj]
-            self.age[ni, k] = 0.0
-            self.hits[ni, k] = 1
-            self.misses[ni, k] = 0
-            # a named robot needs no confirmation
-            self.confirmed[ni, k] = (idents[ni, nj] >= 0) | (p.confirm_hits <= 1)
-            newly[ni, k] = False
 
     def _name_teammates(self, newly: np.ndarray) -> None:
         """Give newly confirmed anonymous own-team tracks the nearest free teammate name."""
@@ -248,7 +186,5 @@ class TrackBank:
 
     def visible(self, poses: np.ndarray, heads: np.ndarray, fov: float, max_range: float) -> np.ndarray:
         """(N, K) whether each track lies well inside its observer's camera cone and range."""
-        d = self.mean - poses[:, None, :2]
-        r = np.hypot(d[..., 0], d[..., 1])
-        b = wrap_angle(np.arctan2(d[..., 1], d[..., 0]) - poses[:, None, 2] - heads[:, None])
-        return (np.abs(b) < 0.45 * fov) & (r < 0.9 * max_range)
+        c = np.ascontiguousarray
+        return tracks_visible(self.mean, c(poses, dtype=float), c(heads, dtype=float), 0.45 * fov, 0.9 * max_range)
