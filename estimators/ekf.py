@@ -35,11 +35,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from robocup_env.geometry import wrap_angle
 from robocup_env.rules import ball_at_feet
 
 from .ball import BallParams, BallTracker, batch_detection_to_field
 from .belief import BeliefArrays
+from .kernels import ball_contact, ball_expected
 from .localization import LocalizerParams, SelfLocalizer
 from .percepts import Percepts
 from .tracks import TrackBank, TrackerParams
@@ -206,13 +206,8 @@ class EKFBelief(BeliefWrapper):
 
     def _ball_contact(self) -> np.ndarray:
         """(N,) whether a robot (the observer or a tracked one) is within reach of the ball."""
-        reach = self.ball_params.contact_distance
-        b = self.balls.x[:, :2]
-        near = np.hypot(*(b - self.localizer.x[:, :2]).T) < reach
         tb = self.tracks
-        d = np.hypot(*(tb.mean - b[:, None, :]).transpose(2, 0, 1))
-        sig = np.sqrt(np.maximum(tb.cov[..., 0, 0], tb.cov[..., 1, 1]))
-        return near | (tb.alive & (d < reach + 2 * sig)).any(axis=1)
+        return ball_contact(self.balls.x, self.localizer.x, tb.mean, tb.cov, tb.alive, self.ball_params.contact_distance)
 
     def _ball_expected(self, pc: Percepts, ball_x: np.ndarray | None = None,
                        ball_P: np.ndarray | None = None) -> np.ndarray:
@@ -220,22 +215,11 @@ class EKFBelief(BeliefWrapper):
         with ``ball_P`` (N, 4, 4)) lies well inside its current view and no robot it tracks
         stands in front of it ("should have seen it")."""
         cam = self.config.camera
-        loc = self.localizer.x
-        b = self.balls.x if ball_x is None else ball_x
-        ball_P = self.balls.P if ball_P is None else ball_P
-        d = b[:, :2] - loc[:, :2]
-        r = np.hypot(d[:, 0], d[:, 1])
-        off = np.abs(wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - loc[:, 2] - pc.head_yaw))
-        sig = np.sqrt(np.maximum(ball_P[:, 0, 0], ball_P[:, 1, 1]))
-        inside = (off < 0.9 * cam.fov / 2) & (r < 0.8 * cam.ball_range) & (r > cam.min_ground_range + 0.2)
-        inside &= sig < 0.5
-        # a tracked robot in front of the ball may hide it
-        v = self.tracks.mean - loc[:, None, :2]
-        rr = np.maximum(r, 1e-9)[:, None]
-        along = (v[..., 0] * d[:, None, 0] + v[..., 1] * d[:, None, 1]) / rr
-        perp = np.abs(v[..., 0] * d[:, None, 1] - v[..., 1] * d[:, None, 0]) / rr
-        hidden = (self.tracks.alive & (along > 0) & (along < rr) & (perp < 0.35)).any(axis=1)
-        return inside & ~hidden
+        c = np.ascontiguousarray
+        b = self.balls.x if ball_x is None else c(ball_x, dtype=float)
+        ball_P = self.balls.P if ball_P is None else c(ball_P, dtype=float)
+        return ball_expected(b, ball_P, self.localizer.x, pc.head_yaw, self.tracks.mean, self.tracks.alive, 0.9 * cam.fov / 2,
+                             0.8 * cam.ball_range, cam.min_ground_range + 0.2)
 
     def _update_tracks_camera(self, pc: Percepts) -> None:
         cam = self.config.camera

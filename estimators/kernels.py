@@ -878,3 +878,50 @@ def tracks_visible(mean, poses, heads, half_fov, max_range):
             b = wrap(math.atan2(dy, dx) - poses[i, 2] - heads[i])
             out[i, k] = abs(b) < half_fov and r < max_range
     return out
+
+
+# ---------------------------------------------------------------------- EKF wrapper helpers
+@njit(cache=True)
+def ball_contact(ball_x, poses, mean, cov, alive, reach):
+    """(N,) whether a robot is within ``reach`` of each observer's ball estimate: the
+    observer itself, or a live track within reach plus two sigma (``EKFBelief._ball_contact``)."""
+    N, K = alive.shape
+    out = np.empty(N, dtype=np.bool_)
+    for i in range(N):
+        bx, by = ball_x[i, 0], ball_x[i, 1]
+        hit = math.hypot(bx - poses[i, 0], by - poses[i, 1]) < reach
+        for k in range(K):
+            if hit:
+                break
+            if alive[i, k]:
+                d = math.hypot(mean[i, k, 0] - bx, mean[i, k, 1] - by)
+                hit = d < reach + 2 * math.sqrt(max(cov[i, k, 0, 0], cov[i, k, 1, 1]))
+        out[i] = hit
+    return out
+
+
+@njit(cache=True)
+def ball_expected(ball_x, ball_P, poses, heads, mean, alive, max_off, max_range, min_range):
+    """(N,) whether each ball estimate lies well inside its observer's view (bearing off
+    the camera axis below ``max_off``, range between ``min_range`` and ``max_range``,
+    position sigma below 0.5 m) with no live track in front of it (within 0.35 m of the
+    line of sight) (``EKFBelief._ball_expected``)."""
+    N, K = alive.shape
+    out = np.empty(N, dtype=np.bool_)
+    for i in range(N):
+        d0, d1 = ball_x[i, 0] - poses[i, 0], ball_x[i, 1] - poses[i, 1]
+        r = math.hypot(d0, d1)
+        off = abs(wrap(math.atan2(d1, d0) - poses[i, 2] - heads[i]))
+        sig = math.sqrt(max(ball_P[i, 0, 0], ball_P[i, 1, 1]))
+        inside = off < max_off and r < max_range and r > min_range and sig < 0.5
+        rr = max(r, 1e-9)
+        hidden = False
+        for k in range(K):
+            if alive[i, k]:
+                v0, v1 = mean[i, k, 0] - poses[i, 0], mean[i, k, 1] - poses[i, 1]
+                along = (v0 * d0 + v1 * d1) / rr
+                perp = abs(v0 * d1 - v1 * d0) / rr
+                if along > 0 and along < rr and perp < 0.35:
+                    hidden = True
+        out[i] = inside and not hidden
+    return out
