@@ -290,7 +290,7 @@ class TeamPolicy(_Role):
         """(2,) the field player's position without a ball belief: in its own half,
         spread in y by index."""
         fc, s = self.config.field, attack_sign(belief.team)
-        n = self.config.team_size - 1
+        n = self.config.team_sizes[0 if belief.team == "blue" else 1] - 1
         i = self.index(belief.agent)
         y = 0.0 if n <= 1 else (i - 1 - (n - 1) / 2) * (fc.width * 0.7 / max(n - 1, 1))
         x = -s * fc.half_length * (0.25 + 0.25 * ((i - 1) % 2))

@@ -88,7 +88,7 @@ def truth_driven_steps(env, seed: int, steps: int):
         walkers[a].reset(seed * 100 + i)
     env.reset(seed=seed)
     for _ in range(steps):
-        tb = truth_beliefs(base.truth(), agents, base.config.team_size)
+        tb = truth_beliefs(base.truth(), agents)
         obs, _, _, _, infos = env.step({a: walkers[a].act(tb[a]) for a in env.agents})
         yield obs, infos
         if not env.agents:

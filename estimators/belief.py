@@ -79,36 +79,43 @@ _IU3_FLAT, _IU4_FLAT = _IU3[0] * 3 + _IU3[1], _IU4[0] * 4 + _IU4[1]  # upper tri
 
 
 class BeliefLayout:
-    """Flat encoding of a :class:`Belief` (float32), fixed per team size.
+    """Flat encoding of a :class:`Belief` (float32), fixed per team sizes.
 
     ==============  ==================================================================
     block           fields
     ==============  ==================================================================
     self (10)       x, y, theta, cov upper triangle (xx, xy, xt, yy, yt, tt), age
     ball (16)       present, x, y, vx, vy, cov upper triangle (10), age
-    teammate (7)    present, x, y, cov (xx, xy, yy), age; one per teammate, agent order
+    teammate (7)    present, x, y, cov (xx, xy, yy), age; ``mate_slots`` slots, one
+                    per teammate in agent order
     opponent (7)    present, x, y, cov (xx, xy, yy), age; ``opponent_slots`` slots,
                     nearest first
     ==============  ==================================================================
 
-    Absent entries are all zero. Ages are clipped to ``max_age`` seconds.
+    Absent entries are all zero. Ages are clipped to ``max_age`` seconds. With unequal
+    sides every robot's vector has the same size: ``mate_slots`` is the larger team's
+    size minus 1 (the smaller team's last teammate slots stay absent) and the default
+    ``opponent_slots`` the larger team's size plus 2.
 
     Args:
         agents: ``possible_agents`` of the env.
-        team_size: robots per team.
-        opponent_slots: opponent track slots (default ``team_size + 2``).
+        team_size: robots per team, an int or a pair (n_blue, n_red) (``config.team_sizes``).
+        opponent_slots: opponent track slots (default ``max(team sizes) + 2``).
         max_age: age clip in seconds.
     """
 
     SELF, BALL, OTHER = 10, 16, 7
 
-    def __init__(self, agents: list[str], team_size: int, opponent_slots: int | None = None,
+    def __init__(self, agents: list[str], team_size: int | tuple[int, int], opponent_slots: int | None = None,
                  max_age: float = 1e3) -> None:
         self.agents = list(agents)
-        self.team_size = team_size
-        self.opponent_slots = opponent_slots if opponent_slots is not None else team_size + 2
+        sizes = (team_size, team_size) if isinstance(team_size, int) else tuple(team_size)
+        self.team_size = max(sizes)
+        #: teammate slots of every vector (the larger team's size - 1)
+        self.mate_slots = self.team_size - 1
+        self.opponent_slots = opponent_slots if opponent_slots is not None else self.team_size + 2
         self.max_age = max_age
-        self.size = self.SELF + self.BALL + self.OTHER * (team_size - 1 + self.opponent_slots)
+        self.size = self.SELF + self.BALL + self.OTHER * (self.mate_slots + self.opponent_slots)
         self._space = spaces.Box(-np.inf, np.inf, (self.size,), np.float32)
         n = len(self.agents)
         #: (N, N) slot of agent j among observer i's teammates (agent order), -1 otherwise
@@ -131,7 +138,7 @@ class BeliefLayout:
                   if mate in belief.teammates]
         me = s.mean[:2]
         opps = sorted(belief.opponents, key=lambda e: float(np.hypot(*(e.mean[:2] - me))))
-        others += [(self.team_size - 1 + r, e) for r, e in enumerate(opps[: self.opponent_slots])]
+        others += [(self.mate_slots + r, e) for r, e in enumerate(opps[: self.opponent_slots])]
         return self.encode_arrays(
             s.mean[None], s.cov[None], np.array([s.age]),
             np.array([b is not None]),
@@ -151,7 +158,7 @@ class BeliefLayout:
             self_mean, self_cov, self_age: (N, 3), (N, 3, 3), (N,) own pose estimates.
             ball_present, ball_mean, ball_cov, ball_age: (N,), (N, 4), (N, 4, 4), (N,).
             owner, slot: (M,) the robot each other-robot estimate belongs to and its slot:
-                0 .. team_size - 2 for teammates (in agent order), then opponents
+                0 .. mate_slots - 1 for teammates (in agent order), then opponents
                 (nearest first).
             mean, cov, age: (M, 2), (M, 2, 2), (M,) those estimates.
         """
@@ -190,7 +197,7 @@ class BeliefLayout:
             order = rows[np.lexsort((d[:, 0] ** 2 + d[:, 1] ** 2, pic.owner[rows]))]
             rank = rank_in_groups(pic.owner[order])
             keep = rank < self.opponent_slots
-            slot[order[keep]] = self.team_size - 1 + rank[keep]
+            slot[order[keep]] = self.mate_slots + rank[keep]
         use = slot >= 0
         return self.encode_arrays(pic.self_mean, pic.self_cov, pic.self_age, pic.ball_exists, pic.ball_mean,
                                   pic.ball_cov, pic.ball_age, pic.owner[use], slot[use], pic.mean[use],

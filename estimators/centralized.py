@@ -36,14 +36,16 @@ class CentralizedBelief(EKFBelief):
     def __init__(self, env, **kwargs) -> None:
         super().__init__(env, **kwargs)
         self._ctor_kwargs = dict(kwargs)
-        m = self.config.team_size
+        sizes, n = self.config.team_sizes, self.config.n_agents
         self.team_balls = BallTracker(2, self.ball_params)
         self.team_tracks = TrackBank(2, self.config.max_robot_detections + 4, np.array([1, -1]), self.tracker_params,
-                                     n_agents=2 * m)
+                                     n_agents=n)
         #: (N,) row of each robot's team in the team filters (0 blue, 1 red)
-        self.team_row = np.repeat([0, 1], m)
-        #: (m, 2) agent index of the k-th robot of each team
-        self._members = np.arange(2 * m).reshape(2, m).T
+        self.team_row = np.repeat([0, 1], sizes)
+        #: (max team size, 2) agent index of the k-th robot of each team, -1 past a team's size
+        self._members = np.full((max(sizes), 2), -1)
+        self._members[:sizes[0], 0] = np.arange(sizes[0])
+        self._members[:sizes[1], 1] = sizes[0] + np.arange(sizes[1])
 
     def _restart(self, poses: np.ndarray, ball_at_centre: bool) -> None:
         super()._restart(poses, ball_at_centre)
@@ -62,19 +64,24 @@ class CentralizedBelief(EKFBelief):
             if tb.exists.any():
                 ball = tb.x[self.team_row, :2]
                 kicks = self._own_kicks(actions, ball, tb.exists[self.team_row])
-                kick = np.stack([kicks[self._members[:, t]].sum(axis=0) for t in (0, 1)])
+                kick = np.stack([kicks[self._team(t)].sum(axis=0) for t in (0, 1)])
                 tb.predict(self.config.dt, contact=self._team_contact(), kick=kick)
             self.team_tracks.predict(self.config.dt)
         if info.get("ball_out"):
             self._ball_put_back(tb)
         return False
 
+    def _team(self, t: int) -> np.ndarray:
+        """Agent indices of team ``t`` (0 blue, 1 red)."""
+        col = self._members[:, t]
+        return col[col >= 0]
+
     def _team_contact(self) -> np.ndarray:
         """(2,) whether a robot of the team or one it tracks is within reach of its ball."""
         reach = self.ball_params.contact_distance
         b = self.team_balls.x[:, :2]
         own = np.hypot(*(self.localizer.x[:, :2] - b[self.team_row]).T) < reach
-        near = np.array([own[self._members[:, t]].any() for t in (0, 1)])
+        near = np.array([own[self._team(t)].any() for t in (0, 1)])
         tt = self.team_tracks
         d = np.hypot(*(tt.mean - b[:, None, :]).transpose(2, 0, 1))
         return near | (tt.alive & (d < reach)).any(axis=1)
@@ -97,13 +104,15 @@ class CentralizedBelief(EKFBelief):
         cam = self.config.camera
         heads = pc.head_yaw if pc.mode == "camera" else np.zeros(len(self.possible_agents))
         for k in range(self._members.shape[0]):  # the k-th robot of each team, then the next
-            rows = self._members[k]
-            self.team_balls.update(ball_seen[rows], bp[rows], bC[rows], None, None, pc.time, field_frame=True)
-            vis = self.team_tracks.visible(loc.x[rows], heads[rows], cam.fov, cam.robot_range)
+            present = self._members[k] >= 0  # a smaller team has no k-th robot: row 0 stands in, unseen
+            rows = np.where(present, self._members[k], 0)
+            self.team_balls.update(ball_seen[rows] & present[:, None], bp[rows], bC[rows], None, None, pc.time,
+                                   field_frame=True)
+            vis = self.team_tracks.visible(loc.x[rows], heads[rows], cam.fov, cam.robot_range) & present[:, None]
             if pc.mode != "camera":
-                vis = self.team_tracks.alive.copy()
-            self.team_tracks.update(rb_seen[rows], rp[rows], rC[rows], rb_team[rows], rb_ident[rows], vis,
-                                    frame_end=k == self._members.shape[0] - 1)
+                vis = self.team_tracks.alive & present[:, None]
+            self.team_tracks.update(rb_seen[rows] & present[:, None], rp[rows], rC[rows], rb_team[rows],
+                                    rb_ident[rows], vis, frame_end=k == self._members.shape[0] - 1)
 
     def _near_teammate(self, pts: np.ndarray, radius: float = 0.5) -> np.ndarray:
         """(N, S) whether each detection lies within ``radius`` of one of its observer's

@@ -118,8 +118,11 @@ class FusedEKFBelief(EKFBelief):
         #: whether the receiver's own tracks of teammates carry the right names (identities
         #: from the sensor); with anonymous detections they are often misnamed
         self._names_reliable = cfg.sensor_mode == "global_eye" or cfg.camera.robot_identity == "full"
-        #: (N, team_size - 1) the teammates of each robot, in agent order
-        self._mate_cols = np.array([np.flatnonzero(row) for row in self._mate])
+        #: (N, max team size - 1) the teammates of each robot in agent order, padded with the
+        #: robot itself (a robot holds no report of itself, so its padding slots stay idle)
+        width = max(cfg.team_sizes) - 1
+        self._mate_cols = np.array([np.concatenate([np.flatnonzero(row), np.full(width - row.sum(), i)])
+                                    for i, row in enumerate(self._mate)], dtype=int).reshape(n, width)
         self._trust, self._trust_time, self._evidence_added = None, 0.0, False
         self._clear_reports()
 
@@ -369,7 +372,7 @@ class FusedEKFBelief(EKFBelief):
         rows = np.arange(n)
         gate = chi2_bound(2, self.fusion_params.gate_prob)
         own, balls = self.balls.x, self.balls
-        for k in range(self.config.team_size - 1):  # the k-th teammate of every receiver at once
+        for k in range(self._mate_cols.shape[1]):  # the k-th teammate of every receiver at once
             j = self._mate_cols[:, k]
             ok = self.rep_ball_ok[rows, j]
             if not ok.any():

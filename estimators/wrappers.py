@@ -59,7 +59,7 @@ class BeliefWrapper(BaseParallelWrapper):
 
     Args:
         env: a ``robocup_env`` parallel env, possibly wrapped, but not by a belief wrapper.
-        opponent_slots: opponent track slots of the belief vector (default team_size + 2).
+        opponent_slots: opponent track slots of the belief vector (default the larger team's size + 2).
         overlay_agent: whose belief ``render()`` draws (default the first blue robot).
     """
 
@@ -73,7 +73,7 @@ class BeliefWrapper(BaseParallelWrapper):
         self.config = base.config
         #: (2n,) +1 blue, -1 red, in possible_agents order
         self.team_signs = base.config.team_signs
-        self.layout = BeliefLayout(self.possible_agents, base.config.team_size, opponent_slots)
+        self.layout = BeliefLayout(self.possible_agents, base.config.team_sizes, opponent_slots)
         self.overlay_agent = overlay_agent or self.possible_agents[0]
         if self.overlay_agent not in self.possible_agents:
             raise ValueError(f"unknown overlay_agent {overlay_agent!r}; expected one of {self.possible_agents}")
@@ -227,23 +227,27 @@ class OracleBelief(BeliefWrapper):
         pass
 
     def _estimate(self, obs: dict, infos: dict, actions: dict | None) -> dict[str, Belief]:
-        return truth_beliefs(self.env.unwrapped.truth(), self.possible_agents, self.config.team_size)
+        return truth_beliefs(self.env.unwrapped.truth(), self.possible_agents)
 
 
 def _rebuild(cls, env, kwargs):
     return cls(env, **kwargs)
 
 
-def truth_beliefs(truth, agents: list[str], team_size: int) -> dict[str, Belief]:
-    """Beliefs equal to the truth (zero covariance, zero age) for every agent."""
-    m = team_size
+def truth_beliefs(truth, agents: list[str]) -> dict[str, Belief]:
+    """Beliefs equal to the truth (zero covariance, zero age) for every agent.
+
+    Args:
+        truth: the env's ``truth()``.
+        agents: ``possible_agents`` (each robot's team read from its name).
+    """
     z2, z3, z4 = np.zeros((2, 2)), np.zeros((3, 3)), np.zeros((4, 4))
     ball = Estimate(truth.ball.copy(), z4)
     pos = {a: Estimate(truth.poses[i, :2].copy(), z2) for i, a in enumerate(agents)}
     out = {}
     for i, a in enumerate(agents):
-        blue = i < m
-        mates = {b: pos[b] for j, b in enumerate(agents) if (j < m) == blue and b != a}
-        opps = [pos[b] for j, b in enumerate(agents) if (j < m) != blue]
+        team = a.rsplit("_", 1)[0]
+        mates = {b: pos[b] for b in agents if b.startswith(team + "_") and b != a}
+        opps = [pos[b] for b in agents if not b.startswith(team + "_")]
         out[a] = Belief(a, truth.time, Estimate(truth.poses[i].copy(), z3), ball, mates, opps)
     return out

@@ -30,6 +30,7 @@ from .field import LANDMARK_TYPES, Field, Landmark
 from .geometry import wrap_angle
 from .match import RoboCupEnv
 from .physics import WorldState
+from .scenarios import EVAL_SEEDS, SCENARIOS, Scenario
 from .spaces import ObservationLayout
 from .types import CameraFrame, Detection
 
@@ -38,6 +39,7 @@ __all__ = [
     "BallConfig", "CameraConfig", "GlobalEyeConfig", "NoiseConfig", "RulesConfig", "FIELD_PRESETS",
     "make_config", "WorldState", "CameraFrame", "Detection", "Field", "Landmark", "LANDMARK_TYPES",
     "ObservationLayout", "wrap_angle", "CommConfig", "FaultsConfig", "Channel", "Delivery",
+    "SCENARIOS", "Scenario", "EVAL_SEEDS",
 ]
 
 __version__ = "0.1.0"

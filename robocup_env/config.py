@@ -432,7 +432,10 @@ class RoboCupConfig:
 
     Attributes:
         field: field geometry; a :class:`FieldConfig` or a preset name.
-        team_size: robots per team, 1 to 7 (index 0 is the goalkeeper).
+        team_size: robots per team: an int 1 to 7 (both teams), or a pair
+            ``(n_blue, n_red)`` of ints 0 to 7 for unequal sides (either may be 0, not
+            both). Index 0 of each team is its goalkeeper. Read the sizes through
+            :attr:`team_sizes`.
         dt: control period in seconds (one ``env.step()``).
         substeps: physics substeps per control period.
         max_cycles: the episode is truncated after this many steps.
@@ -441,10 +444,13 @@ class RoboCupConfig:
         comm: the team radio (:class:`CommConfig`).
         faults: injected faults (:class:`FaultsConfig`); agent names are checked against
             ``team_size``.
+        scenario: name of a :data:`robocup_env.scenarios.SCENARIOS` entry ("" = the
+            ordinary kick-off). :func:`make_config` (and so ``parallel_env``) applies
+            its overrides under the caller's; the env draws its spawn at every reset.
     """
 
     field: FieldConfig = _dc_field(default_factory=FieldConfig)
-    team_size: int = 4
+    team_size: int | tuple[int, int] = 4
     dt: float = 0.1
     substeps: int = 5
     max_cycles: int = 6000
@@ -458,16 +464,17 @@ class RoboCupConfig:
     rules: RulesConfig = _dc_field(default_factory=RulesConfig)
     comm: CommConfig = _dc_field(default_factory=CommConfig)
     faults: FaultsConfig = _dc_field(default_factory=FaultsConfig)
+    scenario: str = ""
 
     def __post_init__(self) -> None:
         if isinstance(self.field, str):
             object.__setattr__(self, "field", FieldConfig.preset(self.field))
         _check(isinstance(self.field, FieldConfig), "field", self.field,
                "must be a FieldConfig or a preset name")
-        for name in ("team_size", "substeps", "max_cycles", "camera_period"):
+        object.__setattr__(self, "team_size", _team_size(self.team_size))
+        for name in ("substeps", "max_cycles", "camera_period"):
             v = getattr(self, name)
             _check(isinstance(v, int) and not isinstance(v, bool), name, v, "must be an integer")
-        _check(1 <= self.team_size <= 7, "team_size", self.team_size, "must lie in 1..7")
         _check(self.substeps >= 1, "substeps", self.substeps, "must be >= 1")
         _check(self.max_cycles >= 1, "max_cycles", self.max_cycles, "must be >= 1")
         _check(self.camera_period >= 1, "camera_period", self.camera_period, "must be >= 1")
@@ -481,20 +488,38 @@ class RoboCupConfig:
                    f"must be a {cls.__name__}")
         _check(self.field.goal_width / 2 + self.field.goal_post_diameter > self.ball.radius * 2,
                "field.goal_width", self.field.goal_width, "goal too narrow for the ball")
-        agents = [f"{t}_{i}" for t in ("blue", "red") for i in range(self.team_size)]
+        agents = self.agent_names
         for name in ("biased_agent", "ghost_agent"):
             v = getattr(self.faults, name)
             _check(v == "" or v in agents, f"faults.{name}", v,
-                   f"not an agent of a {self.team_size}-a-side match; expected '' or one of {agents}")
+                   f"not an agent of a {self.team_sizes[0]} v {self.team_sizes[1]} match; "
+                   f"expected '' or one of {agents}")
+        _check(isinstance(self.scenario, str), "scenario", self.scenario, "must be a str")
+        if self.scenario:
+            from .scenarios import check_scenario
+            check_scenario(self)
+
+    @property
+    def team_sizes(self) -> tuple[int, int]:
+        """(n_blue, n_red) robots per team."""
+        m = self.team_size
+        return (m, m) if isinstance(m, int) else m
 
     @property
     def n_agents(self) -> int:
-        return 2 * self.team_size
+        """Robots on the field, both teams."""
+        return sum(self.team_sizes)
+
+    @property
+    def agent_names(self) -> list[str]:
+        """``possible_agents`` of the env: ``blue_0 .. blue_{n_blue-1}, red_0 .. red_{n_red-1}``."""
+        nb, nr = self.team_sizes
+        return [f"blue_{i}" for i in range(nb)] + [f"red_{i}" for i in range(nr)]
 
     @property
     def team_signs(self) -> np.ndarray:
-        """(2n,) +1 for every blue robot, -1 for every red one, in ``possible_agents`` order."""
-        return np.repeat([1, -1], self.team_size)
+        """(N,) +1 for every blue robot, -1 for every red one, in ``possible_agents`` order."""
+        return np.repeat([1, -1], self.team_sizes)
 
     def camera_frame_at(self, time: float) -> bool:
         """Whether the camera takes a frame at ``time`` (s since reset): at reset and then
@@ -516,7 +541,24 @@ class RoboCupConfig:
 
     @property
     def max_robot_detections(self) -> int:
-        return self.camera.max_robot_detections or 2 * self.team_size + 2
+        return self.camera.max_robot_detections or self.n_agents + 2
+
+
+def _team_size(value: Any) -> int | tuple[int, int]:
+    """``team_size`` validated: an int 1..7, or a pair (n_blue, n_red) of ints 0..7, not
+    both 0 (a list is taken as a pair)."""
+    def is_int(v: Any) -> bool:
+        return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+    if is_int(value):
+        _check(1 <= value <= 7, "team_size", value, "must lie in 1..7")
+        return int(value)
+    _check(isinstance(value, (tuple, list)) and len(value) == 2 and all(is_int(v) for v in value),
+           "team_size", value, "must be an integer or a pair (n_blue, n_red) of integers")
+    _check(all(0 <= v <= 7 for v in value), "team_size", value, "each side must lie in 0..7")
+    _check(sum(value) >= 1, "team_size", value, "at least one side needs a robot")
+    nb, nr = int(value[0]), int(value[1])
+    return nb if nb == nr else (nb, nr)  # equal sides are stored as one int
 
 
 _SECTIONS = {
@@ -616,6 +658,9 @@ def make_config(config: RoboCupConfig | Mapping[str, Any] | None = None, **overr
     else:
         raise TypeError(f"config must be a RoboCupConfig, a mapping or None, got {type(config).__name__}")
 
+    if overrides.get("scenario"):
+        from .scenarios import scenario_overrides
+        overrides = {**scenario_overrides(overrides["scenario"]), **overrides}
     top_kw, sec_kw = _route_overrides(overrides)
     for sec, kw in sec_kw.items():
         cls = _SECTIONS[sec]

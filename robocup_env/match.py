@@ -3,13 +3,14 @@
 ## Description
 
 Two teams of Nao robots (``team_size`` each, default 4 on the current 9 x 6 m SPL
-field) play in a pymunk world. Each robot perceives only what its camera cone shows:
+field, or ``team_size=(n_blue, n_red)`` for unequal sides, either possibly empty) play in a pymunk world. Each robot perceives only what its camera cone shows:
 noisy range/bearing detections of the ball, other robots and field landmarks, with
 misses, occlusions and false positives, plus its own noisy odometry.
 
 ## Agents
 
-``blue_0 … blue_{n-1}``, ``red_0 … red_{n-1}``; index 0 is the goalkeeper. Blue attacks +x.
+``blue_0 … blue_{n_blue-1}``, ``red_0 … red_{n_red-1}``; index 0 is the goalkeeper. Blue
+attacks +x.
 
 ## Action Space
 
@@ -33,7 +34,8 @@ Shared by a team, see :mod:`robocup_env.rules`: ``sparse`` (+1 scored, -1 conced
 
 ## Starting State
 
-The kick-off formation (blue kicks off), or the poses and ball given in
+The kick-off formation (blue kicks off), the spawn of the configured ``scenario`` (see
+:mod:`robocup_env.scenarios`), and over both the poses and ball given in
 ``reset(options={"poses": {agent: (x, y, theta)}, "ball": (x, y[, vx, vy])})``.
 ``teleport(agent, pose)`` moves a robot between steps without telling it (a kidnapping).
 ``reset(seed=s)`` seeds every random stream; a later ``reset()`` without a seed continues
@@ -89,6 +91,7 @@ from .field import Field
 from .geometry import wrap_angle
 from .physics import World, WorldState
 from .rules import Referee, ball_at_feet
+from .scenarios import SCENARIOS
 from .spaces import ObservationLayout
 from .types import CameraFrame
 
@@ -110,8 +113,8 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / self.config.dt))}
         cfg = self.config
-        m = cfg.team_size
-        self.possible_agents = [f"blue_{i}" for i in range(m)] + [f"red_{i}" for i in range(m)]
+        self.possible_agents = cfg.agent_names
+        self._scenario = SCENARIOS[cfg.scenario] if cfg.scenario else None
         self.agents: list[str] = []
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self.field = Field(cfg.field)
@@ -173,13 +176,16 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         """
         ss = np.random.SeedSequence(self._episode_seed(seed))
         # SeedSequence children are index-stable: motion and sensor streams are as before comm and faults
-        motion_ss, sensor_ss, comm_ss, faults_ss = ss.spawn(4)
+        motion_ss, sensor_ss, comm_ss, faults_ss, spawn_ss = ss.spawn(5)
         self._rng_motion = np.random.default_rng(motion_ss)
         self._rng_sensor = np.random.default_rng(sensor_ss)
         self.channel.reset(np.random.default_rng(comm_ss))
         self.faults.reset(np.random.default_rng(faults_ss))
         poses, ball = self.referee.kickoff("blue")
-        poses, ball = self._apply_options(options or {}, poses, ball)
+        options = options or {}
+        if self._scenario is not None:
+            options = self._with_spawn(options, np.random.default_rng(spawn_ss))
+        poses, ball = self._apply_options(options, poses, ball)
         self.world.reset(poses, ball)
         self.agents = list(self.possible_agents)
         self._cycles = 0
@@ -203,6 +209,15 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         if self._seeder is None:
             return None
         return int(self._seeder.integers(0, 2**63 - 1))
+
+    def _with_spawn(self, options: dict, rng: np.random.Generator) -> dict:
+        """``options`` over the scenario's spawn drawn from ``rng``: explicit poses win
+        agent by agent, an explicit ball wins over the spawned one."""
+        spawn = self._scenario.spawn(self.config, self.field, rng)
+        out = {**spawn, **options}
+        if isinstance(options.get("poses"), dict):
+            out["poses"] = {**spawn.get("poses", {}), **options["poses"]}
+        return out
 
     def _apply_options(self, options: dict, poses: np.ndarray, ball: np.ndarray):
         unknown = set(options) - {"poses", "ball"}
@@ -293,8 +308,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self._snapshot(None if kickoff or decision.out else snap)
         obs = self._sense(odom, walking)
         blue_r, red_r = self.referee.team_rewards(decision.goal, ball_dx)
-        m = cfg.team_size
-        rewards = {a: (blue_r if i < m else red_r) for i, a in enumerate(self.possible_agents)}
+        rewards = {a: (blue_r if sign > 0 else red_r) for a, sign in zip(self.possible_agents, cfg.team_signs)}
         done = cfg.rules.end_on_goal and decision.goal is not None
         trunc = self._cycles >= cfg.max_cycles
         terminations = {a: done for a in self.possible_agents}
@@ -429,6 +443,13 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         if self._state is None:
             raise RuntimeError("ghost_spot() called before reset()")
         return self.faults.ghost_spot(self._time)
+
+    def head_yaws(self) -> np.ndarray:
+        """(N,) every robot's head yaw now (rad, relative to its heading), in
+        ``possible_agents`` order (a copy)."""
+        if self._state is None:
+            raise RuntimeError("head_yaws() called before reset()")
+        return self._heads.copy()
 
     def camera_frame(self, agent: str) -> CameraFrame:
         """The latest camera frame of ``agent``."""

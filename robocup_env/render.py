@@ -142,7 +142,9 @@ class Renderer:
         canvas = Canvas(surf, self.config, self.scale, _HUD_HEIGHT)
         state = env.truth()
         cfg = self.config
-        heads = getattr(env, "_heads", np.zeros(len(state.poses)))
+        heads = env.head_yaws()
+        blue = cfg.team_signs > 0
+        numbers = [a.rsplit("_", 1)[1] for a in env.possible_agents]
         cone = pygame.Surface(self.size, pygame.SRCALPHA)
         cone_canvas = Canvas(cone, cfg, self.scale, _HUD_HEIGHT)
         for i, (x, y, th) in enumerate(state.poses):
@@ -152,7 +154,7 @@ class Renderer:
                 cone_canvas.px(x + r * math.cos(a + t), y + r * math.sin(a + t))
                 for t in np.linspace(-cfg.camera.fov / 2, cfg.camera.fov / 2, 12)
             ]
-            col = BLUE if i < cfg.team_size else RED
+            col = BLUE if blue[i] else RED
             pygame.draw.polygon(cone, (*col, 28), fan)
         surf.blit(cone, (0, 0))
         # detections as white crosses at the true pose of their observer
@@ -165,12 +167,12 @@ class Renderer:
                 else:
                     canvas.cross(x + d.range * math.cos(th + d.bearing), y + d.range * math.sin(th + d.bearing))
         for i, (x, y, th) in enumerate(state.poses):
-            col = BLUE if i < cfg.team_size else RED
+            col = BLUE if blue[i] else RED
             pygame.draw.circle(surf, col, canvas.px(x, y), int(cfg.robot.radius * self.scale))
             pygame.draw.circle(surf, WHITE, canvas.px(x, y), int(cfg.robot.radius * self.scale), 1)
             tip = (x + cfg.robot.radius * math.cos(th), y + cfg.robot.radius * math.sin(th))
             canvas.line((x, y), tip, WHITE, 0.04)
-            label = self.small.render(str(i % cfg.team_size), True, WHITE)
+            label = self.small.render(numbers[i], True, WHITE)
             px, py = canvas.px(x, y)
             surf.blit(label, (px - label.get_width() // 2, py - label.get_height() // 2))
         bx, by = state.ball[:2]

@@ -73,14 +73,14 @@ class Referee:
         self.field = field
 
     def kickoff(self, kicking: str) -> tuple[np.ndarray, np.ndarray]:
-        """Kick-off formation: poses (2n, 3) in agent order and the ball (4,) at rest."""
+        """Kick-off formation: poses (N, 3) in agent order and the ball (4,) at rest."""
         if kicking not in ("blue", "red"):
             raise ValueError(f"kicking team must be 'blue' or 'red', got {kicking!r}")
         fc, rc = self.config.field, self.config.robot
-        m = self.config.team_size
         hl, hw = fc.half_length, fc.half_width
-        poses = np.zeros((2 * m, 3))
-        for t, team in enumerate(("blue", "red")):
+        poses = np.zeros((self.config.n_agents, 3))
+        row = 0
+        for team, m in zip(("blue", "red"), self.config.team_sizes):
             sign = 1.0 if team == "blue" else -1.0
             for i in range(m):
                 fx, fy = _ROLES[i]
@@ -91,7 +91,8 @@ class Referee:
                         x = -(fc.center_circle_radius + rc.radius + 0.05)
                 else:
                     x = fx * hl
-                poses[t * m + i] = (sign * x, sign * fy * hw, 0.0 if team == "blue" else np.pi)
+                poses[row] = (sign * x, sign * fy * hw, 0.0 if team == "blue" else np.pi)
+                row += 1
         return poses, np.zeros(4)
 
     def judge(self, ball: np.ndarray) -> RefereeDecision:
