@@ -22,11 +22,12 @@ from .messages import (
     encode_message,
     message_size,
 )
+from .teams import TeamBeliefs
 from .trust import ChiSquareTrust, TrustAssessor, TrustParams
 from .wrappers import BeliefWrapper, OracleBelief
 
 __all__ = ["Belief", "BeliefLayout", "BeliefArrays", "ArrayBeliefs", "Estimate", "BeliefWrapper", "OracleBelief",
-           "EKFBelief", "MeanFusionBelief", "CentralizedBelief", "FusedEKFBelief", "FusionParams",
+           "EKFBelief", "MeanFusionBelief", "CentralizedBelief", "FusedEKFBelief", "FusionParams", "TeamBeliefs",
            "TrustParams", "TrustAssessor", "ChiSquareTrust",
            "MAX_MESSAGE_BYTES", "REJECTION_REASONS", "MessageError", "MessageReceiver", "RobotReport", "TeamMessage",
            "decode_message", "encode_message", "message_size"]

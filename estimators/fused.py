@@ -84,6 +84,7 @@ class FusedEKFBelief(EKFBelief):
     """
 
     ASSESSMENTS = ("ds", "chi2", "none")
+    uses_radio = True
     #: s between re-evaluations of the trust when no evidence arrives (expiring evidence)
     TRUST_REFRESH = 0.5
     #: s of evidence the default assessment keeps: a teammate sends about every 4 s on the

@@ -61,7 +61,13 @@ class BeliefWrapper(BaseParallelWrapper):
         env: a ``robocup_env`` parallel env, possibly wrapped, but not by a belief wrapper.
         opponent_slots: opponent track slots of the belief vector (default team_size + 2).
         overlay_agent: whose belief ``render()`` draws (default the first blue robot).
+
+    Attributes:
+        uses_radio: whether the estimator sends and receives over the team radio
+            (``env.unwrapped.channel``); a match holds at most one such estimator.
     """
+
+    uses_radio = False
 
     def __init__(self, env, opponent_slots: int | None = None, overlay_agent: str | None = None) -> None:
         self._check_wrappable(env)
@@ -136,22 +142,52 @@ class BeliefWrapper(BaseParallelWrapper):
 
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
         obs, infos = self.env.reset(seed=seed, options=options)
+        return self.estimate_reset(obs, infos, seed, options), infos
+
+    def step(self, actions):
+        obs, rewards, terms, truncs, infos = self.env.step(actions)
+        return self.estimate_step(obs, infos, actions), rewards, terms, truncs, infos
+
+    def estimate_reset(self, obs: dict, infos: dict, seed: int | None = None,
+                       options: dict[str, Any] | None = None) -> dict[str, np.ndarray]:
+        """Clear the estimators and estimate on what a reset of the raw env returned.
+
+        ``reset`` is ``env.reset`` followed by this. It is public so that a wrapper that
+        resets and steps the raw env itself (:class:`~estimators.teams.TeamBeliefs`, one
+        estimator per team) can run several estimators on the same raw step.
+
+        Args:
+            obs, infos: the raw env's ``reset`` result (camera observations, not belief vectors).
+            seed, options: the arguments that reset was called with.
+
+        Returns:
+            agent -> belief vector (float32, ``layout.size``).
+        """
         self._reset_estimators(seed, options or {})
         self.estimate_calls = 0
         self.clock.start()
         self._store(self._estimate(obs, infos, None))
         self.clock.clear()
-        return self._encode(obs), infos
+        return self._encode(obs)
 
-    def step(self, actions):
-        obs, rewards, terms, truncs, infos = self.env.step(actions)
+    def estimate_step(self, obs: dict, infos: dict, actions: dict) -> dict[str, np.ndarray]:
+        """One estimation step on what a step of the raw env returned (``step`` is
+        ``env.step`` followed by this; see :meth:`estimate_reset`).
+
+        Args:
+            obs, infos: the raw env's ``step`` result.
+            actions: the actions that step was given (a robot knows its own kick).
+
+        Returns:
+            agent -> belief vector.
+        """
         self.clock.start()
         self._store(self._estimate(obs, infos, actions))
         self.clock.lap("other")
         self.estimate_calls += 1
         vectors = self._encode(obs)
         self.clock.lap("encode")
-        return vectors, rewards, terms, truncs, infos
+        return vectors
 
     def belief(self, agent: str) -> Belief:
         """The latest :class:`Belief` of ``agent``."""
