@@ -233,16 +233,33 @@ class TeamPolicy(_Role):
     spread in y, facing the ball. Without a ball belief field players walk to
     formation points in their own half and turn to search.
 
+    Head control (``camera.head_mode == "commanded"``: the action gets a fifth component,
+    the head-yaw target as a fraction of ``camera.max_head_yaw``): while the ball is
+    believed known and fresh (seen within ``look_age`` s) the head looks at it (its
+    bearing from the believed pose, clipped to the head's range); with a stale ball it
+    scans around the ball's believed bearing (half the head's range either side); with
+    no ball it scans the whole range. The scan is a triangle wave in ``belief.time``
+    whose slope is ``camera.head_speed``, so the head follows it exactly; the policy
+    stays a stateless function of the belief. In the other head modes the action has
+    four components.
+
     Args:
         config: match configuration; default ``RoboCupConfig()``.
         support_spacing: y spacing (m) of the supporters.
+        look_age: s since the ball was last seen up to which the head looks at it
+            (older: it scans around it).
     """
 
-    def __init__(self, config: RoboCupConfig | None = None, support_spacing: float = 1.0) -> None:
+    def __init__(self, config: RoboCupConfig | None = None, support_spacing: float = 1.0,
+                 look_age: float = 1.0) -> None:
         super().__init__(config)
         if not (math.isfinite(support_spacing) and support_spacing >= 0):
             raise ValueError(f"invalid TeamPolicy: support_spacing={support_spacing!r} (must be finite and >= 0)")
+        if not (math.isfinite(look_age) and look_age >= 0):
+            raise ValueError(f"invalid TeamPolicy: look_age={look_age!r} (must be finite and >= 0)")
         self.support_spacing = support_spacing
+        self.look_age = look_age
+        self.commands_head = self.config.camera.head_mode == "commanded"
         self.goalie = Goalie(self.config)
         self.striker = Striker(self.config)
 
@@ -296,7 +313,33 @@ class TeamPolicy(_Role):
         x = -s * fc.half_length * (0.25 + 0.25 * ((i - 1) % 2))
         return np.array([x, y])
 
+    def head_target(self, belief: Belief) -> float:
+        """The head-yaw target in [-1, 1] (fraction of ``camera.max_head_yaw``, relative to
+        the body, counter-clockwise): at a fresh ball, else a scan (see the class docstring)."""
+        cam = self.config.camera
+        limit = cam.max_head_yaw
+        if belief.ball is None:
+            centre, amplitude = 0.0, limit
+        else:
+            pose = belief.self_pose.mean
+            centre = float(np.clip(wrap_angle(bearing(pose[:2], belief.ball.mean[:2]) - float(pose[2])), -limit, limit))
+            if belief.ball.age <= self.look_age:
+                return centre / limit
+            amplitude = limit / 2
+        # triangle wave of slope head_speed through [centre - amplitude, centre + amplitude]
+        period = 4 * amplitude / cam.head_speed
+        phase = (belief.time / period) % 1.0
+        wave = 4 * phase - 1 if phase < 0.5 else 3 - 4 * phase
+        return float(np.clip(centre + amplitude * wave, -limit, limit)) / limit
+
     def act(self, belief: Belief) -> np.ndarray:
+        action = self._body(belief)
+        if not self.commands_head:
+            return action
+        return np.append(action, np.float32(self.head_target(belief)))
+
+    def _body(self, belief: Belief) -> np.ndarray:
+        """The (4,) walk and kick action of the robot's role."""
         role = self.role(belief)
         if role == "goalie":
             return self.goalie.act(belief)

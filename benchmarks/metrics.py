@@ -86,8 +86,18 @@ class ErrorAccumulator:
     _ball_gospa_n: int = 0
     _ball_by_agent: dict = field(default_factory=dict)  # agent -> [sum of squared ball errors (m^2), count]
 
-    def add(self, truth: WorldState, beliefs: dict[str, Belief], agents: list[str]) -> None:
+    def add(self, truth: WorldState, beliefs: dict[str, Belief], agents: list[str], only=None) -> None:
+        """Score the beliefs of one step.
+
+        Args:
+            truth: the step's ground truth.
+            beliefs: agent -> belief.
+            agents: ``possible_agents`` (in the order of ``truth.poses``).
+            only: the agents to score (default all), e.g. one team's.
+        """
         for i, a in enumerate(agents):
+            if only is not None and a not in only:
+                continue
             b = beliefs[a]
             e = b.self_pose.mean - truth.poses[i]
             e[2] = wrap_angle(e[2])
