@@ -300,21 +300,42 @@ class NoiseConfig:
 
 @dataclass(frozen=True)
 class RulesConfig:
-    """Referee and reward settings.
+    """Referee and reward settings (the terms are defined in :mod:`robocup_env.rewards`).
 
     ``reward_mode="sparse"``: +1 to every robot of the scoring team, -1 to every robot of
-    the conceding team. ``"shaped"``: sparse plus ``progress_weight`` times the ball's
-    advance toward the opponent goal during the step divided by half the field length.
+    the conceding team. ``"shaped"``: per step the weighted sum of a goal term (+-1), the
+    potential-based approach term, ball progress toward the opponent goal, kicks on
+    target and possession.
+
+    Attributes:
+        reward_mode: ``"sparse"`` or ``"shaped"``.
+        goal_weight: shaped: per goal scored (conceded: minus).
+        approach_weight: shaped: per metre of the potential phi = minus the distance from
+            the team's robot nearest the ball to the ball.
+        shaping_gamma: shaped: discount of the potential-based approach term, in [0, 1]
+            (match the learner's discount).
+        progress_weight: shaped: per half field length of ball advance toward the
+            opponent goal (retreat: minus).
+        kick_weight: shaped: per kick on target by a robot of the team.
+        possession_weight: shaped: per step the team holds the ball (the other: minus).
+        end_on_goal: terminate the episode at the first goal.
     """
 
     reward_mode: str = "sparse"
-    progress_weight: float = 0.1
+    goal_weight: float = 1.0
+    approach_weight: float = 0.1
+    shaping_gamma: float = 0.99
+    progress_weight: float = 1.0
+    kick_weight: float = 0.1
+    possession_weight: float = 0.002
     end_on_goal: bool = False
 
     def __post_init__(self) -> None:
         _check(self.reward_mode in ("sparse", "shaped"), "rules.reward_mode", self.reward_mode,
                "must be 'sparse' or 'shaped'")
-        _non_negative("rules.progress_weight", self.progress_weight)
+        for f in ("goal_weight", "approach_weight", "progress_weight", "kick_weight", "possession_weight"):
+            _non_negative(f"rules.{f}", getattr(self, f))
+        _probability("rules.shaping_gamma", self.shaping_gamma)
         _check(isinstance(self.end_on_goal, bool), "rules.end_on_goal", self.end_on_goal,
                "must be a bool")
 

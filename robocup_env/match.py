@@ -3,8 +3,9 @@
 ## Description
 
 Two teams of Nao robots (``team_size`` each, default 4 on the current 9 x 6 m SPL
-field, or ``team_size=(n_blue, n_red)`` for unequal sides, either possibly empty) play in a pymunk world. Each robot perceives only what its camera cone shows:
-noisy range/bearing detections of the ball, other robots and field landmarks, with
+field, or ``team_size=(n_blue, n_red)`` for unequal sides, either possibly empty) play
+in a pymunk world. Each robot perceives only what its camera cone shows: noisy
+range/bearing detections of the ball, other robots and field landmarks, with
 misses, occlusions and false positives, plus its own noisy odometry.
 
 ## Agents
@@ -29,8 +30,9 @@ A flat ``Box(float32)``: see :mod:`robocup_env.spaces` for the table;
 
 ## Rewards
 
-Shared by a team, see :mod:`robocup_env.rules`: ``sparse`` (+1 scored, -1 conceded) or
-``shaped`` (sparse plus ball progress).
+Every robot receives its team's reward, see :mod:`robocup_env.rewards`: ``sparse`` (+1
+scored, -1 conceded) or ``shaped`` (a weighted sum of goal, potential-based approach,
+ball progress, kick-on-target and possession terms).
 
 ## Starting State
 
@@ -53,7 +55,12 @@ step or None), ``kickoff`` (True when the formation was restored this step, so p
 jumped), ``ball_out`` (True when the ball was put back in play this step), ``comm``
 (the team radio's counts: ``sent`` and ``refused`` by this robot, ``delivered``,
 ``lost`` and ``late`` to it, and its team's ``team_used`` and ``team_remaining``
-messages of the budget).
+messages of the budget), ``kicked`` (this robot's kick reached the ball this step),
+``kick_on_target`` (and sent it toward the opponent goal, far enough to reach its
+line), ``last_touch`` (the agent that last kicked or touched the ball, None since the
+last kick-off) and ``team_episode`` (the robot's team since reset: ``return``, the team
+reward summed; ``goals_for``, ``goals_against``, ``goal_difference``; ``length`` in
+steps). ``team_episode`` is not ``episode``, which SB3's monitors reserve.
 
 ## Team radio and faults
 
@@ -90,6 +97,7 @@ from .faults import FaultInjector
 from .field import Field
 from .geometry import wrap_angle
 from .physics import World, WorldState
+from .rewards import Scorekeeper
 from .rules import Referee, ball_at_feet
 from .scenarios import SCENARIOS
 from .spaces import ObservationLayout
@@ -123,6 +131,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self._act_spaces = {a: spaces.Box(-1.0, 1.0, (4,), np.float32) for a in self.possible_agents}
         self.world = World(cfg, self.field)
         self.referee = Referee(cfg, self.field)
+        self.scorekeeper = Scorekeeper(cfg, self.possible_agents)
         self.sensors = Sensors(cfg, self.field, self.layout)
         self.channel = Channel(cfg, self.possible_agents)
         self.faults = FaultInjector(cfg, self.possible_agents)
@@ -192,6 +201,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self._score = [0, 0]
         self._time = 0.0
         self._snapshot()
+        self.scorekeeper.reset(self._poses, self._state.ball[:2])
         n = len(self.possible_agents)
         obs = self._sense(np.zeros((n, 3)), np.zeros(n, dtype=bool))
         infos = self._infos(None, True, False)
@@ -284,9 +294,9 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         z = self._rng_motion.standard_normal((len(self.possible_agents), 7))  # walk 3, kick 1, odometry 3
         walk = self._walk_command(act, z[:, :3])
         walking = (walk != 0.0).any(axis=1)
-        kick = self._kick_velocity(act[:, 3], z[:, 3])
+        kick, kickers = self._kick_velocity(act[:, 3], z[:, 3])
         prev_poses = self._poses
-        prev_ball_x = float(self._state.ball[0])
+        prev_ball = self._state.ball.copy()
         self.world.step(walk, kick)
         self._time = (self._cycles + 1) * cfg.dt
         self._cycles += 1
@@ -295,7 +305,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         poses, ball = snap[0], snap[2]
         decision = self.referee.judge(ball)
         odom = measure_odometry(cfg, prev_poses, poses, z[:, 4:7])
-        ball_dx = float(ball[0]) - prev_ball_x
+        blue_r, red_r = self.scorekeeper.step(decision.goal, prev_ball, kick, kickers, poses, ball)
         kickoff = False
         if decision.goal is not None:
             self._score[0 if decision.goal == "blue" else 1] += 1
@@ -306,8 +316,8 @@ class RoboCupEnv(ParallelEnv, EzPickle):
             self.world.place_ball(*decision.ball)
         # read the world again only if the referee moved something
         self._snapshot(None if kickoff or decision.out else snap)
+        self.scorekeeper.settle(self._poses, self._state.ball[:2], kickoff)
         obs = self._sense(odom, walking)
-        blue_r, red_r = self.referee.team_rewards(decision.goal, ball_dx)
         rewards = {a: (blue_r if sign > 0 else red_r) for a, sign in zip(self.possible_agents, cfg.team_signs)}
         done = cfg.rules.end_on_goal and decision.goal is not None
         trunc = self._cycles >= cfg.max_cycles
@@ -324,11 +334,11 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         ch = self.channel
         left = {t: ch.budget_left(t) for t in ch.teams}
         infos = {}
-        for a in self.possible_agents:
+        for i, a in enumerate(self.possible_agents):
             team = ch.team_of(a)
             comm = {**ch.counts(a), "team_used": ch.budget - left[team], "team_remaining": left[team]}
             infos[a] = {"camera": self._frames[a], "goal": goal, "kickoff": kickoff, "ball_out": ball_out,
-                        "comm": comm}
+                        "comm": comm, **self.scorekeeper.info(a, i)}
         return infos
 
     def _validate_actions(self, actions: dict[str, Any]) -> np.ndarray:
@@ -369,19 +379,23 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         cmd = cmd + moving * sig * z
         return np.minimum(np.maximum(cmd, self._walk_low), self._walk_high)
 
-    def _kick_velocity(self, kick: np.ndarray, z: np.ndarray) -> np.ndarray | None:
+    def _kick_velocity(self, kick: np.ndarray, z: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
+        """The (2,) ball velocity change of this step's kicks (None without one) and the
+        indices of the robots whose kick reached the ball."""
         kickers = np.nonzero(kick > 0)[0]
         if len(kickers) == 0:
-            return None
+            return None, kickers
         rc, bc = self.config.robot, self.config.ball
         ball = self._state.ball
         total = np.zeros(2)
+        hit = []
         for i in kickers:
             if not ball_at_feet(self._poses[i], ball, rc, bc):
                 continue
             direction = self._poses[i, 2] + rc.kick_direction_sigma * z[i]
             total += kick[i] * rc.kick_speed * np.array([math.cos(direction), math.sin(direction)])
-        return total if total.any() else None
+            hit.append(i)
+        return (total if hit else None), np.array(hit, dtype=int)
 
     # ------------------------------------------------------------------ sensing
     def _sense(self, odom: np.ndarray, walking: np.ndarray) -> dict[str, np.ndarray]:

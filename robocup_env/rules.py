@@ -1,4 +1,4 @@
-"""The referee: kick-off formation, goals, ball out of play and rewards.
+"""The referee: kick-off formation, goals and ball out of play.
 
 Rules (documented here once):
 
@@ -12,10 +12,9 @@ Rules (documented here once):
 * **Ball out.** A ball that fully crosses a touch line is put back, at rest, on that
   touch line where it crossed; one that fully crosses a goal line outside the goal is
   put back on the goal line where it crossed.
-* **Rewards** (shared by every robot of a team): ``sparse`` gives +1 to the scoring team
-  and -1 to the conceding team in the step of a goal; ``shaped`` adds
-  ``progress_weight * dx / half_length`` each step, where ``dx`` is the ball's advance
-  toward the team's attacking direction during the step (+x for blue, -x for red).
+* **Rewards** (shared by every robot of a team) are scored by
+  :class:`robocup_env.rewards.Scorekeeper`: ``sparse`` +1 / -1 per goal, ``shaped`` a
+  documented weighted sum of goal, approach, progress, kick and possession terms.
 """
 
 from __future__ import annotations
@@ -109,14 +108,3 @@ class Referee:
             return RefereeDecision(None, True, np.array([np.sign(x) * hl, np.clip(y, -hw, hw), 0.0, 0.0]))
         return RefereeDecision(None, False, None)
 
-    def team_rewards(self, goal: Optional[str], ball_dx: float) -> tuple[float, float]:
-        """(blue, red) reward of one step given the scoring team and the ball's x advance (m)."""
-        rc = self.config.rules
-        blue = 0.0
-        if goal == "blue":
-            blue = 1.0
-        elif goal == "red":
-            blue = -1.0
-        if rc.reward_mode == "shaped":
-            blue += rc.progress_weight * ball_dx / self.config.field.half_length
-        return blue, -blue

@@ -1,0 +1,199 @@
+"""Team rewards, ball touches and kicks on target (the rules' scoring side).
+
+Every robot receives its team's reward (the team is the unit of play): ``rewards[a]`` is
+the same number for every robot of a team, so a sum over all agents counts each team's
+reward once per robot and, for the zero-sum terms, cancels between equal teams (the
+reason self-play logs read 0). ``infos[a]["team_episode"]["return"]`` is the team's
+reward summed over the episode's steps (once, not per robot): log that. A team of zero
+robots has no reward. Per step, with ``s`` the world before the step and ``s'`` the
+world after physics (before the referee restores a kick-off or puts the ball back),
+``hl`` half the field length and weights from :class:`~robocup_env.config.RulesConfig`:
+
+``sparse``: ``goal`` = +1 to the scoring team, -1 to the conceding team; 0 otherwise.
+
+``shaped``: the weighted sum of these terms (team view; red mirrors blue):
+
+* goal (zero-sum), weight ``goal_weight`` (1.0): +1 scored, -1 conceded.
+* approach (per team), ``approach_weight`` (0.1 per m): ``gamma * phi(s') - phi(s)``
+  with phi = minus the distance (m) from the team's robot nearest the ball to the ball
+  and gamma = ``shaping_gamma`` (0.99). Potential-based, so it leaves the optimal
+  policy unchanged; the team's nearest robot (not each robot) so that one number is
+  the team's reward and supporters are not paid to crowd the ball.
+* progress (zero-sum), ``progress_weight`` (1.0 per half field length): the ball's x
+  advance toward the opponent goal over the step divided by ``hl`` (a retreat counts
+  negative).
+* kick (per team), ``kick_weight`` (0.1): per kick on target by a robot of the team.
+* possession (zero-sum), ``possession_weight`` (0.002 per step): +1 while the robot
+  nearest the ball is the team's and its footprint is within ``robot.kick_reach`` of
+  the ball's surface, -1 while it is the other team's.
+
+So progress and possession are zero-sum between the teams, approach and kick are not.
+Per metre the ball advances, progress (1.0 / hl = 0.22 on the 9 m field) outweighs the
+approach loss of the chaser it leaves behind (0.1), so a kick toward goal pays.
+
+The approach term is computed from ``s'`` (before a kick-off jump), and the potential of
+the next step's ``s`` is taken after the referee acted, so restarts add no approach
+reward. With ``shaping_gamma < 1`` the approach term is non-zero even for a standing team
+(``(1 - gamma) * distance``), which keeps the signal dense; it is the standard
+potential-based form, so the optimal policy is the same as without it.
+
+A **touch**: a robot kicks the ball, or its footprint ends the step within
+``TOUCH_GAP`` of the ball's surface (nearest robot first). A kick is **on target** when
+the ball's velocity after the kick points between the opponent goal's posts (the inner
+gap less a ball radius) and the ball would roll at least to the goal line under the
+rolling friction.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import numpy as np
+
+from .config import RoboCupConfig
+
+__all__ = ["Scorekeeper", "kick_on_target", "nearest_touch", "TOUCH_GAP"]
+
+#: m between footprint and ball surface that counts as touching the ball
+TOUCH_GAP = 0.02
+
+
+def kick_on_target(config: RoboCupConfig, ball_xy, velocity, sign: float) -> bool:
+    """Whether a ball at ``ball_xy`` (m) rolling at ``velocity`` (m/s, field frame) heads
+    into the goal attacked in direction ``sign`` (+1: red's goal at +x) and rolls far
+    enough to reach its line."""
+    fc, bc = config.field, config.ball
+    bx, by = float(ball_xy[0]), float(ball_xy[1])
+    vx, vy = float(velocity[0]), float(velocity[1])
+    if sign * vx <= 0:
+        return False
+    line = sign * fc.half_length
+    t = (line - bx) / vx
+    y = by + t * vy
+    half_gap = fc.goal_width / 2 - fc.goal_post_diameter / 2 - bc.radius
+    path = math.hypot(line - bx, y - by)
+    return abs(y) < half_gap and (vx * vx + vy * vy) / (2 * bc.deceleration) >= path
+
+
+def nearest_touch(config: RoboCupConfig, poses: np.ndarray, ball_xy) -> Optional[int]:
+    """Index of the robot nearest the ball among those whose footprint is within
+    :data:`TOUCH_GAP` of its surface, or None."""
+    if len(poses) == 0:
+        return None
+    gap = np.hypot(poses[:, 0] - ball_xy[0], poses[:, 1] - ball_xy[1]) - config.robot.radius - config.ball.radius
+    i = int(np.argmin(gap))
+    return i if gap[i] <= TOUCH_GAP else None
+
+
+class Scorekeeper:
+    """The per-step (blue, red) rewards of the module docstring, the ball's touches and
+    kicks, and each team's episode statistics.
+
+    Per episode: :meth:`reset`; per step: :meth:`step` with the world after physics,
+    then :meth:`settle` once the referee has acted (it records the approach potential
+    of the next step's start and forgets the last touch after a kick-off), then
+    :meth:`info` for each agent.
+
+    Args:
+        config: the match configuration.
+        agents: ``possible_agents``.
+    """
+
+    def __init__(self, config: RoboCupConfig, agents: list[str]) -> None:
+        self.config = config
+        self.agents = list(agents)
+        self._blue = config.team_signs > 0
+        self._phi = np.zeros(2)
+        self.reset(np.zeros((len(agents), 3)), np.zeros(2))
+
+    def reset(self, poses: np.ndarray, ball_xy) -> None:
+        """Start an episode from ``poses`` (N, 3) and the ball at ``ball_xy``."""
+        self.returns = np.zeros(2)
+        self.goals = [0, 0]
+        self.length = 0
+        self.last_touch: Optional[str] = None
+        n = len(self.agents)
+        self.kicked = np.zeros(n, dtype=bool)
+        self.on_target = np.zeros(n, dtype=bool)
+        self._touch_of_step: Optional[str] = None
+        self.settle(poses, ball_xy, kickoff=True)
+
+    def potentials(self, poses: np.ndarray, ball_xy) -> np.ndarray:
+        """(2,) phi of blue and red: minus the distance (m) from the team's robot nearest
+        the ball to the ball (0 for a team without robots)."""
+        d = np.hypot(poses[:, 0] - ball_xy[0], poses[:, 1] - ball_xy[1])
+        return np.array([-d[m].min() if m.any() else 0.0 for m in (self._blue, ~self._blue)])
+
+    def possession(self, poses: np.ndarray, ball_xy) -> int:
+        """+1 blue has the ball, -1 red, 0 nobody: the robot nearest the ball holds it if
+        its footprint is within ``robot.kick_reach`` of the ball's surface."""
+        if len(poses) == 0:
+            return 0
+        rc, bc = self.config.robot, self.config.ball
+        gap = np.hypot(poses[:, 0] - ball_xy[0], poses[:, 1] - ball_xy[1]) - rc.radius - bc.radius
+        i = int(np.argmin(gap))
+        return 0 if gap[i] > rc.kick_reach else (1 if self._blue[i] else -1)
+
+    def step(self, goal: Optional[str], ball_before: np.ndarray, kick: Optional[np.ndarray],
+             kickers: np.ndarray, poses: np.ndarray, ball: np.ndarray) -> tuple[float, float]:
+        """Score one step; returns the (blue, red) rewards.
+
+        Args:
+            goal: the scoring team of this step, or None.
+            ball_before: (4,) the ball (x, y, vx, vy) at the start of the step.
+            kick: (2,) the velocity (m/s) this step's kicks added to the ball, or None.
+            kickers: indices of the robots that kicked the ball this step.
+            poses: (N, 3) robot poses after physics (before any restart).
+            ball: (4,) the ball after physics (before any restart).
+        """
+        self.kicked[:] = False
+        self.on_target[:] = False
+        if len(kickers):
+            self.kicked[kickers] = True
+            v = ball_before[2:4] + kick
+            for i in kickers:
+                self.on_target[i] = kick_on_target(self.config, ball_before[:2], v, 1.0 if self._blue[i] else -1.0)
+            d = np.hypot(*(poses[kickers, :2] - ball_before[:2]).T)
+            self.last_touch = self.agents[int(kickers[int(np.argmin(d))])]
+        else:
+            k = nearest_touch(self.config, poses, ball[:2])
+            if k is not None:
+                self.last_touch = self.agents[k]
+        self._touch_of_step = self.last_touch
+        rewards = self._rewards(goal, float(ball[0] - ball_before[0]), poses, ball[:2])
+        self.returns += rewards
+        if goal is not None:
+            self.goals[0 if goal == "blue" else 1] += 1
+        self.length += 1
+        return float(rewards[0]), float(rewards[1])
+
+    def _rewards(self, goal: Optional[str], ball_dx: float, poses: np.ndarray, ball_xy) -> np.ndarray:
+        rc = self.config.rules
+        g = 0.0 if goal is None else (1.0 if goal == "blue" else -1.0)
+        if rc.reward_mode == "sparse":
+            return np.array([g, -g])
+        approach = rc.approach_weight * (rc.shaping_gamma * self.potentials(poses, ball_xy) - self._phi)
+        zero_sum = (rc.goal_weight * g + rc.progress_weight * ball_dx / self.config.field.half_length
+                    + rc.possession_weight * self.possession(poses, ball_xy))
+        targets = self.on_target
+        kicks = rc.kick_weight * np.array([(targets & self._blue).sum(), (targets & ~self._blue).sum()])
+        return np.array([zero_sum, -zero_sum]) + approach + kicks
+
+    def settle(self, poses: np.ndarray, ball_xy, kickoff: bool = False) -> None:
+        """Record the potential of the state the next step starts from (after the
+        referee acted); at a kick-off the ball counts as untouched again."""
+        self._phi = self.potentials(poses, ball_xy)
+        if kickoff:
+            self.last_touch = None
+
+    def info(self, agent: str, index: int) -> dict:
+        """Per-agent entries of ``infos``: ``kicked``, ``kick_on_target``, ``last_touch``
+        (of this step: a goal's scorer stays named in the goal's step) and
+        ``team_episode`` (the agent's team, a fresh dict)."""
+        t = 0 if self._blue[index] else 1
+        gf, ga = self.goals[t], self.goals[1 - t]
+        return {"kicked": bool(self.kicked[index]), "kick_on_target": bool(self.on_target[index]),
+                "last_touch": self._touch_of_step,
+                "team_episode": {"return": float(self.returns[t]), "goals_for": gf, "goals_against": ga,
+                                 "goal_difference": gf - ga, "length": self.length}}
