@@ -65,9 +65,14 @@ def robocup_rate(steps: int, repeats: int, wrapper=None, **overrides) -> float:
     return _rate(env if wrapper is None else wrapper(env), steps, repeats)
 
 
+def _simple_tag():
+    """mpe2's simple_tag module (``simple_tag_v4`` since mpe2 1.2, ``simple_tag_v3`` before)."""
+    import mpe2
+    return getattr(mpe2, "simple_tag_v4", None) or mpe2.simple_tag_v3
+
+
 def mpe2_rate(steps: int, repeats: int) -> float:
-    from mpe2 import simple_tag_v3
-    env = simple_tag_v3.parallel_env(num_good=4, num_adversaries=4, num_obstacles=2, max_cycles=10 ** 9,
+    env = _simple_tag().parallel_env(num_good=4, num_adversaries=4, num_obstacles=2, max_cycles=10 ** 9,
                                      continuous_actions=True)
     return _rate(env, steps, repeats)
 

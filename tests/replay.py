@@ -85,7 +85,7 @@ def replay_hashes(wrapper_name: str, seeds=SEEDS, steps: int = STEPS, **override
         wrapper.reset(seed=seed)
         hash_beliefs(h_bel, wrapper)
         for _ in range(steps):
-            truth = truth_beliefs(env.unwrapped.truth(), wrapper.possible_agents, cfg.team_size)
+            truth = truth_beliefs(env.unwrapped.truth(), wrapper.possible_agents)
             wrapper.step({a: walkers[a].act(truth[a]) for a in wrapper.agents})
             hash_beliefs(h_bel, wrapper)
     return h_obs.hexdigest(), h_bel.hexdigest()
