@@ -925,3 +925,122 @@ def ball_expected(ball_x, ball_P, poses, heads, mean, alive, max_off, max_range,
                     hidden = True
         out[i] = inside and not hidden
     return out
+
+
+# ---------------------------------------------------------------------- mean baseline
+@njit(cache=True)
+def mean_fusion(team_signs, own_xy, b_owner, b_pts, b_C, r_owner, r_pts, r_C, r_team, r_ident, radius):
+    """The averaging baseline's pooling of one step (``MeanFusionBelief``), both teams.
+
+    Args:
+        team_signs: (N,) +1 / -1 team of each robot.
+        own_xy: (N, 2) each robot's own position estimate.
+        b_owner, b_pts, b_C: (B,) observer, (B, 2) field point and (B, 2, 2) covariance of
+            every ball detection (observer-major order).
+        r_owner, r_pts, r_C, r_team, r_ident: the same for robot detections, with the
+            detected robot's absolute team (+1 / -1 / 0) and identity (or -1).
+        radius: cluster radius (m).
+
+    Returns:
+        ball_ok (N,), ball_mean (N, 4), ball_cov (N, 4, 4): each robot's team ball (the
+        mean of the team's detections; covariance their mean over their number);
+        g_mean (G, 2), g_cov (G, 2, 2): the robot clusters of both teams (greedy, in pool
+        order; a named robot only joins its own name or an anonymous cluster);
+        row_owner, row_group, row_kind, row_ident (M,): for each robot, in order, its
+        team's clusters that are not itself: kind 1 an opponent, 2 a named teammate
+        (``row_ident``), 3 an anonymous teammate.
+    """
+    N = team_signs.shape[0]
+    R = r_owner.shape[0]
+    ball_ok = np.zeros(N, dtype=np.bool_)
+    ball_mean = np.zeros((N, 4))
+    ball_cov = np.zeros((N, 4, 4))
+    g_sum = np.zeros((R, 2))
+    g_csum = np.zeros((R, 2, 2))
+    g_n = np.zeros(R, dtype=np.int64)
+    g_teams = np.zeros(R, dtype=np.int64)
+    g_named = np.full(R, -1, dtype=np.int64)
+    g_team = np.zeros(R, dtype=np.int64)
+    G = 0
+    for t in (1, -1):
+        # the team ball
+        m = 0
+        s0 = s1 = 0.0
+        c = np.zeros((2, 2))
+        for b in range(b_owner.shape[0]):
+            if team_signs[b_owner[b]] == t:
+                if m == 0:
+                    s0, s1 = b_pts[b, 0], b_pts[b, 1]
+                    c[:] = b_C[b]
+                else:
+                    s0, s1 = s0 + b_pts[b, 0], s1 + b_pts[b, 1]
+                    for u in range(2):
+                        for v in range(2):
+                            c[u, v] = c[u, v] + b_C[b, u, v]
+                m += 1
+        # robot clusters of the team
+        first = G
+        for q in range(R):
+            if team_signs[r_owner[q]] != t:
+                continue
+            ident = r_ident[q]
+            p0, p1 = r_pts[q, 0], r_pts[q, 1]
+            g = -1
+            for h in range(first, G):
+                if ident >= 0 and g_named[h] == ident:
+                    g = h
+                    break
+                if (ident < 0 or g_named[h] < 0) and math.hypot(g_sum[h, 0] / g_n[h] - p0, g_sum[h, 1] / g_n[h] - p1) < radius:
+                    g = h
+                    break
+            if g < 0:
+                g = G
+                G += 1
+                g_sum[g, 0], g_sum[g, 1] = p0, p1
+                g_csum[g] = r_C[q]
+                g_team[g] = t
+            else:
+                g_sum[g, 0], g_sum[g, 1] = g_sum[g, 0] + p0, g_sum[g, 1] + p1
+                for u in range(2):
+                    for v in range(2):
+                        g_csum[g, u, v] = g_csum[g, u, v] + r_C[q, u, v]
+            g_n[g] += 1
+            g_teams[g] += r_team[q]
+            if ident >= 0:
+                g_named[g] = ident
+        for me in range(N):
+            if team_signs[me] != t or m == 0:
+                continue
+            ball_ok[me] = True
+            ball_mean[me, 0], ball_mean[me, 1] = s0 / m, s1 / m
+            for u in range(2):
+                for v in range(2):
+                    ball_cov[me, u, v] = c[u, v] / m / m
+            ball_cov[me, 2, 2] = ball_cov[me, 3, 3] = 1e2  # velocity is not estimated
+    g_mean = np.empty((G, 2))
+    g_cov = np.empty((G, 2, 2))
+    for g in range(G):
+        g_mean[g, 0], g_mean[g, 1] = g_sum[g, 0] / g_n[g], g_sum[g, 1] / g_n[g]
+        for u in range(2):
+            for v in range(2):
+                g_cov[g, u, v] = g_csum[g, u, v] / g_n[g] / g_n[g]
+    row_owner = np.empty(N * G, dtype=np.int64)
+    row_group = np.empty(N * G, dtype=np.int64)
+    row_kind = np.empty(N * G, dtype=np.int64)
+    row_ident = np.empty(N * G, dtype=np.int64)
+    M = 0
+    for me in range(N):
+        t = team_signs[me]
+        for g in range(G):
+            if g_team[g] != t or g_named[g] == me:
+                continue  # another team's cluster, or a teammate's view of the robot itself
+            named = g_named[g] >= 0
+            side = (g_teams[g] > 0) - (g_teams[g] < 0)
+            mine = side == t or (side == 0 and named and team_signs[g_named[g]] == t)
+            if mine and not named and math.hypot(g_mean[g, 0] - own_xy[me, 0], g_mean[g, 1] - own_xy[me, 1]) < radius:
+                continue  # an anonymous view of the robot itself
+            row_owner[M], row_group[M], row_ident[M] = me, g, g_named[g]
+            row_kind[M] = 1 if not mine else (2 if named else 3)
+            M += 1
+    return (ball_ok, ball_mean, ball_cov, g_mean, g_cov, row_owner[:M].copy(), row_group[:M].copy(), row_kind[:M].copy(),
+            row_ident[:M].copy())

@@ -20,7 +20,8 @@ import numpy as np
 from robocup_env.geometry import wrap_angle
 
 from .ball import batch_detection_to_field
-from .belief import Belief, Estimate
+from .belief import BeliefArrays
+from .kernels import mean_fusion
 from .localization import SelfLocalizer
 from .tracks import assign_identities
 from .wrappers import BeliefWrapper
@@ -57,7 +58,7 @@ class MeanFusionBelief(BeliefWrapper):
             self._mates[i] = {a: poses[j, :2].copy() for j, a in enumerate(self.possible_agents)
                               if self.team_signs[j] == self.team_signs[i] and j != i}
 
-    def _estimate(self, obs: dict, infos: dict, actions: dict | None) -> dict[str, Belief]:
+    def _estimate(self, obs: dict, infos: dict, actions: dict | None) -> BeliefArrays:
         agents = self.possible_agents
         pc = self._percepts(obs)
         loc = self.localizer
@@ -67,106 +68,57 @@ class MeanFusionBelief(BeliefWrapper):
             self._remember_formation(kickoff)
         elif pc.time > 0:
             loc.predict(pc.odometry, self.config.dt)
-        ball_obs, robot_obs = self._pool(pc)
-        out = {}
-        for team in (1, -1):
-            ball = self._team_ball([(p, C) for (i, p, C) in ball_obs if self.team_signs[i] == team])
-            # robots: field points with their absolute team (+1 blue, -1 red) and identity
-            pool = [(p, C, rel * self.team_signs[i], ident) for (i, p, C, rel, ident) in robot_obs if self.team_signs[i] == team]
-            clusters = _cluster(pool, self.cluster_radius)
-            for me in np.flatnonzero(self.team_signs == team):
-                mates, opps = self._robots_for(int(me), team, clusters)
-                self_pose = Estimate(np.array([loc.x[me, 0], loc.x[me, 1], wrap_angle(loc.x[me, 2])]),
-                                     loc.P[me].copy(), float(loc.age[me]))
-                out[agents[me]] = Belief(agents[me], pc.time, self_pose, ball, mates, opps)
-        return out
+        (ball_ok, ball_mean, ball_cov, g_mean, g_cov, row_owner, row_group, row_kind,
+         row_ident) = mean_fusion(self.team_signs, np.ascontiguousarray(loc.x[:, :2]), *self._pool(pc), self.cluster_radius)
+        owner, ident, rows = [], [], []
+        for me in range(len(agents)):
+            sel = (row_owner == me).nonzero()[0]
+            kind = row_kind[sel]
+            opp = sel[kind == 1]
+            mates = {agents[j]: g for j, g in zip(row_ident[sel[kind == 2]], row_group[sel[kind == 2]])}
+            anon = row_group[sel[kind == 3]]
+            if len(anon):
+                prev = {k: v for k, v in self._mates[me].items() if k not in mates}
+                for name, c in assign_identities(prev, list(g_mean[anon])).items():
+                    mates[name] = anon[c]
+            mates.pop(agents[me], None)
+            for name, g in mates.items():
+                self._mates[me][name] = g_mean[g].copy()
+            owner += [me] * (len(opp) + len(mates))
+            ident += [-1] * len(opp) + [agents.index(name) for name in mates]
+            rows += list(row_group[opp]) + list(mates.values())
+        team = np.where(np.array(ident, dtype=int) >= 0, 1, -1)
+        rows = np.array(rows, dtype=int)
+        self_mean = loc.x.copy()
+        self_mean[:, 2] = wrap_angle(self_mean[:, 2])
+        return BeliefArrays(pc.time, self_mean, loc.P, loc.age, ball_ok, ball_mean, ball_cov, np.zeros(len(agents)),
+                            np.array(owner, dtype=int), team, np.array(ident, dtype=int), g_mean[rows].reshape(-1, 2),
+                            g_cov[rows].reshape(-1, 2, 2), np.zeros(len(rows)))
 
     def _pool(self, pc):
-        """This step's detections of every robot in the field frame: ball (observer, point,
-        cov) and robot (observer, point, cov, team relative to the observer, identity) lists;
-        also localises every robot."""
+        """This step's detections of every robot in the field frame, as flat arrays in
+        observer order: ball (observer, point, cov) and robot (observer, point, cov,
+        absolute team, identity); also localises every robot."""
         loc, n = self.localizer, len(self.possible_agents)
+        signs = self.team_signs
         if pc.mode == "camera":
             loc.update(pc)
             bp, bC = batch_detection_to_field(loc.x, loc.P, pc.ball_z, pc.ball_var)
             rp, rC = batch_detection_to_field(loc.x, loc.P, pc.rb_z, pc.rb_var)
-            ball_obs = [(i, bp[i, k], bC[i, k]) for i in range(n) for k in np.flatnonzero(pc.ball_seen[i])]
-            robot_obs = [(i, rp[i, k], rC[i, k], int(pc.rb_team[i, k]), int(pc.rb_ident[i, k]))
-                         for i in range(n) for k in np.flatnonzero(pc.rb_seen[i])]
-            return ball_obs, robot_obs
+            bi, bk = pc.ball_seen.nonzero()
+            ri, rk = pc.rb_seen.nonzero()
+            return bi, bp[bi, bk], bC[bi, bk], ri, rp[ri, rk], rC[ri, rk], pc.rb_team[ri, rk] * signs[ri], pc.rb_ident[ri, rk]
         ge = pc.ge_robots
         for i in range(n):  # own pose: the mean of the team's measurements of it
-            mates = [j for j in range(n) if self.team_signs[j] == self.team_signs[i] and ge[j, i, 0] > 0.5]
+            mates = [j for j in range(n) if signs[j] == signs[i] and ge[j, i, 0] > 0.5]
             if mates:
                 m = ge[mates, i, 1:4]
                 th = np.arctan2(np.sin(m[:, 2]).mean(), np.cos(m[:, 2]).mean())
                 loc.x[i] = (m[:, 0].mean(), m[:, 1].mean(), th)
                 loc.P[i] = pc.ge_robots_R[mates, i].mean(axis=0) / len(mates)
                 loc.age[i] = 0.0
-        ball_obs = [(i, pc.ge_ball[i, 1:3], pc.ge_ball_R[i]) for i in range(n) if pc.ge_ball[i, 0] > 0.5]
-        robot_obs = [(i, ge[i, j, 1:3], pc.ge_robots_R[i, j, :2, :2], int(self.team_signs[i] * self.team_signs[j]), j)
-                     for i in range(n) for j in range(n) if j != i and ge[i, j, 0] > 0.5]
-        return ball_obs, robot_obs
-
-    @staticmethod
-    def _team_ball(balls) -> Estimate | None:
-        """The mean of a team's ball detections (covariance: their mean / their number)."""
-        if not balls:
-            return None
-        pts = np.array([p for p, _ in balls])
-        cov = np.zeros((4, 4))
-        cov[:2, :2] = np.mean([c for _, c in balls], axis=0) / len(balls)
-        cov[2:, 2:] = np.eye(2) * 1e2  # velocity is not estimated
-        return Estimate(np.array([*pts.mean(axis=0), 0.0, 0.0]), cov, 0.0)
-
-    def _robots_for(self, me: int, team: int, clusters):
-        """(teammates, opponents) of robot ``me`` from its team's clusters of robot detections.
-
-        Clusters on the robot itself (a teammate's view of it: named, or anonymous within
-        ``cluster_radius`` of its own pose estimate) are left out."""
-        agents = self.possible_agents
-        own = self.localizer.x[me, :2]
-        mates, opps, anon = {}, [], []
-        for pts, covs, teams, idents in clusters:
-            mean = np.mean(pts, axis=0)
-            named = [x for x in idents if x >= 0]
-            if named and all(x == me for x in named):
-                continue
-            side = np.sign(np.sum(teams))
-            mine = side == team or (side == 0 and named and self.team_signs[named[0]] == team)
-            if mine and not named and np.hypot(*(mean - own)) < self.cluster_radius:
-                continue
-            est = Estimate(mean, np.mean(covs, axis=0) / len(pts), 0.0)
-            if not mine:
-                opps.append(est)
-            elif named:
-                mates[agents[max(set(named), key=named.count)]] = est
-            else:
-                anon.append(est)
-        if anon:
-            prev = {k: v for k, v in self._mates[me].items() if k not in mates}
-            for name, c in assign_identities(prev, [e.mean for e in anon]).items():
-                mates[name] = anon[c]
-        mates.pop(agents[me], None)
-        for name, e in mates.items():
-            self._mates[me][name] = e.mean.copy()
-        return mates, opps
-
-
-def _cluster(pool, radius: float):
-    """Greedy clustering of (point, cov, team, ident) tuples; a named robot is its own group."""
-    groups: list[tuple[list, list, list, list]] = []
-    for p, C, team, ident in pool:
-        for g in groups:
-            if ident >= 0 and ident in g[3]:
-                break
-            if (ident < 0 or all(x < 0 for x in g[3])) and np.hypot(*(np.mean(g[0], axis=0) - p)) < radius:
-                break
-        else:
-            groups.append(([], [], [], []))
-            g = groups[-1]
-        g[0].append(p)
-        g[1].append(C)
-        g[2].append(team)
-        g[3].append(ident)
-    return groups
+        bi = (pc.ge_ball[:, 0] > 0.5).nonzero()[0]
+        ri, rj = ((ge[:, :, 0] > 0.5) & ~np.eye(n, dtype=bool)).nonzero()
+        c = np.ascontiguousarray
+        return (bi, c(pc.ge_ball[bi, 1:3]), c(pc.ge_ball_R[bi]), ri, c(ge[ri, rj, 1:3]), c(pc.ge_robots_R[ri, rj, :2, :2]),
+                signs[rj], rj)
