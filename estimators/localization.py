@@ -28,7 +28,7 @@ from .kernels import localizer_associate, localizer_predict, localizer_update
 from .params import check_params
 from .percepts import Percepts, diagonal_covariance
 
-__all__ = ["SelfLocalizer", "LocalizerParams", "pose_from_landmarks", "batch_range_bearing"]
+__all__ = ["SelfLocalizer", "LocalizerParams", "pose_from_landmarks"]
 
 
 @dataclass(frozen=True)
@@ -68,30 +68,6 @@ def _eye3(n: int) -> np.ndarray:
     e = np.tile(np.eye(3), (n, 1, 1))
     e.setflags(write=False)
     return e
-
-
-def batch_range_bearing(poses: np.ndarray, points: np.ndarray):
-    """Predicted (r, b) and Jacobian wrt pose of field points.
-
-    Args:
-        poses: (N, 3).
-        points: (N, K, 2) field points per robot, or (N, 2): one point per pose.
-
-    Returns:
-        zhat (..., 2), H (..., 2, 3) in the shape of ``points``.
-    """
-    if points.ndim > poses.ndim:
-        poses = poses[:, None]
-    dx = points[..., 0] - poses[..., 0]
-    dy = points[..., 1] - poses[..., 1]
-    q = np.maximum(dx * dx + dy * dy, 1e-12)
-    r = np.sqrt(q)
-    zhat = np.empty(points.shape)
-    zhat[..., 0], zhat[..., 1] = r, wrap_angle(np.arctan2(dy, dx) - poses[..., 2])
-    H = np.zeros(points.shape[:-1] + (2, 3))
-    H[..., 0, 0], H[..., 0, 1] = -dx / r, -dy / r
-    H[..., 1, 0], H[..., 1, 1], H[..., 1, 2] = dy / q, -dx / q, -1.0
-    return zhat, H
 
 
 class SelfLocalizer:

@@ -69,7 +69,8 @@ class MeanFusionBelief(BeliefWrapper):
         elif pc.time > 0:
             loc.predict(pc.odometry, self.config.dt)
         (ball_ok, ball_mean, ball_cov, g_mean, g_cov, row_owner, row_group, row_kind,
-         row_ident) = mean_fusion(self.team_signs, np.ascontiguousarray(loc.x[:, :2]), *self._pool(pc), self.cluster_radius)
+         row_ident) = mean_fusion(self.team_signs, np.ascontiguousarray(loc.x[:, :2]),
+                                   *map(np.ascontiguousarray, self._pool(pc)), self.cluster_radius)
         owner, ident, rows = [], [], []
         for me in range(len(agents)):
             sel = (row_owner == me).nonzero()[0]
@@ -98,7 +99,7 @@ class MeanFusionBelief(BeliefWrapper):
     def _pool(self, pc):
         """This step's detections of every robot in the field frame, as flat arrays in
         observer order: ball (observer, point, cov) and robot (observer, point, cov,
-        absolute team, identity); also localises every robot."""
+        absolute team, identity) (not necessarily contiguous); also localises every robot."""
         loc, n = self.localizer, len(self.possible_agents)
         signs = self.team_signs
         if pc.mode == "camera":
@@ -119,6 +120,4 @@ class MeanFusionBelief(BeliefWrapper):
                 loc.age[i] = 0.0
         bi = (pc.ge_ball[:, 0] > 0.5).nonzero()[0]
         ri, rj = ((ge[:, :, 0] > 0.5) & ~np.eye(n, dtype=bool)).nonzero()
-        c = np.ascontiguousarray
-        return (bi, c(pc.ge_ball[bi, 1:3]), c(pc.ge_ball_R[bi]), ri, c(ge[ri, rj, 1:3]), c(pc.ge_robots_R[ri, rj, :2, :2]),
-                signs[rj], rj)
+        return bi, pc.ge_ball[bi, 1:3], pc.ge_ball_R[bi], ri, ge[ri, rj, 1:3], pc.ge_robots_R[ri, rj, :2, :2], signs[rj], rj

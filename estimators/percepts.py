@@ -103,6 +103,6 @@ def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None =
                         c(codes[:, lm, 1] - 1), c(codes[:, lm, 2] - 1))
     b = layout.slots(obs, "ball")[:, 0]
     r = layout.slots(obs, "robot")
-    return Percepts(time, odo, head, "global_eye", ge_ball=b[:, 0:3],
+    return Percepts(time, np.ascontiguousarray(odo), np.ascontiguousarray(head), "global_eye", ge_ball=b[:, 0:3],
                     ge_ball_R=diagonal_covariance(np.maximum(b[:, 4:6], 1e-10)), ge_robots=r[..., 0:4],
                     ge_robots_R=diagonal_covariance(np.maximum(r[..., 4:7], 1e-10)))

@@ -71,9 +71,20 @@ def hash_beliefs(h, wrapper) -> None:
             _hash_estimate(h, e)
 
 
-def replay_hashes(wrapper_name: str, seeds=SEEDS, steps: int = STEPS, **overrides) -> tuple[str, str]:
+#: variants: (wrapper, env overrides, kidnapping) -- the kidnapping teleports the first
+#: robot half-way through each episode, so that it re-localises
+VARIANTS = {
+    "ekf": ("ekf", {}, False),
+    "mean": ("mean", {}, False),
+    "fused": ("fused", {}, False),
+    "ekf_type_landmarks_kidnap": ("ekf", {"landmark_identity": "type"}, True),
+}
+
+
+def replay_hashes(wrapper_name: str, seeds=SEEDS, steps: int = STEPS, kidnap: bool = False, **overrides) -> tuple[str, str]:
     """(sha256 of the raw observations, sha256 of the beliefs) over ``steps`` steps after a
-    reset with each of ``seeds`` of a 4 v 4 camera match wrapped in ``WRAPPERS[wrapper_name]``."""
+    reset with each of ``seeds`` of a 4 v 4 camera match wrapped in ``WRAPPERS[wrapper_name]``
+    (with ``kidnap``: the first robot is teleported to (-2, 1.5, 2.5) at step ``steps // 2``)."""
     h_obs, h_bel = hashlib.sha256(), hashlib.sha256()
     env = robocup_env.parallel_env(team_size=4, max_cycles=10 ** 6, **overrides)
     wrapper = WRAPPERS[wrapper_name](_Recorder(env, h_obs))
@@ -84,13 +95,22 @@ def replay_hashes(wrapper_name: str, seeds=SEEDS, steps: int = STEPS, **override
             w.reset(seed * 100 + k)
         wrapper.reset(seed=seed)
         hash_beliefs(h_bel, wrapper)
-        for _ in range(steps):
+        for t in range(steps):
+            if kidnap and t == steps // 2:
+                env.unwrapped.teleport(wrapper.possible_agents[0], (-2.0, 1.5, 2.5))
             truth = truth_beliefs(env.unwrapped.truth(), wrapper.possible_agents)
             wrapper.step({a: walkers[a].act(truth[a]) for a in wrapper.agents})
             hash_beliefs(h_bel, wrapper)
     return h_obs.hexdigest(), h_bel.hexdigest()
 
 
+def variant_hashes(variant: str) -> tuple[str, str]:
+    """:func:`replay_hashes` of one of ``VARIANTS``."""
+    wrapper, overrides, kidnap = VARIANTS[variant]
+    return replay_hashes(wrapper, kidnap=kidnap, **overrides)
+
+
 if __name__ == "__main__":
-    for name in WRAPPERS:
-        print(name, replay_hashes(name))
+    import sys
+    for name in sys.argv[1:] or VARIANTS:
+        print(name, variant_hashes(name))

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
+from oracles import batch_range_bearing
 
 from estimators.bank import bank_predict, bank_update, cap_covariance
-from estimators.localization import batch_range_bearing
 from estimators.models import odometry_jacobians, odometry_motion, odometry_noise
 from estimators.reference import PoseEKF
 from robocup_env.geometry import wrap_angle

@@ -1,26 +1,28 @@
 """Bit-for-bit replay: the estimators' beliefs on fixed seeds equal the recorded ones.
 
 Recorded at commit b2e49cf (the numpy estimators, before the numba kernels) on x86_64 with
-numpy 2.4.6 in /work/venv; bit-exact hashes depend on the platform and library versions.
-Regenerate with ``python tests/replay.py`` only for an intended change of
-behaviour.
+numpy 2.4.6 / OpenBLAS 0.3.31 in /work/venv; bit-exact hashes depend on the platform and
+library versions. The kernels reproduce numpy's order of operations, including OpenBLAS's
+fused multiply-adds in matrix products, so the beliefs are identical, not merely close.
+Regenerate (``python tests/replay.py``) only for an intended change of behaviour.
 """
 
 import pytest
-from replay import replay_hashes
+from replay import variant_hashes
 
-#: sha256 of the raw observations (the same match for every wrapper)
+#: sha256 of the raw observations (the same match for every wrapper of a variant)
 OBS = "77b4fec7947543e97d70524cebe9ed6cc7ab89674225fd8f7161de366d3c2c4c"
-#: sha256 of the Belief contents per wrapper
-BELIEFS = {
-    "ekf": "ae5282624d5f925160fac69cb3ac228a6dcc77584765bebe124c254e888e6a0c",
-    "mean": "38119ff9a0698c9f4fc9b0383ba60dedae238d2e2056ea58c31aced31ef6079d",
-    "fused": "aad154f691c075acdc3870e4dde351d54c3711b5aee59e08fe893ae6df4a7597",
+#: variant -> (raw observations, Belief contents)
+RECORDED = {
+    "ekf": (OBS, "ae5282624d5f925160fac69cb3ac228a6dcc77584765bebe124c254e888e6a0c"),
+    "mean": (OBS, "38119ff9a0698c9f4fc9b0383ba60dedae238d2e2056ea58c31aced31ef6079d"),
+    "fused": (OBS, "aad154f691c075acdc3870e4dde351d54c3711b5aee59e08fe893ae6df4a7597"),
+    # landmarks seen by type only, and a kidnapped robot that re-localises (6 times in all)
+    "ekf_type_landmarks_kidnap": ("b0ce17dc601f2e5c0ff280c39fd61d21af29afd6b95f87871f59c2be4a0ba6ef",
+                                  "516f2f385d2a693ac2cdb09ac8d1e58fbace218bbf32594de0090ba5a91a8e6f"),
 }
 
 
-@pytest.mark.parametrize("name", sorted(BELIEFS))
-def test_beliefs_replay_bit_for_bit(name):
-    obs, beliefs = replay_hashes(name)
-    assert obs == OBS
-    assert beliefs == BELIEFS[name]
+@pytest.mark.parametrize("variant", sorted(RECORDED))
+def test_beliefs_replay_bit_for_bit(variant):
+    assert variant_hashes(variant) == RECORDED[variant]

@@ -1,0 +1,166 @@
+"""The estimators' numba kernels: bit for bit against their numpy oracles, and compiled
+once (a match after warm-up compiles nothing new)."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from numba import config
+from oracles import associate, batch_detection_to_field
+
+import robocup_env
+from estimators import EKFBelief, FusedEKFBelief, MeanFusionBelief, kernels
+from estimators.bank import bank_update_grouped, bank_update_position, symmetrize
+from estimators.localization import SelfLocalizer
+from estimators.percepts import read_percepts
+from robocup_env.geometry import wrap_angle
+
+
+def _covariances(gen, n, d, scale=1.0):
+    A = gen.normal(size=(n, d, d)) * scale
+    return A @ A.swapaxes(-1, -2) + 1e-3 * np.eye(d)
+
+
+def test_matrix_products_reproduce_numpy_bit_for_bit():
+    """numpy's @ (OpenBLAS: fused multiply-adds) for the shapes the filters use."""
+    gen = np.random.default_rng(0)
+    for n, k, m in [(3, 3, 3), (4, 4, 4), (2, 3, 3), (2, 3, 2), (4, 2, 2), (2, 2, 2), (4, 4, 2)]:
+        A, B = gen.normal(size=(n, k)), gen.normal(size=(k, m))
+        out = np.empty((n, m))
+        kernels.mm(A, B, out)
+        np.testing.assert_array_equal(out, A @ B)
+        Bt = np.ascontiguousarray(B.T)
+        kernels.mm_bt(A, Bt, out)
+        np.testing.assert_array_equal(out, A @ Bt.T)
+    for n in (2, 3, 4):
+        A2, A3, v2, v3 = gen.normal(size=(n, 2)), gen.normal(size=(n, 3)), gen.normal(size=2), gen.normal(size=3)
+        o = np.empty(n)
+        kernels.mv2(A2, v2, o)
+        np.testing.assert_array_equal(o, (A2 @ v2[:, None])[:, 0])
+        kernels.mv3(A3, v3, o)
+        np.testing.assert_array_equal(o, (A3 @ v3[:, None])[:, 0])
+    v, S = gen.normal(size=2), gen.normal(size=(2, 2))
+    o = np.empty(2)
+    kernels.vm(v, S, o)
+    np.testing.assert_array_equal(o, (v[None, :] @ S)[0])
+
+
+def test_detections_to_field_equal_the_numpy_form():
+    gen = np.random.default_rng(1)
+    poses = gen.uniform(-3, 3, (6, 3))
+    P = _covariances(gen, 6, 3, 0.1)
+    z = np.stack([gen.uniform(0.3, 5, (6, 4)), gen.uniform(-1, 1, (6, 4))], axis=-1)
+    var = gen.uniform(1e-4, 0.05, (6, 4, 2))
+    R = _covariances(gen, 24, 2, 0.1).reshape(6, 4, 2, 2)
+    for noise in (var, R):
+        p, C = (kernels.detections_to_field if noise is var else kernels.detections_to_field_full)(poses, P, z, noise)
+        p0, C0 = batch_detection_to_field(poses, P, z, noise)
+        np.testing.assert_array_equal(p, p0)
+        np.testing.assert_array_equal(C, C0)
+
+
+def test_position_update_equals_the_bank_function():
+    gen = np.random.default_rng(2)
+    for n in (2, 4):
+        x, P = gen.normal(size=(5, n)), _covariances(gen, 5, n)
+        z, R = gen.normal(size=(5, 2)), _covariances(gen, 5, 2, 0.3)
+        x0, P0, nis0 = bank_update_position(x, P, z, R)
+        for i in range(5):
+            xo, Po = np.empty(n), np.empty((n, n))
+            nis = kernels._update_position_into(x[i], P[i], z[i, 0], z[i, 1], R[i], xo, Po, False)
+            np.testing.assert_array_equal(xo, x0[i])
+            np.testing.assert_array_equal(Po, P0[i])
+            assert nis == nis0[i]
+
+
+def test_grouped_landmark_update_equals_the_bank_function():
+    """Robots with 0 to 5 gated detections, some detections gated out."""
+    gen = np.random.default_rng(3)
+    N = 6
+    x, P = gen.normal(size=(N, 3)), _covariances(gen, N, 3, 0.2)
+    owner = np.sort(gen.integers(1, N, 14))  # robot 0 has none
+    y, H, r = gen.normal(size=(14, 2)), gen.normal(size=(14, 2, 3)), gen.uniform(0.01, 0.2, (14, 2))
+    ok = gen.random(14) < 0.8
+    x0, P0, nis0 = bank_update_grouped(x, P, owner[ok], y[ok], H[ok], r[ok])
+    x0[:, 2] = wrap_angle(x0[:, 2])
+    x1, P1, nis1, used = kernels.localizer_update(x, P, owner, y, H, r, ok)
+    np.testing.assert_array_equal(x1, x0)
+    np.testing.assert_array_equal(P1, symmetrize(P0))
+    np.testing.assert_array_equal(nis1, nis0)
+    np.testing.assert_array_equal(used, np.bincount(owner[ok], minlength=N))
+
+
+@pytest.mark.parametrize("identity", ["id", "type"])
+def test_landmark_association_equals_the_numpy_form(identity):
+    """Landmarks by id and by type (the nearest of its type in Mahalanobis distance)."""
+    env = robocup_env.parallel_env(team_size=2, landmark_identity=identity)
+    obs, _ = env.reset(seed=4)
+    for _ in range(3):
+        obs, *_ = env.step({a: np.array([0.5, 0.0, 0.3, 0.0], np.float32) for a in env.agents})
+    u = env.unwrapped
+    pc = read_percepts(np.array([obs[a] for a in u.possible_agents], dtype=float), u.layout, u.config.dt)
+    assert pc.lm_seen.sum() >= 4
+    loc = SelfLocalizer.for_config(u.config, u.field)
+    gen = np.random.default_rng(5)
+    loc.reset(u.truth().poses + gen.normal(0, 0.05, (4, 3)))
+    got = loc.associate(pc)
+    want = associate(loc.x, loc.P, pc, loc.lm_xy, loc.lm_type, loc.camera_range)
+    for a, b in zip(got[:6], want):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(got[6], want[5] < loc.params.gate)
+    if identity == "type":
+        assert (pc.lm_id[pc.lm_seen] < 0).all()
+
+
+def _signatures():
+    return {name: len(f.signatures) for name, f in vars(kernels).items() if hasattr(f, "signatures")}
+
+
+def _run(wrapper, seed, steps, **overrides):
+    env = wrapper(robocup_env.parallel_env(team_size=4, **overrides))
+    env.reset(seed=seed)
+    gen = np.random.default_rng(seed)
+    for _ in range(steps):
+        if not env.agents:
+            env.reset(seed=seed + 1)
+        env.step({a: gen.uniform(-1, 1, 4).astype(np.float32) for a in env.agents})
+
+
+@pytest.mark.skipif(config.DISABLE_JIT, reason="nothing is compiled with NUMBA_DISABLE_JIT=1")
+def test_a_match_compiles_nothing_after_warm_up():
+    """Every stage kernel has one signature (contiguous inputs of fixed types), and a
+    second match of every wrapper, in both sensor modes, compiles nothing new."""
+    for wrapper in (EKFBelief, MeanFusionBelief, FusedEKFBelief):
+        _run(wrapper, 0, 40)
+        _run(wrapper, 0, 10, sensor_mode="global_eye")
+    before = _signatures()
+    for public in ("localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_update",
+                   "detections_to_field", "tracks_predict", "tracks_gate", "tracks_update", "tracks_visible",
+                   "ball_contact", "ball_expected", "mean_fusion"):
+        assert before[public] == 1, public
+    for wrapper in (EKFBelief, MeanFusionBelief, FusedEKFBelief):
+        _run(wrapper, 7, 60)
+        _run(wrapper, 7, 10, sensor_mode="global_eye")
+    assert _signatures() == before
+
+
+_SCRIPT = """
+import sys
+sys.path.insert(0, {tests!r})
+from replay import replay_hashes
+print(replay_hashes("ekf", seeds=(3,), steps=12)[1])
+"""
+
+
+def test_interpreted_kernels_give_the_same_beliefs():
+    """``NUMBA_DISABLE_JIT=1`` (debugging, coverage) runs the same kernels as Python, with
+    an exact fused multiply-add: the same beliefs bit for bit."""
+    script = _SCRIPT.format(tests=os.path.dirname(os.path.dirname(__file__)))
+    runs = []
+    for disable in ("1", "0"):
+        env = dict(os.environ, NUMBA_DISABLE_JIT=disable)
+        runs.append(subprocess.run([sys.executable, "-c", script], env=env, check=True, capture_output=True,
+                                   text=True).stdout.split()[-1])
+    assert runs[0] == runs[1]
