@@ -202,6 +202,13 @@ class CameraConfig:
     Radial sigma = h / tan(atan(h / d) - radial_angle_sigma) - d; lateral sigma =
     d * tan(bearing_sigma_walking) (``bearing_sigma_standing`` when the robot stands), so
     the bearing sigma is the lateral angle itself.
+
+    Head: ``head_mode="fixed"`` looks straight ahead, ``"scan"`` sweeps a sine of
+    ``scan_amplitude`` and ``scan_period``, ``"commanded"`` adds a fifth action component,
+    the head-yaw target as a fraction of ``max_head_yaw`` (the Nao's +-119.5 deg), which
+    the head turns to at up to ``head_speed`` rad/s (default pi: B-Human's default head
+    motion speed, ``SetHeadTarget`` in its code release; the Nao's HeadYaw joint itself
+    is faster).
     """
 
     fov: float = math.radians(56.0)
@@ -217,10 +224,11 @@ class CameraConfig:
     detection_prob_far: float = 0.6  # at the maximum range, linear in between
     ghost_ball_rate: float = 0.02  # expected false balls per frame
     ghost_robot_rate: float = 0.02  # expected false robots per frame
-    head_mode: str = "fixed"  # "fixed" (straight ahead) or "scan"
+    head_mode: str = "fixed"  # "fixed" (straight ahead), "scan" or "commanded" (a 5th action component)
     scan_amplitude: float = math.radians(60.0)
     scan_period: float = 4.0
     max_head_yaw: float = math.radians(119.5)
+    head_speed: float = math.pi  # rad/s, B-Human's default head motion speed (SetHeadTarget)
     robot_identity: str = "team"  # "team" (colour only), "full" (agent name) or "none"
     landmark_identity: str = "id"  # "id" (unique id) or "type"
     max_ball_detections: int = 3
@@ -230,7 +238,7 @@ class CameraConfig:
     def __post_init__(self) -> None:
         _finite("camera.fov", self.fov)
         _check(0 < self.fov <= 2 * math.pi, "camera.fov", self.fov, "must lie in (0, 2*pi]")
-        for f in ("height", "ball_range", "robot_range", "landmark_range", "scan_period"):
+        for f in ("height", "ball_range", "robot_range", "landmark_range", "scan_period", "head_speed"):
             _positive(f"camera.{f}", getattr(self, f))
         for f in ("min_ground_range", "radial_angle_sigma", "bearing_sigma_walking",
                   "bearing_sigma_standing", "ghost_ball_rate", "ghost_robot_rate",
@@ -238,8 +246,8 @@ class CameraConfig:
             _non_negative(f"camera.{f}", getattr(self, f))
         _probability("camera.detection_prob_near", self.detection_prob_near)
         _probability("camera.detection_prob_far", self.detection_prob_far)
-        _check(self.head_mode in ("fixed", "scan"), "camera.head_mode", self.head_mode,
-               "must be 'fixed' or 'scan'")
+        _check(self.head_mode in ("fixed", "scan", "commanded"), "camera.head_mode", self.head_mode,
+               "must be 'fixed', 'scan' or 'commanded'")
         _check(self.scan_amplitude <= self.max_head_yaw, "camera.scan_amplitude",
                self.scan_amplitude, "must not exceed camera.max_head_yaw")
         _check(self.robot_identity in ("team", "full", "none"), "camera.robot_identity",

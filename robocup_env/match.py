@@ -15,7 +15,11 @@ attacks +x.
 
 ## Action Space
 
-``Box(-1, 1, (4,), float32)`` per robot: forward, leftward, turn, kick. The first three
+``Box(-1, 1, (4,), float32)`` per robot: forward, leftward, turn, kick; with
+``camera.head_mode="commanded"`` ``Box(-1, 1, (5,), float32)``, the fifth component
+``head_yaw`` being the head-yaw target as a fraction of ``camera.max_head_yaw``, which
+the head turns to at up to ``camera.head_speed`` rad/s (the header's ``head_yaw``
+reports where it points; it starts at 0 at reset). The first three
 are clipped to [-1, 1] and scaled to the walking limits (``robot.max_forward`` forward and
 ``robot.max_backward`` backward, ``robot.max_sideways``, ``robot.max_turn``); the walk
 controller reaches the command within the acceleration limits. ``kick > 0`` kicks the
@@ -103,7 +107,10 @@ from .scenarios import SCENARIOS
 from .spaces import ObservationLayout
 from .types import CameraFrame
 
-__all__ = ["RoboCupEnv"]
+__all__ = ["RoboCupEnv", "ACTION_FIELDS"]
+
+#: names of the action components (the fifth only with ``camera.head_mode="commanded"``)
+ACTION_FIELDS = ("forward", "leftward", "turn", "kick", "head_yaw")
 
 
 class RoboCupEnv(ParallelEnv, EzPickle):
@@ -128,7 +135,13 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self.field = Field(cfg.field)
         self.layout = ObservationLayout(cfg, self.field, self.possible_agents)
         self._obs_spaces = {a: self.layout.space() for a in self.possible_agents}
-        self._act_spaces = {a: spaces.Box(-1.0, 1.0, (4,), np.float32) for a in self.possible_agents}
+        #: action components: forward, leftward, turn, kick (and head_yaw in commanded head mode)
+        self._commanded_head = cfg.camera.head_mode == "commanded"
+        self._act_fields = ACTION_FIELDS if self._commanded_head else ACTION_FIELDS[:4]
+        width = len(self._act_fields)
+        self._act_spaces = {a: spaces.Box(-1.0, 1.0, (width,), np.float32) for a in self.possible_agents}
+        #: (N,) head yaws (rad) of the commanded head mode
+        self._head = np.zeros(cfg.n_agents)
         self.world = World(cfg, self.field)
         self.referee = Referee(cfg, self.field)
         self.scorekeeper = Scorekeeper(cfg, self.possible_agents)
@@ -200,6 +213,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self._cycles = 0
         self._score = [0, 0]
         self._time = 0.0
+        self._head = np.zeros(len(self.possible_agents))
         self._snapshot()
         self.scorekeeper.reset(self._poses, self._state.ball[:2])
         n = len(self.possible_agents)
@@ -293,6 +307,8 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         cfg = self.config
         z = self._rng_motion.standard_normal((len(self.possible_agents), 7))  # walk 3, kick 1, odometry 3
         walk = self._walk_command(act, z[:, :3])
+        if self._commanded_head:
+            self._turn_heads(act[:, 4])
         walking = (walk != 0.0).any(axis=1)
         kick, kickers = self._kick_velocity(act[:, 3], z[:, 3])
         prev_poses = self._poses
@@ -354,19 +370,29 @@ class RoboCupEnv(ParallelEnv, EzPickle):
             out = np.array([actions[a] for a in self.possible_agents], dtype=np.float64)
         except (ValueError, TypeError):
             out = None
-        if out is None or out.shape != (len(self.possible_agents), 4):
+        width = len(self._act_fields)
+        if out is None or out.shape != (len(self.possible_agents), width):
             for a in self.possible_agents:
                 try:
                     shape = np.asarray(actions[a], dtype=np.float64).shape
                 except (ValueError, TypeError) as exc:
                     raise TypeError(f"action of {a!r} is not numeric: {actions[a]!r}") from exc
-                if shape != (4,):
-                    raise ValueError(f"action of {a!r} has shape {shape}, expected (4,) = forward, leftward, turn, kick")
+                if shape != (width,):
+                    raise ValueError(f"action of {a!r} has shape {shape}, expected ({width},) = "
+                                     + ", ".join(self._act_fields))
         if not np.isfinite(out).all():
             i = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
-            raise ValueError(f"action of {self.possible_agents[i]!r} is not finite: {out[i].tolist()}")
+            bad = [f for f, v in zip(self._act_fields, out[i]) if not np.isfinite(v)]
+            raise ValueError(f"action of {self.possible_agents[i]!r} is not finite: {', '.join(bad)} in {out[i].tolist()}")
         np.minimum(np.maximum(out, -1.0, out=out), 1.0, out=out)  # documented: out-of-range components are clipped
         return out
+
+    def _turn_heads(self, command: np.ndarray) -> None:
+        """Turn every head toward ``command * camera.max_head_yaw`` by at most
+        ``camera.head_speed * dt`` this step (command (N,) in [-1, 1])."""
+        cam = self.config.camera
+        step = cam.head_speed * self.config.dt
+        self._head = self._head + np.clip(command * cam.max_head_yaw - self._head, -step, step)
 
     def _walk_command(self, act: np.ndarray, z: np.ndarray) -> np.ndarray:
         rc, nc = self.config.robot, self.config.noise
@@ -400,7 +426,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
     # ------------------------------------------------------------------ sensing
     def _sense(self, odom: np.ndarray, walking: np.ndarray) -> dict[str, np.ndarray]:
         n = len(self.possible_agents)
-        heads = head_yaws(self.config, self._time, n)
+        heads = self._head.copy() if self._commanded_head else head_yaws(self.config, self._time, n)
         self._heads = heads
         camera_on = self.config.camera_frame_at(self._time)
         faults = self.faults.sensor_faults(self._poses, self._time) if camera_on else None
