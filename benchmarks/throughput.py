@@ -10,8 +10,8 @@ EKF's cost in units of one small numpy call timed in the same run, next to the n
 numpy function calls the EKF makes per step (counted with ``sys.setprofile``). Both
 envs step with uniformly random actions drawn in advance from one generator (so
 action sampling is not timed), and each rate is the best of ``--repeats`` runs. mpe2's
-``simple_tag_v3`` uses 4 good agents, 4 adversaries, 2 obstacles and continuous
-actions. Memory is measured in a fresh subprocess: peak resident set size after the
+``simple_tag`` (v4, or v3 in older mpe2 releases) uses 4 good agents, 4 adversaries, 2
+obstacles and continuous actions. Memory is measured in a fresh subprocess: peak resident set size after the
 imports, and its growth while one env is built and stepped.
 """
 
@@ -65,9 +65,18 @@ def robocup_rate(steps: int, repeats: int, wrapper=None, **overrides) -> float:
     return _rate(env if wrapper is None else wrapper(env), steps, repeats)
 
 
+def simple_tag():
+    """mpe2's simple_tag module: ``simple_tag_v4`` (mpe2 >= 1.2) or ``simple_tag_v3``
+    (older releases), the same predator-prey task."""
+    import importlib
+    try:
+        return importlib.import_module("mpe2.simple_tag_v4")
+    except ImportError:
+        return importlib.import_module("mpe2.simple_tag_v3")
+
+
 def mpe2_rate(steps: int, repeats: int) -> float:
-    from mpe2 import simple_tag_v3
-    env = simple_tag_v3.parallel_env(num_good=4, num_adversaries=4, num_obstacles=2, max_cycles=10 ** 9,
+    env = simple_tag().parallel_env(num_good=4, num_adversaries=4, num_obstacles=2, max_cycles=10 ** 9,
                                      continuous_actions=True)
     return _rate(env, steps, repeats)
 

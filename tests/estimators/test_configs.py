@@ -72,6 +72,6 @@ def test_tuning_accepts_numpy_numbers_and_an_infinite_name_distance():
 
 @pytest.mark.parametrize("wrapper", [EKFBelief, MeanFusionBelief, OracleBelief])
 def test_wrappers_refuse_an_env_that_is_not_robocup(wrapper):
-    from mpe2 import simple_tag_v3
+    from benchmarks.throughput import simple_tag
     with pytest.raises(TypeError, match=f"{wrapper.__name__} wraps a robocup_env parallel env.*got raw_env"):
-        wrapper(simple_tag_v3.parallel_env())
+        wrapper(simple_tag().parallel_env())

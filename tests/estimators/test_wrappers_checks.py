@@ -49,9 +49,9 @@ def test_non_envs_are_refused_naming_their_type(thing, got):
 
 
 def test_another_env_under_a_plain_wrapper_names_both():
-    from mpe2 import simple_tag_v3
+    from benchmarks.throughput import simple_tag
     with pytest.raises(TypeError, match=r"got raw_env \(passed BaseParallelWrapper\)$"):
-        MeanFusionBelief(BaseParallelWrapper(simple_tag_v3.parallel_env()))
+        MeanFusionBelief(BaseParallelWrapper(simple_tag().parallel_env()))
 
 
 def test_a_plain_wrapper_around_the_raw_env_is_accepted():
