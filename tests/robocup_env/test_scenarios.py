@@ -119,3 +119,27 @@ def test_ordinary_kickoff_scenarios_start_from_the_formation():
         env = robocup_env.parallel_env(scenario=name)
         plain = robocup_env.parallel_env(team_size=env.config.team_size)
         assert np.array_equal(_spawn(env, 3)[0], _spawn(plain, 3)[0])
+
+
+def _striker_goals(scenario, seeds):
+    from agents.roles import Goalie, Striker
+    from estimators import OracleBelief
+
+    env = OracleBelief(robocup_env.parallel_env(scenario=scenario))
+    policies = {"blue_0": Striker(env.config), "red_0": Goalie(env.config)}
+    goals = []
+    for seed in seeds:
+        env.reset(seed=seed)
+        while env.agents:
+            _, _, term, trunc, infos = env.step({a: policies[a].act(env.belief(a)) for a in env.agents})
+        assert term["blue_0"] == (infos["blue_0"]["goal"] is not None)  # ends at the goal, else truncated
+        goals.append(infos["blue_0"]["team_episode"]["goals_for"])
+    return goals
+
+
+@pytest.mark.slow
+def test_scripted_striker_scores_against_the_empty_goal_and_less_against_the_keeper():
+    seeds = SCENARIOS["empty_goal"].eval_seeds[:8]
+    assert sum(_striker_goals("empty_goal", seeds)) == 8
+    against_keeper = sum(_striker_goals("striker", seeds))
+    assert 2 <= against_keeper <= 7, against_keeper  # 5 of 8 when written
