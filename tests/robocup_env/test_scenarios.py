@@ -143,3 +143,8 @@ def test_scripted_striker_scores_against_the_empty_goal_and_less_against_the_kee
     assert sum(_striker_goals("empty_goal", seeds)) == 8
     against_keeper = sum(_striker_goals("striker", seeds))
     assert 2 <= against_keeper <= 7, against_keeper  # 5 of 8 when written
+
+
+def test_pettingzoo_seed_test_on_a_scenario_with_commanded_heads():
+    from pettingzoo.test import parallel_seed_test
+    parallel_seed_test(lambda: robocup_env.parallel_env(scenario="striker", head_mode="commanded", max_cycles=50))
