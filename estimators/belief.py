@@ -17,7 +17,7 @@ from gymnasium import spaces
 
 from robocup_env.arrays import rank_in_groups
 
-__all__ = ["Estimate", "Belief", "BeliefLayout", "BeliefArrays", "ArrayBeliefs"]
+__all__ = ["Estimate", "Belief", "BeliefLayout", "BeliefArrays", "ArrayBeliefs", "MAX_AGE"]
 
 
 @dataclass(frozen=True)
@@ -74,42 +74,118 @@ class Belief:
         return self.agent.split("_")[0]
 
 
-_IU3, _IU4 = np.triu_indices(3), np.triu_indices(4)
-_IU3_FLAT, _IU4_FLAT = _IU3[0] * 3 + _IU3[1], _IU4[0] * 4 + _IU4[1]  # upper triangles of flattened matrices
+#: seconds at which every age in a belief vector saturates (ages are scaled to [0, 1])
+MAX_AGE = 10.0
+#: bound of scaled velocities (m/s over ``robot.kick_speed``); faster balls are clipped
+MAX_SCALED_SPEED = 2.0
+
+_SELF_FIELD = ("x", "y", "cos", "sin", "sd_x", "sd_y", "sd_theta", "r_xy", "r_xt", "r_yt", "age")
+_SELF_ROBOT = ("cos", "sin", "sd_x", "sd_y", "sd_theta", "r_xy", "r_xt", "r_yt", "age")
+_GOAL = ("goal_x", "goal_y", "post_left_x", "post_left_y", "post_right_x", "post_right_y")
+_BALL = ("known", "x", "y", "vx", "vy", "velocity_known", "sd_x", "sd_y", "sd_vx", "sd_vy",
+         "r_xy", "r_xvx", "r_xvy", "r_yvx", "r_yvy", "r_vxvy", "age")
+_OTHER = ("present", "x", "y", "sd_x", "sd_y", "r_xy", "age")
+
+
+def _sd_corr(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Standard deviations (..., k) and correlations (..., k (k - 1) / 2) of covariances
+    (..., k, k), upper triangle row by row; a correlation is 0 where a deviation is 0."""
+    k = cov.shape[-1]
+    sd = np.sqrt(np.maximum(np.diagonal(cov, axis1=-2, axis2=-1), 0.0))
+    i, j = np.triu_indices(k, 1)
+    den = sd[..., i] * sd[..., j]
+    r = np.divide(cov[..., i, j], den, out=np.zeros(den.shape), where=den > 0)
+    return sd, np.clip(r, -1.0, 1.0)
+
+
+def _block(a: np.ndarray, k: int) -> np.ndarray:
+    """(n, k, k) block-diagonal maps of (n, 2, 2) ``a``: ``a`` on each (x, y) pair, then 1."""
+    out = np.zeros((len(a), k, k))
+    for s in range(0, k - 1, 2):
+        out[:, s:s + 2, s:s + 2] = a
+    if k % 2:
+        out[:, -1, -1] = 1.0
+    return out
 
 
 class BeliefLayout:
-    """Flat encoding of a :class:`Belief` (float32), fixed per team size.
+    """Flat encoding of a :class:`Belief` (float32), scaled to about [-1, 1] and bounded,
+    in the configuration's ``observation_frame``.
 
-    ==============  ==================================================================
-    block           fields
-    ==============  ==================================================================
-    self (10)       x, y, theta, cov upper triangle (xx, xy, xt, yy, yt, tt), age
-    ball (16)       present, x, y, vx, vy, cov upper triangle (10), age
-    teammate (7)    present, x, y, cov (xx, xy, yy), age; one per teammate, agent order
-    opponent (7)    present, x, y, cov (xx, xy, yy), age; ``opponent_slots`` slots,
-                    nearest first
-    ==============  ==================================================================
+    Scales: positions and position standard deviations divide by the carpet's half
+    length ``P`` (5.2 m on the current field), velocities and their deviations by
+    ``robot.kick_speed`` ``V`` (3 m/s), heading deviations by pi; ages saturate at
+    ``max_age`` (10 s) and divide by it. Covariances are given as standard deviations and
+    correlations (``r_ab`` = cov_ab / (sd_a sd_b), 0 where a deviation is 0). Every entry
+    is clipped to :meth:`space`'s bounds (an estimate off the carpet sits on its edge).
 
-    Absent entries are all zero. Ages are clipped to ``max_age`` seconds.
+    Frames (the config's ``observation_frame``):
+
+    * ``"field"``: the field frame for every robot.
+    * ``"team"``: a red robot's estimates rotated by pi (positions and velocities
+      negated, heading + pi; covariances are unchanged by that rotation), so each team
+      attacks +x and one shared policy plays either side.
+    * ``"robot"``: ego-centric. Everything relative to the robot's estimated pose, in
+      its frame (+x along the heading): ball, teammates, opponents, and the opponent
+      goal's centre and posts (``post_left`` at +y seen from the own half). The self block
+      keeps the heading (team frame) as cos/sin and the pose covariance rotated into the
+      robot frame. Relative positions lie within ``D`` = carpet diagonal / ``P``.
+
+    =========================  ==========================================================
+    block                      fields
+    =========================  ==========================================================
+    self (11; robot: 9)        x, y (not in robot), cos, sin (heading), sd_x, sd_y,
+                               sd_theta, r_xy, r_xt, r_yt, age
+    goal (robot only, 6)       goal_x, goal_y, post_left_x, post_left_y, post_right_x,
+                               post_right_y
+    ball (17)                  known, x, y, vx, vy, velocity_known, sd_x, sd_y, sd_vx,
+                               sd_vy, r_xy, r_xvx, r_xvy, r_yvx, r_yvy, r_vxvy, age
+    teammate (7) x (m - 1)     present, x, y, sd_x, sd_y, r_xy, age; agent order
+    opponent (7) x slots       present, x, y, sd_x, sd_y, r_xy, age; nearest first
+    =========================  ==========================================================
+
+    Absent entries are all zero; an unknown ball velocity (infinite variance, as the
+    averaging baseline reports) has ``velocity_known`` 0 and zero velocity, deviations
+    and correlations. ``m`` is the larger team's size.
 
     Args:
+        config: the env's :class:`~robocup_env.RoboCupConfig` (frame, field, kick speed).
         agents: ``possible_agents`` of the env.
-        team_size: robots per team.
-        opponent_slots: opponent track slots (default ``team_size + 2``).
-        max_age: age clip in seconds.
+        opponent_slots: opponent track slots (default ``m + 2``).
+        max_age: seconds at which ages saturate.
     """
 
-    SELF, BALL, OTHER = 10, 16, 7
-
-    def __init__(self, agents: list[str], team_size: int, opponent_slots: int | None = None,
-                 max_age: float = 1e3) -> None:
+    def __init__(self, config, agents: list[str], opponent_slots: int | None = None,
+                 max_age: float = MAX_AGE) -> None:
+        self.config = config
+        self.frame = config.observation_frame
         self.agents = list(agents)
-        self.team_size = team_size
-        self.opponent_slots = opponent_slots if opponent_slots is not None else team_size + 2
-        self.max_age = max_age
-        self.size = self.SELF + self.BALL + self.OTHER * (team_size - 1 + self.opponent_slots)
-        self._space = spaces.Box(-np.inf, np.inf, (self.size,), np.float32)
+        teams = np.array([a.split("_")[0] for a in self.agents])
+        self.team_size = int(max((teams == "blue").sum(), (teams == "red").sum()))
+        self.opponent_slots = opponent_slots if opponent_slots is not None else self.team_size + 2
+        self.max_age = float(max_age)
+        fc = config.field
+        self.position_scale = fc.carpet_half_length
+        self.speed_scale = config.robot.kick_speed
+        #: (N,) -1 where a robot's field-frame quantities are rotated by pi, else +1
+        self.sign = np.where((teams == "red") & (self.frame != "field"), -1.0, 1.0)
+        #: (3, 2) the opponent goal's centre, left and right posts in the team frame, m
+        self.goal_points = np.array([[fc.length / 2, 0.0], [fc.length / 2, fc.goal_width / 2],
+                                     [fc.length / 2, -fc.goal_width / 2]])
+        self.self_fields = _SELF_ROBOT if self.frame == "robot" else _SELF_FIELD
+        blocks = [("self", self.self_fields)] + ([("goal", _GOAL)] if self.frame == "robot" else [])
+        blocks += [("ball", _BALL)]
+        blocks += [(f"mate{k}", _OTHER) for k in range(self.team_size - 1)]
+        blocks += [(f"opp{k}", _OTHER) for k in range(self.opponent_slots)]
+        #: the name of every entry, "block.field" (e.g. "ball.sd_vx", "opp0.x")
+        self.names = [f"{b}.{f}" for b, fs in blocks for f in fs]
+        self._index = {name: i for i, name in enumerate(self.names)}
+        self.size = len(self.names)
+        self.SELF, self.BALL, self.OTHER = len(self.self_fields), len(_BALL), len(_OTHER)
+        self._ball0 = self._index["ball.known"]
+        self._other0 = self._ball0 + self.BALL
+        self.low, self.high = self._bounds()
+        self._space = spaces.Box(self.low.astype(np.float32), self.high.astype(np.float32), (self.size,), np.float32)
         n = len(self.agents)
         #: (N, N) slot of agent j among observer i's teammates (agent order), -1 otherwise
         self._mate_slots = np.full((n, n), -1)
@@ -117,15 +193,54 @@ class BeliefLayout:
             for slot, mate in enumerate(self.teammates_of(a)):
                 self._mate_slots[i, self.agents.index(mate)] = slot
 
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        fc, p = self.config.field, self.position_scale
+        if self.frame == "robot":
+            d = 2 * np.hypot(fc.carpet_half_length, fc.carpet_half_width) / p
+            xy = {"x": (-d, d), "y": (-d, d)}
+        else:
+            xy = {"x": (-fc.carpet_half_length / p, fc.carpet_half_length / p),
+                  "y": (-fc.carpet_half_width / p, fc.carpet_half_width / p)}
+        low, high = np.zeros(self.size), np.ones(self.size)
+        for i, name in enumerate(self.names):
+            f = name.split(".")[1]
+            key = f[-1] if f.endswith(("_x", "_y")) and not f.startswith("sd") else f
+            if key in xy:
+                low[i], high[i] = xy[key]
+            elif f in ("vx", "vy"):
+                low[i], high[i] = -MAX_SCALED_SPEED, MAX_SCALED_SPEED
+            elif f in ("cos", "sin") or f.startswith("r_"):
+                low[i] = -1.0
+        return low, high
+
     def space(self) -> spaces.Box:
         return self._space
+
+    def index(self, name: str) -> int:
+        """Position of the entry ``name`` ("block.field", see :attr:`names`) in the vector."""
+        try:
+            return self._index[name]
+        except KeyError:
+            raise ValueError(f"no belief vector entry {name!r}; entries are {self.names}") from None
+
+    def describe(self) -> list[tuple[int, int, str, str]]:
+        """(start index, length, block, fields) rows documenting the layout."""
+        rows, start = [], 0
+        while start < self.size:
+            block = self.names[start].split(".")[0]
+            end = start
+            while end < self.size and self.names[end].split(".")[0] == block:
+                end += 1
+            rows.append((start, end - start, block, ", ".join(n.split(".")[1] for n in self.names[start:end])))
+            start = end
+        return rows
 
     def teammates_of(self, agent: str) -> list[str]:
         team = agent.split("_")[0]
         return [a for a in self.agents if a.startswith(team + "_") and a != agent]
 
     def encode(self, belief: Belief) -> np.ndarray:
-        """The (size,) float32 vector of ``belief``."""
+        """The (size,) float32 vector of ``belief`` (in the layout's frame for ``belief.agent``)."""
         s, b = belief.self_pose, belief.ball
         others = [(slot, belief.teammates[mate]) for slot, mate in enumerate(self.teammates_of(belief.agent))
                   if mate in belief.teammates]
@@ -133,6 +248,7 @@ class BeliefLayout:
         opps = sorted(belief.opponents, key=lambda e: float(np.hypot(*(e.mean[:2] - me))))
         others += [(self.team_size - 1 + r, e) for r, e in enumerate(opps[: self.opponent_slots])]
         return self.encode_arrays(
+            np.array([self.agents.index(belief.agent)]),
             s.mean[None], s.cov[None], np.array([s.age]),
             np.array([b is not None]),
             np.zeros((1, 4)) if b is None else b.mean[None],
@@ -143,36 +259,74 @@ class BeliefLayout:
             np.array([e.cov[:2, :2] for _, e in others]).reshape(-1, 2, 2),
             np.array([e.age for _, e in others], dtype=float))[0]
 
-    def encode_arrays(self, self_mean, self_cov, self_age, ball_present, ball_mean, ball_cov, ball_age,
+    def encode_arrays(self, observer, self_mean, self_cov, self_age, ball_present, ball_mean, ball_cov, ball_age,
                       owner, slot, mean, cov, age) -> np.ndarray:
-        """Belief vectors (N, size) float32 of N robots at once, straight from arrays.
+        """Belief vectors (N, size) float32 of N robots at once, straight from field-frame arrays.
 
         Args:
+            observer: (N,) agent index (in ``agents``) of each row's robot.
             self_mean, self_cov, self_age: (N, 3), (N, 3, 3), (N,) own pose estimates.
-            ball_present, ball_mean, ball_cov, ball_age: (N,), (N, 4), (N, 4, 4), (N,).
-            owner, slot: (M,) the robot each other-robot estimate belongs to and its slot:
-                0 .. team_size - 2 for teammates (in agent order), then opponents
-                (nearest first).
+            ball_present, ball_mean, ball_cov, ball_age: (N,), (N, 4), (N, 4, 4), (N,);
+                a non-finite velocity variance means the velocity is unknown.
+            owner, slot: (M,) the row each other-robot estimate belongs to and its slot:
+                0 .. m - 2 for teammates (in agent order), then opponents (nearest first).
             mean, cov, age: (M, 2), (M, 2, 2), (M,) those estimates.
         """
         n = len(self_mean)
-        out = np.zeros((n, self.size), dtype=np.float32)
-        out[:, 0:3] = self_mean
-        out[:, 3:9] = self_cov.reshape(n, 9)[:, _IU3_FLAT]
-        out[:, 9] = np.minimum(self_age, self.max_age)
-        k = self.SELF
-        ex = np.asarray(ball_present, dtype=bool)
-        out[:, k] = ex
-        out[:, k + 1:k + 5] = ball_mean
-        out[:, k + 5:k + 15] = ball_cov.reshape(n, 16)[:, _IU4_FLAT]
-        out[:, k + 15] = np.minimum(ball_age, self.max_age)
-        out[~ex, k:k + self.BALL] = 0.0
+        p, t = self.position_scale, self.max_age
+        self_mean = np.asarray(self_mean, dtype=np.float64)
+        sign = self.sign[np.asarray(observer, dtype=np.int64)]
+        heading = self_mean[:, 2] + np.where(sign < 0, np.pi, 0.0)  # in the team frame
+        # the map of field-frame vectors into the frame: q = a (x - origin)
+        if self.frame == "robot":
+            c, s = np.cos(self_mean[:, 2]), np.sin(self_mean[:, 2])
+            a = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], 1)  # R(-theta)
+            origin = self_mean[:, :2]
+        else:
+            a = sign[:, None, None] * np.eye(2)
+            origin = np.zeros((n, 2))
+        out = np.zeros((n, self.size))
+        # self: S' = B S B^T with B = diag(a, 1)
+        b3 = _block(a, 3)
+        sd, r = _sd_corr(b3 @ self_cov @ b3.transpose(0, 2, 1))
+        cols = [np.cos(heading), np.sin(heading), sd[:, 0] / p, sd[:, 1] / p, sd[:, 2] / np.pi, *r.T,
+                np.minimum(self_age, t) / t]
+        if self.frame != "robot":
+            cols = list(np.einsum("nij,nj->ni", a, self_mean[:, :2]).T / p) + cols
+        out[:, :self.SELF] = np.column_stack(cols)
+        if self.frame == "robot":  # the opponent goal (team frame -> field frame -> robot frame)
+            g = sign[:, None, None] * self.goal_points[None] - origin[:, None, :]
+            out[:, self.SELF:self.SELF + 6] = np.einsum("nij,nkj->nki", a, g).reshape(n, 6) / p
+        self._encode_ball(out, a, origin, np.asarray(ball_present, dtype=bool), np.asarray(ball_mean, dtype=np.float64),
+                          np.asarray(ball_cov, dtype=np.float64), np.asarray(ball_age, dtype=np.float64))
         if len(owner):
-            cols = (self.SELF + self.BALL + self.OTHER * np.asarray(slot, dtype=int))[:, None] + np.arange(self.OTHER)
-            out[np.asarray(owner)[:, None], cols] = np.column_stack(
-                [np.ones(len(owner)), mean[:, 0], mean[:, 1], cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1],
-                 np.minimum(age, self.max_age)])
-        return out
+            owner = np.asarray(owner, dtype=np.int64)
+            ao = a[owner]
+            q = np.einsum("mij,mj->mi", ao, np.asarray(mean, dtype=np.float64) - origin[owner]) / p
+            sd, r = _sd_corr(ao @ np.asarray(cov, dtype=np.float64) @ ao.transpose(0, 2, 1))
+            cols = (self._other0 + self.OTHER * np.asarray(slot, dtype=np.int64))[:, None] + np.arange(self.OTHER)
+            out[owner[:, None], cols] = np.column_stack(
+                [np.ones(len(owner)), q, sd / p, r, np.minimum(age, t) / t])
+        np.clip(out, self.low, self.high, out=out)
+        return out.astype(np.float32)
+
+    def _encode_ball(self, out, a, origin, present, mean, cov, age) -> None:
+        """Fill the ball block of ``out`` (n, size) in place (see :meth:`encode_arrays`)."""
+        if not present.any():
+            return
+        p, v, t, k = self.position_scale, self.speed_scale, self.max_age, self._ball0
+        vel_known = np.isfinite(cov[:, 2, 2]) & np.isfinite(cov[:, 3, 3])
+        if not vel_known.all():  # an unknown velocity: its rows and columns carry nothing
+            cov = cov.copy()
+            cov[~vel_known, 2:, :] = 0.0
+            cov[~vel_known, :, 2:] = 0.0
+        b4 = _block(a, 4)
+        sd, r = _sd_corr(b4 @ cov @ b4.transpose(0, 2, 1))
+        pos = np.einsum("nij,nj->ni", a, mean[:, :2] - origin) / p
+        vel = np.einsum("nij,nj->ni", a, mean[:, 2:4]) * vel_known[:, None] / v
+        block = np.column_stack([np.ones(len(present)), pos, vel, vel_known, sd[:, :2] / p, sd[:, 2:] / v, r,
+                                 np.minimum(age, t) / t])
+        out[:, k:k + self.BALL] = np.where(present[:, None], block, 0.0)
 
     def encode_picture(self, pic: "BeliefArrays") -> np.ndarray:
         """Belief vectors (N, size) of every robot from a :class:`BeliefArrays` snapshot:
@@ -192,10 +346,9 @@ class BeliefLayout:
             keep = rank < self.opponent_slots
             slot[order[keep]] = self.team_size - 1 + rank[keep]
         use = slot >= 0
-        return self.encode_arrays(pic.self_mean, pic.self_cov, pic.self_age, pic.ball_exists, pic.ball_mean,
-                                  pic.ball_cov, pic.ball_age, pic.owner[use], slot[use], pic.mean[use],
+        return self.encode_arrays(np.arange(n), pic.self_mean, pic.self_cov, pic.self_age, pic.ball_exists,
+                                  pic.ball_mean, pic.ball_cov, pic.ball_age, pic.owner[use], slot[use], pic.mean[use],
                                   pic.cov[use], pic.age[use])[:n]
-
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,8 @@
 Each step, every team pools the current detections of all its robots, moved into the
 field frame with each observer's own pose estimate (and its uncertainty). All ball
 detections of the team are averaged into one ball estimate (covariance: the mean of
-the detections' covariances divided by their number); robots are grouped by greedy
+the detections' covariances divided by their number; the velocity is unknown, with
+infinite variance, so the belief vector says ``velocity_known`` 0); robots are grouped by greedy
 clustering within ``cluster_radius`` and each group is averaged. Nothing is
 remembered: an object seen by no teammate this step has no estimate. There is no gating
 and no false-positive rejection, which is what the filters are measured against.
@@ -110,13 +111,15 @@ class MeanFusionBelief(BeliefWrapper):
 
     @staticmethod
     def _team_ball(balls) -> Estimate | None:
-        """The mean of a team's ball detections (covariance: their mean / their number)."""
+        """The mean of a team's ball detections (covariance: their mean / their number);
+        the velocity is unknown (mean 0, infinite variance, ``velocity_known`` 0 in the
+        belief vector)."""
         if not balls:
             return None
         pts = np.array([p for p, _ in balls])
         cov = np.zeros((4, 4))
         cov[:2, :2] = np.mean([c for _, c in balls], axis=0) / len(balls)
-        cov[2:, 2:] = np.eye(2) * 1e2  # velocity is not estimated
+        cov[2, 2] = cov[3, 3] = np.inf  # velocity is not estimated: unknown, no information
         return Estimate(np.array([*pts.mean(axis=0), 0.0, 0.0]), cov, 0.0)
 
     def _robots_for(self, me: int, team: int, clusters):

@@ -73,7 +73,7 @@ class BeliefWrapper(BaseParallelWrapper):
         self.config = base.config
         #: (2n,) +1 blue, -1 red, in possible_agents order
         self.team_signs = base.config.team_signs
-        self.layout = BeliefLayout(self.possible_agents, base.config.team_size, opponent_slots)
+        self.layout = BeliefLayout(base.config, self.possible_agents, opponent_slots)
         self.overlay_agent = overlay_agent or self.possible_agents[0]
         if self.overlay_agent not in self.possible_agents:
             raise ValueError(f"unknown overlay_agent {overlay_agent!r}; expected one of {self.possible_agents}")
@@ -172,8 +172,9 @@ class BeliefWrapper(BaseParallelWrapper):
 
     def _percepts(self, obs: dict) -> Percepts:
         """Every robot's percepts of this step as arrays (decoded from the observations)."""
-        return read_percepts(np.array([obs[a] for a in self.possible_agents], dtype=np.float64), self.env.unwrapped.layout,
-                             self.config.dt)
+        layout = self.env.unwrapped.layout
+        rows = layout.to_field(np.array([obs[a] for a in self.possible_agents], dtype=np.float64))
+        return read_percepts(rows, layout, self.config.dt)
 
     def _kickoff_poses(self, info: dict, time: float) -> np.ndarray | None:
         """The formation every robot knows after a goal restored it (``info["kickoff"]``

@@ -426,6 +426,10 @@ def _periods(value: Any) -> tuple[tuple[float, float], ...]:
     return tuple(out)
 
 
+#: values of ``RoboCupConfig.observation_frame``
+OBSERVATION_FRAMES = ("field", "team", "robot")
+
+
 @dataclass(frozen=True)
 class RoboCupConfig:
     """The whole configuration of one match.
@@ -437,6 +441,9 @@ class RoboCupConfig:
         substeps: physics substeps per control period.
         max_cycles: the episode is truncated after this many steps.
         sensor_mode: ``"camera"`` or ``"global_eye"``.
+        observation_frame: ``"field"``, ``"team"`` or ``"robot"``: the frame of the raw
+            observations and belief vectors (see :mod:`robocup_env.spaces`); ``Belief``
+            objects and ``infos[agent]["camera"]`` stay in the field frame.
         camera_period: camera frames every this many control periods.
         comm: the team radio (:class:`CommConfig`).
         faults: injected faults (:class:`FaultsConfig`); agent names are checked against
@@ -449,6 +456,7 @@ class RoboCupConfig:
     substeps: int = 5
     max_cycles: int = 6000
     sensor_mode: str = "camera"
+    observation_frame: str = "field"
     camera_period: int = 1
     robot: RobotConfig = _dc_field(default_factory=RobotConfig)
     ball: BallConfig = _dc_field(default_factory=BallConfig)
@@ -474,6 +482,8 @@ class RoboCupConfig:
         _positive("dt", self.dt)
         _check(self.sensor_mode in ("camera", "global_eye"), "sensor_mode", self.sensor_mode,
                "must be 'camera' or 'global_eye'")
+        _check(self.observation_frame in OBSERVATION_FRAMES, "observation_frame", self.observation_frame,
+               "must be 'field', 'team' or 'robot'")
         for name, cls in (("robot", RobotConfig), ("ball", BallConfig), ("camera", CameraConfig),
                           ("global_eye", GlobalEyeConfig), ("noise", NoiseConfig),
                           ("rules", RulesConfig), ("comm", CommConfig), ("faults", FaultsConfig)):

@@ -22,9 +22,11 @@ ball along the robot's heading at ``kick * robot.kick_speed`` if the ball lies w
 
 ## Observation Space
 
-A flat ``Box(float32)``: see :mod:`robocup_env.spaces` for the table;
-``env.unwrapped.layout.decode(obs, agent)`` returns the :class:`CameraFrame`, and
-``infos[agent]["camera"]`` holds the same frame (in float64).
+A flat ``Box(float32)`` with finite bounds: see :mod:`robocup_env.spaces` for the table,
+the bounds and the frames (``observation_frame``: ``"field"``, or ``"team"``/``"robot"``,
+where each team attacks +x); ``env.unwrapped.layout.decode(obs, agent)`` returns the
+field-frame :class:`CameraFrame`, and ``infos[agent]["camera"]`` holds the same frame (in
+float64).
 
 ## Rewards
 
@@ -148,6 +150,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
     def max_cycles(self, value: int) -> None:
         from dataclasses import replace
         self.config = replace(self.config, max_cycles=value)
+        self.layout.set_time_limit(value * self.config.dt)  # the bound of the observed time
         self.channel.config = self.config  # the message budget scales with the match length
 
     # ------------------------------------------------------------------ spaces
@@ -378,9 +381,10 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         faults = self.faults.sensor_faults(self._poses, self._time) if camera_on else None
         obs64 = self.sensors.observe(self._poses, self._state.ball, heads, walking, self._time, odom,
                                      self._rng_sensor, camera_on, faults)
-        self._obs64 = obs64
-        obs32 = obs64.astype(np.float32)
         layout = self.layout
+        np.clip(obs64, layout.low, layout.high, out=obs64)  # the documented bounds (see robocup_env.spaces)
+        self._obs64 = obs64
+        obs32 = (obs64 if layout.frame == "field" else layout.to_frame(obs64)).astype(np.float32)
         frames = {}
         out = {}
         for i, a in enumerate(self.possible_agents):

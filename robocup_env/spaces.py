@@ -1,4 +1,4 @@
-"""The flat observation layout: fixed slots with a "seen" flag, and its decoder.
+"""The flat observation layout: fixed slots with a "seen" flag, its bounds, frames and decoder.
 
 Every observation is ``header + slots``; each slot holds :data:`SLOT_WIDTH` floats.
 
@@ -6,7 +6,7 @@ Header (5 floats): ``time`` (s), ``odom_dx``, ``odom_dy`` (m, robot frame),
 ``odom_dtheta`` (rad), ``head_yaw`` (rad).
 
 Camera mode, sections ``ball`` (``camera.max_ball_detections`` slots), ``robot``
-(``2 * team_size + 2`` slots by default) and ``landmark`` (one slot per field landmark by
+(``n_agents + 2`` slots by default) and ``landmark`` (one slot per field landmark by
 default), each filled with that kind's detections by increasing range, unused slots zero.
 Slot fields:
 
@@ -28,6 +28,32 @@ index  name          meaning
 ``possible_agents`` order, the observer's own included). Slot fields: ``seen, x, y,
 theta, var_x, var_y, var_theta, ident`` (field frame; ``ident`` = agent index + 1;
 ``theta``/``var_theta`` are 0 for the ball).
+
+Bounds (every one finite; the env clips its observations to them, which the sensor
+models respect by construction except in the far tails noted here): ``time`` in
+``[0, max_cycles * dt]``; odometry translation within ``10 m/s * dt`` per axis (40 times
+the walking speed), rotation within 2 pi; head yaw within pi. Camera slots: range in
+``[0, R]`` with ``R`` the carpet's diagonal (or the largest camera range if larger: a
+noisy range beyond it is reported as ``R``), ``var_range`` up to the noise model at
+``R``, ``var_bearing`` up to the larger bearing variance, ``ident`` up to the larger of
+the agent and landmark counts, ``type`` up to ``len(LANDMARK_TYPES)``. ``global_eye``
+slots: positions on the carpet (a noisy measurement past its edge is reported on the
+edge), variances up to the configured ones. A bound whose value would be 0 (a noise-free
+sensor) is 1 instead, so that no interval is empty.
+
+Observation frames (``config.observation_frame``): ``"field"`` is the layout above.
+``"team"`` and ``"robot"`` express every field-frame quantity so that the observer's own
+team attacks +x: a red robot's ``global_eye`` positions are rotated by pi (x, y negated,
+theta + pi) and its landmark ids are those of the landmarks at the rotated positions (its
+opponent's goal posts carry the ids blue sees on red's goal). Robot identities are
+relative in both frames: ``global_eye`` robot slots and ``ident`` of named robots follow
+the observer's team first (its own team in index order, then the other), so a red robot
+sees red_0 in the first slot. The camera's ranges, bearings and odometry are robot-relative
+already and do not change, so ``"robot"`` raw observations are the ``"team"`` ones (the
+``global_eye`` sensor has no ego-centric form without an estimate of the robot's own pose;
+the ego-centric view is the belief vector's, see :class:`estimators.BeliefLayout`).
+:meth:`ObservationLayout.decode` undoes the frame, so it returns the field-frame
+:class:`CameraFrame` that ``infos[agent]["camera"]`` holds in every frame.
 """
 
 from __future__ import annotations
@@ -39,25 +65,48 @@ from gymnasium import spaces
 
 from .config import RoboCupConfig
 from .field import LANDMARK_TYPES, Field
+from .geometry import wrap_angle
 from .types import CameraFrame, Detection
 
-__all__ = ["ObservationLayout", "HEADER", "CAMERA_SLOT_FIELDS", "GLOBAL_SLOT_FIELDS", "SLOT_WIDTH"]
+__all__ = ["ObservationLayout", "HEADER", "CAMERA_SLOT_FIELDS", "GLOBAL_SLOT_FIELDS", "SLOT_WIDTH",
+           "mirrored_landmarks"]
 
 HEADER = ("time", "odom_dx", "odom_dy", "odom_dtheta", "head_yaw")
 CAMERA_SLOT_FIELDS = ("seen", "range", "bearing", "var_range", "var_bearing", "team", "ident", "type")
 GLOBAL_SLOT_FIELDS = ("seen", "x", "y", "theta", "var_x", "var_y", "var_theta", "ident")
 SLOT_WIDTH = 8
 _KINDS = ("ball", "robot", "landmark")
+#: fastest a robot could be displaced (m/s): bound of the odometry translation per step
+_MAX_DISPLACEMENT_SPEED = 10.0
 
-#: bounds of every slot field (camera mode); the sensor produces values inside them by construction
-_CAMERA_BOUNDS = [(0, 1), (0, np.inf), (-math.pi, math.pi), (0, np.inf), (0, np.inf), (-1, 1), (0, 64), (0, 8)]
+
+def mirrored_landmarks(field: Field) -> np.ndarray:
+    """(L,) the id of the landmark at each landmark's position rotated by pi about the
+    centre spot (the field is point-symmetric, so this is a permutation, its own inverse).
+
+    Raises:
+        ValueError: if some landmark has no counterpart of the same type.
+    """
+    xy, types = field.landmark_xy, field.landmark_type_codes
+    d = np.hypot(*(xy[:, None, :] + xy[None, :, :]).transpose(2, 0, 1))
+    mirror = np.argmin(d, axis=1)
+    bad = (d[np.arange(len(xy)), mirror] > 1e-9) | (types[mirror] != types)
+    if bad.any():
+        raise ValueError(f"field {field.config.name!r} is not point-symmetric: landmark {int(np.flatnonzero(bad)[0])} "
+                         f"has no counterpart at its rotated position")
+    return mirror
+
+
+def _nonzero(v: float) -> float:
+    """A bound's upper end: ``v``, or 1 where it would be 0 (an empty interval)."""
+    return float(v) if v > 0 else 1.0
 
 
 class ObservationLayout:
-    """Offsets, bounds and decoding of the flat observation of one configuration.
+    """Offsets, bounds, frames and decoding of the flat observation of one configuration.
 
     Args:
-        config: the match configuration.
+        config: the match configuration (``observation_frame`` selects the frame).
         field: its field geometry.
         agents: ``possible_agents`` in order.
     """
@@ -67,6 +116,7 @@ class ObservationLayout:
         self.field = field
         self.agents = list(agents)
         self.mode = config.sensor_mode
+        self.frame = config.observation_frame
         n = len(agents)
         if self.mode == "camera":
             self.slot_fields = CAMERA_SLOT_FIELDS
@@ -86,25 +136,62 @@ class ObservationLayout:
             start += count
         self.n_slots = start
         self.size = len(HEADER) + SLOT_WIDTH * self.n_slots
+        self.low, self.high = self._bounds(config, field, n)
+        self._frame_tables(field)
 
-        fc = config.field
-        span = 2 * math.hypot(fc.carpet_half_length, fc.carpet_half_width)
-        t_max = np.inf  # independent of max_cycles, which PettingZoo's tests change
-        head_low = [0.0, -span, -span, -2 * math.pi, -math.pi]
-        head_high = [t_max, span, span, 2 * math.pi, math.pi]
+    def _bounds(self, config: RoboCupConfig, field: Field, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """(size,) float64 lower and upper bounds (see the module docstring)."""
+        from .camera import range_sigma  # the camera module imports this one
+        fc, cam, ge = config.field, config.camera, config.global_eye
+        odo = _MAX_DISPLACEMENT_SPEED * config.dt
+        head_low = [0.0, -odo, -odo, -2 * math.pi, -math.pi]
+        head_high = [config.max_cycles * config.dt, odo, odo, 2 * math.pi, math.pi]
         if self.mode == "camera":
-            bounds = _CAMERA_BOUNDS
+            self.max_range = max(2 * math.hypot(fc.carpet_half_length, fc.carpet_half_width),
+                                 cam.ball_range, cam.robot_range, cam.landmark_range)
+            var_r = float(range_sigma(self.max_range, cam.height, cam.radial_angle_sigma)) ** 2
+            var_b = max(cam.bearing_sigma_walking, cam.bearing_sigma_standing) ** 2
+            bounds = [(0, 1), (0, self.max_range), (-math.pi, math.pi), (0, _nonzero(var_r)), (0, _nonzero(var_b)),
+                      (-1, 1), (0, max(n, field.n_landmarks)), (0, len(LANDMARK_TYPES))]
         else:
-            bounds = [(0, 1), (-np.inf, np.inf), (-np.inf, np.inf), (-math.pi, math.pi), (0, np.inf), (0, np.inf), (0, np.inf), (0, 64)]
+            hl, hw = fc.carpet_half_length, fc.carpet_half_width
+            var_p, var_t = _nonzero(ge.position_sigma ** 2), _nonzero(ge.heading_sigma ** 2)
+            bounds = [(0, 1), (-hl, hl), (-hw, hw), (-math.pi, math.pi), (0, var_p), (0, var_p), (0, var_t), (0, n)]
         slot_low = np.array([b[0] for b in bounds], dtype=np.float64)
         slot_high = np.array([b[1] for b in bounds], dtype=np.float64)
-        self.low = np.concatenate([head_low, np.tile(slot_low, self.n_slots)])
-        self.high = np.concatenate([head_high, np.tile(slot_high, self.n_slots)])
+        return (np.concatenate([head_low, np.tile(slot_low, self.n_slots)]),
+                np.concatenate([head_high, np.tile(slot_high, self.n_slots)]))
+
+    def _frame_tables(self, field: Field) -> None:
+        """Per-observer tables of the team and robot frames (identity tables in "field")."""
+        n = len(self.agents)
+        teams = [a.split("_")[0] for a in self.agents]
+        relative = self.frame != "field"
+        #: (N,) whether each observer's field-frame quantities are rotated by pi
+        self.flipped = np.array([relative and t == "red" for t in teams])
+        #: (N, N) agent indices in the order observer i lists robots (own team first when relative)
+        self.order = np.tile(np.arange(n), (n, 1))
+        if relative:
+            for i, t in enumerate(teams):
+                self.order[i] = [j for j in range(n) if teams[j] == t] + [j for j in range(n) if teams[j] != t]
+        #: (N, N) position of agent j in observer i's order (the inverse permutation)
+        self.rank = np.argsort(self.order, axis=1)
+        self.landmark_mirror = mirrored_landmarks(field) if self.mode == "camera" else np.zeros(0, dtype=int)
+
+    def set_time_limit(self, seconds: float) -> None:
+        """Set the upper bound of ``time`` (``max_cycles * dt``, when ``max_cycles`` changes)
+        in the layout and every space it made, in place (a space keeps its identity)."""
+        self.high[0] = seconds
+        for sp in self._spaces:
+            sp.high[0] = np.float32(seconds)
+            sp.bounded_above[0] = True
 
     # ------------------------------------------------------------------ space
     def space(self) -> spaces.Box:
         """A new ``Box(float32)`` for one agent's observation."""
-        return spaces.Box(self.low.astype(np.float32), self.high.astype(np.float32), dtype=np.float32)
+        sp = spaces.Box(self.low.astype(np.float32), self.high.astype(np.float32), dtype=np.float32)
+        self._spaces = getattr(self, "_spaces", []) + [sp]
+        return sp
 
     def slot_range(self, section: str) -> slice:
         """Slot indices of one section among all slots (every section's slots follow the header)."""
@@ -126,9 +213,61 @@ class ObservationLayout:
             rows.append((start, SLOT_WIDTH * count, f"{name} x {count}", ", ".join(self.slot_fields)))
         return rows
 
+    # ------------------------------------------------------------------ frames
+    def to_frame(self, rows: np.ndarray, observers=None) -> np.ndarray:
+        """Field-frame observation rows expressed in ``observation_frame`` (a new array).
+
+        Args:
+            rows: (k, size) field-frame observations.
+            observers: (k,) agent index of each row's observer (default: all agents in
+                ``possible_agents`` order, k = N).
+        """
+        return self._convert(rows, observers, forward=True)
+
+    def to_field(self, rows: np.ndarray, observers=None) -> np.ndarray:
+        """The inverse of :meth:`to_frame`: observations in ``observation_frame`` (k, size)
+        back in the field frame (a new float64 array)."""
+        return self._convert(rows, observers, forward=False)
+
+    def _convert(self, rows: np.ndarray, observers, forward: bool) -> np.ndarray:
+        out = np.array(rows, dtype=np.float64)
+        if self.frame == "field":
+            return out
+        idx = np.arange(len(self.agents)) if observers is None else np.asarray(observers, dtype=np.int64)
+        flip = self.flipped[idx]
+        if self.mode == "camera":
+            r = self.slots(out, "robot")
+            ident = np.rint(r[..., 6]).astype(np.int64) - 1  # agent index (field) or order position (frame)
+            named = ident >= 0
+            table = self.rank if forward else self.order
+            r[..., 6] = np.where(named, table[idx[:, None], np.maximum(ident, 0)] + 1, 0.0)
+            lm = self.slots(out, "landmark")
+            lid = np.rint(lm[..., 6]).astype(np.int64) - 1
+            swap = flip[:, None] & (lid >= 0)
+            lm[..., 6] = np.where(swap, self.landmark_mirror[np.maximum(lid, 0)] + 1, lm[..., 6])
+            return out
+        sign = np.where(flip, -1.0, 1.0)[:, None]
+        b = self.slots(out, "ball")[:, 0]
+        b[:, 1:3] *= sign
+        r = self.slots(out, "robot")
+        order = self.order[idx]  # (k, N): frame slot p holds agent order[p]
+        rows_k = np.arange(len(idx))[:, None]
+        if forward:
+            r[:] = r[rows_k, order]
+        seen = r[..., 0] > 0.5
+        r[..., 1:3] *= sign[..., None]
+        turned = wrap_angle(r[..., 3] + (np.pi if forward else -np.pi))
+        r[..., 3] = np.where(flip[:, None] & seen, turned, r[..., 3])
+        r[..., 7] = np.where(seen, (np.arange(len(self.agents)) if forward else order) + 1.0, 0.0)
+        if not forward:
+            r[rows_k, order] = r.copy()
+        out += 0.0  # no negative zeros in unused slots
+        return out
+
     # ------------------------------------------------------------------ decoding
     def decode(self, obs: np.ndarray, agent: str) -> CameraFrame:
-        """Turn one agent's flat observation back into a :class:`CameraFrame`.
+        """Turn one agent's flat observation (in ``observation_frame``) back into the
+        field-frame :class:`CameraFrame` that ``infos[agent]["camera"]`` holds.
 
         Args:
             obs: (size,) observation of ``agent``.
@@ -142,14 +281,16 @@ class ObservationLayout:
             raise ValueError(f"observation of {agent!r} has shape {obs.shape}, expected ({self.size},)")
         if agent not in self.agents:
             raise ValueError(f"unknown agent {agent!r}; expected one of {self.agents}")
-        head = obs[: len(HEADER)].astype(np.float64)
+        row = self.to_field(obs[None], [self.agents.index(agent)])[0]
+        head = row[: len(HEADER)]
         return CameraFrame(
             agent, float(head[0]), head[1:4].copy(), float(head[4]),
-            detections=self.detections(obs, agent),
+            detections=self.detections(row, agent),
         )
 
     def detections(self, obs: np.ndarray, agent: str) -> tuple[Detection, ...]:
-        """The detections encoded in one observation (see :meth:`decode`)."""
+        """The detections encoded in one field-frame observation row (the env's own,
+        before :meth:`to_frame`; see :meth:`decode` for observations in any frame)."""
         if self.mode == "camera":
             return self._decode_camera(obs, agent)
         return self._decode_global(obs)

@@ -14,9 +14,10 @@ STILL = np.zeros(4, np.float32)
 
 
 @pytest.mark.parametrize("wrapper", [EKFBelief, MeanFusionBelief, OracleBelief, FusedEKFBelief, CentralizedBelief])
-@pytest.mark.parametrize("mode", ["camera", "global_eye"])
-def test_wrappers_pass_parallel_api_test(wrapper, mode):
-    env = wrapper(robocup_env.parallel_env(team_size=2, sensor_mode=mode, max_cycles=60))
+@pytest.mark.parametrize("mode, frame", [("camera", "field"), ("global_eye", "field"), ("camera", "robot"),
+                                         ("global_eye", "team")])
+def test_wrappers_pass_parallel_api_test(wrapper, mode, frame):
+    env = wrapper(robocup_env.parallel_env(team_size=2, sensor_mode=mode, max_cycles=60, observation_frame=frame))
     parallel_api_test(env, num_cycles=80)
     obs, _ = env.reset(seed=0)
     for a in env.possible_agents:
@@ -33,10 +34,14 @@ def test_belief_vector_encodes_the_belief():
     for _ in range(5):
         obs, *_ = env.step({a: STILL for a in env.agents})
     b = env.belief("blue_1")
-    v = obs["blue_1"]
-    np.testing.assert_allclose(v[0:3], b.self_pose.mean, rtol=1e-6, atol=1e-6)
-    assert v[9] == pytest.approx(b.self_pose.age)
-    assert v[10] == (1.0 if b.ball is not None else 0.0)
+    v, lay = obs["blue_1"], env.layout
+    scale = env.config.field.carpet_half_length
+    x, y, theta = b.self_pose.mean
+    np.testing.assert_allclose(v[[lay.index("self.x"), lay.index("self.y")]], [x / scale, y / scale], rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(v[[lay.index("self.cos"), lay.index("self.sin")]], [np.cos(theta), np.sin(theta)], atol=1e-6)
+    np.testing.assert_allclose(v[lay.index("self.sd_theta")], np.sqrt(b.self_pose.cov[2, 2]) / np.pi, rtol=1e-5)
+    assert v[lay.index("self.age")] == pytest.approx(min(b.self_pose.age, 10.0) / 10.0)
+    assert v[lay.index("ball.known")] == (1.0 if b.ball is not None else 0.0)
     with pytest.raises(ValueError, match="unknown agent 'blue_7'"):
         env.belief("blue_7")
 

@@ -12,12 +12,15 @@ import robocup_env
 from robocup_env import CameraFrame, Detection
 
 
-def test_pettingzoo_parallel_api():
-    parallel_api_test(robocup_env.parallel_env(max_cycles=120), num_cycles=200)
+@pytest.mark.parametrize("frame", ["field", "team", "robot"])
+def test_pettingzoo_parallel_api(frame):
+    parallel_api_test(robocup_env.parallel_env(max_cycles=120, observation_frame=frame), num_cycles=200)
 
 
-def test_pettingzoo_parallel_api_global_eye_spl2012():
-    parallel_api_test(robocup_env.parallel_env(sensor_mode="global_eye", field="spl2012"), num_cycles=100)
+@pytest.mark.parametrize("frame", ["field", "team"])
+def test_pettingzoo_parallel_api_global_eye_spl2012(frame):
+    parallel_api_test(robocup_env.parallel_env(sensor_mode="global_eye", field="spl2012", observation_frame=frame),
+                      num_cycles=100)
 
 
 def test_pettingzoo_max_cycles_and_render():
@@ -148,20 +151,23 @@ def test_same_seed_gives_equal_camera_frames_different_seed_does_not(mode):
     assert any(frames[0][a]["camera"] != frames[2][a]["camera"] for a in frames[0])
 
 
+@pytest.mark.parametrize("frame", ["field", "team", "robot"])
 @pytest.mark.parametrize("mode", ["camera", "global_eye"])
-def test_pettingzoo_parallel_seed_test(mode):
-    parallel_seed_test(lambda: robocup_env.parallel_env(max_cycles=60, sensor_mode=mode), num_cycles=60)
+def test_pettingzoo_parallel_seed_test(mode, frame):
+    parallel_seed_test(lambda: robocup_env.parallel_env(max_cycles=60, sensor_mode=mode, observation_frame=frame),
+                       num_cycles=60)
 
 
 def test_pettingzoo_seed_test_on_the_aec_form():
     seed_test(lambda: robocup_env.env(max_cycles=60), num_cycles=60)
 
 
+@pytest.mark.parametrize("frame", ["field", "robot"])
 @pytest.mark.parametrize("wrapper", ["EKFBelief", "FusedEKFBelief", "CentralizedBelief", "MeanFusionBelief", "OracleBelief"])
-def test_pettingzoo_parallel_seed_test_on_belief_wrappers(wrapper):
+def test_pettingzoo_parallel_seed_test_on_belief_wrappers(wrapper, frame):
     import estimators
     cls = getattr(estimators, wrapper)
-    parallel_seed_test(lambda: cls(robocup_env.parallel_env(max_cycles=40)), num_cycles=40)
+    parallel_seed_test(lambda: cls(robocup_env.parallel_env(max_cycles=40, observation_frame=frame)), num_cycles=40)
 
 
 class _OneRobot(gymnasium.Env):
@@ -173,8 +179,8 @@ class _OneRobot(gymnasium.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self) -> None:
-        self.match = robocup_env.parallel_env(team_size=1, max_cycles=50)
+    def __init__(self, frame: str = "field") -> None:
+        self.match = robocup_env.parallel_env(team_size=1, max_cycles=50, observation_frame=frame)
         self.observation_space = self.match.observation_space("blue_0")
         self.action_space = self.match.action_space("blue_0")
         self.spec = EnvSpec("RoboCupOneRobot-v0", nondeterministic=False)
@@ -189,8 +195,9 @@ class _OneRobot(gymnasium.Env):
         return obs["blue_0"], float(rew["blue_0"]), term["blue_0"], trunc["blue_0"], infos["blue_0"]
 
 
-def test_gymnasium_determinism_checks_on_a_single_robot_view():
-    env = _OneRobot()
+@pytest.mark.parametrize("frame", ["field", "team", "robot"])
+def test_gymnasium_determinism_checks_on_a_single_robot_view(frame):
+    env = _OneRobot(frame)
     check_reset_seed_determinism(env)
     check_step_determinism(env)
     check_env(env, skip_render_check=True, skip_close_check=True)
