@@ -131,23 +131,7 @@ class BeliefLayout:
       keeps the heading (team frame) as cos/sin and the pose covariance rotated into the
       robot frame. Relative positions lie within ``D`` = carpet diagonal / ``P``.
 
-    =========================  ==========================================================
-    block                      fields
-    =========================  ==========================================================
-    self (11; robot: 9)        x, y (not in robot), cos, sin (heading), sd_x, sd_y,
-                               sd_theta, r_xy, r_xt, r_yt, age
-    goal (robot only, 6)       goal_x, goal_y, post_left_x, post_left_y, post_right_x,
-                               post_right_y
-    ball (17)                  known, x, y, vx, vy, velocity_known, sd_x, sd_y, sd_vx,
-                               sd_vy, r_xy, r_xvx, r_xvy, r_yvx, r_yvy, r_vxvy, age
-    teammate (7) x (m - 1)     present, x, y, sd_x, sd_y, r_xy, age; agent order
-    opponent (7) x slots       present, x, y, sd_x, sd_y, r_xy, age; nearest first
-    =========================  ==========================================================
-
-    Absent entries are all zero; an unknown ball velocity (infinite variance, as the
-    averaging baseline reports) has ``velocity_known`` 0 and zero velocity, deviations
-    and correlations. ``m`` is the larger team's size.
-
+    =========================  ===================================================
     Args:
         config: the env's :class:`~robocup_env.RoboCupConfig` (frame, field, kick speed).
         agents: ``possible_agents`` of the env.
@@ -162,6 +146,8 @@ class BeliefLayout:
         self.agents = list(agents)
         teams = np.array([a.split("_")[0] for a in self.agents])
         self.team_size = int(max((teams == "blue").sum(), (teams == "red").sum()))
+        #: teammate slots of every vector (the larger team's size - 1)
+        self.mate_slots = self.team_size - 1
         self.opponent_slots = opponent_slots if opponent_slots is not None else self.team_size + 2
         self.max_age = float(max_age)
         fc = config.field
@@ -175,7 +161,7 @@ class BeliefLayout:
         self.self_fields = _SELF_ROBOT if self.frame == "robot" else _SELF_FIELD
         blocks = [("self", self.self_fields)] + ([("goal", _GOAL)] if self.frame == "robot" else [])
         blocks += [("ball", _BALL)]
-        blocks += [(f"mate{k}", _OTHER) for k in range(self.team_size - 1)]
+        blocks += [(f"mate{k}", _OTHER) for k in range(self.mate_slots)]
         blocks += [(f"opp{k}", _OTHER) for k in range(self.opponent_slots)]
         #: the name of every entry, "block.field" (e.g. "ball.sd_vx", "opp0.x")
         self.names = [f"{b}.{f}" for b, fs in blocks for f in fs]
@@ -246,7 +232,7 @@ class BeliefLayout:
                   if mate in belief.teammates]
         me = s.mean[:2]
         opps = sorted(belief.opponents, key=lambda e: float(np.hypot(*(e.mean[:2] - me))))
-        others += [(self.team_size - 1 + r, e) for r, e in enumerate(opps[: self.opponent_slots])]
+        others += [(self.mate_slots + r, e) for r, e in enumerate(opps[: self.opponent_slots])]
         return self.encode_arrays(
             np.array([self.agents.index(belief.agent)]),
             s.mean[None], s.cov[None], np.array([s.age]),
@@ -344,7 +330,7 @@ class BeliefLayout:
             order = rows[np.lexsort((d[:, 0] ** 2 + d[:, 1] ** 2, pic.owner[rows]))]
             rank = rank_in_groups(pic.owner[order])
             keep = rank < self.opponent_slots
-            slot[order[keep]] = self.team_size - 1 + rank[keep]
+            slot[order[keep]] = self.mate_slots + rank[keep]
         use = slot >= 0
         return self.encode_arrays(np.arange(n), pic.self_mean, pic.self_cov, pic.self_age, pic.ball_exists,
                                   pic.ball_mean, pic.ball_cov, pic.ball_age, pic.owner[use], slot[use], pic.mean[use],

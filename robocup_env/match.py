@@ -3,13 +3,15 @@
 ## Description
 
 Two teams of Nao robots (``team_size`` each, default 4 on the current 9 x 6 m SPL
-field) play in a pymunk world. Each robot perceives only what its camera cone shows:
-noisy range/bearing detections of the ball, other robots and field landmarks, with
+field, or ``team_size=(n_blue, n_red)`` for unequal sides, either possibly empty) play
+in a pymunk world. Each robot perceives only what its camera cone shows: noisy
+range/bearing detections of the ball, other robots and field landmarks, with
 misses, occlusions and false positives, plus its own noisy odometry.
 
 ## Agents
 
-``blue_0 … blue_{n-1}``, ``red_0 … red_{n-1}``; index 0 is the goalkeeper. Blue attacks +x.
+``blue_0 … blue_{n_blue-1}``, ``red_0 … red_{n_red-1}``; index 0 is the goalkeeper. Blue
+attacks +x.
 
 ## Action Space
 
@@ -30,12 +32,14 @@ float64).
 
 ## Rewards
 
-Shared by a team, see :mod:`robocup_env.rules`: ``sparse`` (+1 scored, -1 conceded) or
-``shaped`` (sparse plus ball progress).
+Every robot receives its team's reward, see :mod:`robocup_env.rewards`: ``sparse`` (+1
+scored, -1 conceded) or ``shaped`` (a weighted sum of goal, potential-based approach,
+ball progress, kick-on-target and possession terms).
 
 ## Starting State
 
-The kick-off formation (blue kicks off), or the poses and ball given in
+The kick-off formation (blue kicks off), the spawn of the configured ``scenario`` (see
+:mod:`robocup_env.scenarios`), and over both the poses and ball given in
 ``reset(options={"poses": {agent: (x, y, theta)}, "ball": (x, y[, vx, vy])})``.
 ``teleport(agent, pose)`` moves a robot between steps without telling it (a kidnapping).
 ``reset(seed=s)`` seeds every random stream; a later ``reset()`` without a seed continues
@@ -53,7 +57,12 @@ step or None), ``kickoff`` (True when the formation was restored this step, so p
 jumped), ``ball_out`` (True when the ball was put back in play this step), ``comm``
 (the team radio's counts: ``sent`` and ``refused`` by this robot, ``delivered``,
 ``lost`` and ``late`` to it, and its team's ``team_used`` and ``team_remaining``
-messages of the budget).
+messages of the budget), ``kicked`` (this robot's kick reached the ball this step),
+``kick_on_target`` (and sent it toward the opponent goal, far enough to reach its
+line), ``last_touch`` (the agent that last kicked or touched the ball, None since the
+last kick-off) and ``team_episode`` (the robot's team since reset: ``return``, the team
+reward summed; ``goals_for``, ``goals_against``, ``goal_difference``; ``length`` in
+steps). ``team_episode`` is not ``episode``, which SB3's monitors reserve.
 
 ## Team radio and faults
 
@@ -90,7 +99,9 @@ from .faults import FaultInjector
 from .field import Field
 from .geometry import wrap_angle
 from .physics import World, WorldState
+from .rewards import Scorekeeper
 from .rules import Referee, ball_at_feet
+from .scenarios import SCENARIOS
 from .spaces import ObservationLayout
 from .types import CameraFrame
 
@@ -112,8 +123,8 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / self.config.dt))}
         cfg = self.config
-        m = cfg.team_size
-        self.possible_agents = [f"blue_{i}" for i in range(m)] + [f"red_{i}" for i in range(m)]
+        self.possible_agents = cfg.agent_names
+        self._scenario = SCENARIOS[cfg.scenario] if cfg.scenario else None
         self.agents: list[str] = []
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self.field = Field(cfg.field)
@@ -122,6 +133,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self._act_spaces = {a: spaces.Box(-1.0, 1.0, (4,), np.float32) for a in self.possible_agents}
         self.world = World(cfg, self.field)
         self.referee = Referee(cfg, self.field)
+        self.scorekeeper = Scorekeeper(cfg, self.possible_agents)
         self.sensors = Sensors(cfg, self.field, self.layout)
         self.channel = Channel(cfg, self.possible_agents)
         self.faults = FaultInjector(cfg, self.possible_agents)
@@ -176,19 +188,23 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         """
         ss = np.random.SeedSequence(self._episode_seed(seed))
         # SeedSequence children are index-stable: motion and sensor streams are as before comm and faults
-        motion_ss, sensor_ss, comm_ss, faults_ss = ss.spawn(4)
+        motion_ss, sensor_ss, comm_ss, faults_ss, spawn_ss = ss.spawn(5)
         self._rng_motion = np.random.default_rng(motion_ss)
         self._rng_sensor = np.random.default_rng(sensor_ss)
         self.channel.reset(np.random.default_rng(comm_ss))
         self.faults.reset(np.random.default_rng(faults_ss))
         poses, ball = self.referee.kickoff("blue")
-        poses, ball = self._apply_options(options or {}, poses, ball)
+        options = options or {}
+        if self._scenario is not None:
+            options = self._with_spawn(options, np.random.default_rng(spawn_ss))
+        poses, ball = self._apply_options(options, poses, ball)
         self.world.reset(poses, ball)
         self.agents = list(self.possible_agents)
         self._cycles = 0
         self._score = [0, 0]
         self._time = 0.0
         self._snapshot()
+        self.scorekeeper.reset(self._poses, self._state.ball[:2])
         n = len(self.possible_agents)
         obs = self._sense(np.zeros((n, 3)), np.zeros(n, dtype=bool))
         infos = self._infos(None, True, False)
@@ -206,6 +222,15 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         if self._seeder is None:
             return None
         return int(self._seeder.integers(0, 2**63 - 1))
+
+    def _with_spawn(self, options: dict, rng: np.random.Generator) -> dict:
+        """``options`` over the scenario's spawn drawn from ``rng``: explicit poses win
+        agent by agent, an explicit ball wins over the spawned one."""
+        spawn = self._scenario.spawn(self.config, self.field, rng)
+        out = {**spawn, **options}
+        if isinstance(options.get("poses"), dict):
+            out["poses"] = {**spawn.get("poses", {}), **options["poses"]}
+        return out
 
     def _apply_options(self, options: dict, poses: np.ndarray, ball: np.ndarray):
         unknown = set(options) - {"poses", "ball"}
@@ -272,9 +297,9 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         z = self._rng_motion.standard_normal((len(self.possible_agents), 7))  # walk 3, kick 1, odometry 3
         walk = self._walk_command(act, z[:, :3])
         walking = (walk != 0.0).any(axis=1)
-        kick = self._kick_velocity(act[:, 3], z[:, 3])
+        kick, kickers = self._kick_velocity(act[:, 3], z[:, 3])
         prev_poses = self._poses
-        prev_ball_x = float(self._state.ball[0])
+        prev_ball = self._state.ball.copy()
         self.world.step(walk, kick)
         self._time = (self._cycles + 1) * cfg.dt
         self._cycles += 1
@@ -283,7 +308,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         poses, ball = snap[0], snap[2]
         decision = self.referee.judge(ball)
         odom = measure_odometry(cfg, prev_poses, poses, z[:, 4:7])
-        ball_dx = float(ball[0]) - prev_ball_x
+        blue_r, red_r = self.scorekeeper.step(decision.goal, prev_ball, kick, kickers, poses, ball)
         kickoff = False
         if decision.goal is not None:
             self._score[0 if decision.goal == "blue" else 1] += 1
@@ -294,10 +319,9 @@ class RoboCupEnv(ParallelEnv, EzPickle):
             self.world.place_ball(*decision.ball)
         # read the world again only if the referee moved something
         self._snapshot(None if kickoff or decision.out else snap)
+        self.scorekeeper.settle(self._poses, self._state.ball[:2], kickoff)
         obs = self._sense(odom, walking)
-        blue_r, red_r = self.referee.team_rewards(decision.goal, ball_dx)
-        m = cfg.team_size
-        rewards = {a: (blue_r if i < m else red_r) for i, a in enumerate(self.possible_agents)}
+        rewards = {a: (blue_r if sign > 0 else red_r) for a, sign in zip(self.possible_agents, cfg.team_signs)}
         done = cfg.rules.end_on_goal and decision.goal is not None
         trunc = self._cycles >= cfg.max_cycles
         terminations = {a: done for a in self.possible_agents}
@@ -313,11 +337,11 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         ch = self.channel
         left = {t: ch.budget_left(t) for t in ch.teams}
         infos = {}
-        for a in self.possible_agents:
+        for i, a in enumerate(self.possible_agents):
             team = ch.team_of(a)
             comm = {**ch.counts(a), "team_used": ch.budget - left[team], "team_remaining": left[team]}
             infos[a] = {"camera": self._frames[a], "goal": goal, "kickoff": kickoff, "ball_out": ball_out,
-                        "comm": comm}
+                        "comm": comm, **self.scorekeeper.info(a, i)}
         return infos
 
     def _validate_actions(self, actions: dict[str, Any]) -> np.ndarray:
@@ -358,19 +382,23 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         cmd = cmd + moving * sig * z
         return np.minimum(np.maximum(cmd, self._walk_low), self._walk_high)
 
-    def _kick_velocity(self, kick: np.ndarray, z: np.ndarray) -> np.ndarray | None:
+    def _kick_velocity(self, kick: np.ndarray, z: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
+        """The (2,) ball velocity change of this step's kicks (None without one) and the
+        indices of the robots whose kick reached the ball."""
         kickers = np.nonzero(kick > 0)[0]
         if len(kickers) == 0:
-            return None
+            return None, kickers
         rc, bc = self.config.robot, self.config.ball
         ball = self._state.ball
         total = np.zeros(2)
+        hit = []
         for i in kickers:
             if not ball_at_feet(self._poses[i], ball, rc, bc):
                 continue
             direction = self._poses[i, 2] + rc.kick_direction_sigma * z[i]
             total += kick[i] * rc.kick_speed * np.array([math.cos(direction), math.sin(direction)])
-        return total if total.any() else None
+            hit.append(i)
+        return (total if hit else None), np.array(hit, dtype=int)
 
     # ------------------------------------------------------------------ sensing
     def _sense(self, odom: np.ndarray, walking: np.ndarray) -> dict[str, np.ndarray]:
@@ -433,6 +461,13 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         if self._state is None:
             raise RuntimeError("ghost_spot() called before reset()")
         return self.faults.ghost_spot(self._time)
+
+    def head_yaws(self) -> np.ndarray:
+        """(N,) every robot's head yaw now (rad, relative to its heading), in
+        ``possible_agents`` order (a copy)."""
+        if self._state is None:
+            raise RuntimeError("head_yaws() called before reset()")
+        return self._heads.copy()
 
     def camera_frame(self, agent: str) -> CameraFrame:
         """The latest camera frame of ``agent``."""
