@@ -25,13 +25,14 @@ def test_ekf_plays_a_2_v_1_match():
     obs, errs = _walk(env, 300)
     assert not env.agents  # the match ran to its end
     size = env.layout.size
-    assert size == 10 + 16 + 7 * (1 + 4)  # one teammate slot, larger team + 2 opponent slots
+    assert size == 11 + 17 + 7 * (1 + 4)  # one teammate slot, larger team + 2 opponent slots
     assert all(o.shape == (size,) and np.isfinite(o).all() for o in obs.values())
     rmse = np.sqrt((errs ** 2).mean(axis=0))
     assert rmse.max() < 0.5, rmse  # every robot, the lone red one included, localises itself
     assert set(env.belief("red_0").teammates) == set()
     vec = obs["red_0"]
-    assert not vec[26:33].any()  # red_0 has no teammate: its teammate slot stays absent
+    mate = env.layout.index("mate0.present")
+    assert not vec[mate:mate + 7].any()  # red_0 has no teammate: its teammate slot stays absent
 
 
 @pytest.mark.parametrize("wrapper", [EKFBelief, FusedEKFBelief, CentralizedBelief, MeanFusionBelief, OracleBelief])
