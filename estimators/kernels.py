@@ -943,7 +943,8 @@ def mean_fusion(team_signs, own_xy, b_owner, b_pts, b_C, r_owner, r_pts, r_C, r_
 
     Returns:
         ball_ok (N,), ball_mean (N, 4), ball_cov (N, 4, 4): each robot's team ball (the
-        mean of the team's detections; covariance their mean over their number);
+        mean of the team's detections; covariance their mean over their number; the
+        velocity unknown: mean 0, infinite variance);
         g_mean (G, 2), g_cov (G, 2, 2): the robot clusters of both teams (greedy, in pool
         order; a named robot only joins its own name or an anonymous cluster);
         row_owner, row_group, row_kind, row_ident (M,): for each robot, in order, its
@@ -1016,7 +1017,7 @@ def mean_fusion(team_signs, own_xy, b_owner, b_pts, b_C, r_owner, r_pts, r_C, r_
             for u in range(2):
                 for v in range(2):
                     ball_cov[me, u, v] = c[u, v] / m / m
-            ball_cov[me, 2, 2] = ball_cov[me, 3, 3] = 1e2  # velocity is not estimated
+            ball_cov[me, 2, 2] = ball_cov[me, 3, 3] = np.inf  # velocity is not estimated: unknown, no information
     g_mean = np.empty((G, 2))
     g_cov = np.empty((G, 2, 2))
     for g in range(G):

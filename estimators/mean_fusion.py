@@ -3,7 +3,8 @@
 Each step, every team pools the current detections of all its robots, moved into the
 field frame with each observer's own pose estimate (and its uncertainty). All ball
 detections of the team are averaged into one ball estimate (covariance: the mean of
-the detections' covariances divided by their number); robots are grouped by greedy
+the detections' covariances divided by their number; the velocity is unknown, with
+infinite variance, so the belief vector says ``velocity_known`` 0); robots are grouped by greedy
 clustering within ``cluster_radius`` and each group is averaged. Nothing is
 remembered: an object seen by no teammate this step has no estimate. There is no gating
 and no false-positive rejection, which is what the filters are measured against.

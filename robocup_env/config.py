@@ -202,6 +202,13 @@ class CameraConfig:
     Radial sigma = h / tan(atan(h / d) - radial_angle_sigma) - d; lateral sigma =
     d * tan(bearing_sigma_walking) (``bearing_sigma_standing`` when the robot stands), so
     the bearing sigma is the lateral angle itself.
+
+    Head: ``head_mode="fixed"`` looks straight ahead, ``"scan"`` sweeps a sine of
+    ``scan_amplitude`` and ``scan_period``, ``"commanded"`` adds a fifth action component,
+    the head-yaw target as a fraction of ``max_head_yaw`` (the Nao's +-119.5 deg), which
+    the head turns to at up to ``head_speed`` rad/s (default pi: B-Human's default head
+    motion speed, ``SetHeadTarget`` in its code release; the Nao's HeadYaw joint itself
+    is faster).
     """
 
     fov: float = math.radians(56.0)
@@ -217,10 +224,11 @@ class CameraConfig:
     detection_prob_far: float = 0.6  # at the maximum range, linear in between
     ghost_ball_rate: float = 0.02  # expected false balls per frame
     ghost_robot_rate: float = 0.02  # expected false robots per frame
-    head_mode: str = "fixed"  # "fixed" (straight ahead) or "scan"
+    head_mode: str = "fixed"  # "fixed" (straight ahead), "scan" or "commanded" (a 5th action component)
     scan_amplitude: float = math.radians(60.0)
     scan_period: float = 4.0
     max_head_yaw: float = math.radians(119.5)
+    head_speed: float = math.pi  # rad/s, B-Human's default head motion speed (SetHeadTarget)
     robot_identity: str = "team"  # "team" (colour only), "full" (agent name) or "none"
     landmark_identity: str = "id"  # "id" (unique id) or "type"
     max_ball_detections: int = 3
@@ -230,7 +238,7 @@ class CameraConfig:
     def __post_init__(self) -> None:
         _finite("camera.fov", self.fov)
         _check(0 < self.fov <= 2 * math.pi, "camera.fov", self.fov, "must lie in (0, 2*pi]")
-        for f in ("height", "ball_range", "robot_range", "landmark_range", "scan_period"):
+        for f in ("height", "ball_range", "robot_range", "landmark_range", "scan_period", "head_speed"):
             _positive(f"camera.{f}", getattr(self, f))
         for f in ("min_ground_range", "radial_angle_sigma", "bearing_sigma_walking",
                   "bearing_sigma_standing", "ghost_ball_rate", "ghost_robot_rate",
@@ -238,8 +246,8 @@ class CameraConfig:
             _non_negative(f"camera.{f}", getattr(self, f))
         _probability("camera.detection_prob_near", self.detection_prob_near)
         _probability("camera.detection_prob_far", self.detection_prob_far)
-        _check(self.head_mode in ("fixed", "scan"), "camera.head_mode", self.head_mode,
-               "must be 'fixed' or 'scan'")
+        _check(self.head_mode in ("fixed", "scan", "commanded"), "camera.head_mode", self.head_mode,
+               "must be 'fixed', 'scan' or 'commanded'")
         _check(self.scan_amplitude <= self.max_head_yaw, "camera.scan_amplitude",
                self.scan_amplitude, "must not exceed camera.max_head_yaw")
         _check(self.robot_identity in ("team", "full", "none"), "camera.robot_identity",
@@ -447,6 +455,10 @@ def _periods(value: Any) -> tuple[tuple[float, float], ...]:
     return tuple(out)
 
 
+#: values of ``RoboCupConfig.observation_frame``
+OBSERVATION_FRAMES = ("field", "team", "robot")
+
+
 @dataclass(frozen=True)
 class RoboCupConfig:
     """The whole configuration of one match.
@@ -461,6 +473,9 @@ class RoboCupConfig:
         substeps: physics substeps per control period.
         max_cycles: the episode is truncated after this many steps.
         sensor_mode: ``"camera"`` or ``"global_eye"``.
+        observation_frame: ``"field"``, ``"team"`` or ``"robot"``: the frame of the raw
+            observations and belief vectors (see :mod:`robocup_env.spaces`); ``Belief``
+            objects and ``infos[agent]["camera"]`` stay in the field frame.
         camera_period: camera frames every this many control periods.
         comm: the team radio (:class:`CommConfig`).
         faults: injected faults (:class:`FaultsConfig`); agent names are checked against
@@ -476,6 +491,7 @@ class RoboCupConfig:
     substeps: int = 5
     max_cycles: int = 6000
     sensor_mode: str = "camera"
+    observation_frame: str = "field"
     camera_period: int = 1
     robot: RobotConfig = _dc_field(default_factory=RobotConfig)
     ball: BallConfig = _dc_field(default_factory=BallConfig)
@@ -502,6 +518,8 @@ class RoboCupConfig:
         _positive("dt", self.dt)
         _check(self.sensor_mode in ("camera", "global_eye"), "sensor_mode", self.sensor_mode,
                "must be 'camera' or 'global_eye'")
+        _check(self.observation_frame in OBSERVATION_FRAMES, "observation_frame", self.observation_frame,
+               "must be 'field', 'team' or 'robot'")
         for name, cls in (("robot", RobotConfig), ("ball", BallConfig), ("camera", CameraConfig),
                           ("global_eye", GlobalEyeConfig), ("noise", NoiseConfig),
                           ("rules", RulesConfig), ("comm", CommConfig), ("faults", FaultsConfig)):

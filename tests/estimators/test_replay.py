@@ -15,7 +15,9 @@ OBS = "77b4fec7947543e97d70524cebe9ed6cc7ab89674225fd8f7161de366d3c2c4c"
 #: variant -> (raw observations, Belief contents)
 RECORDED = {
     "ekf": (OBS, "ae5282624d5f925160fac69cb3ac228a6dcc77584765bebe124c254e888e6a0c"),
-    "mean": (OBS, "38119ff9a0698c9f4fc9b0383ba60dedae238d2e2056ea58c31aced31ef6079d"),
+    # re-recorded on main at 3badd6a (numpy code), where the mean baseline's unknown ball
+    # velocity became an infinite variance
+    "mean": (OBS, "960063f63ebcee23815892057fbd2b1c0e67ede88ec099324e9df150cc9ca428"),
     "fused": (OBS, "aad154f691c075acdc3870e4dde351d54c3711b5aee59e08fe893ae6df4a7597"),
     # landmarks seen by type only, and a kidnapped robot that re-localises (6 times in all)
     "ekf_type_landmarks_kidnap": ("b0ce17dc601f2e5c0ff280c39fd61d21af29afd6b95f87871f59c2be4a0ba6ef",
