@@ -38,17 +38,15 @@ if config.DISABLE_JIT:
             return a * b + c
         return float(Fraction(a) * Fraction(b) + Fraction(c))
 else:
-    from llvmlite import ir
-
     @intrinsic
     def fma(typingctx, a, b, c):
         """a * b + c rounded once (``llvm.fma.f64``: the hardware fused multiply-add)."""
         sig = types.float64(types.float64, types.float64, types.float64)
 
         def codegen(context, builder, signature, args):
-            d = ir.DoubleType()
-            f = builder.module.declare_intrinsic("llvm.fma", [d], ir.FunctionType(d, [d, d, d]))
-            return builder.call(f, args)
+            d = args[0].type  # the LLVM double type (no llvmlite import of our own)
+            fnty = type(builder.function.function_type)(d, [d, d, d])
+            return builder.call(builder.module.declare_intrinsic("llvm.fma", [d], fnty), args)
 
         return sig, codegen
 
