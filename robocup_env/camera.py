@@ -31,11 +31,11 @@ import math
 
 import numpy as np
 
-from .arrays import rank_in_groups
 from .config import RoboCupConfig
 from .faults import SensorFaults
 from .field import Field
 from .geometry import wrap_angle
+from .kernels import camera_candidates, camera_fill
 from .spaces import HEADER, SLOT_WIDTH, ObservationLayout
 
 __all__ = ["Sensors", "range_sigma", "measure_odometry", "head_yaws"]
@@ -133,6 +133,7 @@ class Sensors:
         self._ghost_rate = np.repeat([cam.ghost_ball_rate, cam.ghost_robot_rate], _GHOSTS) / _GHOSTS
         self._ghost_max = np.repeat([cam.ball_range, cam.robot_range], _GHOSTS)
         self._ghost_min = np.repeat([cam.min_ground_range, 0.3], _GHOSTS)
+        self._far = 0.95 * cam.height / math.tan(cam.radial_angle_sigma) if cam.radial_angle_sigma > 0 else np.inf
 
     # ------------------------------------------------------------------ public
     def observe(self, poses: np.ndarray, ball: np.ndarray, heads: np.ndarray, walking: np.ndarray,
@@ -165,81 +166,33 @@ class Sensors:
 
     # ------------------------------------------------------------------ camera
     def _camera(self, obs, poses, ball, heads, walking, rng, faults=None) -> None:
-        cam = self.config.camera
+        """Every robot's camera frame into the slots of ``obs`` (two kernel calls around
+        the generator draws: one uniform per candidate in the cone and range, two normals
+        per detection, then the ghosts' uniforms; the ghost-seeing fault draws from its own
+        generator)."""
+        cfg, cam, n = self.config, self.config.camera, self.n
+        c = np.ascontiguousarray
+        poses, heads = c(poses, dtype=float), c(heads, dtype=float)
         sb = np.where(walking, cam.bearing_sigma_walking, cam.bearing_sigma_standing)
-        obs_i, tgt_j, r_meas, b_meas = self._true_detections(poses, ball, heads, sb, rng, faults)
-        gi, g_is_robot, g_r, g_b, g_team = self._ghosts(heads, rng)
+        targets = np.concatenate([ball[None, :2], poses[:, :2], self._landmarks])  # (T, 2)
+        biased = faults is not None and faults.biased >= 0
+        oi, tj, d, b, visible, p_det = camera_candidates(
+            poses, targets, heads, self._max_range, self._min_range, self._not_self, self._occ_ok, cam.fov / 2,
+            cfg.robot.radius, cam.detection_prob_near, cam.detection_prob_far - cam.detection_prob_near,
+            faults.biased if biased else -1, c(faults.biased_pose, dtype=float) if biased else np.zeros(3))
+        keep = visible & (rng.random(len(d)) < p_det)
+        z = rng.standard_normal((int(keep.sum()), 2))
+        g = rng.random((n, 2 * _GHOSTS, 4))  # drawn every frame: the stream does not depend on what was seen
         if faults is not None and faults.ghost >= 0:  # the ghost-seeing camera's false ball
             fi, f_r, f_b = self._fault_ghost(poses, heads, sb, faults)
-            gi, g_r, g_b = np.concatenate([gi, fi]), np.concatenate([g_r, f_r]), np.concatenate([g_b, f_b])
-            g_is_robot = np.concatenate([g_is_robot, np.zeros(len(fi), dtype=bool)])
-            g_team = np.concatenate([g_team, np.zeros(len(fi))])
-        zeros = np.zeros(len(gi))
-        section = np.concatenate([self._section[tgt_j], g_is_robot.astype(np.int64)])
-        who = np.concatenate([obs_i, gi])
-        rng_all = np.concatenate([r_meas, g_r])
-        team_all = np.concatenate([self._team_rel_t[obs_i, tgt_j], g_team])
-        ident_all = np.concatenate([self._ident_t[tgt_j], zeros])
-        type_all = np.concatenate([self._type_t[tgt_j], zeros])
-
-        # one row per detection: observer, section, and the slot fields
-        rows = np.empty((len(who), 8))
-        rows[:, 0] = 1.0
-        rows[:, 1] = rng_all
-        rows[:, 2] = np.concatenate([b_meas, g_b])
-        rows[:, 3] = range_sigma(rng_all, cam.height, cam.radial_angle_sigma) ** 2
-        rows[:, 4] = sb[who] ** 2
-        rows[:, 5] = team_all
-        rows[:, 6] = ident_all
-        rows[:, 7] = type_all
-        # order by observer, section, range; rank within each (observer, section) group
-        order = np.lexsort((rng_all, section, who))
-        rank = rank_in_groups((who * 3 + section)[order])  # position within its group
-        sec = section[order]
-        fits = rank < self._section_slots[sec]
-        slot = self._section_start[sec] + rank
-        slots = obs[:, len(HEADER):].reshape(self.n, -1, SLOT_WIDTH)
-        slots[who[order][fits], slot[fits]] = rows[order][fits]
+        else:
+            fi, f_r, f_b = np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0)
+        camera_fill(obs, len(HEADER), SLOT_WIDTH, oi, tj, d, b, keep, z, sb, self._section, self._team_rel_t,
+                    self._ident_t, self._type_t, g, self._ghost_rate, self._ghost_min, self._ghost_max, heads, cam.fov,
+                    self._team_factor, _GHOSTS, fi, f_r, f_b, self._section_start, self._section_slots, cam.height,
+                    cam.radial_angle_sigma, self._far)
         # every value lies inside the layout's bounds by construction (bearings wrapped,
         # ranges and variances unbounded above), so no clipping is needed
-
-    def _true_detections(self, poses, ball, heads, sb, rng, faults):
-        """Detections of real targets: (observer, target, measured range, measured bearing) arrays.
-
-        Each (observer, target) pair is seen from the observer's true pose, except the
-        misled robot's landmarks (``faults.biased``), seen from ``faults.biased_pose``.
-        """
-        cfg, cam, n = self.config, self.config.camera, self.n
-        targets = np.concatenate([ball[None, :2], poses[:, :2], self._landmarks])  # (T, 2)
-        if faults is not None and faults.biased >= 0:
-            origin = np.repeat(poses[:, None, :], self.n_targets, axis=1)  # (n, T, 3) pose seen from
-            origin[faults.biased, 1 + n:] = faults.biased_pose
-        else:
-            origin = poses[:, None, :]  # (n, 1, 3)
-        rel = targets[None, :, :] - origin[..., :2]  # (n, T, 2)
-        dist = np.hypot(rel[..., 0], rel[..., 1])
-        bearing = np.arctan2(rel[..., 1], rel[..., 0]) - origin[..., 2]
-        off_axis = np.abs(wrap_angle(bearing - heads[:, None]))
-        cand = (off_axis <= cam.fov / 2) & (dist <= self._max_range) & (dist >= self._min_range)
-        cand[:, 1:1 + n] &= self._not_self
-        obs_i, tgt_j = np.nonzero(cand)
-        d = dist[obs_i, tgt_j]
-        # occlusion: robot k's footprint crosses the segment from observer i to target j
-        u = rel[obs_i, tgt_j] / np.maximum(d, 1e-9)[:, None]  # (M, 2)
-        src = origin[obs_i, tgt_j if origin.shape[1] > 1 else 0, :2]  # (M, 2)
-        v = poses[None, :, :2] - src[:, None, :]  # (M, n, 2)
-        along = u[:, None, 0] * v[..., 0] + u[:, None, 1] * v[..., 1]
-        perp = np.abs(u[:, None, 0] * v[..., 1] - u[:, None, 1] * v[..., 0])
-        blocked = (along > 0) & (along < d[:, None]) & (perp < cfg.robot.radius)
-        blocked &= self._occ_ok[tgt_j] & self._not_self[obs_i]
-        mr = self._max_range[tgt_j]
-        p_det = cam.detection_prob_near + (cam.detection_prob_far - cam.detection_prob_near) * (d / mr)
-        keep = ~blocked.any(axis=1) & (rng.random(len(d)) < p_det)
-        obs_i, tgt_j, d = obs_i[keep], tgt_j[keep], d[keep]
-        z = rng.standard_normal((len(d), 2))
-        r_meas = np.abs(d + range_sigma(d, cam.height, cam.radial_angle_sigma) * z[:, 0])
-        b_meas = wrap_angle(bearing[obs_i, tgt_j] + sb[obs_i] * z[:, 1])
-        return obs_i, tgt_j, r_meas, b_meas
 
     def _fault_ghost(self, poses, heads, sb, faults: SensorFaults):
         """The ghost-seeing camera's false ball at ``faults.ghost_spot``, seen like a real ball
@@ -262,20 +215,6 @@ class Sensors:
             return np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0)
         r = abs(d + float(range_sigma(d, cam.height, cam.radial_angle_sigma)) * z[0])
         return np.array([i]), np.array([r]), np.array([wrap_angle(bearing + sb[i] * z[1])])
-
-    def _ghosts(self, heads: np.ndarray, rng: np.random.Generator):
-        """False positives: per observer up to _GHOSTS balls then _GHOSTS robots, uniform in
-        the cone and range. Drawn every frame, so the random stream does not depend on what
-        was seen. Returns (observer, is_robot, range, bearing, team) arrays."""
-        cam = self.config.camera
-        g = rng.random((self.n, 2 * _GHOSTS, 4))
-        gi, gk = np.nonzero(g[..., 0] < self._ghost_rate)
-        gg = g[gi, gk]
-        g_r = self._ghost_min[gk] + (self._ghost_max[gk] - self._ghost_min[gk]) * gg[:, 1]
-        g_b = wrap_angle(heads[gi] + (gg[:, 2] - 0.5) * cam.fov)
-        g_is_robot = gk >= _GHOSTS
-        g_team = np.where(gg[:, 3] < 0.5, 1.0, -1.0) * self._team_factor * g_is_robot
-        return gi, g_is_robot, g_r, g_b, g_team
 
     # ------------------------------------------------------------------ global eye
     def _global_eye(self, obs, poses, ball, rng, faults=None) -> None:

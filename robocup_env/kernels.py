@@ -1,0 +1,183 @@
+"""Compiled kernels of the camera model (numba, ``@njit(cache=True)``).
+
+The camera of every robot in two calls per frame, around the generator draws that stay
+in :class:`~robocup_env.camera.Sensors` (so the random stream is the one of the numpy
+code): :func:`camera_candidates` (cone, range and occlusion of every observer/target
+pair) and :func:`camera_fill` (measured ranges and bearings, ghosts, the range-ordered
+slot filling of each section). Bit for bit the numpy code they replaced: the same
+element-wise operations in the same order, no fastmath. Inputs are C-contiguous, so
+nothing recompiles after the first frame; compiled code is cached in ``__pycache__``
+(``NUMBA_CACHE_DIR`` moves it). ``NUMBA_DISABLE_JIT=1`` runs the same code as Python.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["camera_candidates", "camera_fill"]
+
+_TWO_PI = 2 * np.pi
+
+
+@njit(cache=True)
+def _wrap(a):
+    """An angle wrapped to (-pi, pi], exactly as :func:`robocup_env.geometry.wrap_angle`."""
+    return np.pi - (np.pi - a) % _TWO_PI
+
+
+@njit(cache=True)
+def _range_sigma(d, height, angle_sigma, far):
+    """:func:`robocup_env.camera.range_sigma` of one distance (``far`` precomputed)."""
+    d = min(max(d, 1e-3), far)
+    return height / math.tan(math.atan(height / d) - angle_sigma) - d
+
+
+@njit(cache=True)
+def camera_candidates(poses, targets, heads, max_range, min_range, not_self, occ_ok, half_fov, radius,
+                      p_near, p_far_minus_near, biased, biased_pose):
+    """Every (observer, target) pair in the camera cone and range, with its occlusion.
+
+    Args:
+        poses: (n, 3) true robot poses.
+        targets: (T, 2) ball, robots, landmarks.
+        heads: (n,) head yaws.
+        max_range, min_range: (T,) per target.
+        not_self: (n, n) robot i is not robot k; occ_ok: (T, n) occluder k may hide target j.
+        half_fov, radius: half the cone (rad), robot footprint radius (m).
+        p_near, p_far_minus_near: detection probability model.
+        biased, biased_pose: the misled robot (or -1) sees landmarks from ``biased_pose`` (3,).
+
+    Returns:
+        (observer, target, distance, bearing, visible, p_det) of the candidate pairs in
+        (observer, target) order: ``visible`` is not occluded, ``p_det`` the detection
+        probability (the caller draws one uniform per candidate).
+    """
+    n, T = poses.shape[0], targets.shape[0]
+    cap = n * T
+    oi = np.empty(cap, dtype=np.int64)
+    tj = np.empty(cap, dtype=np.int64)
+    dist = np.empty(cap)
+    bear = np.empty(cap)
+    visible = np.empty(cap, dtype=np.bool_)
+    p_det = np.empty(cap)
+    m = 0
+    for i in range(n):
+        for j in range(T):
+            if 1 <= j <= n and not not_self[i, j - 1]:
+                continue
+            if biased == i and j >= 1 + n:
+                ox, oy, oth = biased_pose[0], biased_pose[1], biased_pose[2]
+            else:
+                ox, oy, oth = poses[i, 0], poses[i, 1], poses[i, 2]
+            r0, r1 = targets[j, 0] - ox, targets[j, 1] - oy
+            d = math.hypot(r0, r1)
+            b = math.atan2(r1, r0) - oth
+            if not (abs(_wrap(b - heads[i])) <= half_fov and d <= max_range[j] and d >= min_range[j]):
+                continue
+            # occlusion: robot k's footprint crosses the segment from the observer to target j
+            dd = max(d, 1e-9)
+            u0, u1 = r0 / dd, r1 / dd
+            hidden = False
+            for k in range(n):
+                if not (occ_ok[j, k] and not_self[i, k]):
+                    continue
+                v0, v1 = poses[k, 0] - ox, poses[k, 1] - oy
+                along = u0 * v0 + u1 * v1
+                perp = abs(u0 * v1 - u1 * v0)
+                if along > 0 and along < d and perp < radius:
+                    hidden = True
+                    break
+            oi[m], tj[m], dist[m], bear[m], visible[m] = i, j, d, b, not hidden
+            p_det[m] = p_near + p_far_minus_near * (d / max_range[j])
+            m += 1
+    return oi[:m].copy(), tj[:m].copy(), dist[:m].copy(), bear[:m].copy(), visible[:m].copy(), p_det[:m].copy()
+
+
+@njit(cache=True)
+def camera_fill(obs, header, width, oi, tj, dist, bear, keep, z, sb, section_t, team_t, ident_t, type_t,
+                g, ghost_rate, ghost_min, ghost_max, heads, fov, team_factor, n_ghost_kinds,
+                f_i, f_r, f_b, section_start, section_slots, height, angle_sigma, far):
+    """Measured detections, ghosts and the slot filling of every robot's observation.
+
+    Args:
+        obs: (n, size) observations, slots written in place (header columns untouched).
+        header, width: header length and slot width of the layout.
+        oi, tj, dist, bear, keep: candidate pairs and which were detected (in order).
+        z: (kept, 2) standard normal draws (range, bearing) of the detections, in order.
+        sb: (n,) bearing sigma of each observer.
+        section_t, team_t, ident_t, type_t: per target section (0 ball, 1 robot, 2
+            landmark) and slot codes (team relative to the observer: (n, T)).
+        g: (n, 2 G, 4) the ghost uniforms; ghost_rate, ghost_min, ghost_max: (2 G,).
+        n_ghost_kinds: G (ghost balls, then ghost robots, per observer).
+        f_i, f_r, f_b: the ghost-seeing camera's false balls (observer, range, bearing).
+        section_start, section_slots: (3,) first slot and slot count of each section.
+        height, angle_sigma, far: the range noise model (:func:`_range_sigma`).
+    """
+    n = obs.shape[0]
+    G2 = g.shape[1]
+    nk = 0
+    for m in range(len(keep)):
+        if keep[m]:
+            nk += 1
+    ng = 0
+    for i in range(n):
+        for k in range(G2):
+            if g[i, k, 0] < ghost_rate[k]:
+                ng += 1
+    total = nk + ng + len(f_i)
+    who = np.empty(total, dtype=np.int64)
+    sec = np.empty(total, dtype=np.int64)
+    rows = np.empty((total, 8))
+    q = 0
+    for m in range(len(keep)):
+        if not keep[m]:
+            continue
+        i, j, d = oi[m], tj[m], dist[m]
+        r = abs(d + _range_sigma(d, height, angle_sigma, far) * z[q, 0])
+        who[q], sec[q] = i, section_t[j]
+        rows[q, 1], rows[q, 2] = r, _wrap(bear[m] + sb[i] * z[q, 1])
+        rows[q, 5], rows[q, 6], rows[q, 7] = team_t[i, j], ident_t[j], type_t[j]
+        q += 1
+    for i in range(n):
+        for k in range(G2):
+            if not g[i, k, 0] < ghost_rate[k]:
+                continue
+            robot = k >= n_ghost_kinds
+            who[q], sec[q] = i, 1 if robot else 0
+            rows[q, 1] = ghost_min[k] + (ghost_max[k] - ghost_min[k]) * g[i, k, 1]
+            rows[q, 2] = _wrap(heads[i] + (g[i, k, 2] - 0.5) * fov)
+            rows[q, 5] = (1.0 if g[i, k, 3] < 0.5 else -1.0) * team_factor * (1.0 if robot else 0.0)
+            rows[q, 6] = rows[q, 7] = 0.0
+            q += 1
+    for f in range(len(f_i)):
+        who[q], sec[q] = f_i[f], 0
+        rows[q, 1], rows[q, 2] = f_r[f], f_b[f]
+        rows[q, 5] = rows[q, 6] = rows[q, 7] = 0.0
+        q += 1
+    for q in range(total):
+        rows[q, 0] = 1.0
+        s = _range_sigma(rows[q, 1], height, angle_sigma, far)
+        rows[q, 3] = s * s
+        rows[q, 4] = sb[who[q]] * sb[who[q]]
+    # each (observer, section) group in range order (stable: ties keep this order), the
+    # nearest ones in the section's slots
+    order = np.empty(total, dtype=np.int64)
+    for i in range(n):
+        for s in range(3):
+            cnt = 0
+            for q in range(total):
+                if who[q] == i and sec[q] == s:
+                    # insertion into the range-sorted list (after equal ranges)
+                    p = cnt
+                    while p > 0 and rows[order[p - 1], 1] > rows[q, 1]:
+                        order[p] = order[p - 1]
+                        p -= 1
+                    order[p] = q
+                    cnt += 1
+            for rank in range(min(cnt, section_slots[s])):
+                col = header + (section_start[s] + rank) * width
+                for c in range(8):
+                    obs[i, col + c] = rows[order[rank], c]
