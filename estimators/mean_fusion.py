@@ -48,6 +48,7 @@ class MeanFusionBelief(BeliefWrapper):
         n = len(self.possible_agents)
         self.localizer = SelfLocalizer.for_config(cfg, env.unwrapped.field)
         self._mates: list[dict[str, np.ndarray]] = [{} for _ in range(n)]
+        self._agent_index = {a: i for i, a in enumerate(self.possible_agents)}
 
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
         poses = self._initial_poses(options)
@@ -72,23 +73,25 @@ class MeanFusionBelief(BeliefWrapper):
         (ball_ok, ball_mean, ball_cov, g_mean, g_cov, row_owner, row_group, row_kind,
          row_ident) = mean_fusion(self.team_signs, np.ascontiguousarray(loc.x[:, :2]),
                                    *map(np.ascontiguousarray, self._pool(pc)), self.cluster_radius)
+        n = len(agents)
+        per: list[list[tuple[int, int, int]]] = [[] for _ in range(n)]  # (cluster, kind, ident) per robot
+        for o, g, k, j in zip(row_owner.tolist(), row_group.tolist(), row_kind.tolist(), row_ident.tolist()):
+            per[o].append((g, k, j))
         owner, ident, rows = [], [], []
-        for me in range(len(agents)):
-            sel = (row_owner == me).nonzero()[0]
-            kind = row_kind[sel]
-            opp = sel[kind == 1]
-            mates = {agents[j]: g for j, g in zip(row_ident[sel[kind == 2]], row_group[sel[kind == 2]])}
-            anon = row_group[sel[kind == 3]]
-            if len(anon):
+        for me in range(n):
+            opp = [g for g, k, _ in per[me] if k == 1]
+            mates = {agents[j]: g for g, k, j in per[me] if k == 2}
+            anon = [g for g, k, _ in per[me] if k == 3]
+            if anon:
                 prev = {k: v for k, v in self._mates[me].items() if k not in mates}
-                for name, c in assign_identities(prev, list(g_mean[anon])).items():
+                for name, c in assign_identities(prev, g_mean[anon]).items():
                     mates[name] = anon[c]
             mates.pop(agents[me], None)
             for name, g in mates.items():
                 self._mates[me][name] = g_mean[g].copy()
             owner += [me] * (len(opp) + len(mates))
-            ident += [-1] * len(opp) + [agents.index(name) for name in mates]
-            rows += list(row_group[opp]) + list(mates.values())
+            ident += [-1] * len(opp) + [self._agent_index[name] for name in mates]
+            rows += opp + list(mates.values())
         team = np.where(np.array(ident, dtype=int) >= 0, 1, -1)
         rows = np.array(rows, dtype=int)
         self_mean = loc.x.copy()

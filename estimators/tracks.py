@@ -52,16 +52,21 @@ class TrackerParams:
                              f"<= confirm_window={self.confirm_window} <= 8")
 
 
-def assign_identities(previous: dict[str, np.ndarray], candidates: list[np.ndarray], max_distance: float = 1.5
-                      ) -> dict[str, int]:
+def assign_identities(previous: dict[str, np.ndarray], candidates, max_distance: float = 1.5) -> dict[str, int]:
     """Match named last positions to candidate positions (Hungarian on distance).
+
+    Args:
+        previous: name -> (2,) last known position.
+        candidates: (m, 2) positions (an array or a list of (2,) arrays).
+        max_distance: pairs this far apart (m) or more are not matched.
 
     Returns name -> candidate index for pairs closer than ``max_distance``.
     """
     names = list(previous)
-    if not names or not candidates:
+    if not names or len(candidates) == 0:
         return {}
-    cost = np.array([[float(np.hypot(*(previous[n] - c))) for c in candidates] for n in names])
+    d = np.array([previous[n] for n in names])[:, None, :] - np.asarray(candidates)[None, :, :]
+    cost = np.hypot(d[..., 0], d[..., 1])
     rows, cols = linear_sum_assignment(np.minimum(cost, 1e3))
     return {names[r]: int(c) for r, c in zip(rows, cols) if cost[r, c] < max_distance}
 
