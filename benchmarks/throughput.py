@@ -4,8 +4,8 @@ Run::
 
     python -m benchmarks.throughput [--steps 5000] [--repeats 3] [--json out.json]
 
-It also steps the camera env wrapped in ``EKFBelief``, ``FusedEKFBelief`` and
-``CentralizedBelief`` (a fifth of the steps each), and puts the
+It also steps the camera env wrapped in ``EKFBelief``, ``MeanFusionBelief``,
+``FusedEKFBelief`` and ``CentralizedBelief`` (a fifth of the steps each), and puts the
 EKF's cost in units of one small numpy call timed in the same run, next to the number of
 numpy function calls the EKF makes per step (counted with ``sys.setprofile``). Both
 envs step with uniformly random actions drawn in advance from one generator (so
@@ -175,8 +175,9 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     ours = robocup_rate(args.steps, args.repeats)
     ours_ge = robocup_rate(args.steps, args.repeats, sensor_mode="global_eye")
-    from estimators import CentralizedBelief, EKFBelief, FusedEKFBelief
+    from estimators import CentralizedBelief, EKFBelief, FusedEKFBelief, MeanFusionBelief
     ours_ekf = robocup_rate(max(args.steps // 5, 1), args.repeats, wrapper=EKFBelief)
+    ours_mean = robocup_rate(max(args.steps // 5, 1), args.repeats, wrapper=MeanFusionBelief)
     ours_fused = robocup_rate(max(args.steps // 5, 1), args.repeats, wrapper=FusedEKFBelief)
     ours_central = robocup_rate(max(args.steps // 5, 1), args.repeats, wrapper=CentralizedBelief)
     theirs = mpe2_rate(args.steps, args.repeats)
@@ -189,6 +190,7 @@ def main(argv: list[str] | None = None) -> int:
         ("robocup 4v4 camera", ours, ours / theirs),
         ("robocup 4v4 global_eye", ours_ge, ours_ge / theirs),
         ("robocup 4v4 camera+EKF", ours_ekf, ours_ekf / theirs),
+        ("robocup 4v4 camera+mean", ours_mean, ours_mean / theirs),
         ("robocup 4v4 camera+fused", ours_fused, ours_fused / theirs),
         ("robocup 4v4 camera+central", ours_central, ours_central / theirs),
         ("mpe2 simple_tag 4+4", theirs, 1.0),
@@ -205,14 +207,17 @@ def main(argv: list[str] | None = None) -> int:
     fused_added = 1e6 / ours_fused - 1e6 / ours
     print(f"FusedEKFBelief adds {fused_added:.0f} us per step, {fused_added / added:.2f} x EKFBelief's (aim <= 1.5 x -> "
           f"{'met' if fused_added <= 1.5 * added else 'not met'}); CentralizedBelief adds {1e6 / ours_central - 1e6 / ours:.0f} us")
+    print(f"FusedEKFBelief: wrapped env >= 3 x mpe2 -> {'met' if ours_fused / theirs >= 3 else 'not met'} "
+          f"({ours_fused / theirs:.2f} x); MeanFusionBelief at least as fast as EKFBelief -> "
+          f"{'met' if ours_mean >= ours_ekf else 'not met'} ({ours_mean / ours_ekf:.2f} x)")
     print("EKFBelief per step: " + ", ".join(f"{EKF_STAGES[k]} {v:.0f} us" for k, v in stages.items()))
     print(f"per step: {1e6 / ours:.0f} us in all; pymunk world {parts['physics_us']:.0f} us, "
           f"camera for all robots {parts['sensors_us']:.0f} us")
     print(f"memory: peak RSS {peak:.1f} MB (imports alone {base:.1f} MB; one env adds {peak - base:.1f} MB); "
-          f"aim < 100 MB -> {'met' if peak < 100 else 'not met'}")
+          f"aim < 200 MB with numba loaded -> {'met' if peak < 200 else 'not met'}")
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump({"robocup_camera": ours, "robocup_global_eye": ours_ge, "robocup_camera_ekf": ours_ekf,
+            json.dump({"robocup_camera": ours, "robocup_global_eye": ours_ge, "robocup_camera_ekf": ours_ekf, "robocup_camera_mean": ours_mean,
                        "robocup_camera_fused": ours_fused, "robocup_camera_centralized": ours_central, "mpe2_simple_tag": theirs,
                        "ratio": ours / theirs, "numpy_call_us": unit, "ekf_calls_per_step": calls,
                        "ekf_stage_us": stages,
