@@ -217,8 +217,9 @@ def main(argv: list[str] | None = None) -> int:
           f"aim < 200 MB with numba loaded -> {'met' if peak < 200 else 'not met'}")
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump({"robocup_camera": ours, "robocup_global_eye": ours_ge, "robocup_camera_ekf": ours_ekf, "robocup_camera_mean": ours_mean,
-                       "robocup_camera_fused": ours_fused, "robocup_camera_centralized": ours_central, "mpe2_simple_tag": theirs,
+            json.dump({"robocup_camera": ours, "robocup_global_eye": ours_ge, "robocup_camera_ekf": ours_ekf,
+                       "robocup_camera_mean": ours_mean, "robocup_camera_fused": ours_fused,
+                       "robocup_camera_centralized": ours_central, "mpe2_simple_tag": theirs,
                        "ratio": ours / theirs, "numpy_call_us": unit, "ekf_calls_per_step": calls,
                        "ekf_stage_us": stages,
                        "rss_imports_mb": base, "rss_peak_mb": peak, **parts}, fh, indent=2)
