@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .bank import cap_covariance, symmetrize
-from .kernels import ball_predict, ball_update, detections_to_field, detections_to_field_full
+from .kernels import ball_predict, ball_update, detections_to_field
 from .params import check_params
 
 __all__ = ["BallTracker", "BallParams", "batch_ball_predict", "batch_detection_to_field", "at_rest"]
@@ -135,8 +135,8 @@ def batch_detection_to_field(poses: np.ndarray, pose_P: np.ndarray, z: np.ndarra
     J_p P J_p' = P_xy + j m' + m j' + P_tt j j' with m = P[:2, 2].
     """
     c = np.ascontiguousarray
-    args = (c(poses, dtype=float), c(pose_P, dtype=float), c(z, dtype=float), c(R, dtype=float))
-    return detections_to_field(*args) if R.shape == z.shape else detections_to_field_full(*args)
+    R = R if R.shape == z.shape else R.reshape(z.shape[:-1] + (4,))
+    return detections_to_field(c(poses, dtype=float), c(pose_P, dtype=float), c(z, dtype=float), c(R, dtype=float))
 
 
 class BallTracker:

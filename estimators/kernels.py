@@ -74,14 +74,7 @@ def mm(A, B, out):
 @njit(cache=True)
 def mm_bt(A, B, out):
     """out = A @ B' for small 2-D matrices (OpenBLAS order, as :func:`mm`)."""
-    n, k = A.shape
-    m = B.shape[0]
-    for r in range(n):
-        for c in range(m):
-            s = 0.0
-            for j in range(k):
-                s = fma(A[r, j], B[c, j], s)
-            out[r, c] = s
+    mm(A, B.T, out)
 
 
 @njit(cache=True)
@@ -169,6 +162,18 @@ def _cap_bank(P, max_var):
                 P[i, r, c] = P[i, r, c] * scale[r] * scale[c]
 
 
+@njit(cache=True)
+def _predict_cov(F, P, Q, FP, FPF, out):
+    """out = sym(F P F' + Q) (as ``symmetrize(bank_predict(...))``); FP, FPF are scratch."""
+    mm(F, P, FP)
+    mm_bt(FP, F, FPF)
+    n = P.shape[0]
+    for r in range(n):
+        for k in range(n):
+            FPF[r, k] = FPF[r, k] + Q[r, k]
+    _symmetrize_into(FPF, out)
+
+
 # ---------------------------------------------------------------------- self-localisation
 @njit(cache=True)
 def localizer_predict(x, P, odo, trans2, rot, floor_var, max_var):
@@ -203,12 +208,7 @@ def localizer_predict(x, P, odo, trans2, rot, floor_var, max_var):
         Q[0, 1] = Q[1, 0] = c * s * (q0 - q1)
         t = rot * dth
         Q[2, 2] = t * t + floor_var[2]
-        mm(F, P[i], FP)
-        mm_bt(FP, F, FPF)
-        for r in range(3):
-            for k in range(3):
-                FPF[r, k] = FPF[r, k] + Q[r, k]
-        _symmetrize_into(FPF, Pn[i])
+        _predict_cov(F, P[i], Q, FP, FPF, Pn[i])
     _cap_bank(Pn, max_var)
     return xn, Pn
 
@@ -257,11 +257,7 @@ def localizer_associate(x, P, seen, z, var, lm_id, lm_type, map_xy, map_type, he
     """
     N, S = seen.shape
     L = map_xy.shape[0]
-    m = 0
-    for i in range(N):
-        for j in range(S):
-            if seen[i, j]:
-                m += 1
+    m = np.count_nonzero(seen)
     owner = np.empty(m, dtype=np.int64)
     ids = np.empty(m, dtype=np.int64)
     y = np.empty((m, 2))
@@ -425,29 +421,23 @@ def _detection_into(px, py, th, P, r, b, R00, R01, R10, R11, diag, out_p, out_C)
 
 
 @njit(cache=True)
-def detections_to_field(poses, pose_P, z, var):
+def detections_to_field(poses, pose_P, z, R):
     """Field positions (N, K, 2) and covariances (N, K, 2, 2) of range/bearing detections
-    ``z`` (N, K, 2) with independent range/bearing variances ``var`` (N, K, 2)."""
+    ``z`` (N, K, 2): ``R`` (N, K, 2) independent range and bearing variances, or (N, K, 4)
+    full covariances (row-major 2 x 2)."""
     N, K = z.shape[0], z.shape[1]
+    diag = R.shape[2] == 2
     p = np.empty((N, K, 2))
     C = np.empty((N, K, 2, 2))
     for i in range(N):
         for k in range(K):
+            r = R[i, k]
+            if diag:
+                R00, R01, R10, R11 = r[0], 0.0, 0.0, r[1]
+            else:
+                R00, R01, R10, R11 = r[0], r[1], r[2], r[3]
             _detection_into(poses[i, 0], poses[i, 1], poses[i, 2], pose_P[i], z[i, k, 0], z[i, k, 1],
-                            var[i, k, 0], 0.0, 0.0, var[i, k, 1], True, p[i, k], C[i, k])
-    return p, C
-
-
-@njit(cache=True)
-def detections_to_field_full(poses, pose_P, z, R):
-    """As :func:`detections_to_field` with full (N, K, 2, 2) covariances ``R``."""
-    N, K = z.shape[0], z.shape[1]
-    p = np.empty((N, K, 2))
-    C = np.empty((N, K, 2, 2))
-    for i in range(N):
-        for k in range(K):
-            _detection_into(poses[i, 0], poses[i, 1], poses[i, 2], pose_P[i], z[i, k, 0], z[i, k, 1],
-                            R[i, k, 0, 0], R[i, k, 0, 1], R[i, k, 1, 0], R[i, k, 1, 1], False, p[i, k], C[i, k])
+                            R00, R01, R10, R11, diag, p[i, k], C[i, k])
     return p, C
 
 
@@ -548,12 +538,7 @@ def ball_predict(x, P, exists, age, kick, use_kick, contact, use_contact, dt, de
             F[0, 2], F[0, 3], F[1, 2], F[1, 3] = bp * (vx * ux) + ap, bp * (vx * uy), bp * (vy * ux), bp * (vy * uy) + ap
             F[2, 2], F[2, 3], F[3, 2], F[3, 3] = bv * (vx * ux) + av, bv * (vx * uy), bv * (vy * ux), bv * (vy * uy) + av
         Q = Q_stopped if stopped else (Q_contact if touched else Q_free)
-        mm(F, P[i], FP)
-        mm_bt(FP, F, FPF)
-        for a in range(4):
-            for b in range(4):
-                FPF[a, b] = FPF[a, b] + Q[a, b]
-        _symmetrize_into(FPF, Po[i])
+        _predict_cov(F, P[i], Q, FP, FPF, Po[i])
     _cap_bank(Po, cap)
     for i in range(N):
         age[i] = age[i] + (dt if exists[i] else 0.0)
@@ -717,13 +702,7 @@ def tracks_gate(alive, mean, cov, team, ident, seen, pts, C, teams, idents, gate
     """
     N, K = alive.shape
     S = seen.shape[1]
-    m = 0
-    for i in range(N):
-        for k in range(K):
-            if alive[i, k]:
-                for j in range(S):
-                    if seen[i, j]:
-                        m += 1
+    m = N * K * S  # room for every pair
     oi = np.empty(m, dtype=np.int64)
     ki = np.empty(m, dtype=np.int64)
     sj = np.empty(m, dtype=np.int64)

@@ -55,7 +55,7 @@ def test_detections_to_field_equal_the_numpy_form():
     var = gen.uniform(1e-4, 0.05, (6, 4, 2))
     R = _covariances(gen, 24, 2, 0.1).reshape(6, 4, 2, 2)
     for noise in (var, R):
-        p, C = (kernels.detections_to_field if noise is var else kernels.detections_to_field_full)(poses, P, z, noise)
+        p, C = kernels.detections_to_field(poses, P, z, noise if noise is var else noise.reshape(6, 4, 4))
         p0, C0 = batch_detection_to_field(poses, P, z, noise)
         np.testing.assert_array_equal(p, p0)
         np.testing.assert_array_equal(C, C0)
