@@ -7,19 +7,12 @@ the env draws the scenario's spawn at every reset from the episode's seeded gene
 same seed gives the same spawn, and ``reset(seed=None)`` continues the stream). Poses and
 ball given in ``reset(options=...)`` still win over the spawn, object by object.
 
-=============  ========  ==========================================================
-scenario       sides     start and rules
-=============  ========  ==========================================================
-``empty_goal``  1 v 0    blue_0 (a striker) and the ball spawned in red's half (see
-                         below); no opponent; ends at the goal, ``max_cycles=300``
-``striker``    1 v 1     as ``empty_goal`` plus red_0, the keeper, at its kick-off
-                         place in front of the red goal; ends at a goal,
-                         ``max_cycles=400``
-``1v1``        1 v 1     the ordinary kick-off formation (each robot at its keeper
-                         place), a full match
-``2v1``        2 v 1     the ordinary kick-off formation, a full match
-``4v4``        4 v 4     the ordinary kick-off formation, a full match
-=============  ========  ==========================================================
+* ``empty_goal`` (1 v 0): blue_0 (a striker) and the ball spawned in red's half (see
+  below), no opponent; ends at the goal, ``max_cycles=300``.
+* ``striker`` (1 v 1): as ``empty_goal`` plus red_0, the keeper, at its kick-off place
+  in front of the red goal; ends at a goal, ``max_cycles=400``.
+* ``1v1``, ``2v1``, ``4v4``: the ordinary kick-off formation (index 0 of each team at
+  its keeper place), a full match.
 
 Spawn of ``empty_goal`` and ``striker`` (``hl``, ``hw``: half the field's length and
 width; field frame, blue attacks +x): the ball at rest with x ~ U(0.15 hl, 0.65 hl),
