@@ -53,7 +53,7 @@ import numpy as np
 
 from .config import RoboCupConfig
 
-__all__ = ["Scorekeeper", "kick_on_target", "nearest_touch", "TOUCH_GAP"]
+__all__ = ["Scorekeeper", "kick_on_target", "TOUCH_GAP"]
 
 #: m between footprint and ball surface that counts as touching the ball
 TOUCH_GAP = 0.02
@@ -76,16 +76,6 @@ def kick_on_target(config: RoboCupConfig, ball_xy, velocity, sign: float) -> boo
     return abs(y) < half_gap and (vx * vx + vy * vy) / (2 * bc.deceleration) >= path
 
 
-def nearest_touch(config: RoboCupConfig, poses: np.ndarray, ball_xy) -> Optional[int]:
-    """Index of the robot nearest the ball among those whose footprint is within
-    :data:`TOUCH_GAP` of its surface, or None."""
-    if len(poses) == 0:
-        return None
-    gap = np.hypot(poses[:, 0] - ball_xy[0], poses[:, 1] - ball_xy[1]) - config.robot.radius - config.ball.radius
-    i = int(np.argmin(gap))
-    return i if gap[i] <= TOUCH_GAP else None
-
-
 class Scorekeeper:
     """The per-step (blue, red) rewards of the module docstring, the ball's touches and
     kicks, and each team's episode statistics.
@@ -93,23 +83,25 @@ class Scorekeeper:
     Per episode: :meth:`reset`; per step: :meth:`step` with the world after physics,
     then :meth:`settle` once the referee has acted (it records the approach potential
     of the next step's start and forgets the last touch after a kick-off), then
-    :meth:`info` for each agent.
+    :meth:`info` for each agent. Robot-ball distances are computed once per call, so
+    scoring costs a few numpy operations per step whatever the team sizes.
 
     Args:
         config: the match configuration.
-        agents: ``possible_agents``.
+        agents: ``possible_agents`` (blue robots first, as the env orders them).
     """
 
     def __init__(self, config: RoboCupConfig, agents: list[str]) -> None:
         self.config = config
         self.agents = list(agents)
-        self._blue = config.team_signs > 0
-        self._phi = np.zeros(2)
+        self._nb = config.team_sizes[0]
+        self._contact = config.robot.radius + config.ball.radius  # centre distance of touching
+        self._phi = (0.0, 0.0)
         self.reset(np.zeros((len(agents), 3)), np.zeros(2))
 
     def reset(self, poses: np.ndarray, ball_xy) -> None:
         """Start an episode from ``poses`` (N, 3) and the ball at ``ball_xy``."""
-        self.returns = np.zeros(2)
+        self.returns = [0.0, 0.0]
         self.goals = [0, 0]
         self.length = 0
         self.last_touch: Optional[str] = None
@@ -119,21 +111,16 @@ class Scorekeeper:
         self._touch_of_step: Optional[str] = None
         self.settle(poses, ball_xy, kickoff=True)
 
-    def potentials(self, poses: np.ndarray, ball_xy) -> np.ndarray:
-        """(2,) phi of blue and red: minus the distance (m) from the team's robot nearest
-        the ball to the ball (0 for a team without robots)."""
-        d = np.hypot(poses[:, 0] - ball_xy[0], poses[:, 1] - ball_xy[1])
-        return np.array([-d[m].min() if m.any() else 0.0 for m in (self._blue, ~self._blue)])
+    def _distances(self, poses: np.ndarray, ball_xy) -> np.ndarray:
+        """(N,) centre distances (m) of the robots to the ball."""
+        dx, dy = poses[:, 0] - ball_xy[0], poses[:, 1] - ball_xy[1]
+        return np.sqrt(dx * dx + dy * dy)
 
-    def possession(self, poses: np.ndarray, ball_xy) -> int:
-        """+1 blue has the ball, -1 red, 0 nobody: the robot nearest the ball holds it if
-        its footprint is within ``robot.kick_reach`` of the ball's surface."""
-        if len(poses) == 0:
-            return 0
-        rc, bc = self.config.robot, self.config.ball
-        gap = np.hypot(poses[:, 0] - ball_xy[0], poses[:, 1] - ball_xy[1]) - rc.radius - bc.radius
-        i = int(np.argmin(gap))
-        return 0 if gap[i] > rc.kick_reach else (1 if self._blue[i] else -1)
+    def _potentials(self, d: np.ndarray) -> tuple[float, float]:
+        """phi of blue and red from the distances ``d``: minus the distance (m) from the
+        team's robot nearest the ball to the ball (0 for a team without robots)."""
+        nb = self._nb
+        return (-float(d[:nb].min()) if nb else 0.0, -float(d[nb:].min()) if len(d) > nb else 0.0)
 
     def step(self, goal: Optional[str], ball_before: np.ndarray, kick: Optional[np.ndarray],
              kickers: np.ndarray, poses: np.ndarray, ball: np.ndarray) -> tuple[float, float]:
@@ -147,43 +134,49 @@ class Scorekeeper:
             poses: (N, 3) robot poses after physics (before any restart).
             ball: (4,) the ball after physics (before any restart).
         """
-        self.kicked[:] = False
-        self.on_target[:] = False
+        d = self._distances(poses, ball)
+        nearest = int(d.argmin())
+        gap = float(d[nearest]) - self._contact  # footprint to ball surface of the nearest robot
+        on_target = [0, 0]
+        if self.kicked.any() or self.on_target.any():
+            self.kicked[:] = False
+            self.on_target[:] = False
         if len(kickers):
             self.kicked[kickers] = True
             v = ball_before[2:4] + kick
             for i in kickers:
-                self.on_target[i] = kick_on_target(self.config, ball_before[:2], v, 1.0 if self._blue[i] else -1.0)
-            d = np.hypot(*(poses[kickers, :2] - ball_before[:2]).T)
-            self.last_touch = self.agents[int(kickers[int(np.argmin(d))])]
-        else:
-            k = nearest_touch(self.config, poses, ball[:2])
-            if k is not None:
-                self.last_touch = self.agents[k]
+                blue = i < self._nb
+                if kick_on_target(self.config, ball_before[:2], v, 1.0 if blue else -1.0):
+                    self.on_target[i] = True
+                    on_target[0 if blue else 1] += 1
+            k = kickers[int(np.argmin(np.hypot(*(poses[kickers, :2] - ball_before[:2]).T)))]
+            self.last_touch = self.agents[int(k)]
+        elif gap <= TOUCH_GAP:
+            self.last_touch = self.agents[nearest]
         self._touch_of_step = self.last_touch
-        rewards = self._rewards(goal, float(ball[0] - ball_before[0]), poses, ball[:2])
-        self.returns += rewards
+        g = 0.0 if goal is None else (1.0 if goal == "blue" else -1.0)
+        rc = self.config.rules
+        if rc.reward_mode == "sparse":
+            blue, red = g, -g
+        else:
+            phi = self._potentials(d)
+            owner = 0 if gap > self.config.robot.kick_reach else (1 if nearest < self._nb else -1)
+            zero_sum = (rc.goal_weight * g + rc.progress_weight * float(ball[0] - ball_before[0])
+                        / self.config.field.half_length + rc.possession_weight * owner)
+            gamma, w = rc.shaping_gamma, rc.approach_weight
+            blue = zero_sum + w * (gamma * phi[0] - self._phi[0]) + rc.kick_weight * on_target[0]
+            red = -zero_sum + w * (gamma * phi[1] - self._phi[1]) + rc.kick_weight * on_target[1]
+        self.returns[0] += blue
+        self.returns[1] += red
         if goal is not None:
             self.goals[0 if goal == "blue" else 1] += 1
         self.length += 1
-        return float(rewards[0]), float(rewards[1])
-
-    def _rewards(self, goal: Optional[str], ball_dx: float, poses: np.ndarray, ball_xy) -> np.ndarray:
-        rc = self.config.rules
-        g = 0.0 if goal is None else (1.0 if goal == "blue" else -1.0)
-        if rc.reward_mode == "sparse":
-            return np.array([g, -g])
-        approach = rc.approach_weight * (rc.shaping_gamma * self.potentials(poses, ball_xy) - self._phi)
-        zero_sum = (rc.goal_weight * g + rc.progress_weight * ball_dx / self.config.field.half_length
-                    + rc.possession_weight * self.possession(poses, ball_xy))
-        targets = self.on_target
-        kicks = rc.kick_weight * np.array([(targets & self._blue).sum(), (targets & ~self._blue).sum()])
-        return np.array([zero_sum, -zero_sum]) + approach + kicks
+        return blue, red
 
     def settle(self, poses: np.ndarray, ball_xy, kickoff: bool = False) -> None:
         """Record the potential of the state the next step starts from (after the
         referee acted); at a kick-off the ball counts as untouched again."""
-        self._phi = self.potentials(poses, ball_xy)
+        self._phi = self._potentials(self._distances(poses, ball_xy))
         if kickoff:
             self.last_touch = None
 
@@ -191,9 +184,9 @@ class Scorekeeper:
         """Per-agent entries of ``infos``: ``kicked``, ``kick_on_target``, ``last_touch``
         (of this step: a goal's scorer stays named in the goal's step) and
         ``team_episode`` (the agent's team, a fresh dict)."""
-        t = 0 if self._blue[index] else 1
+        t = 0 if index < self._nb else 1
         gf, ga = self.goals[t], self.goals[1 - t]
         return {"kicked": bool(self.kicked[index]), "kick_on_target": bool(self.on_target[index]),
                 "last_touch": self._touch_of_step,
-                "team_episode": {"return": float(self.returns[t]), "goals_for": gf, "goals_against": ga,
+                "team_episode": {"return": self.returns[t], "goals_for": gf, "goals_against": ga,
                                  "goal_difference": gf - ga, "length": self.length}}
