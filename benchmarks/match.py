@@ -48,7 +48,10 @@ POSSESSION_RADIUS = 0.5
 
 def policy_factory(name: str, config) -> Callable[[str], Policy]:
     """agent -> a fresh policy for the robot: a scripted name of :data:`POLICIES`, or the
-    path of a saved stable-baselines3 model (played by ``agents.SB3Policy``).
+    path of a model saved by ``agents.save_model`` (played by ``agents.SB3Policy``, one
+    instance shared by the team; it encodes beliefs with its own training layout, and a
+    model trained on raw observations plays with estimator ``"raw"`` on the match env's
+    observations, so give the match the model's ``observation_frame``).
 
     Raises:
         ValueError: neither a scripted name nor an existing file.
@@ -64,8 +67,14 @@ def policy_factory(name: str, config) -> Callable[[str], Policy]:
     except ImportError as exc:
         raise ValueError(f"policy {name!r} is a model file, which needs agents.SB3Policy and the rl extra "
                          f"(pip install -e '.[rl]'): {exc}") from exc
-    model = SB3Policy.load(name, config=config)
+    model = SB3Policy(name)
     return lambda agent: model
+
+
+def _act(policy, obs: np.ndarray, belief) -> np.ndarray:
+    """The policy's action on the belief, or (``belief`` None: a raw team) on the raw
+    observation vector (``SB3Policy.act_batch``)."""
+    return policy.act(belief) if belief is not None else policy.act_batch(obs[None])[0]
 
 
 @dataclass
@@ -199,7 +208,8 @@ def play_match(config: Any = None, blue: tuple[str, str] = ("team", "fused"), re
         while done < n_steps and env.agents:
             if writer is not None and done % video_stride == 0:
                 writer.append_data(env.render())
-            actions = {a: policies[a].act(obs[a] if sides[team_of[a]][1] == "raw" else env.belief(a)) for a in env.agents}
+            actions = {a: _act(policies[a], obs[a], None if sides[team_of[a]][1] == "raw" else env.belief(a))
+                       for a in env.agents}
             obs, *_ = env.step(actions)
             done += 1
             truth = base.truth()
