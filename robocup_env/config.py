@@ -202,6 +202,13 @@ class CameraConfig:
     Radial sigma = h / tan(atan(h / d) - radial_angle_sigma) - d; lateral sigma =
     d * tan(bearing_sigma_walking) (``bearing_sigma_standing`` when the robot stands), so
     the bearing sigma is the lateral angle itself.
+
+    Head: ``head_mode="fixed"`` looks straight ahead, ``"scan"`` sweeps a sine of
+    ``scan_amplitude`` and ``scan_period``, ``"commanded"`` adds a fifth action component,
+    the head-yaw target as a fraction of ``max_head_yaw`` (the Nao's +-119.5 deg), which
+    the head turns to at up to ``head_speed`` rad/s (default pi: B-Human's default head
+    motion speed, ``SetHeadTarget`` in its code release; the Nao's HeadYaw joint itself
+    is faster).
     """
 
     fov: float = math.radians(56.0)
@@ -217,10 +224,11 @@ class CameraConfig:
     detection_prob_far: float = 0.6  # at the maximum range, linear in between
     ghost_ball_rate: float = 0.02  # expected false balls per frame
     ghost_robot_rate: float = 0.02  # expected false robots per frame
-    head_mode: str = "fixed"  # "fixed" (straight ahead) or "scan"
+    head_mode: str = "fixed"  # "fixed" (straight ahead), "scan" or "commanded" (a 5th action component)
     scan_amplitude: float = math.radians(60.0)
     scan_period: float = 4.0
     max_head_yaw: float = math.radians(119.5)
+    head_speed: float = math.pi  # rad/s, B-Human's default head motion speed (SetHeadTarget)
     robot_identity: str = "team"  # "team" (colour only), "full" (agent name) or "none"
     landmark_identity: str = "id"  # "id" (unique id) or "type"
     max_ball_detections: int = 3
@@ -230,7 +238,7 @@ class CameraConfig:
     def __post_init__(self) -> None:
         _finite("camera.fov", self.fov)
         _check(0 < self.fov <= 2 * math.pi, "camera.fov", self.fov, "must lie in (0, 2*pi]")
-        for f in ("height", "ball_range", "robot_range", "landmark_range", "scan_period"):
+        for f in ("height", "ball_range", "robot_range", "landmark_range", "scan_period", "head_speed"):
             _positive(f"camera.{f}", getattr(self, f))
         for f in ("min_ground_range", "radial_angle_sigma", "bearing_sigma_walking",
                   "bearing_sigma_standing", "ghost_ball_rate", "ghost_robot_rate",
@@ -238,8 +246,8 @@ class CameraConfig:
             _non_negative(f"camera.{f}", getattr(self, f))
         _probability("camera.detection_prob_near", self.detection_prob_near)
         _probability("camera.detection_prob_far", self.detection_prob_far)
-        _check(self.head_mode in ("fixed", "scan"), "camera.head_mode", self.head_mode,
-               "must be 'fixed' or 'scan'")
+        _check(self.head_mode in ("fixed", "scan", "commanded"), "camera.head_mode", self.head_mode,
+               "must be 'fixed', 'scan' or 'commanded'")
         _check(self.scan_amplitude <= self.max_head_yaw, "camera.scan_amplitude",
                self.scan_amplitude, "must not exceed camera.max_head_yaw")
         _check(self.robot_identity in ("team", "full", "none"), "camera.robot_identity",
@@ -300,21 +308,42 @@ class NoiseConfig:
 
 @dataclass(frozen=True)
 class RulesConfig:
-    """Referee and reward settings.
+    """Referee and reward settings (the terms are defined in :mod:`robocup_env.rewards`).
 
     ``reward_mode="sparse"``: +1 to every robot of the scoring team, -1 to every robot of
-    the conceding team. ``"shaped"``: sparse plus ``progress_weight`` times the ball's
-    advance toward the opponent goal during the step divided by half the field length.
+    the conceding team. ``"shaped"``: per step the weighted sum of a goal term (+-1), the
+    potential-based approach term, ball progress toward the opponent goal, kicks on
+    target and possession.
+
+    Attributes:
+        reward_mode: ``"sparse"`` or ``"shaped"``.
+        goal_weight: shaped: per goal scored (conceded: minus).
+        approach_weight: shaped: per metre of the potential phi = minus the distance from
+            the team's robot nearest the ball to the ball.
+        shaping_gamma: shaped: discount of the potential-based approach term, in [0, 1]
+            (match the learner's discount).
+        progress_weight: shaped: per half field length of ball advance toward the
+            opponent goal (retreat: minus).
+        kick_weight: shaped: per kick on target by a robot of the team.
+        possession_weight: shaped: per step the team holds the ball (the other: minus).
+        end_on_goal: terminate the episode at the first goal.
     """
 
     reward_mode: str = "sparse"
-    progress_weight: float = 0.1
+    goal_weight: float = 1.0
+    approach_weight: float = 0.1
+    shaping_gamma: float = 0.99
+    progress_weight: float = 1.0
+    kick_weight: float = 0.1
+    possession_weight: float = 0.002
     end_on_goal: bool = False
 
     def __post_init__(self) -> None:
         _check(self.reward_mode in ("sparse", "shaped"), "rules.reward_mode", self.reward_mode,
                "must be 'sparse' or 'shaped'")
-        _non_negative("rules.progress_weight", self.progress_weight)
+        for f in ("goal_weight", "approach_weight", "progress_weight", "kick_weight", "possession_weight"):
+            _non_negative(f"rules.{f}", getattr(self, f))
+        _probability("rules.shaping_gamma", self.shaping_gamma)
         _check(isinstance(self.end_on_goal, bool), "rules.end_on_goal", self.end_on_goal,
                "must be a bool")
 
