@@ -303,6 +303,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=None, help="default: the whole match (max_cycles)")
     p.add_argument("--max-cycles", type=int, default=6000, help="steps of dt = 0.1 s (6000: a 10-minute half)")
     p.add_argument("--sensor-mode", default="camera", choices=["camera", "global_eye"])
+    p.add_argument("--head-mode", default="fixed", choices=["fixed", "scan", "commanded"],
+                   help="camera.head_mode; commanded: the policies steer the head (TeamPolicy looks at the ball and scans)")
     p.add_argument("--video", default=None, help="write a .gif or .mp4 of the match with belief overlays")
     p.add_argument("--video-stride", type=int, default=1, help="render every N steps")
     p.add_argument("--no-overlay", action="store_true", help="video without the belief overlays")
@@ -321,7 +323,7 @@ def main(argv: list[str] | None = None) -> int:
         result = run_match(blue=blue, red=red, seed=args.seed, steps=args.steps, video=args.video,
                            video_stride=args.video_stride, overlay=not args.no_overlay, progress=not args.no_progress,
                            team_size=args.team_size, field=args.field, max_cycles=args.max_cycles,
-                           sensor_mode=args.sensor_mode)
+                           sensor_mode=args.sensor_mode, **{"camera.head_mode": args.head_mode})
     except ValueError as exc:
         print(f"robocup-match: error: {exc}", file=sys.stderr)
         return 2
