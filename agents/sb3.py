@@ -51,9 +51,10 @@ DEFAULT_FRAME = "robot"
 
 
 def learner_overrides(env_overrides: dict[str, Any]) -> dict[str, Any]:
-    """``env_overrides`` with the learner's default observation frame filled in."""
+    """``env_overrides`` with the learner's default observation frame filled in (unless
+    they hold a whole ``config``, whose frame stands)."""
     out = dict(env_overrides)
-    if "observation_frame" in {f.name for f in dataclasses.fields(RoboCupConfig)}:
+    if out.get("config") is None and "observation_frame" in {f.name for f in dataclasses.fields(RoboCupConfig)}:
         out.setdefault("observation_frame", DEFAULT_FRAME)
     return out
 
