@@ -153,16 +153,16 @@ class _Progress:
     """A one-line text progress bar on stderr (``\\r``-updated)."""
 
     def __init__(self, total: int, enabled: bool) -> None:
-        self.total, self.enabled, self.t0, self.last = total, enabled, time.perf_counter(), 0.0
+        self.total, self.enabled, self.last = total, enabled, 0.0
 
-    def update(self, done: int, note: str = "") -> None:
+    def update(self, done: int, seconds: float, note: str = "") -> None:
         now = time.perf_counter()
         if not self.enabled or (now - self.last < 0.5 and done < self.total):
             return
         self.last = now
         frac = min(1.0, done / self.total)
         bar = "#" * int(30 * frac)
-        rate = done / max(now - self.t0, 1e-9)
+        rate = done / max(seconds, 1e-9)
         sys.stderr.write(f"\r[{bar:<30}] {done}/{self.total} steps, {rate:.0f} steps/s {note}")
         sys.stderr.flush()
 
@@ -202,9 +202,9 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
     curve_path = os.path.join(out, "curve.csv")
     fields = ["timesteps", "train_s", "goal_rate", "goal_rate_lo", "goal_rate_hi", "goal_difference", "mean_length"]
     bar = _Progress(timesteps, progress)
-    clock = {"train": 0.0, "since": time.perf_counter()}
+    clock: dict[str, Any] = {"train": 0.0, "since": time.perf_counter(), "last": (-1, None)}
 
-    def run_eval(step: int) -> dict[str, Any]:
+    def run_eval(step: int, log: bool = False) -> dict[str, Any]:
         clock["train"] += time.perf_counter() - clock["since"]
         res = evaluate(SB3Policy(model, spec=venv.model_spec()), seeds, opp, est, **overrides)
         row = [step, round(clock["train"], 2), res["goal_rate"], *res["goal_rate_ci"], res["goal_difference"],
@@ -212,9 +212,11 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
         with open(curve_path, "a", newline="") as fh:
             csv.writer(fh).writerow(row)
         save_model(model, os.path.join(out, "checkpoints", f"step_{step}.zip"), venv)
-        model.logger.record("eval/goal_rate", res["goal_rate"])
-        model.logger.record("eval/goal_difference", res["goal_difference"])
+        if log:  # inside learn(): the model's logger exists (TensorBoard too when enabled)
+            model.logger.record("eval/goal_rate", res["goal_rate"])
+            model.logger.record("eval/goal_difference", res["goal_difference"])
         clock["since"] = time.perf_counter()
+        clock["last"] = (step, res)
         return res
 
     class Callback(BaseCallback):
@@ -225,11 +227,11 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
         def _on_step(self) -> bool:
             n = self.num_timesteps
             elapsed = clock["train"] + time.perf_counter() - clock["since"]
-            bar.update(n, f"({elapsed / 60:.1f} min)")
+            bar.update(n, elapsed, f"({elapsed / 60:.1f} min)")
             if n >= self.next_eval:
-                res = run_eval(n)
+                res = run_eval(n, log=True)
                 self.next_eval += eval_every
-                bar.update(n, f"goal rate {res['goal_rate']:.2f}")
+                bar.update(n, elapsed, f"goal rate {res['goal_rate']:.2f}")
             return minutes is None or elapsed < 60 * minutes
 
     with open(curve_path, "w", newline="") as fh:
@@ -239,7 +241,9 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
         model.learn(timesteps, callback=Callback(), reset_num_timesteps=True)
     finally:
         bar.close()
-    final = run_eval(model.num_timesteps)
+    step, final = clock["last"]
+    if step != model.num_timesteps:
+        final = run_eval(model.num_timesteps)
     path = save_model(model, os.path.join(out, "model.zip"), venv)
     venv.close()
     summary = {"scenario": scenario, "estimator": estimator, "opponent": opp_name, "seed": seed,
