@@ -122,7 +122,7 @@ class Drivers:
         """Every robot's current belief (the wrapper's, or the truth for a raw env)."""
         if isinstance(self.env, BeliefWrapper):
             return {a: self.env.belief(a) for a in self.agents}
-        return truth_beliefs(self.base.truth(), self.base.possible_agents, self.base.config.team_size)
+        return truth_beliefs(self.base.truth(), self.base.possible_agents)
 
     def act(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Actions (float32, in [-1, 1]) of every driven robot from the latest step's
