@@ -60,9 +60,11 @@ def test_team_vec_env_reports_truncation_with_terminal_observation():
     venv2.close()
 
 
-def test_team_vec_env_goal_is_a_terminal_state_with_the_learner_teams_return():
-    venv = TeamVecEnv(n_envs=1, team_size=1, max_cycles=50, end_on_goal=True, estimator=OracleBelief,
-                      opponent=None)
+def roll_into_red_goal(learner: str):
+    """A 1 v 1 with the ball rolling into red's goal (red's keeper moved away): the last
+    step's rewards, dones and infos."""
+    venv = TeamVecEnv(n_envs=1, learner=learner, team_size=1, max_cycles=50, end_on_goal=True,
+                      estimator=OracleBelief, opponent=None)
     venv.seed(0)
     venv.set_options({"ball": (4.2, 0.0, 1.5, 0.0), "poses": {"red_0": (-3.0, 2.0, 0.0)}})
     venv.reset()
@@ -70,25 +72,22 @@ def test_team_vec_env_goal_is_a_terminal_state_with_the_learner_teams_return():
         _, rewards, dones, infos = venv.step(np.zeros((1, 4)))
         if dones[0]:
             break
+    venv.close()
+    return rewards, dones, infos
+
+
+def test_team_vec_env_goal_is_a_terminal_state_with_the_learner_teams_return():
+    rewards, dones, infos = roll_into_red_goal("blue")
     assert dones[0] and infos[0]["goal"] == "blue"
     assert infos[0]["TimeLimit.truncated"] is False
     assert infos[0]["episode"]["goals_for"] == 1 and infos[0]["episode"]["goals_against"] == 0
     assert rewards[0] == pytest.approx(1.0) and infos[0]["episode"]["r"] == pytest.approx(1.0)
-    venv.close()
 
 
 def test_red_learner_gets_red_rewards():
-    venv = TeamVecEnv(n_envs=1, learner="red", team_size=1, max_cycles=50, end_on_goal=True, opponent=None)
-    venv.seed(0)
-    venv.set_options({"ball": (4.2, 0.0, 1.5, 0.0), "poses": {"red_0": (-3.0, 2.0, 0.0)}})
-    venv.reset()
-    for _ in range(50):
-        _, rewards, dones, infos = venv.step(np.zeros((1, 4)))
-        if dones[0]:
-            break
-    assert infos[0]["goal"] == "blue" and rewards[0] == pytest.approx(-1.0)
-    assert infos[0]["episode"]["goals_against"] == 1
-    venv.close()
+    rewards, dones, infos = roll_into_red_goal("red")
+    assert dones[0] and infos[0]["goal"] == "blue" and rewards[0] == pytest.approx(-1.0)
+    assert infos[0]["episode"]["goals_against"] == 1 and infos[0]["episode"]["goals_for"] == 0
 
 
 def test_workers_give_the_serial_results_across_automatic_resets():
