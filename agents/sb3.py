@@ -43,6 +43,7 @@ from robocup_env.config import RoboCupConfig
 from .copies import EnvCopies, team_agents, worker
 from .drivers import Drivers, make_env
 from .sb3_policy import SB3Policy, load_model, model_spec, save_model
+from .scripted import RandomWalker
 
 __all__ = ["TeamVecEnv", "SingleRobotEnv", "SB3Policy", "save_model", "load_model", "DEFAULT_FRAME"]
 
@@ -255,11 +256,8 @@ class SingleRobotEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"]}
 
-    def __init__(self, agent: str = "blue_0", others: Any = "RandomWalker", estimator: Callable | None = None,
+    def __init__(self, agent: str = "blue_0", others: Any = RandomWalker, estimator: Callable | None = None,
                  render_mode: str | None = None, **env_overrides: Any) -> None:
-        if others == "RandomWalker":
-            from .scripted import RandomWalker
-            others = RandomWalker
         self.env_overrides = learner_overrides(env_overrides)
         self.estimator = estimator
         self.render_mode = render_mode
