@@ -51,7 +51,7 @@ def policy_factory(name: str, config) -> Callable[[str], Policy]:
     path of a model saved by ``agents.save_model`` (played by ``agents.SB3Policy``, one
     instance shared by the team; it encodes beliefs with its own training layout, and a
     model trained on raw observations plays with estimator ``"raw"`` on the match env's
-    observations, so give the match the model's ``observation_frame``).
+    observations, which :func:`play_match` then puts in the model's ``observation_frame``).
 
     Raises:
         ValueError: neither a scripted name nor an existing file.
@@ -176,6 +176,12 @@ def play_match(config: Any = None, blue: tuple[str, str] = ("team", "fused"), re
         raise ValueError(f"video path must end in .gif or .mp4, got {video!r}")
     if video_stride < 1:
         raise ValueError(f"video_stride must be >= 1, got {video_stride}")
+    frames = {policy_factory(pol, None)(team).config.observation_frame for team, (pol, est) in sides.items()
+              if est == "raw"}
+    if len(frames) > 1:
+        raise ValueError(f"the two raw-observation models were trained in different observation frames {sorted(frames)}")
+    if frames and "observation_frame" not in overrides:
+        overrides["observation_frame"] = frames.pop()  # raw observations as the model saw them
     base = robocup_env.parallel_env(render_mode="rgb_array" if video else None, config=config, **overrides)
     cfg = base.config
     n_steps = cfg.max_cycles if steps is None else steps
@@ -232,7 +238,7 @@ def play_match(config: Any = None, blue: tuple[str, str] = ("team", "fused"), re
                     "goals": int(truth.score[k]), "possession": float(possession[k] / held),
                     "errors": None if errors[team] is None else errors[team].summary(), "comm": comm.get(team)}
              for k, team in enumerate(TEAMS)}
-    result = {"seed": seed, "field": cfg.field.name, "steps": done, "match_time_s": float(truth.time),
+    result = {"seed": seed, "field": cfg.field.name, "observation_frame": cfg.observation_frame, "steps": done, "match_time_s": float(truth.time),
               "score": {"blue": int(truth.score[0]), "red": int(truth.score[1])}, "teams": teams,
               "wall_time_s": time.perf_counter() - t0, "video": video}
     return MatchRecord(result, errors)
@@ -241,7 +247,7 @@ def play_match(config: Any = None, blue: tuple[str, str] = ("team", "fused"), re
 def run_match(config: Any = None, blue: tuple[str, str] = ("team", "fused"), red: tuple[str, str] = ("team", "ekf"),
               **kwargs: Any) -> dict[str, Any]:
     """Play one match (:func:`play_match`) and return its result: ``seed``, ``field``,
-    ``steps``, ``match_time_s``, ``score`` ({"blue", "red"}), ``wall_time_s``, ``video``
+    ``observation_frame``, ``steps``, ``match_time_s``, ``score`` ({"blue", "red"}), ``wall_time_s``, ``video``
     and per team ``teams[team]``: ``policy``, ``estimator``, ``robots``, ``goals``,
     ``possession`` (share of the steps in which some robot was within
     :data:`POSSESSION_RADIUS` of the ball that the team's robot was the nearest),

@@ -65,3 +65,27 @@ def test_match_bad_arguments(kw, message):
 def test_cli_reports_bad_config(capsys):
     assert main(["--team-size", "9", "--steps", "1"]) == 2
     assert "team_size=9" in capsys.readouterr().err
+
+
+def test_saved_sb3_models_play_in_a_match_on_beliefs_and_on_raw_observations(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+
+    from agents import SB3Policy, TeamVecEnv, save_model
+    from estimators import EKFBelief
+
+    paths = {}
+    for name, est in (("belief", EKFBelief), ("raw", None)):
+        venv = TeamVecEnv(n_envs=1, estimator=est, team_size=2, max_cycles=20)
+        model = PPO("MlpPolicy", venv, n_steps=16, batch_size=16, n_epochs=1, seed=0, device="cpu",
+                    policy_kwargs={"net_arch": [8]})
+        paths[name] = save_model(model, tmp_path / name, venv)
+        venv.close()
+    r = run_match(blue=(paths["belief"], "fused"), red=(paths["raw"], "raw"), steps=15, team_size=2, seed=2)
+    assert r["steps"] == 15 and r["teams"]["blue"]["policy"] == paths["belief"]
+    assert r["teams"]["blue"]["errors"]["self_pos_rmse_m"] < 0.5 and r["teams"]["red"]["errors"] is None
+    assert r["teams"]["red"]["estimator"] == "raw"
+    again = run_match(blue=(paths["belief"], "fused"), red=(paths["raw"], "raw"), steps=15, team_size=2, seed=2)
+    assert again["teams"] == r["teams"]
+    raw = SB3Policy(paths["raw"])
+    assert raw.layout is None and r["observation_frame"] == raw.config.observation_frame != "field"
