@@ -87,25 +87,34 @@ _BALL = ("known", "x", "y", "vx", "vy", "velocity_known", "sd_x", "sd_y", "sd_vx
 _OTHER = ("present", "x", "y", "sd_x", "sd_y", "r_xy", "age")
 
 
+_TRIU = {k: np.triu_indices(k, 1) for k in (2, 3, 4)}
+
+
 def _sd_corr(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Standard deviations (..., k) and correlations (..., k (k - 1) / 2) of covariances
-    (..., k, k), upper triangle row by row; a correlation is 0 where a deviation is 0."""
+    """Standard deviations (n, k) and correlations (n, k (k - 1) / 2) of covariances
+    (n, k, k), upper triangle row by row; a correlation is 0 where a deviation is 0 (the
+    caller clips round-off beyond +-1)."""
     k = cov.shape[-1]
     sd = np.sqrt(np.maximum(np.diagonal(cov, axis1=-2, axis2=-1), 0.0))
-    i, j = np.triu_indices(k, 1)
-    den = sd[..., i] * sd[..., j]
-    r = np.divide(cov[..., i, j], den, out=np.zeros(den.shape), where=den > 0)
-    return sd, np.clip(r, -1.0, 1.0)
+    i, j = _TRIU[k]
+    den = sd[:, i] * sd[:, j]
+    den[den == 0.0] = np.inf
+    return sd, cov[:, i, j] / den
 
 
-def _block(a: np.ndarray, k: int) -> np.ndarray:
-    """(n, k, k) block-diagonal maps of (n, 2, 2) ``a``: ``a`` on each (x, y) pair, then 1."""
-    out = np.zeros((len(a), k, k))
-    for s in range(0, k - 1, 2):
-        out[:, s:s + 2, s:s + 2] = a
+def _rotated(cov: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Covariances (n, k, k) seen in frames turned by R(-theta) (c, s = cos, sin theta, (n,)):
+    ``B C B^T`` with ``B`` the rotation on each (x, y) pair of components (and 1 on an odd
+    last one, a heading)."""
+    k = cov.shape[-1]
+    b = np.zeros((len(c), k, k))
+    for q in range(0, k - 1, 2):
+        b[:, q, q] = b[:, q + 1, q + 1] = c
+        b[:, q, q + 1] = s
+        b[:, q + 1, q] = -s
     if k % 2:
-        out[:, -1, -1] = 1.0
-    return out
+        b[:, -1, -1] = 1.0
+    return b @ cov @ b.transpose(0, 2, 1)
 
 
 class BeliefLayout:
@@ -123,8 +132,9 @@ class BeliefLayout:
 
     * ``"field"``: the field frame for every robot.
     * ``"team"``: a red robot's estimates rotated by pi (positions and velocities
-      negated, heading + pi; covariances are unchanged by that rotation), so each team
-      attacks +x and one shared policy plays either side.
+      negated, heading + pi; covariances are unchanged by that rotation but for the
+      position-heading correlations, negated), so each team attacks +x and one shared
+      policy plays either side.
     * ``"robot"``: ego-centric. Everything relative to the robot's estimated pose, in
       its frame (+x along the heading): ball, teammates, opponents, and the opponent
       goal's centre and posts (``post_left`` at +y seen from the own half). The self block
@@ -261,58 +271,90 @@ class BeliefLayout:
         n = len(self_mean)
         p, t = self.position_scale, self.max_age
         self_mean = np.asarray(self_mean, dtype=np.float64)
+        self_cov = np.asarray(self_cov, dtype=np.float64)
         sign = self.sign[np.asarray(observer, dtype=np.int64)]
-        heading = self_mean[:, 2] + np.where(sign < 0, np.pi, 0.0)  # in the team frame
-        # the map of field-frame vectors into the frame: q = a (x - origin)
-        if self.frame == "robot":
+        robot = self.frame == "robot"
+        # field-frame vectors (x, y) map into the frame as c x + s y, -s x + c y after
+        # subtracting the origin: R(-theta) about the robot in the robot frame, else the
+        # identity or (red, team frame) the rotation by pi, which leaves every covariance
+        # as it is but the position-heading ones (negated)
+        if robot:
             c, s = np.cos(self_mean[:, 2]), np.sin(self_mean[:, 2])
-            a = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], 1)  # R(-theta)
             origin = self_mean[:, :2]
+            self_cov = _rotated(self_cov, c, s)
         else:
-            a = sign[:, None, None] * np.eye(2)
-            origin = np.zeros((n, 2))
+            c, s, origin = sign, np.zeros(n), np.zeros((n, 2))
         out = np.zeros((n, self.size))
-        # self: S' = B S B^T with B = diag(a, 1)
-        b3 = _block(a, 3)
-        sd, r = _sd_corr(b3 @ self_cov @ b3.transpose(0, 2, 1))
-        cols = [np.cos(heading), np.sin(heading), sd[:, 0] / p, sd[:, 1] / p, sd[:, 2] / np.pi, *r.T,
-                np.minimum(self_age, t) / t]
-        if self.frame != "robot":
-            cols = list(np.einsum("nij,nj->ni", a, self_mean[:, :2]).T / p) + cols
-        out[:, :self.SELF] = np.column_stack(cols)
-        if self.frame == "robot":  # the opponent goal (team frame -> field frame -> robot frame)
-            g = sign[:, None, None] * self.goal_points[None] - origin[:, None, :]
-            out[:, self.SELF:self.SELF + 6] = np.einsum("nij,nkj->nki", a, g).reshape(n, 6) / p
-        self._encode_ball(out, a, origin, np.asarray(ball_present, dtype=bool), np.asarray(ball_mean, dtype=np.float64),
-                          np.asarray(ball_cov, dtype=np.float64), np.asarray(ball_age, dtype=np.float64))
+        k = 0
+        if not robot:
+            out[:, 0] = c * self_mean[:, 0] / p
+            out[:, 1] = c * self_mean[:, 1] / p
+            k = 2
+        heading = self_mean[:, 2] + np.where(sign < 0, np.pi, 0.0)  # in the team frame
+        out[:, k] = np.cos(heading)
+        out[:, k + 1] = np.sin(heading)
+        sd, r = _sd_corr(self_cov)
+        if not robot:
+            r[:, 1:] *= sign[:, None]  # r_xt, r_yt
+        out[:, k + 2:k + 4] = sd[:, :2] / p
+        out[:, k + 4] = sd[:, 2] / np.pi
+        out[:, k + 5:k + 8] = r
+        out[:, k + 8] = np.minimum(self_age, t) / t
+        if robot:  # the opponent goal: team frame -> field frame -> robot frame
+            gx = sign[:, None] * self.goal_points[None, :, 0] - origin[:, :1]
+            gy = sign[:, None] * self.goal_points[None, :, 1] - origin[:, 1:]
+            out[:, self.SELF:self.SELF + 6:2] = (c[:, None] * gx + s[:, None] * gy) / p
+            out[:, self.SELF + 1:self.SELF + 6:2] = (-s[:, None] * gx + c[:, None] * gy) / p
+        self._encode_ball(out, c, s, origin, np.asarray(ball_present, dtype=bool),
+                          np.asarray(ball_mean, dtype=np.float64), np.asarray(ball_cov, dtype=np.float64),
+                          np.asarray(ball_age, dtype=np.float64))
         if len(owner):
             owner = np.asarray(owner, dtype=np.int64)
-            ao = a[owner]
-            q = np.einsum("mij,mj->mi", ao, np.asarray(mean, dtype=np.float64) - origin[owner]) / p
-            sd, r = _sd_corr(ao @ np.asarray(cov, dtype=np.float64) @ ao.transpose(0, 2, 1))
+            co, so = c[owner], s[owner]
+            d = np.asarray(mean, dtype=np.float64) - origin[owner]
+            cov = np.asarray(cov, dtype=np.float64)
+            sd, r = _sd_corr(_rotated(cov, co, so) if robot else cov)
+            rows = np.empty((len(owner), self.OTHER))
+            rows[:, 0] = 1.0
+            rows[:, 1] = (co * d[:, 0] + so * d[:, 1]) / p
+            rows[:, 2] = (-so * d[:, 0] + co * d[:, 1]) / p
+            rows[:, 3:5] = sd / p
+            rows[:, 5] = r[:, 0]
+            rows[:, 6] = np.minimum(age, t) / t
             cols = (self._other0 + self.OTHER * np.asarray(slot, dtype=np.int64))[:, None] + np.arange(self.OTHER)
-            out[owner[:, None], cols] = np.column_stack(
-                [np.ones(len(owner)), q, sd / p, r, np.minimum(age, t) / t])
+            out[owner[:, None], cols] = rows
         np.clip(out, self.low, self.high, out=out)
         return out.astype(np.float32)
 
-    def _encode_ball(self, out, a, origin, present, mean, cov, age) -> None:
+    def _encode_ball(self, out, c, s, origin, present, mean, cov, age) -> None:
         """Fill the ball block of ``out`` (n, size) in place (see :meth:`encode_arrays`)."""
         if not present.any():
             return
-        p, v, t, k = self.position_scale, self.speed_scale, self.max_age, self._ball0
+        p, v, t = self.position_scale, self.speed_scale, self.max_age
+        rows = np.flatnonzero(present)
+        c, s, origin, mean, cov, age = c[rows], s[rows], origin[rows], mean[rows], cov[rows], age[rows]
         vel_known = np.isfinite(cov[:, 2, 2]) & np.isfinite(cov[:, 3, 3])
         if not vel_known.all():  # an unknown velocity: its rows and columns carry nothing
             cov = cov.copy()
             cov[~vel_known, 2:, :] = 0.0
             cov[~vel_known, :, 2:] = 0.0
-        b4 = _block(a, 4)
-        sd, r = _sd_corr(b4 @ cov @ b4.transpose(0, 2, 1))
-        pos = np.einsum("nij,nj->ni", a, mean[:, :2] - origin) / p
-        vel = np.einsum("nij,nj->ni", a, mean[:, 2:4]) * vel_known[:, None] / v
-        block = np.column_stack([np.ones(len(present)), pos, vel, vel_known, sd[:, :2] / p, sd[:, 2:] / v, r,
-                                 np.minimum(age, t) / t])
-        out[:, k:k + self.BALL] = np.where(present[:, None], block, 0.0)
+        if self.frame == "robot":
+            cov = _rotated(cov, c, s)
+        sd, r = _sd_corr(cov)
+        d = mean[:, :2] - origin
+        vx, vy = mean[:, 2] * vel_known, mean[:, 3] * vel_known
+        block = np.empty((len(rows), self.BALL))
+        block[:, 0] = 1.0
+        block[:, 1] = (c * d[:, 0] + s * d[:, 1]) / p
+        block[:, 2] = (-s * d[:, 0] + c * d[:, 1]) / p
+        block[:, 3] = (c * vx + s * vy) / v
+        block[:, 4] = (-s * vx + c * vy) / v
+        block[:, 5] = vel_known
+        block[:, 6:8] = sd[:, :2] / p
+        block[:, 8:10] = sd[:, 2:] / v
+        block[:, 10:16] = r
+        block[:, 16] = np.minimum(age, t) / t
+        out[rows, self._ball0:self._ball0 + self.BALL] = block
 
     def encode_picture(self, pic: "BeliefArrays") -> np.ndarray:
         """Belief vectors (N, size) of every robot from a :class:`BeliefArrays` snapshot:

@@ -138,6 +138,7 @@ class ObservationLayout:
         self.size = len(HEADER) + SLOT_WIDTH * self.n_slots
         self.low, self.high = self._bounds(config, field, n)
         self._frame_tables(field)
+        self._spaces: list[spaces.Box] = []  # every space made, for set_time_limit
 
     def _bounds(self, config: RoboCupConfig, field: Field, n: int) -> tuple[np.ndarray, np.ndarray]:
         """(size,) float64 lower and upper bounds (see the module docstring)."""
@@ -184,13 +185,12 @@ class ObservationLayout:
         self.high[0] = seconds
         for sp in self._spaces:
             sp.high[0] = np.float32(seconds)
-            sp.bounded_above[0] = True
 
     # ------------------------------------------------------------------ space
     def space(self) -> spaces.Box:
         """A new ``Box(float32)`` for one agent's observation."""
         sp = spaces.Box(self.low.astype(np.float32), self.high.astype(np.float32), dtype=np.float32)
-        self._spaces = getattr(self, "_spaces", []) + [sp]
+        self._spaces.append(sp)
         return sp
 
     def slot_range(self, section: str) -> slice:

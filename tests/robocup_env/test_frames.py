@@ -122,10 +122,17 @@ def test_a_range_past_the_bound_is_reported_on_it_with_the_variance_of_the_bound
     assert clipped > 10
 
 
+def _ekf_robot_frame():
+    from estimators import EKFBelief
+    return EKFBelief(robocup_env.parallel_env(observation_frame="robot"))
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("mode, frame", [("camera", "field"), ("global_eye", "team")])
-def test_observations_lie_inside_the_space_over_a_whole_match(mode, frame):
-    env = robocup_env.parallel_env(sensor_mode=mode, observation_frame=frame)
+@pytest.mark.parametrize("make", [lambda: robocup_env.parallel_env(),
+                                  lambda: robocup_env.parallel_env(sensor_mode="global_eye", observation_frame="team"),
+                                  _ekf_robot_frame], ids=["camera", "global_eye-team", "ekf-robot"])
+def test_observations_lie_inside_the_space_over_a_whole_match(make):
+    env = make()
     sp = env.observation_space("blue_0")
     obs, _ = env.reset(seed=0)
     rng = np.random.default_rng(0)
