@@ -48,7 +48,10 @@ POSSESSION_RADIUS = 0.5
 
 def policy_factory(name: str, config) -> Callable[[str], Policy]:
     """agent -> a fresh policy for the robot: a scripted name of :data:`POLICIES`, or the
-    path of a saved stable-baselines3 model (played by ``agents.SB3Policy``).
+    path of a model saved by ``agents.save_model`` (played by ``agents.SB3Policy``, one
+    instance shared by the team; it encodes beliefs with its own training layout, and a
+    model trained on raw observations plays with estimator ``"raw"`` on the match env's
+    observations, which :func:`play_match` then puts in the model's ``observation_frame``).
 
     Raises:
         ValueError: neither a scripted name nor an existing file.
@@ -64,8 +67,14 @@ def policy_factory(name: str, config) -> Callable[[str], Policy]:
     except ImportError as exc:
         raise ValueError(f"policy {name!r} is a model file, which needs agents.SB3Policy and the rl extra "
                          f"(pip install -e '.[rl]'): {exc}") from exc
-    model = SB3Policy.load(name, config=config)
+    model = SB3Policy(name)
     return lambda agent: model
+
+
+def _act(policy, obs: np.ndarray, belief) -> np.ndarray:
+    """The policy's action on the belief, or (``belief`` None: a raw team) on the raw
+    observation vector (``SB3Policy.act_batch``)."""
+    return policy.act(belief) if belief is not None else policy.act_batch(obs[None])[0]
 
 
 @dataclass
@@ -167,6 +176,12 @@ def play_match(config: Any = None, blue: tuple[str, str] = ("team", "fused"), re
         raise ValueError(f"video path must end in .gif or .mp4, got {video!r}")
     if video_stride < 1:
         raise ValueError(f"video_stride must be >= 1, got {video_stride}")
+    frames = {policy_factory(pol, None)(team).config.observation_frame for team, (pol, est) in sides.items()
+              if est == "raw"}
+    if len(frames) > 1:
+        raise ValueError(f"the two raw-observation models were trained in different observation frames {sorted(frames)}")
+    if frames and "observation_frame" not in overrides:
+        overrides["observation_frame"] = frames.pop()  # raw observations as the model saw them
     base = robocup_env.parallel_env(render_mode="rgb_array" if video else None, config=config, **overrides)
     cfg = base.config
     n_steps = cfg.max_cycles if steps is None else steps
@@ -199,7 +214,8 @@ def play_match(config: Any = None, blue: tuple[str, str] = ("team", "fused"), re
         while done < n_steps and env.agents:
             if writer is not None and done % video_stride == 0:
                 writer.append_data(env.render())
-            actions = {a: policies[a].act(obs[a] if sides[team_of[a]][1] == "raw" else env.belief(a)) for a in env.agents}
+            actions = {a: _act(policies[a], obs[a], None if sides[team_of[a]][1] == "raw" else env.belief(a))
+                       for a in env.agents}
             obs, *_ = env.step(actions)
             done += 1
             truth = base.truth()
@@ -222,7 +238,7 @@ def play_match(config: Any = None, blue: tuple[str, str] = ("team", "fused"), re
                     "goals": int(truth.score[k]), "possession": float(possession[k] / held),
                     "errors": None if errors[team] is None else errors[team].summary(), "comm": comm.get(team)}
              for k, team in enumerate(TEAMS)}
-    result = {"seed": seed, "field": cfg.field.name, "steps": done, "match_time_s": float(truth.time),
+    result = {"seed": seed, "field": cfg.field.name, "observation_frame": cfg.observation_frame, "steps": done, "match_time_s": float(truth.time),
               "score": {"blue": int(truth.score[0]), "red": int(truth.score[1])}, "teams": teams,
               "wall_time_s": time.perf_counter() - t0, "video": video}
     return MatchRecord(result, errors)
@@ -231,7 +247,7 @@ def play_match(config: Any = None, blue: tuple[str, str] = ("team", "fused"), re
 def run_match(config: Any = None, blue: tuple[str, str] = ("team", "fused"), red: tuple[str, str] = ("team", "ekf"),
               **kwargs: Any) -> dict[str, Any]:
     """Play one match (:func:`play_match`) and return its result: ``seed``, ``field``,
-    ``steps``, ``match_time_s``, ``score`` ({"blue", "red"}), ``wall_time_s``, ``video``
+    ``observation_frame``, ``steps``, ``match_time_s``, ``score`` ({"blue", "red"}), ``wall_time_s``, ``video``
     and per team ``teams[team]``: ``policy``, ``estimator``, ``robots``, ``goals``,
     ``possession`` (share of the steps in which some robot was within
     :data:`POSSESSION_RADIUS` of the ball that the team's robot was the nearest),
@@ -293,6 +309,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=None, help="default: the whole match (max_cycles)")
     p.add_argument("--max-cycles", type=int, default=6000, help="steps of dt = 0.1 s (6000: a 10-minute half)")
     p.add_argument("--sensor-mode", default="camera", choices=["camera", "global_eye"])
+    p.add_argument("--head-mode", default="fixed", choices=["fixed", "scan", "commanded"],
+                   help="camera.head_mode; commanded: the policies steer the head (TeamPolicy looks at the ball and scans)")
     p.add_argument("--video", default=None, help="write a .gif or .mp4 of the match with belief overlays")
     p.add_argument("--video-stride", type=int, default=1, help="render every N steps")
     p.add_argument("--no-overlay", action="store_true", help="video without the belief overlays")
@@ -311,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
         result = run_match(blue=blue, red=red, seed=args.seed, steps=args.steps, video=args.video,
                            video_stride=args.video_stride, overlay=not args.no_overlay, progress=not args.no_progress,
                            team_size=args.team_size, field=args.field, max_cycles=args.max_cycles,
-                           sensor_mode=args.sensor_mode)
+                           sensor_mode=args.sensor_mode, **{"camera.head_mode": args.head_mode})
     except ValueError as exc:
         print(f"robocup-match: error: {exc}", file=sys.stderr)
         return 2
