@@ -35,7 +35,7 @@ from .config import RoboCupConfig
 from .faults import SensorFaults
 from .field import Field
 from .geometry import wrap_angle
-from .kernels import camera_candidates, camera_fill
+from .kernels import camera_candidates, camera_fill, odometry
 from .spaces import HEADER, SLOT_WIDTH, ObservationLayout
 
 __all__ = ["Sensors", "range_sigma", "measure_odometry", "head_yaws"]
@@ -71,18 +71,9 @@ def measure_odometry(config: RoboCupConfig, prev: np.ndarray, now: np.ndarray,
     ``odometry_rotation * |rotation|``; ``noise`` (n, 3) are the standard normal draws.
     """
     nc = config.noise
-    d = now[:, :2] - prev[:, :2]
-    c, s = np.cos(prev[:, 2]), np.sin(prev[:, 2])
-    dx = c * d[:, 0] + s * d[:, 1]
-    dy = -s * d[:, 0] + c * d[:, 1]
-    dth = wrap_angle(now[:, 2] - prev[:, 2])
-    trans = np.hypot(dx, dy)
-    z = noise
-    return np.stack([
-        dx * (1.0 - nc.odometry_forward_bias) + nc.odometry_translation * trans * z[:, 0],
-        dy + nc.odometry_translation * trans * z[:, 1],
-        dth + nc.odometry_rotation * np.abs(dth) * z[:, 2],
-    ], axis=1)
+    c = np.ascontiguousarray
+    return odometry(c(prev, dtype=float), c(now, dtype=float), c(noise, dtype=float), 1.0 - nc.odometry_forward_bias,
+                    nc.odometry_translation, nc.odometry_rotation)
 
 
 class Sensors:

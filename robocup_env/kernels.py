@@ -1,4 +1,4 @@
-"""Compiled kernels of the camera model (numba, ``@njit(cache=True)``).
+"""Compiled kernels of the camera model and the odometry (numba, ``@njit(cache=True)``).
 
 The camera of every robot in two calls per frame, around the generator draws that stay
 in :class:`~robocup_env.camera.Sensors` (so the random stream is the one of the numpy
@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["camera_candidates", "camera_fill"]
+__all__ = ["camera_candidates", "camera_fill", "odometry"]
 
 _TWO_PI = 2 * np.pi
 
@@ -181,3 +181,24 @@ def camera_fill(obs, header, width, oi, tj, dist, bear, keep, z, sb, section_t, 
                 col = header + (section_start[s] + rank) * width
                 for c in range(8):
                     obs[i, col + c] = rows[order[rank], c]
+
+
+@njit(cache=True)
+def odometry(prev, now, noise, forward_factor, trans_frac, rot_frac):
+    """Noisy odometry (n, 3) between pose arrays ``prev`` and ``now`` (n, 3), in each
+    previous robot frame (:func:`robocup_env.camera.measure_odometry`): the forward
+    component times ``forward_factor``, noise sigma ``trans_frac`` |translation| per axis
+    and ``rot_frac`` |rotation|, ``noise`` (n, 3) the standard normal draws."""
+    n = prev.shape[0]
+    out = np.empty((n, 3))
+    for i in range(n):
+        d0, d1 = now[i, 0] - prev[i, 0], now[i, 1] - prev[i, 1]
+        c, s = math.cos(prev[i, 2]), math.sin(prev[i, 2])
+        dx = c * d0 + s * d1
+        dy = -s * d0 + c * d1
+        dth = _wrap(now[i, 2] - prev[i, 2])
+        t = math.hypot(dx, dy)
+        out[i, 0] = dx * forward_factor + trans_frac * t * noise[i, 0]
+        out[i, 1] = dy + trans_frac * t * noise[i, 1]
+        out[i, 2] = dth + rot_frac * abs(dth) * noise[i, 2]
+    return out

@@ -15,6 +15,7 @@ from estimators import EKFBelief, FusedEKFBelief, MeanFusionBelief, kernels
 from estimators.bank import bank_update_grouped, bank_update_position, symmetrize
 from estimators.localization import SelfLocalizer
 from estimators.percepts import read_percepts
+from robocup_env import kernels as env_kernels
 from robocup_env.geometry import wrap_angle
 
 
@@ -115,7 +116,8 @@ def test_landmark_association_equals_the_numpy_form(identity):
 
 
 def _signatures():
-    return {name: len(f.signatures) for name, f in vars(kernels).items() if hasattr(f, "signatures")}
+    return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, env_kernels) for name, f in vars(mod).items()
+            if hasattr(f, "signatures")}
 
 
 def _run(wrapper, seed, steps, **overrides):
@@ -139,7 +141,9 @@ def test_a_match_compiles_nothing_after_warm_up():
     for public in ("localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_update",
                    "detections_to_field", "tracks_predict", "tracks_gate", "tracks_update", "tracks_visible",
                    "ball_contact", "ball_expected", "mean_fusion"):
-        assert before[public] == 1, public
+        assert before[f"estimators.kernels.{public}"] == 1, public
+    for public in ("camera_candidates", "camera_fill", "odometry"):
+        assert before[f"robocup_env.kernels.{public}"] == 1, public
     for wrapper in (EKFBelief, MeanFusionBelief, FusedEKFBelief):
         _run(wrapper, 7, 60)
         _run(wrapper, 7, 10, sensor_mode="global_eye")
