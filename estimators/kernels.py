@@ -1022,3 +1022,35 @@ def mean_fusion(team_signs, own_xy, b_owner, b_pts, b_C, r_owner, r_pts, r_C, r_
             M += 1
     return (ball_ok, ball_mean, ball_cov, g_mean, g_cov, row_owner[:M].copy(), row_group[:M].copy(), row_kind[:M].copy(),
             row_ident[:M].copy())
+
+
+# ---------------------------------------------------------------------- percepts
+@njit(cache=True)
+def _section(obs, header, width, start, count, floor0, floor1):
+    """seen (N, S), z (N, S, 2), var (N, S, 2) floored, codes (N, S, 3) rounded, of one
+    observation section (slots ``start`` .. ``start + count``)."""
+    N = obs.shape[0]
+    seen = np.empty((N, count), dtype=np.bool_)
+    z = np.empty((N, count, 2))
+    var = np.empty((N, count, 2))
+    codes = np.empty((N, count, 3), dtype=np.int64)
+    for i in range(N):
+        for k in range(count):
+            col = header + (start + k) * width
+            seen[i, k] = obs[i, col] > 0.5
+            z[i, k, 0], z[i, k, 1] = obs[i, col + 1], obs[i, col + 2]
+            var[i, k, 0], var[i, k, 1] = max(obs[i, col + 3], floor0), max(obs[i, col + 4], floor1)
+            for c in range(3):
+                codes[i, k, c] = np.int64(np.rint(obs[i, col + 5 + c]))
+    return seen, z, var, codes
+
+
+@njit(cache=True)
+def camera_percepts(obs, header, width, starts, counts, floor0, floor1):
+    """Every section of the camera observations ``obs`` (N, size) decoded at once
+    (:func:`estimators.percepts.read_percepts`): (seen, z, var, codes) of the ball,
+    robot and landmark sections, in that order."""
+    b = _section(obs, header, width, starts[0], counts[0], floor0, floor1)
+    r = _section(obs, header, width, starts[1], counts[1], floor0, floor1)
+    lm = _section(obs, header, width, starts[2], counts[2], floor0, floor1)
+    return b, r, lm

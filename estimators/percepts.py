@@ -13,6 +13,8 @@ import numpy as np
 
 from robocup_env.spaces import HEADER, SLOT_WIDTH, ObservationLayout
 
+from .kernels import camera_percepts
+
 __all__ = ["Percepts", "read_percepts", "diagonal_covariance"]
 
 
@@ -72,7 +74,7 @@ def diagonal_covariance(var: np.ndarray | None) -> np.ndarray | None:
     return var[..., :, None] * np.eye(var.shape[-1])
 
 
-_VAR_FLOOR = np.array([1e-8, 1e-10])  # range, bearing variance floors
+_VAR_FLOOR = (1e-8, 1e-10)  # range, bearing variance floors
 
 
 def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None = None) -> Percepts:
@@ -91,16 +93,14 @@ def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None =
     odo = obs[:, 1:4]
     head = obs[:, 4]
     if layout.mode == "camera":
-        slots = obs[:, len(HEADER):].reshape(len(obs), -1, SLOT_WIDTH)  # every section at once
-        seen = slots[..., 0] > 0.5
-        var = np.maximum(slots[..., 3:5], _VAR_FLOOR)
-        codes = np.rint(slots[..., 5:8]).astype(int)  # robot: team, ident + 1; landmark: -, id + 1, type + 1
-        z = slots[..., 1:3]
-        b, r, lm = (layout.slot_range(k) for k in ("ball", "robot", "landmark"))
+        names = ("ball", "robot", "landmark")
+        starts = np.array([layout.section_start[k] for k in names])
+        counts = np.array([layout.section_slots[k] for k in names])
+        # robot codes: team, ident + 1; landmark codes: -, id + 1, type + 1
+        b, r, lm = camera_percepts(np.ascontiguousarray(obs), len(HEADER), SLOT_WIDTH, starts, counts, *_VAR_FLOOR)
         c = np.ascontiguousarray  # the kernels take contiguous arrays
-        return Percepts(time, c(odo), c(head), "camera", c(seen[:, b]), c(z[:, b]), c(var[:, b]), c(seen[:, r]), c(z[:, r]),
-                        c(var[:, r]), c(codes[:, r, 0]), c(codes[:, r, 1] - 1), c(seen[:, lm]), c(z[:, lm]), c(var[:, lm]),
-                        c(codes[:, lm, 1] - 1), c(codes[:, lm, 2] - 1))
+        return Percepts(time, c(odo), c(head), "camera", b[0], b[1], b[2], r[0], r[1], r[2], c(r[3][..., 0]), c(r[3][..., 1] - 1),
+                        lm[0], lm[1], lm[2], c(lm[3][..., 1] - 1), c(lm[3][..., 2] - 1))
     b = layout.slots(obs, "ball")[:, 0]
     r = layout.slots(obs, "robot")
     return Percepts(time, np.ascontiguousarray(odo), np.ascontiguousarray(head), "global_eye", ge_ball=b[:, 0:3],
