@@ -1013,7 +1013,7 @@ def mean_fusion(team_signs, own_xy, b_owner, b_pts, b_C, r_owner, r_pts, r_C, r_
             if g_team[g] != t or g_named[g] == me:
                 continue  # another team's cluster, or a teammate's view of the robot itself
             named = g_named[g] >= 0
-            side = (g_teams[g] > 0) - (g_teams[g] < 0)
+            side = 1 if g_teams[g] > 0 else (-1 if g_teams[g] < 0 else 0)
             mine = side == t or (side == 0 and named and team_signs[g_named[g]] == t)
             if mine and not named and math.hypot(g_mean[g, 0] - own_xy[me, 0], g_mean[g, 1] - own_xy[me, 1]) < radius:
                 continue  # an anonymous view of the robot itself
