@@ -32,7 +32,7 @@ theta, var_x, var_y, var_theta, ident`` (field frame; ``ident`` = agent index + 
 Bounds (every one finite; the env clips its observations to them, which the sensor
 models respect by construction except in the far tails noted here): ``time`` in
 ``[0, max_cycles * dt]``; odometry translation within ``10 m/s * dt`` per axis (40 times
-the walking speed), rotation within 2 pi; head yaw within pi. Camera slots: range in
+the walking speed), rotation within 2 pi; head yaw within ``camera.max_head_yaw``. Camera slots: range in
 ``[0, R]`` with ``R`` the carpet's diagonal (or the largest camera range if larger: a
 noisy range beyond it is reported as ``R``), ``var_range`` up to the noise model at
 ``R``, ``var_bearing`` up to the larger bearing variance, ``ident`` up to the larger of
@@ -145,8 +145,9 @@ class ObservationLayout:
         from .camera import range_sigma  # the camera module imports this one
         fc, cam, ge = config.field, config.camera, config.global_eye
         odo = _MAX_DISPLACEMENT_SPEED * config.dt
-        head_low = [0.0, -odo, -odo, -2 * math.pi, -math.pi]
-        head_high = [config.max_cycles * config.dt, odo, odo, 2 * math.pi, math.pi]
+        head = cam.max_head_yaw  # every head mode keeps the yaw within it
+        head_low = [0.0, -odo, -odo, -2 * math.pi, -head]
+        head_high = [config.max_cycles * config.dt, odo, odo, 2 * math.pi, head]
         if self.mode == "camera":
             self.max_range = max(2 * math.hypot(fc.carpet_half_length, fc.carpet_half_width),
                                  cam.ball_range, cam.robot_range, cam.landmark_range)

@@ -91,6 +91,7 @@ def test_every_bound_is_finite_and_documented_values_hold(mode):
     sp, fc = env.observation_space("blue_0"), env.config.field
     assert np.isfinite(sp.low).all() and np.isfinite(sp.high).all() and (sp.high > sp.low).all()
     assert sp.high[0] == pytest.approx(600.0)  # time: max_cycles * dt
+    assert sp.high[4] == pytest.approx(math.radians(119.5)) == -sp.low[4]  # head yaw: camera.max_head_yaw
     lay = env.unwrapped.layout
     slot_high = sp.high[5:13]
     if mode == "camera":
@@ -129,8 +130,9 @@ def _ekf_robot_frame():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("make", [lambda: robocup_env.parallel_env(),
-                                  lambda: robocup_env.parallel_env(sensor_mode="global_eye", observation_frame="team"),
-                                  _ekf_robot_frame], ids=["camera", "global_eye-team", "ekf-robot"])
+                                  lambda: robocup_env.parallel_env(sensor_mode="global_eye", observation_frame="team",
+                                                                   **{"camera.head_mode": "commanded"}),
+                                  _ekf_robot_frame], ids=["camera", "global_eye-team-head", "ekf-robot"])
 def test_observations_lie_inside_the_space_over_a_whole_match(make):
     env = make()
     sp = env.observation_space("blue_0")
@@ -140,6 +142,6 @@ def test_observations_lie_inside_the_space_over_a_whole_match(make):
     while env.agents:
         outside = [a for a in obs if not sp.contains(obs[a])]
         assert not outside, (steps, outside)
-        obs, *_ = env.step({a: rng.uniform(-1, 1, 4).astype(np.float32) for a in env.agents})
+        obs, *_ = env.step({a: rng.uniform(-1, 1, env.action_space(a).shape).astype(np.float32) for a in env.agents})
         steps += 1
     assert steps == 6000 and all(sp.contains(o) for o in obs.values())
