@@ -49,10 +49,10 @@ def test_red_sees_the_landmark_ids_of_the_rotated_field_and_its_own_team_first()
     assert sorted(order[int(i) - 1] for i in robots[robots[:, 0] > 0.5, 6]) == sorted(seen)
 
 
-@pytest.mark.parametrize("frame", ["field", "team", "robot"])
+@pytest.mark.parametrize("frame, sizes", [("field", 2), ("team", 2), ("robot", 2), ("team", (3, 1))])
 @pytest.mark.parametrize("mode", ["camera", "global_eye"])
-def test_decode_returns_the_field_frame_camera_frame_in_every_frame(frame, mode):
-    env = robocup_env.parallel_env(team_size=2, sensor_mode=mode, observation_frame=frame, robot_identity="full")
+def test_decode_returns_the_field_frame_camera_frame_in_every_frame(frame, sizes, mode):
+    env = robocup_env.parallel_env(team_size=sizes, sensor_mode=mode, observation_frame=frame, robot_identity="full")
     obs, infos = env.reset(seed=4)
     for _ in range(3):
         obs, *_, infos = env.step({a: np.full(4, 0.4, np.float32) for a in env.agents})
