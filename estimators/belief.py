@@ -237,23 +237,32 @@ class BeliefLayout:
 
     def encode(self, belief: Belief) -> np.ndarray:
         """The (size,) float32 vector of ``belief`` (in the layout's frame for ``belief.agent``)."""
-        s, b = belief.self_pose, belief.ball
-        others = [(slot, belief.teammates[mate]) for slot, mate in enumerate(self.teammates_of(belief.agent))
-                  if mate in belief.teammates]
-        me = s.mean[:2]
-        opps = sorted(belief.opponents, key=lambda e: float(np.hypot(*(e.mean[:2] - me))))
-        others += [(self.mate_slots + r, e) for r, e in enumerate(opps[: self.opponent_slots])]
+        return self.encode_many([belief])[0]
+
+    def encode_many(self, beliefs: list[Belief]) -> np.ndarray:
+        """The (len(beliefs), size) float32 vectors of several beliefs, in one pass."""
+        if not beliefs:
+            return np.zeros((0, self.size), dtype=np.float32)
+        rows = []  # (row, slot, estimate) of every teammate and opponent kept
+        for i, belief in enumerate(beliefs):
+            rows += [(i, slot, belief.teammates[mate]) for slot, mate in enumerate(self.teammates_of(belief.agent))
+                     if mate in belief.teammates]
+            me = belief.self_pose.mean[:2]
+            opps = sorted(belief.opponents, key=lambda e: float(np.hypot(*(e.mean[:2] - me))))
+            rows += [(i, self.mate_slots + r, e) for r, e in enumerate(opps[: self.opponent_slots])]
+        balls = [b.ball for b in beliefs]
         return self.encode_arrays(
-            np.array([self.agents.index(belief.agent)]),
-            s.mean[None], s.cov[None], np.array([s.age]),
-            np.array([b is not None]),
-            np.zeros((1, 4)) if b is None else b.mean[None],
-            np.zeros((1, 4, 4)) if b is None else b.cov[None],
-            np.array([0.0 if b is None else b.age]),
-            np.zeros(len(others), dtype=int), np.array([k for k, _ in others], dtype=int),
-            np.array([e.mean[:2] for _, e in others]).reshape(-1, 2),
-            np.array([e.cov[:2, :2] for _, e in others]).reshape(-1, 2, 2),
-            np.array([e.age for _, e in others], dtype=float))[0]
+            np.array([self.agents.index(b.agent) for b in beliefs]),
+            np.array([b.self_pose.mean for b in beliefs]), np.array([b.self_pose.cov for b in beliefs]),
+            np.array([b.self_pose.age for b in beliefs]),
+            np.array([e is not None for e in balls]),
+            np.array([np.zeros(4) if e is None else e.mean for e in balls]),
+            np.array([np.zeros((4, 4)) if e is None else e.cov for e in balls]),
+            np.array([0.0 if e is None else e.age for e in balls]),
+            np.array([i for i, _, _ in rows], dtype=int), np.array([k for _, k, _ in rows], dtype=int),
+            np.array([e.mean[:2] for _, _, e in rows]).reshape(-1, 2),
+            np.array([e.cov[:2, :2] for _, _, e in rows]).reshape(-1, 2, 2),
+            np.array([e.age for _, _, e in rows], dtype=float))
 
     def encode_arrays(self, observer, self_mean, self_cov, self_age, ball_present, ball_mean, ball_cov, ball_age,
                       owner, slot, mean, cov, age) -> np.ndarray:

@@ -229,7 +229,8 @@ class BeliefWrapper(BaseParallelWrapper):
 
     def _encode(self, obs: dict) -> dict[str, np.ndarray]:
         if self.picture is None:
-            return {a: self.layout.encode(self.beliefs[a]) for a in obs}
+            agents = list(obs)
+            return dict(zip(agents, self.layout.encode_many([self.beliefs[a] for a in agents])))
         vec = self.layout.encode_picture(self.picture)
         if len(obs) == len(self.possible_agents):
             return dict(zip(self.possible_agents, vec))

@@ -108,6 +108,10 @@ def test_scaling_standard_deviations_correlations_and_saturated_ages():
     assert v["ball.velocity_known"] == 1.0 and v["ball.age"] == pytest.approx(0.3)
     assert v["mate1.present"] == 1.0 and v["mate1.sd_x"] == 1.0 and v["mate0.present"] == 0.0  # 10 m sd: clipped
     assert lay.space().contains(lay.encode(b))
+    both = lay.encode_many([b, Belief("red_0", 1.0, Estimate(np.zeros(3), np.eye(3)), None)])
+    np.testing.assert_array_equal(both[0], lay.encode(b))
+    assert both.shape == (2, lay.size) and not both[1, lay.index("ball.known"):].any()
+    assert lay.encode_many([]).shape == (0, lay.size)
 
 
 def test_every_belief_space_is_finite_and_about_unit_scale():
