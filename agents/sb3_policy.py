@@ -21,6 +21,7 @@ for ``belief.agent``'s team, so a model trained as blue also plays red in the "t
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import io
 import json
@@ -32,7 +33,7 @@ import numpy as np
 import torch
 
 import robocup_env
-from estimators.belief import Belief
+from estimators.belief import Belief, BeliefLayout
 from robocup_env.config import config_to_dict, make_config
 
 __all__ = ["SB3Policy", "save_model", "load_model", "model_spec", "SPEC_MEMBER"]
@@ -129,7 +130,9 @@ class SB3Policy:
         self.layout = None
         if self.estimator is not None:
             probe = self.estimator(robocup_env.parallel_env(config=self.config))
-            self.layout = probe.layout
+            m = probe.layout.team_size  # vectors have slots for teams of the larger side's size
+            agents = [f"{t}_{i}" for t in ("blue", "red") for i in range(m)]  # so either team encodes
+            self.layout = BeliefLayout(self.config, agents, probe.layout.opponent_slots, probe.layout.max_age)
             probe.close()
             if (self.layout.size,) != tuple(self.observation_space.shape):
                 raise ValueError(f"model observes shape {self.observation_space.shape}, but the spec's "
@@ -154,16 +157,39 @@ class SB3Policy:
         low, high = self.action_space.low, self.action_space.high
         return np.clip(np.asarray(act, dtype=np.float32), low, high)
 
-    def act(self, belief: Belief) -> np.ndarray:
-        """The action (action_dim,) float32 for ``belief``, encoded with the spec's layout.
+    def act(self, belief: Belief | np.ndarray) -> np.ndarray:
+        """The action (action_dim,) float32 for ``belief``, encoded with the spec's layout
+        (or for an observation vector as the model saw them, e.g. raw observations).
 
         Raises:
-            TypeError: for a model trained on raw observations (it has no belief layout).
+            TypeError: a Belief for a model trained on raw observations (it has no belief
+                layout).
         """
+        if isinstance(belief, np.ndarray):
+            return self.act_batch(belief[None])[0]
         if self.layout is None:
             raise TypeError("this SB3Policy's model was trained on raw observations (estimator None): it cannot act "
-                            "on a Belief; train it with a belief estimator, or feed it observations via act_batch")
+                            "on a Belief; train it with a belief estimator, or pass it the raw observation vector")
+        if belief.agent not in self.layout.agents:  # a bigger team than trained: encode as its robot 0
+            belief = dataclasses.replace(belief, agent=f"{belief.team}_0")
         return self.act_batch(self.layout.encode(belief)[None])[0]
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, config=None, deterministic: bool = True) -> "SB3Policy":
+        """The policy of a file written by :func:`save_model`, to play in a match of
+        ``config``. A belief model plays either colour and any team sizes: it encodes the
+        slots it was trained with (teammates by name, nearest opponents first), a robot
+        beyond the trained team size as its team's robot 0; a raw-observation model
+        needs the team sizes it was trained on.
+
+        Raises:
+            ValueError: a raw-observation model and a ``config`` of other team sizes.
+        """
+        policy = cls(path, deterministic=deterministic)
+        if config is not None and policy.layout is None and config.team_sizes != policy.config.team_sizes:
+            raise ValueError(f"{os.fspath(path)!r} was trained on raw observations of a {policy.config.team_sizes} "
+                             f"match; it cannot play team sizes {config.team_sizes} (its observation shape is fixed)")
+        return policy
 
     def __reduce__(self):
         """Pickle as the saved model bytes and spec (worker processes rebuild it)."""

@@ -133,6 +133,11 @@ def test_ppo_through_team_vec_env_saves_loads_and_plays(tmp_path):
         assert action.shape == (4,) and action.dtype == np.float32 and np.all(np.abs(action) <= 1)
     expected, _ = model.predict(policy.layout.encode(env.belief("blue_0")), deterministic=True)
     np.testing.assert_allclose(policy.act(env.belief("blue_0")), np.clip(expected, -1, 1))
+    # a belief model plays other team sizes: it encodes the slots it was trained with
+    big = EKFBelief(robocup_env.parallel_env(team_size=4))
+    big.reset(seed=0)
+    in_4v4 = SB3Policy.load(path, config=big.config).act(big.belief("red_3"))
+    assert in_4v4.shape == (4,) and np.all(np.abs(in_4v4) <= 1)
     # the loaded model is usable as a self-play opponent, also in worker processes
     selfplay = TeamVecEnv(n_envs=2, workers=2, opponent=policy, estimator=OracleBelief, start_method="fork", **SMALL)
     selfplay.seed(0)
@@ -187,7 +192,13 @@ def test_raw_model_cannot_act_on_beliefs_but_plays_observations(tmp_path):
     beliefs.reset(seed=0)
     with pytest.raises(TypeError, match="trained on raw observations"):
         policy.act(beliefs.belief("blue_0"))
-    assert policy.act_batch(venv.reset()).shape == (1, 4)
+    obs = venv.reset()
+    assert policy.act_batch(obs).shape == (1, 4)
+    np.testing.assert_array_equal(policy.act(obs[0]), policy.act_batch(obs)[0])
+    path = save_model(model, tmp_path / "raw", venv)
+    assert SB3Policy.load(path, config=policy.config).layout is None
+    with pytest.raises(ValueError, match=r"trained on raw observations of a \(1, 1\) match; it cannot play team sizes \(4, 4\)"):
+        SB3Policy.load(path, config=robocup_env.make_config(team_size=4))
     with pytest.raises(ValueError, match="needs the model spec"):
         SB3Policy(model)
     model.save(tmp_path / "plain.zip")
