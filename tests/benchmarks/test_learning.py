@@ -1,0 +1,35 @@
+"""The learning-curve report reads robocup-train outputs, finds the first reach and plots."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from benchmarks.learning import first_reach, main, read_run
+
+
+def write_run(path, rates):
+    path.mkdir()
+    (path / "summary.json").write_text(json.dumps({"scenario": "empty_goal", "estimator": "oracle", "opponent": "none",
+                                                   "timesteps": 1000 * (len(rates) - 1), "train_s": 60.0 * (len(rates) - 1)}))
+    with open(path / "curve.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["timesteps", "train_s", "goal_rate", "goal_rate_lo", "goal_rate_hi", "goal_difference", "mean_length"])
+        for k, r in enumerate(rates):
+            w.writerow([1000 * k, 60.0 * k, r, max(0.0, r - 0.1), min(1.0, r + 0.1), r, 300 - 100 * r])
+
+
+def test_first_reach_and_table(tmp_path, capsys):
+    write_run(tmp_path / "eg", [0.0, 0.5, 0.92, 0.88])
+    run = read_run(str(tmp_path / "eg"))
+    assert first_reach(run["curve"], 0.9) == pytest.approx(2.0)
+    assert first_reach(run["curve"], 0.95) is None
+    png = tmp_path / "curves.png"
+    assert main([str(tmp_path / "eg"), "--plot", str(png)]) == 0
+    out = capsys.readouterr().out
+    row = next(line for line in out.splitlines() if line.startswith("eg "))
+    assert row.split()[-4:] == ["0.00", "0.92", "0.88", "2.0"]
+    matplotlib = pytest.importorskip("matplotlib.image")
+    assert matplotlib.imread(str(png)).ndim == 3
