@@ -30,6 +30,8 @@ from __future__ import annotations
 
 import dataclasses
 import multiprocessing as mp
+import os
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -230,6 +232,20 @@ class TeamVecEnv(VecEnv):
         for p in self._procs:
             p.join(timeout=5)
         self._closed = True
+
+    def cpu_seconds(self) -> float:
+        """CPU seconds (user + system) used so far by this process and the workers
+        (read from ``/proc`` on Linux; workers count 0 elsewhere)."""
+        total = time.process_time()
+        tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+        for p in self._procs:
+            try:
+                with open(f"/proc/{p.pid}/stat") as fh:
+                    fields = fh.read().rsplit(")", 1)[1].split()
+                total += (int(fields[11]) + int(fields[12])) / tick  # utime, stime
+            except (OSError, IndexError, ValueError):
+                pass
+        return total
 
     def model_spec(self) -> dict[str, Any]:
         """What :class:`SB3Policy` needs to rebuild this env's observations (stored in a

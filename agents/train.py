@@ -172,7 +172,7 @@ class _Progress:
 
 
 def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: int = 1_000_000,
-          minutes: float | None = None, n_envs: int = 16, workers: int = 2, opponent: str | None = None,
+          minutes: float | None = None, cpu_minutes: float | None = None, n_envs: int = 16, workers: int = 2, opponent: str | None = None,
           out: str = "runs/train", eval_every: int = 50_000, eval_seeds: int | None = None,
           init: str | None = None, tensorboard: str | None = None, progress: bool = True,
           ppo: dict[str, Any] | None = None, **env_overrides: Any) -> dict[str, Any]:
@@ -200,14 +200,16 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
         model = PPO("MlpPolicy", venv, seed=seed, device="cpu", tensorboard_log=tensorboard, **kwargs)
     os.makedirs(os.path.join(out, "checkpoints"), exist_ok=True)
     curve_path = os.path.join(out, "curve.csv")
-    fields = ["timesteps", "train_s", "goal_rate", "goal_rate_lo", "goal_rate_hi", "goal_difference", "mean_length"]
+    fields = ["timesteps", "train_s", "cpu_s", "goal_rate", "goal_rate_lo", "goal_rate_hi", "goal_difference", "mean_length"]
     bar = _Progress(timesteps, progress)
-    clock: dict[str, Any] = {"train": 0.0, "since": time.perf_counter(), "last": (-1, None)}
+    clock: dict[str, Any] = {"train": 0.0, "since": time.perf_counter(), "cpu": 0.0, "cpu_since": venv.cpu_seconds(),
+                             "last": (-1, None)}
 
     def run_eval(step: int, log: bool = False) -> dict[str, Any]:
         clock["train"] += time.perf_counter() - clock["since"]
+        clock["cpu"] += venv.cpu_seconds() - clock["cpu_since"]
         res = evaluate(SB3Policy(model, spec=venv.model_spec()), seeds, opp, est, **overrides)
-        row = [step, round(clock["train"], 2), res["goal_rate"], *res["goal_rate_ci"], res["goal_difference"],
+        row = [step, round(clock["train"], 2), round(clock["cpu"], 2), res["goal_rate"], *res["goal_rate_ci"], res["goal_difference"],
                res["mean_length"]]
         with open(curve_path, "a", newline="") as fh:
             csv.writer(fh).writerow(row)
@@ -215,7 +217,7 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
         if log:  # inside learn(): the model's logger exists (TensorBoard too when enabled)
             model.logger.record("eval/goal_rate", res["goal_rate"])
             model.logger.record("eval/goal_difference", res["goal_difference"])
-        clock["since"] = time.perf_counter()
+        clock["since"], clock["cpu_since"] = time.perf_counter(), venv.cpu_seconds()
         clock["last"] = (step, res)
         return res
 
@@ -232,6 +234,10 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
                 res = run_eval(n, log=True)
                 self.next_eval += eval_every
                 bar.update(n, elapsed, f"goal rate {res['goal_rate']:.2f}")
+            if cpu_minutes is not None and self.n_calls % 32 == 0:  # reading /proc costs a little
+                cpu = clock["cpu"] + venv.cpu_seconds() - clock["cpu_since"]
+                if cpu >= 60 * cpu_minutes:
+                    return False
             return minutes is None or elapsed < 60 * minutes
 
     with open(curve_path, "w", newline="") as fh:
@@ -247,7 +253,7 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
     path = save_model(model, os.path.join(out, "model.zip"), venv)
     venv.close()
     summary = {"scenario": scenario, "estimator": estimator, "opponent": opp_name, "seed": seed,
-               "timesteps": model.num_timesteps, "train_s": clock["train"], "model": path,
+               "timesteps": model.num_timesteps, "train_s": clock["train"], "cpu_s": clock["cpu"], "model": path,
                "eval": {k: v for k, v in final.items() if k != "per_seed"}, "overrides": overrides}
     with open(os.path.join(out, "summary.json"), "w") as fh:
         json.dump(summary, fh, indent=2)
@@ -261,7 +267,9 @@ def main_train(argv: list[str] | None = None) -> int:
     p.add_argument("--opponent", default=None, help=f"{sorted(OPPONENTS)} or a saved model (default: the scenario's)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--timesteps", type=int, default=1_000_000, help="PPO timesteps (learner-robot steps)")
-    p.add_argument("--minutes", type=float, default=None, help="stop after this much training time")
+    p.add_argument("--minutes", type=float, default=None, help="stop after this much training time (wall clock)")
+    p.add_argument("--cpu-minutes", type=float, default=None,
+                   help="stop after this much CPU time of the trainer and its workers (2 per wall minute on an idle 2-core machine)")
     p.add_argument("--n-envs", type=int, default=16, help="match copies")
     p.add_argument("--workers", type=int, default=2, help="worker processes stepping the copies")
     p.add_argument("--eval-every", type=int, default=50_000, help="timesteps between evaluations")
@@ -274,7 +282,7 @@ def main_train(argv: list[str] | None = None) -> int:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     a = p.parse_args(argv)
     try:
-        s = train(a.scenario, a.estimator, a.seed, a.timesteps, a.minutes, a.n_envs, a.workers, a.opponent, a.out,
+        s = train(a.scenario, a.estimator, a.seed, a.timesteps, a.minutes, a.cpu_minutes, a.n_envs, a.workers, a.opponent, a.out,
                   a.eval_every, a.eval_seeds, a.init, a.tensorboard, not a.no_progress, _parse_set(a.ppo),
                   **_parse_set(a.set))
     except (ValueError, ImportError) as exc:
@@ -282,7 +290,8 @@ def main_train(argv: list[str] | None = None) -> int:
         return 2
     e = s["eval"]
     print(f"{s['scenario']} / {s['estimator']} vs {s['opponent']}: {s['timesteps']} timesteps in "
-          f"{s['train_s'] / 60:.1f} min; goal rate {e['goal_rate']:.2f} over {e['episodes']} seeds; model {s['model']}")
+          f"{s['train_s'] / 60:.1f} min ({s['cpu_s'] / 60:.1f} CPU-min); goal rate {e['goal_rate']:.2f} over "
+          f"{e['episodes']} seeds; model {s['model']}")
     return 0
 
 
