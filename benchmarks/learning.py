@@ -24,12 +24,30 @@ import sys
 
 
 def read_run(path: str) -> dict:
-    """A run's summary plus its curve rows (dicts of floats)."""
-    with open(os.path.join(path, "summary.json")) as fh:
-        summary = json.load(fh)
+    """A run's summary plus its curve rows (dicts of floats). A run stopped before its end
+    has no ``summary.json``: then scenario and estimator come from the model spec of its
+    last checkpoint and timesteps and time from the curve's last row (``interrupted``)."""
     with open(os.path.join(path, "curve.csv")) as fh:
         rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+    try:
+        with open(os.path.join(path, "summary.json")) as fh:
+            summary = json.load(fh)
+    except FileNotFoundError:
+        summary = _from_checkpoint(path, rows[-1])
     return {**summary, "curve": rows, "path": path, "name": os.path.basename(os.path.normpath(path))}
+
+
+def _from_checkpoint(path: str, last: dict) -> dict:
+    import zipfile
+
+    step = int(last["timesteps"])
+    with zipfile.ZipFile(os.path.join(path, "checkpoints", f"step_{step}.zip")) as zf:
+        spec = json.loads(zf.read("robocup.json"))
+    est = (spec["estimator"] or "raw").rsplit(".", 1)[-1].replace("Belief", "").lower()
+    from agents.train import scenario_opponent
+    scenario = spec["config"]["scenario"]
+    return {"scenario": scenario, "estimator": est, "opponent": scenario_opponent(scenario), "timesteps": step,
+            "train_s": last["train_s"], "interrupted": True}
 
 
 def first_reach(curve: list[dict], target: float) -> float | None:
@@ -78,9 +96,11 @@ def main(argv: list[str] | None = None) -> int:
     for r in runs:
         c = r["curve"]
         reach = first_reach(c, a.target)
+        cpu = f" ({c[-1]['cpu_s'] / 60:.1f} CPU-min)" if "cpu_s" in c[-1] else ""
+        note = " interrupted" if r.get("interrupted") else ""
         print(f"{r['name']:<22} {r['scenario']:<11} {r['estimator']:<9} {r['opponent']:<8} {r['train_s'] / 60:>5.1f} "
               f"{r['timesteps']:>8} {c[0]['goal_rate']:>9.2f} {max(x['goal_rate'] for x in c):>5.2f} "
-              f"{c[-1]['goal_rate']:>5.2f} {'-' if reach is None else f'{reach:.1f}':>6}")
+              f"{c[-1]['goal_rate']:>5.2f} {'-' if reach is None else f'{reach:.1f}':>6}{cpu}{note}")
     for scen, rate in scripted.items():
         print(f"scripted {a.scripted} on {scen} (truth beliefs, vs {scenario_opponent(scen)}): goal rate {rate:.2f}")
     if a.plot:

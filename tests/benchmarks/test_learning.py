@@ -33,3 +33,15 @@ def test_first_reach_and_table(tmp_path, capsys):
     assert row.split()[-4:] == ["0.00", "0.92", "0.88", "2.0"]
     matplotlib = pytest.importorskip("matplotlib.image")
     assert matplotlib.imread(str(png)).ndim == 3
+
+
+def test_an_interrupted_run_reads_its_last_checkpoint(tmp_path):
+    import zipfile
+    write_run(tmp_path / "cut", [0.0, 0.3])
+    (tmp_path / "cut" / "summary.json").unlink()
+    (tmp_path / "cut" / "checkpoints").mkdir()
+    with zipfile.ZipFile(tmp_path / "cut" / "checkpoints" / "step_1000.zip", "w") as zf:
+        zf.writestr("robocup.json", json.dumps({"config": {"scenario": "striker"}, "estimator": "estimators.ekf.EKFBelief"}))
+    run = read_run(str(tmp_path / "cut"))
+    assert run["interrupted"] and run["scenario"] == "striker" and run["estimator"] == "ekf"
+    assert run["opponent"] == "goalie" and run["timesteps"] == 1000 and run["train_s"] == 60.0
