@@ -238,7 +238,8 @@ def play_match(config: Any = None, blue: tuple[str, str] = ("team", "fused"), re
                     "goals": int(truth.score[k]), "possession": float(possession[k] / held),
                     "errors": None if errors[team] is None else errors[team].summary(), "comm": comm.get(team)}
              for k, team in enumerate(TEAMS)}
-    result = {"seed": seed, "field": cfg.field.name, "observation_frame": cfg.observation_frame, "steps": done, "match_time_s": float(truth.time),
+    result = {"seed": seed, "field": cfg.field.name, "observation_frame": cfg.observation_frame,
+              "steps": done, "match_time_s": float(truth.time),
               "score": {"blue": int(truth.score[0]), "red": int(truth.score[1])}, "teams": teams,
               "wall_time_s": time.perf_counter() - t0, "video": video}
     return MatchRecord(result, errors)
