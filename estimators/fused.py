@@ -9,10 +9,13 @@ only (its *local* estimates), and adds the exchange phase:
    newest report of each teammate is kept: its pose, its ball and the robots it tracks,
    each stamped with the message time.
 2. **Assess.** Each new report is evidence about its sender (:mod:`estimators.trust`):
-   its own localisation quality, jumps of its pose between messages, whether the
-   receiver's camera sees it where it says it is, whether it sees the receiver where the
-   receiver knows it is, and (in the fusion step) whether its ball agrees with the team
-   ball built without it. Dempster-Shafer (``assessment="ds"``, default) or the windowed
+   its own localisation quality, jumps of its pose between messages, one joint test of
+   everything in its reports of the trust window that the receiver can check (its pose
+   against the receiver's camera, the receiver where it reports seeing it, the robots and
+   the ball it reports against the receiver's own tracks and ball) for one common shift
+   (:mod:`estimators.shift`: a robot misled about where it stands reports everything
+   shifted alike), and (in the fusion step) whether its ball agrees with the team ball
+   built without it. Dempster-Shafer (``assessment="ds"``, default) or the windowed
    chi-square baseline (``"chi2"``) turns the evidence into a trust per teammate;
    ``"none"`` trusts everyone. Reports of a flagged teammate (trust < 0.5) are not used;
    the others' covariances are divided by their trust.
@@ -44,6 +47,7 @@ Beliefs carry the trust of each teammate (``Belief.trust``), drawn by ``render()
 from __future__ import annotations
 
 import numpy as np
+from scipy.stats import chi2
 
 from robocup_env import RoboCupEnv
 from robocup_env.geometry import wrap_angle
@@ -56,6 +60,7 @@ from .fusion import chi2_bound, fuse_ball_sources, leave_one_out_nis, merge_trac
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
+from .shift import ShiftWindows
 from .trust import ChiSquareTrust, TrustAssessor, TrustParams, evidence_from_jump, evidence_from_localisation, evidence_from_nis
 
 __all__ = ["FusedEKFBelief", "FusionParams", "SendPolicy"]  # the last two live in estimators.sending
@@ -94,6 +99,23 @@ class FusedEKFBelief(EKFBelief):
     #: chi-square with 2 dof has 1.39), so at the usual 0.1 a quarter of fault-free reports
     #: would count against their senders; at 0.01 about 5 %
     EVIDENCE_P = 0.01
+    #: m: a reported robot farther than this from every own track of the receiver is not
+    #: compared (it may be one the receiver does not see); a 1 m shift stays inside
+    SHIFT_RADIUS = 1.5
+    #: m added (as a standard deviation) to each common-shift item: the filters' covariances
+    #: leave out a robot's size (where on its body the camera puts it) and are overconfident
+    SHIFT_ITEM_SIGMA = 0.15
+    #: factor on the claimed covariances of the common-shift items: the filters are about
+    #: 1.5 x overconfident (see EVIDENCE_P), and fault-free windows failed the test far
+    #: more often than their p-values promise without it
+    SHIFT_COV_SCALE = 2.0
+    #: p-value of the window's common-shift test below which it counts against the sender:
+    #: a fault-free window fails it in about 0.5 % of the tests (heavy tails: a robot
+    #: misnamed, an opponent taken for another), a 1 m shifted one in about 40 %
+    SHIFT_EVIDENCE_P = 1e-5
+    #: s after a kick-off or a ball put back on a line without common-shift evidence: the
+    #: filters are still leaving the referee's placement
+    SHIFT_GRACE = 3.0
 
     def __init__(self, env, fusion: FusionParams | None = None, trust: TrustParams | None = None,
                  assessment: str = "ds", **kwargs) -> None:
@@ -111,6 +133,7 @@ class FusedEKFBelief(EKFBelief):
         self.trust_params = trust or TrustParams(window=self.TRUST_WINDOW)
         self.assessor = (TrustAssessor(n, self.trust_params) if assessment == "ds"
                          else ChiSquareTrust(n, window=self.trust_params.window))
+        self.shifts = ShiftWindows(self.trust_params.window)
         self.sender = SendPolicy(n, self.fusion_params, cfg.message_budget, cfg.max_cycles * cfg.dt)
         self._mate = (self.team_signs[:, None] == self.team_signs[None, :]) & ~np.eye(n, dtype=bool)
         self._seq = np.zeros(n, dtype=int)
@@ -146,6 +169,7 @@ class FusedEKFBelief(EKFBelief):
         for r in self.receivers:
             r.reset()
         self.assessor.reset()
+        self.shifts.reset()
         self._trust, self._trust_time, self._evidence_added = None, 0.0, False
         self._seq[:] = 0
         self._discard_before, self._put_back_time = -np.inf, -np.inf
@@ -276,6 +300,8 @@ class FusedEKFBelief(EKFBelief):
                                                                    tp.jump_strength), now=now)
         self._assess_seen(i, j, msg.pose[:2], msg.pose_cov[:2, :2] + walk, now)
         self._assess_mates_seen(i, j, msg, walk, now)
+        if self.assessment == "ds":
+            self._assess_shift(i, j, msg, walk, now)
 
     def _assess_mates_seen(self, i: int, j: int, msg: TeamMessage, walk: np.ndarray, now: float) -> None:
         """Does teammate ``j`` see its teammates where they are? Each own-team robot it
@@ -295,15 +321,6 @@ class FusedEKFBelief(EKFBelief):
         total = sum(float(mahalanobis2(pos - r.position, cov + r.cov + walk).min()) for r in mates)
         self._evidence(i, j, "tracks", nis=total, dof=2 * len(mates), now=now)
 
-    def _in_view(self, i: int, pos: np.ndarray) -> bool:
-        """Whether field point ``pos`` lies well inside receiver ``i``'s camera cone and robot range."""
-        cam = self.config.camera
-        pose = self.localizer.x[i]
-        d = pos - pose[:2]
-        r = float(np.hypot(*d))
-        off = abs(float(wrap_angle(np.arctan2(d[1], d[0]) - pose[2] - self._heads[i])))
-        return off < 0.35 * cam.fov and 0.5 < r < 0.7 * cam.robot_range
-
     def _assess_seen(self, i: int, j: int, pos: np.ndarray, cov: np.ndarray, now: float) -> None:
         """Does receiver ``i``'s camera see teammate ``j`` where ``j`` says it is? Only asked
         when that spot lies well inside ``i``'s view: then the nearest confirmed, fresh
@@ -320,6 +337,91 @@ class FusedEKFBelief(EKFBelief):
         e = tb.mean[i, k] - pos
         S = tb.cov[i, k] + cov + self.localizer.P[i, :2, :2]
         self._evidence(i, j, "seen", nis=float(mahalanobis2(e, S).min()), now=now)
+
+    def _assess_shift(self, i: int, j: int, msg: TeamMessage, walk: np.ndarray, now: float) -> None:
+        """One joint test of everything in teammate ``j``'s new report that receiver ``i``
+        can check, pooled with its earlier reports of the trust window
+        (:class:`~estimators.shift.ShiftWindows`): a robot misled about where it stands
+        reports its pose, its ball and the robots it sees all shifted by the same transform.
+        The items (reported - the receiver's own estimate of the same object):
+
+        - its pose, against the nearest fresh own-team track of the receiver, asked only
+          when that spot lies well inside the receiver's view;
+        - an own-team robot it reports nearer the receiver than every other teammate's
+          claimed position (and within ``SHIFT_RADIUS``), against the receiver's own pose
+          (the others' claims are not references: one of them may be the faulty robot, and
+          the blame would go astray);
+        - each other robot it reports inside the receiver's view, against the receiver's
+          nearest fresh track of a matching team within ``SHIFT_RADIUS``;
+        - its ball, seen within ``evidence_age`` and slow, against the receiver's own ball
+          estimate (not the team ball: it may hold a faulty teammate's report).
+
+        The claimed covariances are scaled by ``SHIFT_COV_SCALE`` and each item's gets
+        ``SHIFT_ITEM_SIGMA`` on top; the sender's pose
+        covariance is the error common to all. The test's p-value is "shift" evidence
+        (counting against the sender below ``SHIFT_EVIDENCE_P``); the per-report "seen" and
+        "tracks" evidence of the same items stays (the shift test adds the coherence of a
+        constant shift over the window, which they miss), so the kinds are not independent:
+        the shift kind is made to flag on its own only on a very strong test. Nothing is
+        compared in the first ``SHIFT_GRACE`` seconds after a kick-off (nor balls after a
+        put-back). Only the Dempster-Shafer assessment asks it (the chi-square baseline
+        stays the plain windowed test of the per-report NIS)."""
+        fp, tb = self.fusion_params, self.tracks
+        if now - max(self._discard_before, 0.0) < self.SHIFT_GRACE:
+            return
+        own_cov = self.localizer.P[i, :2, :2]
+        fresh = tb.alive[i] & tb.confirmed[i] & (tb.age[i] <= fp.evidence_age)
+        d, S = [], []
+
+        def nearest(pos, cov, ref, ref_cov, radius=np.inf):
+            if len(ref) == 0:
+                return False
+            e = pos - ref
+            m = mahalanobis2(e, ref_cov + cov)
+            k = int(np.argmin(m))
+            if np.hypot(*e[k]) > radius:
+                return False
+            d.append(e[k])
+            S.append(ref_cov[k] + cov)
+            return True
+
+        if self._in_view(i, msg.pose[:2]):
+            k = np.flatnonzero(fresh & (tb.team[i] > 0))
+            nearest(msg.pose[:2], walk + own_cov, tb.mean[i, k], tb.cov[i, k])
+        known = self._mate[i] & self.rep_ok[i]
+        known[j] = False
+        claims = self.rep_pose[i, known, :2]  # where the other teammates say they stand
+        me = self.localizer.x[i, :2]
+        for r in msg.robots:
+            if r.team > 0:
+                # only a robot nearer the receiver than every other teammate's claim is compared
+                # (with the receiver's own pose): other claims may be the faulty ones
+                if len(claims) == 0 or np.hypot(*(r.position - me)) < np.hypot(*(claims - r.position).T).min():
+                    nearest(r.position, r.cov + walk, me[None], own_cov[None], self.SHIFT_RADIUS)
+            elif self._in_view(i, r.position):
+                k = np.flatnonzero(fresh & ((tb.team[i] < 0) if r.team < 0 else (tb.team[i] <= 0)))
+                nearest(r.position, r.cov + walk + own_cov, tb.mean[i, k], tb.cov[i, k], self.SHIFT_RADIUS)
+        if (self.rep_ball_ok[i, j] and self.balls.exists[i] and now - self.rep_ball_seen[i, j] <= fp.evidence_age
+                and np.hypot(*self.rep_ball[i, j, 2:]) < 0.5 and now - self._put_back_time >= self.SHIFT_GRACE):
+            nearest(self.rep_ball[i, j, :2], self.rep_ball_P[i, j, :2, :2] + own_cov, self.balls.x[i, None, :2],
+                    self.balls.P[i, None, :2, :2])
+        if not d:
+            return
+        k = self.SHIFT_COV_SCALE
+        d, S, C = np.array(d), k * np.array(S) + self.SHIFT_ITEM_SIGMA ** 2 * np.eye(2), k * msg.pose_cov[:2, :2]
+        test = self.shifts.add(i, j, now, d, S, C)
+        self._evidence_added = True
+        self.assessor.add(i, j, "shift", evidence_from_nis(float(chi2.isf(max(test.p, 1e-300), 2)), 2,
+                                                           self.trust_params.strength("shift"), low=self.SHIFT_EVIDENCE_P), now)
+
+    def _in_view(self, i: int, pos: np.ndarray) -> bool:
+        """Whether field point ``pos`` lies well inside receiver ``i``'s camera cone and robot range."""
+        cam = self.config.camera
+        pose = self.localizer.x[i]
+        d = pos - pose[:2]
+        r = float(np.hypot(*d))
+        off = abs(float(wrap_angle(np.arctan2(d[1], d[0]) - pose[2] - self._heads[i])))
+        return off < 0.35 * cam.fov and 0.5 < r < 0.7 * cam.robot_range
 
     def _usable(self, now: float) -> tuple[np.ndarray, np.ndarray]:
         """(N, N) whether each teammate's reports are used by each receiver, and (N, N)

@@ -13,7 +13,10 @@ Evidence kinds (:data:`EVIDENCE_KINDS`):
 - ``"localisation"``: its own reported position sigma (:func:`evidence_from_localisation`);
 - ``"jump"``: its reported pose moved farther between two messages than walking allows
   (:func:`evidence_from_jump`);
-- ``"tracks"``: NIS of its opponent reports against the receiver's own tracks.
+- ``"tracks"``: NIS of its opponent reports against the receiver's own tracks;
+- ``"shift"``: the p-value of the common-shift test of everything it reported in the
+  window against the receiver's own estimates (:class:`~estimators.shift.ShiftWindows`).
+  Each item summarises the window, so only the newest counts (:data:`SUMMARY_KINDS`).
 
 :class:`TrustAssessor` combines the evidence of the last ``window`` seconds as follows:
 
@@ -50,9 +53,12 @@ from .fusion import chi2_bound
 from .params import check_params
 
 __all__ = ["Mass", "combine", "combine_all", "discount", "pignistic", "evidence_from_nis", "evidence_from_localisation",
-           "evidence_from_jump", "TrustParams", "EVIDENCE_KINDS", "TrustAssessor", "ChiSquareTrust"]
+           "evidence_from_jump", "TrustParams", "EVIDENCE_KINDS", "SUMMARY_KINDS", "TrustAssessor", "ChiSquareTrust"]
 
-EVIDENCE_KINDS = ("ball", "seen", "localisation", "jump", "tracks")
+EVIDENCE_KINDS = ("ball", "seen", "localisation", "jump", "tracks", "shift")
+#: kinds whose every item already summarises the window (:class:`~estimators.shift.ShiftWindows`):
+#: only the newest counts
+SUMMARY_KINDS = ("shift",)
 _SUM_TOL = 1e-9  # a Mass may miss 1 by rounding this much
 _TOTAL_CONFLICT = 1e-12  # 1 - K below this counts as total conflict
 
@@ -241,6 +247,8 @@ class TrustParams:
     localisation_strength: float = 0.3
     jump_strength: float = 0.6
     tracks_strength: float = 0.5
+    shift_weight: float = 0.9
+    shift_strength: float = 0.7  # 0.9 x 0.7 = 0.63 > prior_reliable: one strong window test flags
 
     def __post_init__(self) -> None:
         check_params(self, positive=("window",), unit=tuple(f for f in self.__dataclass_fields__ if f != "window"))
@@ -346,6 +354,8 @@ class TrustAssessor:
         kinds = []
         for kind in EVIDENCE_KINDS:
             ms = [m for k, m in items if k == kind]
+            if kind in SUMMARY_KINDS:
+                ms = ms[-1:]
             if ms:
                 kinds.append(discount(_combine_or_vacuous(ms), self.params.weight(kind)))
         return _combine_or_vacuous([self.prior, *kinds])

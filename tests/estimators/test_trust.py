@@ -119,7 +119,7 @@ def test_trust_params_validation():
     with pytest.raises(TypeError, match=r"invalid TrustParams: window='4' \(must be a number\)"):
         TrustParams(window="4")
     p = TrustParams()
-    assert [p.weight(k) for k in EVIDENCE_KINDS] == [0.9, 0.9, 0.5, 0.8, 0.6]
+    assert [p.weight(k) for k in EVIDENCE_KINDS] == [0.9, 0.9, 0.5, 0.8, 0.6, 0.9]
     assert p.strength("ball") == 0.65 and p.strength("localisation") == 0.3
     with pytest.raises(ValueError, match=r"unknown evidence kind 'odometry' \(must be one of \('ball', 'seen'"):
         p.weight("odometry")
@@ -341,3 +341,24 @@ def test_chi_square_baseline_detects_and_recovers():
     for k in range(5, 9):
         c.add(0, 1, 2.0, 2, float(k))
     assert c.trust(0, 1, 8.01) == 1.0  # the biased reports are older than the window
+
+
+def test_shift_evidence_counts_only_its_newest_summary():
+    """Each "shift" item already pools the window (estimators.shift.ShiftWindows): only the
+    newest counts, so a consistent window test clears an earlier inconsistent one, and one
+    strongly inconsistent window test flags (0.9 x 0.7 = 0.63 > the prior's 0.6)."""
+    p = TrustParams()
+    a = TrustAssessor(3, p)
+    bad, good = evidence_from_nis(40.0, 2, p.shift_strength), evidence_from_nis(0.5, 2, p.shift_strength)
+    a.add(0, 1, "shift", bad, 1.0)
+    assert a.flagged(0, 1, 1.0)
+    _close(a.mass(0, 1, 1.0), *_as_tuple(combine(a.prior, discount(bad, p.shift_weight))), tol=1e-12)
+    a.add(0, 1, "shift", good, 2.0)
+    assert not a.flagged(0, 1, 2.0) and a.trust(0, 1, 2.0) > pignistic(a.prior)
+    a.add(0, 1, "ball", bad, 2.0)  # other kinds still add up
+    a.add(0, 1, "ball", bad, 2.5)
+    assert a.flagged(0, 1, 2.5)
+
+
+def _as_tuple(m: Mass) -> tuple[float, float, float]:
+    return m.reliable, m.unreliable, m.unknown

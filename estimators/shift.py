@@ -1,0 +1,164 @@
+"""The common-shift test of a teammate's reports: is everything it says off by one translation?
+
+A robot misled about where it stands (its self-localisation off by a rigid transform T,
+:mod:`robocup_env.faults`) reports its pose, its ball and every robot it sees in the field
+frame through that wrong pose: all shifted by T (a translation for the 1 m bias). Checked
+one by one against the receiver's own estimates, each item is a 1-3 sigma discrepancy;
+tested jointly for one common shift, over all the items of one teammate's reports in a
+window, the evidence of every item adds up on 2 degrees of freedom.
+
+- :func:`common_shift_test`: least-squares shift of k position differences and its
+  chi-square test (with the plain sum of the items' NIS for faults that are not a shift).
+- :class:`ShiftWindows`: the items of each (observer, teammate) pair over a sliding window,
+  tested jointly (the transform of a misled robot does not change while it lasts).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from scipy.stats import chi2
+
+from .bank import mahalanobis2, symmetrize
+
+__all__ = ["ShiftTest", "common_shift_test", "ShiftWindows", "OUTLIER_GATE"]
+
+#: residual NIS (2 dof) beyond which an item is an outlier of the common shift: chi-square 99.9 %
+OUTLIER_GATE = float(chi2.ppf(0.999, 2))
+
+
+class ShiftTest(NamedTuple):
+    """The result of :func:`common_shift_test`.
+
+    Attributes:
+        shift: (2,) least-squares estimate of the common shift t (m, field frame).
+        cov: (2, 2) its covariance (m^2), the common part included.
+        nis: t' cov^-1 t, chi-square with 2 dof when there is no shift.
+        total: sum of the items' NIS d_k' (S_k + C)^-1 d_k, chi-square with ``2 k`` dof
+            when the items are independent (an approximation when C is not small).
+        items: k, the number of items used (after the robust drop).
+        p: the test's p-value (see :func:`common_shift_test`).
+    """
+
+    shift: np.ndarray
+    cov: np.ndarray
+    nis: float
+    total: float
+    items: int
+    p: float
+
+
+def _shift_stats(d: np.ndarray, W: np.ndarray, Wc: np.ndarray, common: np.ndarray, drop: np.ndarray | None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Shift estimates of items d (k, 2) with information W = S^-1 and Wc = (S + C)^-1
+    (k, 2, 2): for all items (``drop`` None) or, batched, for all but item m for each m in
+    ``drop`` (m,). Returns (t (m, 2), cov (m, 2, 2), t' cov^-1 t (m,), sum d' (S + C)^-1 d (m,))."""
+    Wd = np.einsum("kij,kj->ki", W, d)
+    q = np.einsum("ki,kij,kj->k", d, Wc, d)  # each item's own NIS
+    A, b, total = W.sum(axis=0)[None], Wd.sum(axis=0)[None], q.sum()[None]  # A = sum S_k^-1, b = sum S_k^-1 d_k
+    if drop is not None:
+        A, b, total = A - W[drop], b - Wd[drop], total - q[drop]
+    t = np.linalg.solve(A, b[..., None])[..., 0]  # t = A^-1 b
+    cov = symmetrize(np.linalg.inv(A) + common)  # cov(t) = A^-1 + C
+    nis_t = np.einsum("mi,mi->m", t, np.linalg.solve(cov, t[..., None])[..., 0])
+    return t, cov, nis_t, total
+
+
+def common_shift_test(d: np.ndarray, S: np.ndarray, common: np.ndarray | None = None) -> ShiftTest:
+    """Are k position differences explained by one common shift? (a misled self-localisation)
+
+    A robot whose self-localisation is off by a translation t reports everything it sees
+    (its ball, the robots it tracks) and its own pose shifted by t. Compared item by item
+    with the receiver's own estimates of the same objects (d_k = reported - own, error
+    covariance S_k), t is estimated by least squares, t = (sum S_k^-1)^-1 sum S_k^-1 d_k,
+    and tested by chi-square on its 2 dof: the whole evidence of every item goes into the
+    two degrees of freedom of the shift, much more power than the sum of the items' NIS
+    on 2 k dof. A fault that is not a translation (a mirrored robot: d_k = -2 p_k) shows in
+    the sum instead, so both are tested, Bonferroni-combined: p = min(1, 2 min(p_shift,
+    p_sum)) for k >= 2. Errors shared by all items (the sender's own pose error) are
+    ``common``: they add to the shift's covariance (and to each item's in the sum).
+
+    Robust to wrong associations: with k >= 3 items, the item farthest from the shift fitted
+    to the others (residual NIS on S_k plus that shift's covariance) is left out when the
+    residual exceeds :data:`OUTLIER_GATE`, and so on, at most (k - 1) // 3 of them (at
+    least one). A real shift moves every item alike, so it leaves no such outlier.
+
+    Args:
+        d: (k, 2) differences reported - own (m), k >= 1.
+        S: (k, 2, 2) their covariances without the common part (m^2).
+        common: (2, 2) covariance of the error shared by every item (default 0).
+
+    Returns:
+        a :class:`ShiftTest`.
+    """
+    d, S = np.asarray(d, dtype=float), np.asarray(S, dtype=float)
+    if d.ndim != 2 or d.shape[1] != 2 or len(d) < 1 or S.shape != (len(d), 2, 2):
+        raise ValueError(f"common_shift_test: d must be (k, 2) with k >= 1 and S (k, 2, 2); got {d.shape} and {S.shape}")
+    C = np.zeros((2, 2)) if common is None else np.asarray(common, dtype=float)
+    if C.shape != (2, 2):
+        raise ValueError(f"common_shift_test: common must be (2, 2); got {C.shape}")
+    W, Wc = np.linalg.inv(S), np.linalg.inv(S + C)  # S_k^-1, (S_k + C)^-1
+    keep = np.arange(len(d))
+    for _ in range(_drops(len(d))):  # leave out the worst outlier of the shift fitted to the others
+        loo, loo_cov = _shift_stats(d[keep], W[keep], Wc[keep], C, np.arange(len(keep)))[:2]
+        e = d[keep] - loo  # (m, 2) residual of each item against the others' shift
+        r = mahalanobis2(e, S[keep] + loo_cov)
+        worst = int(np.argmax(r))
+        if r[worst] <= OUTLIER_GATE:
+            break
+        keep = np.delete(keep, worst)
+    t, cov, nis_t, total = _shift_stats(d[keep], W[keep], Wc[keep], C, None)
+    return ShiftTest(t[0], cov[0], float(nis_t[0]), float(total[0]), len(keep), _shift_p(nis_t[0], total[0], len(keep)))
+
+
+def _drops(k: int) -> int:
+    """Most items :func:`common_shift_test` may leave out of k: one of 3 to 6, two of 7 to 9, ... ((k - 1) // 3, at least 1 from 3)."""
+    return 0 if k < 3 else max(1, (k - 1) // 3)
+
+
+def _shift_p(nis_t: float, total: float, k: int) -> float:
+    """p-value of a shift statistic (2 dof) and a sum of k items' NIS (2 k dof), Bonferroni-combined."""
+    p_shift = float(chi2.sf(nis_t, 2))
+    if k == 1:
+        return p_shift
+    return min(1.0, 2.0 * min(p_shift, float(chi2.sf(total, 2 * k))))
+
+
+class ShiftWindows:
+    """The common-shift items of every (observer, teammate) pair over a sliding window.
+
+    Each new report of a teammate adds its items (its differences to the observer's own
+    estimates); :meth:`add` returns the joint :func:`common_shift_test` of all the pair's
+    items of the last ``window`` seconds, so that a constant shift shows more clearly with
+    every report. Successive results share items: they are summaries of the window, not
+    independent evidence (:class:`~estimators.trust.TrustAssessor` keeps only the newest).
+
+    Args:
+        window: s of items kept (> 0).
+    """
+
+    def __init__(self, window: float) -> None:
+        if not (isinstance(window, (int, float)) and 0 < window < math.inf):
+            raise ValueError(f"invalid ShiftWindows: window={window!r} (must be > 0 and finite)")
+        self.window = float(window)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all items."""
+        self._items: dict[tuple[int, int], list[tuple[float, np.ndarray, np.ndarray]]] = {}
+
+    def add(self, observer: int, teammate: int, time: float, d: np.ndarray, S: np.ndarray, common: np.ndarray
+            ) -> ShiftTest:
+        """Add one report's items, d (k, 2) m and S (k, 2, 2) m^2 (k >= 1), seen at ``time``
+        (s, not decreasing per pair), and test the window; ``common`` (2, 2) is the error
+        shared by the items (the newest report's, e.g. the teammate's pose covariance)."""
+        d, S = np.asarray(d, dtype=float).reshape(-1, 2), np.asarray(S, dtype=float).reshape(-1, 2, 2)
+        if len(d) < 1 or len(S) != len(d):
+            raise ValueError(f"ShiftWindows.add: d must be (k, 2) with k >= 1 and S (k, 2, 2); got {d.shape} and {S.shape}")
+        key = (int(observer), int(teammate))
+        items = [it for it in self._items.get(key, ()) if it[0] >= time - self.window]
+        items.append((float(time), d, S))
+        self._items[key] = items
+        return common_shift_test(np.concatenate([it[1] for it in items]), np.concatenate([it[2] for it in items]), common)
