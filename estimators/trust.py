@@ -34,7 +34,9 @@ nothing else), BetP < 1/2 exactly when u > r0. The defaults (r0 = 0.6, ball weig
 strength 0.65 = 0.585 at most per report) therefore never flag a teammate on one
 inconsistent report, but do on two strongly inconsistent ones (0.9 (1 - 0.35^2) = 0.79 > 0.6)
 or on one inconsistent ball and one inconsistent sighting together (two independent
-kinds). Evidence older than ``window`` is forgotten, so a teammate that recovers regains
+kinds). The one exception is ``"shift"`` (0.9 x 0.7 = 0.63 > 0.6): a single window test
+pools several reports already, and the wrapper counts it against the teammate only far
+in the tail (:attr:`~estimators.fused.FusedEKFBelief.SHIFT_EVIDENCE_P`). Evidence older than ``window`` is forgotten, so a teammate that recovers regains
 the prior trust (0.8) within ``window`` seconds, and more as consistent reports arrive.
 
 :class:`ChiSquareTrust` is the baseline: a windowed chi-square test on the sum of NIS.
