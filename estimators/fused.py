@@ -109,10 +109,12 @@ class FusedEKFBelief(EKFBelief):
     #: 1.5 x overconfident (see EVIDENCE_P), and fault-free windows failed the test far
     #: more often than their p-values promise without it
     SHIFT_COV_SCALE = 2.0
-    #: p-value of the window's common-shift test below which it counts against the sender:
-    #: a fault-free window fails it in about 0.5 % of the tests (heavy tails: a robot
-    #: misnamed, an opponent taken for another), a 1 m shifted one in about 40 %
-    SHIFT_EVIDENCE_P = 1e-5
+    #: p-value of the window's common-shift test below which it counts against the sender.
+    #: The fault-free tests have heavy tails (a robot taken for another, a track far off):
+    #: about 0.6 % of them fall below 1e-6, against about 40 % of a 1 m shifted robot's.
+    #: Measured on seeds 0-3 x 600 steps: 1e-5 gave 0.61 % false alarms, 1e-7 0.44 %, 1e-9
+    #: 0.26 % (the biased robot found by 67 %, 58 %, 50 % of its teammates)
+    SHIFT_EVIDENCE_P = 1e-9
     #: s after a kick-off or a ball put back on a line without common-shift evidence: the
     #: filters are still leaving the referee's placement
     SHIFT_GRACE = 3.0

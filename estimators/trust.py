@@ -36,8 +36,9 @@ inconsistent report, but do on two strongly inconsistent ones (0.9 (1 - 0.35^2) 
 or on one inconsistent ball and one inconsistent sighting together (two independent
 kinds). The one exception is ``"shift"`` (0.9 x 0.7 = 0.63 > 0.6): a single window test
 pools several reports already, and the wrapper counts it against the teammate only far
-in the tail (:attr:`~estimators.fused.FusedEKFBelief.SHIFT_EVIDENCE_P`). Evidence older than ``window`` is forgotten, so a teammate that recovers regains
-the prior trust (0.8) within ``window`` seconds, and more as consistent reports arrive.
+in the tail (:attr:`~estimators.fused.FusedEKFBelief.SHIFT_EVIDENCE_P`). Evidence older
+than ``window`` is forgotten, so a teammate that recovers regains the prior trust (0.8)
+within ``window`` seconds, and more as consistent reports arrive.
 
 :class:`ChiSquareTrust` is the baseline: a windowed chi-square test on the sum of NIS.
 """

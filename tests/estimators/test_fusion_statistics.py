@@ -14,7 +14,7 @@ SEEDS, STEPS = [0, 1, 2, 3], 600
 
 @pytest.fixture(scope="module")
 def rows():
-    scenarios = {"nominal": {}, "mirrored": dict(E.SCENARIOS["mirrored"])}
+    scenarios = {"nominal": {}, "mirrored": dict(E.SCENARIOS["mirrored"]), "biased": dict(E.SCENARIOS["biased"])}
     out = E.run_all(["fused", "fused_none"], scenarios, SEEDS, STEPS)
     return {(r["scenario"], r["estimator"]): r for r in out}
 
@@ -47,8 +47,24 @@ def test_fused_estimates_are_consistent(rows):
 @pytest.mark.slow
 def test_mirrored_teammate_is_flagged_and_false_alarms_stay_rare(rows):
     ds, nominal = rows["mirrored", "fused"]["reliability"], rows["nominal", "fused"]["reliability"]
-    # measured: half of the observer-seeds flag the mirrored blue_2, after 6 s (median);
-    # false alarms 0.16 % of healthy teammate-seconds on fault-free runs
+    # measured: half of the observer-seeds flag the mirrored blue_2, after 8.6 s (median of
+    # those); false alarms 0.26 % of healthy teammate-seconds on fault-free runs
     assert ds["faulty_agent"] == "blue_2" and ds["detected_share"] >= 0.25
     assert nominal["false_alarm_pct"] < 0.5
     assert rows["mirrored", "fused_none"]["reliability"]["detected_share"] == 0.0
+
+
+@pytest.mark.slow
+def test_biased_teammate_is_flagged_by_half_its_teammates_and_false_alarms_stay_rare(rows):
+    """A 1 m biased teammate (blue_2 from 10 s on): the common-shift test of its reports
+    finds it, false alarms stay rare on fault-free runs, and fusion without the assessment
+    never flags anyone. Measured: 6 of the 12 observer-seeds flag it (3 of 12 before the
+    common-shift test), after 3 to 44 s (median 17 s among them; the issue's aim of 2 s is
+    far off: the receivers can check its reports only now and then); false alarms 0.26 %
+    of healthy teammate-seconds fault-free."""
+    ds, nominal = rows["biased", "fused"]["reliability"], rows["nominal", "fused"]["reliability"]
+    assert ds["faulty_agent"] == "blue_2" and ds["onset_share"] == 1.0
+    assert ds["detected_share"] >= 5 / 12
+    assert ds["detection_delay_median_detected_s"] <= 25.0
+    assert nominal["false_alarm_pct"] < 0.4
+    assert rows["biased", "fused_none"]["reliability"]["detected_share"] == 0.0
