@@ -17,7 +17,7 @@ from gymnasium import spaces
 
 from robocup_env.arrays import rank_in_groups
 
-__all__ = ["Estimate", "Belief", "BeliefLayout", "BeliefArrays", "ArrayBeliefs"]
+__all__ = ["Estimate", "Belief", "BeliefLayout", "BeliefArrays", "ArrayBeliefs", "MAX_AGE"]
 
 
 @dataclass(frozen=True)
@@ -74,42 +74,114 @@ class Belief:
         return self.agent.split("_")[0]
 
 
-_IU3, _IU4 = np.triu_indices(3), np.triu_indices(4)
-_IU3_FLAT, _IU4_FLAT = _IU3[0] * 3 + _IU3[1], _IU4[0] * 4 + _IU4[1]  # upper triangles of flattened matrices
+#: seconds at which every age in a belief vector saturates (ages are scaled to [0, 1])
+MAX_AGE = 10.0
+#: bound of scaled velocities (m/s over ``robot.kick_speed``); faster balls are clipped
+MAX_SCALED_SPEED = 2.0
+
+_SELF_FIELD = ("x", "y", "cos", "sin", "sd_x", "sd_y", "sd_theta", "r_xy", "r_xt", "r_yt", "age")
+_SELF_ROBOT = ("cos", "sin", "sd_x", "sd_y", "sd_theta", "r_xy", "r_xt", "r_yt", "age")
+_GOAL = ("goal_x", "goal_y", "post_left_x", "post_left_y", "post_right_x", "post_right_y")
+_BALL = ("known", "x", "y", "vx", "vy", "velocity_known", "sd_x", "sd_y", "sd_vx", "sd_vy",
+         "r_xy", "r_xvx", "r_xvy", "r_yvx", "r_yvy", "r_vxvy", "age")
+_OTHER = ("present", "x", "y", "sd_x", "sd_y", "r_xy", "age")
+
+
+_TRIU = {k: np.triu_indices(k, 1) for k in (2, 3, 4)}
+
+
+def _sd_corr(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Standard deviations (n, k) and correlations (n, k (k - 1) / 2) of covariances
+    (n, k, k), upper triangle row by row; a correlation is 0 where a deviation is 0 (the
+    caller clips round-off beyond +-1)."""
+    k = cov.shape[-1]
+    sd = np.sqrt(np.maximum(np.diagonal(cov, axis1=-2, axis2=-1), 0.0))
+    i, j = _TRIU[k]
+    den = sd[:, i] * sd[:, j]
+    den[den == 0.0] = np.inf
+    return sd, cov[:, i, j] / den
+
+
+def _rotated(cov: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Covariances (n, k, k) seen in frames turned by R(-theta) (c, s = cos, sin theta, (n,)):
+    ``B C B^T`` with ``B`` the rotation on each (x, y) pair of components (and 1 on an odd
+    last one, a heading)."""
+    k = cov.shape[-1]
+    b = np.zeros((len(c), k, k))
+    for q in range(0, k - 1, 2):
+        b[:, q, q] = b[:, q + 1, q + 1] = c
+        b[:, q, q + 1] = s
+        b[:, q + 1, q] = -s
+    if k % 2:
+        b[:, -1, -1] = 1.0
+    return b @ cov @ b.transpose(0, 2, 1)
 
 
 class BeliefLayout:
-    """Flat encoding of a :class:`Belief` (float32), fixed per team size.
+    """Flat encoding of a :class:`Belief` (float32), scaled to about [-1, 1] and bounded,
+    in the configuration's ``observation_frame``.
 
-    ==============  ==================================================================
-    block           fields
-    ==============  ==================================================================
-    self (10)       x, y, theta, cov upper triangle (xx, xy, xt, yy, yt, tt), age
-    ball (16)       present, x, y, vx, vy, cov upper triangle (10), age
-    teammate (7)    present, x, y, cov (xx, xy, yy), age; one per teammate, agent order
-    opponent (7)    present, x, y, cov (xx, xy, yy), age; ``opponent_slots`` slots,
-                    nearest first
-    ==============  ==================================================================
+    Scales: positions and position standard deviations divide by the carpet's half
+    length ``P`` (5.2 m on the current field), velocities and their deviations by
+    ``robot.kick_speed`` ``V`` (3 m/s), heading deviations by pi; ages saturate at
+    ``max_age`` (10 s) and divide by it. Covariances are given as standard deviations and
+    correlations (``r_ab`` = cov_ab / (sd_a sd_b), 0 where a deviation is 0). Every entry
+    is clipped to :meth:`space`'s bounds (an estimate off the carpet sits on its edge).
 
-    Absent entries are all zero. Ages are clipped to ``max_age`` seconds.
+    Frames (the config's ``observation_frame``):
 
+    * ``"field"``: the field frame for every robot.
+    * ``"team"``: a red robot's estimates rotated by pi (positions and velocities
+      negated, heading + pi; covariances are unchanged by that rotation but for the
+      position-heading correlations, negated), so each team attacks +x and one shared
+      policy plays either side.
+    * ``"robot"``: ego-centric. Everything relative to the robot's estimated pose, in
+      its frame (+x along the heading): ball, teammates, opponents, and the opponent
+      goal's centre and posts (``post_left`` at +y seen from the own half). The self block
+      keeps the heading (team frame) as cos/sin and the pose covariance rotated into the
+      robot frame. Relative positions lie within ``D`` = carpet diagonal / ``P``.
+
+    =========================  ===================================================
     Args:
+        config: the env's :class:`~robocup_env.RoboCupConfig` (frame, field, kick speed).
         agents: ``possible_agents`` of the env.
-        team_size: robots per team.
-        opponent_slots: opponent track slots (default ``team_size + 2``).
-        max_age: age clip in seconds.
+        opponent_slots: opponent track slots (default ``m + 2``).
+        max_age: seconds at which ages saturate.
     """
 
-    SELF, BALL, OTHER = 10, 16, 7
-
-    def __init__(self, agents: list[str], team_size: int, opponent_slots: int | None = None,
-                 max_age: float = 1e3) -> None:
+    def __init__(self, config, agents: list[str], opponent_slots: int | None = None,
+                 max_age: float = MAX_AGE) -> None:
+        self.config = config
+        self.frame = config.observation_frame
         self.agents = list(agents)
-        self.team_size = team_size
-        self.opponent_slots = opponent_slots if opponent_slots is not None else team_size + 2
-        self.max_age = max_age
-        self.size = self.SELF + self.BALL + self.OTHER * (team_size - 1 + self.opponent_slots)
-        self._space = spaces.Box(-np.inf, np.inf, (self.size,), np.float32)
+        teams = np.array([a.split("_")[0] for a in self.agents])
+        self.team_size = int(max((teams == "blue").sum(), (teams == "red").sum()))
+        #: teammate slots of every vector (the larger team's size - 1)
+        self.mate_slots = self.team_size - 1
+        self.opponent_slots = opponent_slots if opponent_slots is not None else self.team_size + 2
+        self.max_age = float(max_age)
+        fc = config.field
+        self.position_scale = fc.carpet_half_length
+        self.speed_scale = config.robot.kick_speed
+        #: (N,) -1 where a robot's field-frame quantities are rotated by pi, else +1
+        self.sign = np.where((teams == "red") & (self.frame != "field"), -1.0, 1.0)
+        #: (3, 2) the opponent goal's centre, left and right posts in the team frame, m
+        self.goal_points = np.array([[fc.length / 2, 0.0], [fc.length / 2, fc.goal_width / 2],
+                                     [fc.length / 2, -fc.goal_width / 2]])
+        self.self_fields = _SELF_ROBOT if self.frame == "robot" else _SELF_FIELD
+        blocks = [("self", self.self_fields)] + ([("goal", _GOAL)] if self.frame == "robot" else [])
+        blocks += [("ball", _BALL)]
+        blocks += [(f"mate{k}", _OTHER) for k in range(self.mate_slots)]
+        blocks += [(f"opp{k}", _OTHER) for k in range(self.opponent_slots)]
+        #: the name of every entry, "block.field" (e.g. "ball.sd_vx", "opp0.x")
+        self.names = [f"{b}.{f}" for b, fs in blocks for f in fs]
+        self._index = {name: i for i, name in enumerate(self.names)}
+        self.size = len(self.names)
+        self.SELF, self.BALL, self.OTHER = len(self.self_fields), len(_BALL), len(_OTHER)
+        self._ball0 = self._index["ball.known"]
+        self._other0 = self._ball0 + self.BALL
+        self.low, self.high = self._bounds()
+        self._space = spaces.Box(self.low.astype(np.float32), self.high.astype(np.float32), (self.size,), np.float32)
         n = len(self.agents)
         #: (N, N) slot of agent j among observer i's teammates (agent order), -1 otherwise
         self._mate_slots = np.full((n, n), -1)
@@ -117,62 +189,181 @@ class BeliefLayout:
             for slot, mate in enumerate(self.teammates_of(a)):
                 self._mate_slots[i, self.agents.index(mate)] = slot
 
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        fc, p = self.config.field, self.position_scale
+        if self.frame == "robot":
+            d = 2 * np.hypot(fc.carpet_half_length, fc.carpet_half_width) / p
+            xy = {"x": (-d, d), "y": (-d, d)}
+        else:
+            xy = {"x": (-fc.carpet_half_length / p, fc.carpet_half_length / p),
+                  "y": (-fc.carpet_half_width / p, fc.carpet_half_width / p)}
+        low, high = np.zeros(self.size), np.ones(self.size)
+        for i, name in enumerate(self.names):
+            f = name.split(".")[1]
+            key = f[-1] if f.endswith(("_x", "_y")) and not f.startswith("sd") else f
+            if key in xy:
+                low[i], high[i] = xy[key]
+            elif f in ("vx", "vy"):
+                low[i], high[i] = -MAX_SCALED_SPEED, MAX_SCALED_SPEED
+            elif f in ("cos", "sin") or f.startswith("r_"):
+                low[i] = -1.0
+        return low, high
+
     def space(self) -> spaces.Box:
         return self._space
+
+    def index(self, name: str) -> int:
+        """Position of the entry ``name`` ("block.field", see :attr:`names`) in the vector."""
+        try:
+            return self._index[name]
+        except KeyError:
+            raise ValueError(f"no belief vector entry {name!r}; entries are {self.names}") from None
+
+    def describe(self) -> list[tuple[int, int, str, str]]:
+        """(start index, length, block, fields) rows documenting the layout."""
+        rows, start = [], 0
+        while start < self.size:
+            block = self.names[start].split(".")[0]
+            end = start
+            while end < self.size and self.names[end].split(".")[0] == block:
+                end += 1
+            rows.append((start, end - start, block, ", ".join(n.split(".")[1] for n in self.names[start:end])))
+            start = end
+        return rows
 
     def teammates_of(self, agent: str) -> list[str]:
         team = agent.split("_")[0]
         return [a for a in self.agents if a.startswith(team + "_") and a != agent]
 
     def encode(self, belief: Belief) -> np.ndarray:
-        """The (size,) float32 vector of ``belief``."""
-        s, b = belief.self_pose, belief.ball
-        others = [(slot, belief.teammates[mate]) for slot, mate in enumerate(self.teammates_of(belief.agent))
-                  if mate in belief.teammates]
-        me = s.mean[:2]
-        opps = sorted(belief.opponents, key=lambda e: float(np.hypot(*(e.mean[:2] - me))))
-        others += [(self.team_size - 1 + r, e) for r, e in enumerate(opps[: self.opponent_slots])]
-        return self.encode_arrays(
-            s.mean[None], s.cov[None], np.array([s.age]),
-            np.array([b is not None]),
-            np.zeros((1, 4)) if b is None else b.mean[None],
-            np.zeros((1, 4, 4)) if b is None else b.cov[None],
-            np.array([0.0 if b is None else b.age]),
-            np.zeros(len(others), dtype=int), np.array([k for k, _ in others], dtype=int),
-            np.array([e.mean[:2] for _, e in others]).reshape(-1, 2),
-            np.array([e.cov[:2, :2] for _, e in others]).reshape(-1, 2, 2),
-            np.array([e.age for _, e in others], dtype=float))[0]
+        """The (size,) float32 vector of ``belief`` (in the layout's frame for ``belief.agent``)."""
+        return self.encode_many([belief])[0]
 
-    def encode_arrays(self, self_mean, self_cov, self_age, ball_present, ball_mean, ball_cov, ball_age,
+    def encode_many(self, beliefs: list[Belief]) -> np.ndarray:
+        """The (len(beliefs), size) float32 vectors of several beliefs, in one pass."""
+        if not beliefs:
+            return np.zeros((0, self.size), dtype=np.float32)
+        rows = []  # (row, slot, estimate) of every teammate and opponent kept
+        for i, belief in enumerate(beliefs):
+            rows += [(i, slot, belief.teammates[mate]) for slot, mate in enumerate(self.teammates_of(belief.agent))
+                     if mate in belief.teammates]
+            me = belief.self_pose.mean[:2]
+            opps = sorted(belief.opponents, key=lambda e: float(np.hypot(*(e.mean[:2] - me))))
+            rows += [(i, self.mate_slots + r, e) for r, e in enumerate(opps[: self.opponent_slots])]
+        balls = [b.ball for b in beliefs]
+        return self.encode_arrays(
+            np.array([self.agents.index(b.agent) for b in beliefs]),
+            np.array([b.self_pose.mean for b in beliefs]), np.array([b.self_pose.cov for b in beliefs]),
+            np.array([b.self_pose.age for b in beliefs]),
+            np.array([e is not None for e in balls]),
+            np.array([np.zeros(4) if e is None else e.mean for e in balls]),
+            np.array([np.zeros((4, 4)) if e is None else e.cov for e in balls]),
+            np.array([0.0 if e is None else e.age for e in balls]),
+            np.array([i for i, _, _ in rows], dtype=int), np.array([k for _, k, _ in rows], dtype=int),
+            np.array([e.mean[:2] for _, _, e in rows]).reshape(-1, 2),
+            np.array([e.cov[:2, :2] for _, _, e in rows]).reshape(-1, 2, 2),
+            np.array([e.age for _, _, e in rows], dtype=float))
+
+    def encode_arrays(self, observer, self_mean, self_cov, self_age, ball_present, ball_mean, ball_cov, ball_age,
                       owner, slot, mean, cov, age) -> np.ndarray:
-        """Belief vectors (N, size) float32 of N robots at once, straight from arrays.
+        """Belief vectors (N, size) float32 of N robots at once, straight from field-frame arrays.
 
         Args:
+            observer: (N,) agent index (in ``agents``) of each row's robot.
             self_mean, self_cov, self_age: (N, 3), (N, 3, 3), (N,) own pose estimates.
-            ball_present, ball_mean, ball_cov, ball_age: (N,), (N, 4), (N, 4, 4), (N,).
-            owner, slot: (M,) the robot each other-robot estimate belongs to and its slot:
-                0 .. team_size - 2 for teammates (in agent order), then opponents
-                (nearest first).
+            ball_present, ball_mean, ball_cov, ball_age: (N,), (N, 4), (N, 4, 4), (N,);
+                a non-finite velocity variance means the velocity is unknown.
+            owner, slot: (M,) the row each other-robot estimate belongs to and its slot:
+                0 .. m - 2 for teammates (in agent order), then opponents (nearest first).
             mean, cov, age: (M, 2), (M, 2, 2), (M,) those estimates.
         """
         n = len(self_mean)
-        out = np.zeros((n, self.size), dtype=np.float32)
-        out[:, 0:3] = self_mean
-        out[:, 3:9] = self_cov.reshape(n, 9)[:, _IU3_FLAT]
-        out[:, 9] = np.minimum(self_age, self.max_age)
-        k = self.SELF
-        ex = np.asarray(ball_present, dtype=bool)
-        out[:, k] = ex
-        out[:, k + 1:k + 5] = ball_mean
-        out[:, k + 5:k + 15] = ball_cov.reshape(n, 16)[:, _IU4_FLAT]
-        out[:, k + 15] = np.minimum(ball_age, self.max_age)
-        out[~ex, k:k + self.BALL] = 0.0
+        p, t = self.position_scale, self.max_age
+        self_mean = np.asarray(self_mean, dtype=np.float64)
+        self_cov = np.asarray(self_cov, dtype=np.float64)
+        sign = self.sign[np.asarray(observer, dtype=np.int64)]
+        robot = self.frame == "robot"
+        # field-frame vectors (x, y) map into the frame as c x + s y, -s x + c y after
+        # subtracting the origin: R(-theta) about the robot in the robot frame, else the
+        # identity or (red, team frame) the rotation by pi, which leaves every covariance
+        # as it is but the position-heading ones (negated)
+        if robot:
+            c, s = np.cos(self_mean[:, 2]), np.sin(self_mean[:, 2])
+            origin = self_mean[:, :2]
+            self_cov = _rotated(self_cov, c, s)
+        else:
+            c, s, origin = sign, np.zeros(n), np.zeros((n, 2))
+        out = np.zeros((n, self.size))
+        k = 0
+        if not robot:
+            out[:, 0] = c * self_mean[:, 0] / p
+            out[:, 1] = c * self_mean[:, 1] / p
+            k = 2
+        heading = self_mean[:, 2] + np.where(sign < 0, np.pi, 0.0)  # in the team frame
+        out[:, k] = np.cos(heading)
+        out[:, k + 1] = np.sin(heading)
+        sd, r = _sd_corr(self_cov)
+        if not robot:
+            r[:, 1:] *= sign[:, None]  # r_xt, r_yt
+        out[:, k + 2:k + 4] = sd[:, :2] / p
+        out[:, k + 4] = sd[:, 2] / np.pi
+        out[:, k + 5:k + 8] = r
+        out[:, k + 8] = np.minimum(self_age, t) / t
+        if robot:  # the opponent goal: team frame -> field frame -> robot frame
+            gx = sign[:, None] * self.goal_points[None, :, 0] - origin[:, :1]
+            gy = sign[:, None] * self.goal_points[None, :, 1] - origin[:, 1:]
+            out[:, self.SELF:self.SELF + 6:2] = (c[:, None] * gx + s[:, None] * gy) / p
+            out[:, self.SELF + 1:self.SELF + 6:2] = (-s[:, None] * gx + c[:, None] * gy) / p
+        self._encode_ball(out, c, s, origin, np.asarray(ball_present, dtype=bool),
+                          np.asarray(ball_mean, dtype=np.float64), np.asarray(ball_cov, dtype=np.float64),
+                          np.asarray(ball_age, dtype=np.float64))
         if len(owner):
-            cols = (self.SELF + self.BALL + self.OTHER * np.asarray(slot, dtype=int))[:, None] + np.arange(self.OTHER)
-            out[np.asarray(owner)[:, None], cols] = np.column_stack(
-                [np.ones(len(owner)), mean[:, 0], mean[:, 1], cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1],
-                 np.minimum(age, self.max_age)])
-        return out
+            owner = np.asarray(owner, dtype=np.int64)
+            co, so = c[owner], s[owner]
+            d = np.asarray(mean, dtype=np.float64) - origin[owner]
+            cov = np.asarray(cov, dtype=np.float64)
+            sd, r = _sd_corr(_rotated(cov, co, so) if robot else cov)
+            rows = np.empty((len(owner), self.OTHER))
+            rows[:, 0] = 1.0
+            rows[:, 1] = (co * d[:, 0] + so * d[:, 1]) / p
+            rows[:, 2] = (-so * d[:, 0] + co * d[:, 1]) / p
+            rows[:, 3:5] = sd / p
+            rows[:, 5] = r[:, 0]
+            rows[:, 6] = np.minimum(age, t) / t
+            cols = (self._other0 + self.OTHER * np.asarray(slot, dtype=np.int64))[:, None] + np.arange(self.OTHER)
+            out[owner[:, None], cols] = rows
+        np.clip(out, self.low, self.high, out=out)
+        return out.astype(np.float32)
+
+    def _encode_ball(self, out, c, s, origin, present, mean, cov, age) -> None:
+        """Fill the ball block of ``out`` (n, size) in place (see :meth:`encode_arrays`)."""
+        if not present.any():
+            return
+        p, v, t = self.position_scale, self.speed_scale, self.max_age
+        rows = np.flatnonzero(present)
+        c, s, origin, mean, cov, age = c[rows], s[rows], origin[rows], mean[rows], cov[rows], age[rows]
+        vel_known = np.isfinite(cov[:, 2, 2]) & np.isfinite(cov[:, 3, 3])
+        if not vel_known.all():  # an unknown velocity: its rows and columns carry nothing
+            cov = cov.copy()
+            cov[~vel_known, 2:, :] = 0.0
+            cov[~vel_known, :, 2:] = 0.0
+        if self.frame == "robot":
+            cov = _rotated(cov, c, s)
+        sd, r = _sd_corr(cov)
+        d = mean[:, :2] - origin
+        vx, vy = mean[:, 2] * vel_known, mean[:, 3] * vel_known
+        block = np.empty((len(rows), self.BALL))
+        block[:, 0] = 1.0
+        block[:, 1] = (c * d[:, 0] + s * d[:, 1]) / p
+        block[:, 2] = (-s * d[:, 0] + c * d[:, 1]) / p
+        block[:, 3] = (c * vx + s * vy) / v
+        block[:, 4] = (-s * vx + c * vy) / v
+        block[:, 5] = vel_known
+        block[:, 6:8] = sd[:, :2] / p
+        block[:, 8:10] = sd[:, 2:] / v
+        block[:, 10:16] = r
+        block[:, 16] = np.minimum(age, t) / t
+        out[rows, self._ball0:self._ball0 + self.BALL] = block
 
     def encode_picture(self, pic: "BeliefArrays") -> np.ndarray:
         """Belief vectors (N, size) of every robot from a :class:`BeliefArrays` snapshot:
@@ -190,12 +381,11 @@ class BeliefLayout:
             order = rows[np.lexsort((d[:, 0] ** 2 + d[:, 1] ** 2, pic.owner[rows]))]
             rank = rank_in_groups(pic.owner[order])
             keep = rank < self.opponent_slots
-            slot[order[keep]] = self.team_size - 1 + rank[keep]
+            slot[order[keep]] = self.mate_slots + rank[keep]
         use = slot >= 0
-        return self.encode_arrays(pic.self_mean, pic.self_cov, pic.self_age, pic.ball_exists, pic.ball_mean,
-                                  pic.ball_cov, pic.ball_age, pic.owner[use], slot[use], pic.mean[use],
+        return self.encode_arrays(np.arange(n), pic.self_mean, pic.self_cov, pic.self_age, pic.ball_exists,
+                                  pic.ball_mean, pic.ball_cov, pic.ball_age, pic.owner[use], slot[use], pic.mean[use],
                                   pic.cov[use], pic.age[use])[:n]
-
 
 
 @dataclass(frozen=True)

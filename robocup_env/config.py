@@ -202,6 +202,13 @@ class CameraConfig:
     Radial sigma = h / tan(atan(h / d) - radial_angle_sigma) - d; lateral sigma =
     d * tan(bearing_sigma_walking) (``bearing_sigma_standing`` when the robot stands), so
     the bearing sigma is the lateral angle itself.
+
+    Head: ``head_mode="fixed"`` looks straight ahead, ``"scan"`` sweeps a sine of
+    ``scan_amplitude`` and ``scan_period``, ``"commanded"`` adds a fifth action component,
+    the head-yaw target as a fraction of ``max_head_yaw`` (the Nao's +-119.5 deg), which
+    the head turns to at up to ``head_speed`` rad/s (default pi: B-Human's default head
+    motion speed, ``SetHeadTarget`` in its code release; the Nao's HeadYaw joint itself
+    is faster).
     """
 
     fov: float = math.radians(56.0)
@@ -217,10 +224,11 @@ class CameraConfig:
     detection_prob_far: float = 0.6  # at the maximum range, linear in between
     ghost_ball_rate: float = 0.02  # expected false balls per frame
     ghost_robot_rate: float = 0.02  # expected false robots per frame
-    head_mode: str = "fixed"  # "fixed" (straight ahead) or "scan"
+    head_mode: str = "fixed"  # "fixed" (straight ahead), "scan" or "commanded" (a 5th action component)
     scan_amplitude: float = math.radians(60.0)
     scan_period: float = 4.0
     max_head_yaw: float = math.radians(119.5)
+    head_speed: float = math.pi  # rad/s, B-Human's default head motion speed (SetHeadTarget)
     robot_identity: str = "team"  # "team" (colour only), "full" (agent name) or "none"
     landmark_identity: str = "id"  # "id" (unique id) or "type"
     max_ball_detections: int = 3
@@ -230,7 +238,7 @@ class CameraConfig:
     def __post_init__(self) -> None:
         _finite("camera.fov", self.fov)
         _check(0 < self.fov <= 2 * math.pi, "camera.fov", self.fov, "must lie in (0, 2*pi]")
-        for f in ("height", "ball_range", "robot_range", "landmark_range", "scan_period"):
+        for f in ("height", "ball_range", "robot_range", "landmark_range", "scan_period", "head_speed"):
             _positive(f"camera.{f}", getattr(self, f))
         for f in ("min_ground_range", "radial_angle_sigma", "bearing_sigma_walking",
                   "bearing_sigma_standing", "ghost_ball_rate", "ghost_robot_rate",
@@ -238,8 +246,8 @@ class CameraConfig:
             _non_negative(f"camera.{f}", getattr(self, f))
         _probability("camera.detection_prob_near", self.detection_prob_near)
         _probability("camera.detection_prob_far", self.detection_prob_far)
-        _check(self.head_mode in ("fixed", "scan"), "camera.head_mode", self.head_mode,
-               "must be 'fixed' or 'scan'")
+        _check(self.head_mode in ("fixed", "scan", "commanded"), "camera.head_mode", self.head_mode,
+               "must be 'fixed', 'scan' or 'commanded'")
         _check(self.scan_amplitude <= self.max_head_yaw, "camera.scan_amplitude",
                self.scan_amplitude, "must not exceed camera.max_head_yaw")
         _check(self.robot_identity in ("team", "full", "none"), "camera.robot_identity",
@@ -300,21 +308,42 @@ class NoiseConfig:
 
 @dataclass(frozen=True)
 class RulesConfig:
-    """Referee and reward settings.
+    """Referee and reward settings (the terms are defined in :mod:`robocup_env.rewards`).
 
     ``reward_mode="sparse"``: +1 to every robot of the scoring team, -1 to every robot of
-    the conceding team. ``"shaped"``: sparse plus ``progress_weight`` times the ball's
-    advance toward the opponent goal during the step divided by half the field length.
+    the conceding team. ``"shaped"``: per step the weighted sum of a goal term (+-1), the
+    potential-based approach term, ball progress toward the opponent goal, kicks on
+    target and possession.
+
+    Attributes:
+        reward_mode: ``"sparse"`` or ``"shaped"``.
+        goal_weight: shaped: per goal scored (conceded: minus).
+        approach_weight: shaped: per metre of the potential phi = minus the distance from
+            the team's robot nearest the ball to the ball.
+        shaping_gamma: shaped: discount of the potential-based approach term, in [0, 1]
+            (match the learner's discount).
+        progress_weight: shaped: per half field length of ball advance toward the
+            opponent goal (retreat: minus).
+        kick_weight: shaped: per kick on target by a robot of the team.
+        possession_weight: shaped: per step the team holds the ball (the other: minus).
+        end_on_goal: terminate the episode at the first goal.
     """
 
     reward_mode: str = "sparse"
-    progress_weight: float = 0.1
+    goal_weight: float = 1.0
+    approach_weight: float = 0.1
+    shaping_gamma: float = 0.99
+    progress_weight: float = 1.0
+    kick_weight: float = 0.1
+    possession_weight: float = 0.002
     end_on_goal: bool = False
 
     def __post_init__(self) -> None:
         _check(self.reward_mode in ("sparse", "shaped"), "rules.reward_mode", self.reward_mode,
                "must be 'sparse' or 'shaped'")
-        _non_negative("rules.progress_weight", self.progress_weight)
+        for f in ("goal_weight", "approach_weight", "progress_weight", "kick_weight", "possession_weight"):
+            _non_negative(f"rules.{f}", getattr(self, f))
+        _probability("rules.shaping_gamma", self.shaping_gamma)
         _check(isinstance(self.end_on_goal, bool), "rules.end_on_goal", self.end_on_goal,
                "must be a bool")
 
@@ -426,29 +455,43 @@ def _periods(value: Any) -> tuple[tuple[float, float], ...]:
     return tuple(out)
 
 
+#: values of ``RoboCupConfig.observation_frame``
+OBSERVATION_FRAMES = ("field", "team", "robot")
+
+
 @dataclass(frozen=True)
 class RoboCupConfig:
     """The whole configuration of one match.
 
     Attributes:
         field: field geometry; a :class:`FieldConfig` or a preset name.
-        team_size: robots per team, 1 to 7 (index 0 is the goalkeeper).
+        team_size: robots per team: an int 1 to 7 (both teams), or a pair
+            ``(n_blue, n_red)`` of ints 0 to 7 for unequal sides (either may be 0, not
+            both). Index 0 of each team is its goalkeeper. Read the sizes through
+            :attr:`team_sizes`.
         dt: control period in seconds (one ``env.step()``).
         substeps: physics substeps per control period.
         max_cycles: the episode is truncated after this many steps.
         sensor_mode: ``"camera"`` or ``"global_eye"``.
+        observation_frame: ``"field"``, ``"team"`` or ``"robot"``: the frame of the raw
+            observations and belief vectors (see :mod:`robocup_env.spaces`); ``Belief``
+            objects and ``infos[agent]["camera"]`` stay in the field frame.
         camera_period: camera frames every this many control periods.
         comm: the team radio (:class:`CommConfig`).
         faults: injected faults (:class:`FaultsConfig`); agent names are checked against
             ``team_size``.
+        scenario: name of a :data:`robocup_env.scenarios.SCENARIOS` entry ("" = the
+            ordinary kick-off). :func:`make_config` (and so ``parallel_env``) applies
+            its overrides under the caller's; the env draws its spawn at every reset.
     """
 
     field: FieldConfig = _dc_field(default_factory=FieldConfig)
-    team_size: int = 4
+    team_size: int | tuple[int, int] = 4
     dt: float = 0.1
     substeps: int = 5
     max_cycles: int = 6000
     sensor_mode: str = "camera"
+    observation_frame: str = "field"
     camera_period: int = 1
     robot: RobotConfig = _dc_field(default_factory=RobotConfig)
     ball: BallConfig = _dc_field(default_factory=BallConfig)
@@ -458,22 +501,25 @@ class RoboCupConfig:
     rules: RulesConfig = _dc_field(default_factory=RulesConfig)
     comm: CommConfig = _dc_field(default_factory=CommConfig)
     faults: FaultsConfig = _dc_field(default_factory=FaultsConfig)
+    scenario: str = ""
 
     def __post_init__(self) -> None:
         if isinstance(self.field, str):
             object.__setattr__(self, "field", FieldConfig.preset(self.field))
         _check(isinstance(self.field, FieldConfig), "field", self.field,
                "must be a FieldConfig or a preset name")
-        for name in ("team_size", "substeps", "max_cycles", "camera_period"):
+        object.__setattr__(self, "team_size", _team_size(self.team_size))
+        for name in ("substeps", "max_cycles", "camera_period"):
             v = getattr(self, name)
             _check(isinstance(v, int) and not isinstance(v, bool), name, v, "must be an integer")
-        _check(1 <= self.team_size <= 7, "team_size", self.team_size, "must lie in 1..7")
         _check(self.substeps >= 1, "substeps", self.substeps, "must be >= 1")
         _check(self.max_cycles >= 1, "max_cycles", self.max_cycles, "must be >= 1")
         _check(self.camera_period >= 1, "camera_period", self.camera_period, "must be >= 1")
         _positive("dt", self.dt)
         _check(self.sensor_mode in ("camera", "global_eye"), "sensor_mode", self.sensor_mode,
                "must be 'camera' or 'global_eye'")
+        _check(self.observation_frame in OBSERVATION_FRAMES, "observation_frame", self.observation_frame,
+               "must be 'field', 'team' or 'robot'")
         for name, cls in (("robot", RobotConfig), ("ball", BallConfig), ("camera", CameraConfig),
                           ("global_eye", GlobalEyeConfig), ("noise", NoiseConfig),
                           ("rules", RulesConfig), ("comm", CommConfig), ("faults", FaultsConfig)):
@@ -481,20 +527,38 @@ class RoboCupConfig:
                    f"must be a {cls.__name__}")
         _check(self.field.goal_width / 2 + self.field.goal_post_diameter > self.ball.radius * 2,
                "field.goal_width", self.field.goal_width, "goal too narrow for the ball")
-        agents = [f"{t}_{i}" for t in ("blue", "red") for i in range(self.team_size)]
+        agents = self.agent_names
         for name in ("biased_agent", "ghost_agent"):
             v = getattr(self.faults, name)
             _check(v == "" or v in agents, f"faults.{name}", v,
-                   f"not an agent of a {self.team_size}-a-side match; expected '' or one of {agents}")
+                   f"not an agent of a {self.team_sizes[0]} v {self.team_sizes[1]} match; "
+                   f"expected '' or one of {agents}")
+        _check(isinstance(self.scenario, str), "scenario", self.scenario, "must be a str")
+        if self.scenario:
+            from .scenarios import check_scenario
+            check_scenario(self)
+
+    @property
+    def team_sizes(self) -> tuple[int, int]:
+        """(n_blue, n_red) robots per team."""
+        m = self.team_size
+        return (m, m) if isinstance(m, int) else m
 
     @property
     def n_agents(self) -> int:
-        return 2 * self.team_size
+        """Robots on the field, both teams."""
+        return sum(self.team_sizes)
+
+    @property
+    def agent_names(self) -> list[str]:
+        """``possible_agents`` of the env: ``blue_0 .. blue_{n_blue-1}, red_0 .. red_{n_red-1}``."""
+        nb, nr = self.team_sizes
+        return [f"blue_{i}" for i in range(nb)] + [f"red_{i}" for i in range(nr)]
 
     @property
     def team_signs(self) -> np.ndarray:
-        """(2n,) +1 for every blue robot, -1 for every red one, in ``possible_agents`` order."""
-        return np.repeat([1, -1], self.team_size)
+        """(N,) +1 for every blue robot, -1 for every red one, in ``possible_agents`` order."""
+        return np.repeat([1, -1], self.team_sizes)
 
     def camera_frame_at(self, time: float) -> bool:
         """Whether the camera takes a frame at ``time`` (s since reset): at reset and then
@@ -516,7 +580,24 @@ class RoboCupConfig:
 
     @property
     def max_robot_detections(self) -> int:
-        return self.camera.max_robot_detections or 2 * self.team_size + 2
+        return self.camera.max_robot_detections or self.n_agents + 2
+
+
+def _team_size(value: Any) -> int | tuple[int, int]:
+    """``team_size`` validated: an int 1..7, or a pair (n_blue, n_red) of ints 0..7, not
+    both 0 (a list is taken as a pair)."""
+    def is_int(v: Any) -> bool:
+        return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+    if is_int(value):
+        _check(1 <= value <= 7, "team_size", value, "must lie in 1..7")
+        return int(value)
+    _check(isinstance(value, (tuple, list)) and len(value) == 2 and all(is_int(v) for v in value),
+           "team_size", value, "must be an integer or a pair (n_blue, n_red) of integers")
+    _check(all(0 <= v <= 7 for v in value), "team_size", value, "each side must lie in 0..7")
+    _check(sum(value) >= 1, "team_size", value, "at least one side needs a robot")
+    nb, nr = int(value[0]), int(value[1])
+    return nb if nb == nr else (nb, nr)  # equal sides are stored as one int
 
 
 _SECTIONS = {
@@ -616,6 +697,9 @@ def make_config(config: RoboCupConfig | Mapping[str, Any] | None = None, **overr
     else:
         raise TypeError(f"config must be a RoboCupConfig, a mapping or None, got {type(config).__name__}")
 
+    if overrides.get("scenario"):
+        from .scenarios import scenario_overrides
+        overrides = {**scenario_overrides(overrides["scenario"]), **overrides}
     top_kw, sec_kw = _route_overrides(overrides)
     for sec, kw in sec_kw.items():
         cls = _SECTIONS[sec]

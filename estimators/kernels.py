@@ -1,0 +1,1024 @@
+"""Compiled kernels of the estimators' hot stages (numba, ``@njit(cache=True)``).
+
+One kernel per filter stage, called once per step for every robot at once: the
+self-localisation prediction, landmark association and grouped update; the ball
+filter's prediction, detection gating, update and confirmation; the robot tracks'
+prediction, gating and update; the EKF wrapper's contact / expected-visibility / own-kick
+helpers. Inputs are C-contiguous float64 / int64 / bool arrays and Python floats, so a
+kernel compiles once per signature and never again after warm-up (compiled code is
+cached in ``__pycache__`` next to this file; ``NUMBA_CACHE_DIR`` moves it).
+
+Bit-for-bit equal to the numpy code they replaced (kept beside the tests as the oracle):
+the same operations in the same order, no fastmath. Matrix products reproduce
+OpenBLAS's order (what numpy's ``@`` calls): a fused multiply-add chain over the inner
+index from zero (:func:`mm`, :func:`mm_bt`); numpy's matrix-vector products of width 2
+and 3 accumulate in the orders of :func:`mv2` and :func:`mv3`, and its vector-matrix
+products without fma (:func:`vm`). Linear solves call LAPACK (``np.linalg.solve``) as
+numpy does. ``NUMBA_DISABLE_JIT=1`` runs the same code as Python (with an exact fma).
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+import numpy as np
+from numba import config, njit, types
+from numba.extending import intrinsic
+
+__all__ = ["fma", "wrap", "mm", "mm_bt", "mv2", "mv3", "vm", "mahalanobis2_2",
+           "localizer_predict", "localizer_associate", "localizer_update"]
+
+_TWO_PI = 2 * np.pi
+
+if config.DISABLE_JIT:
+    def fma(a, b, c):
+        """a * b + c rounded once (exact rational arithmetic; the compiled form uses llvm.fma)."""
+        if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
+            return a * b + c
+        return float(Fraction(a) * Fraction(b) + Fraction(c))
+else:
+    @intrinsic
+    def fma(typingctx, a, b, c):
+        """a * b + c rounded once (``llvm.fma.f64``: the hardware fused multiply-add)."""
+        sig = types.float64(types.float64, types.float64, types.float64)
+
+        def codegen(context, builder, signature, args):
+            d = args[0].type  # the LLVM double type (no llvmlite import of our own)
+            fnty = type(builder.function.function_type)(d, [d, d, d])
+            return builder.call(builder.module.declare_intrinsic("llvm.fma", [d], fnty), args)
+
+        return sig, codegen
+
+
+# ---------------------------------------------------------------------- small linear algebra
+@njit(cache=True)
+def wrap(a):
+    """An angle wrapped to (-pi, pi], exactly as :func:`robocup_env.geometry.wrap_angle`."""
+    return np.pi - (np.pi - a) % _TWO_PI
+
+
+@njit(cache=True)
+def mm(A, B, out):
+    """out = A @ B for small 2-D matrices, in OpenBLAS's order (fma chain over k from 0)."""
+    n, k = A.shape
+    m = B.shape[1]
+    for r in range(n):
+        for c in range(m):
+            s = 0.0
+            for j in range(k):
+                s = fma(A[r, j], B[j, c], s)
+            out[r, c] = s
+
+
+@njit(cache=True)
+def mm_bt(A, B, out):
+    """out = A @ B' for small 2-D matrices (OpenBLAS order, as :func:`mm`)."""
+    mm(A, B.T, out)
+
+
+@njit(cache=True)
+def mv2(A, v, out):
+    """out = A @ v for (n, 2) A: numpy's order, fma(a0, v0, a1 v1)."""
+    for r in range(A.shape[0]):
+        out[r] = fma(A[r, 0], v[0], A[r, 1] * v[1])
+
+
+@njit(cache=True)
+def mv3(A, v, out):
+    """out = A @ v for (n, 3) A: numpy's order, fma(a2, v2, fma(a0, v0, a1 v1))."""
+    for r in range(A.shape[0]):
+        out[r] = fma(A[r, 2], v[2], fma(A[r, 0], v[0], A[r, 1] * v[1]))
+
+
+@njit(cache=True)
+def vm(v, A, out):
+    """out = v @ A (a row vector times a matrix): numpy's order, a plain sum from 0 (no fma)."""
+    k, m = A.shape
+    for c in range(m):
+        s = 0.0
+        for j in range(k):
+            s = s + v[j] * A[j, c]
+        out[c] = s
+
+
+@njit(cache=True)
+def mahalanobis2_2(y0, y1, a, b, d):
+    """y' S^-1 y of a 2-vector with S = [[a, b], [b, d]] (as :func:`estimators.bank.mahalanobis2`)."""
+    det = max(a * d - b * b, 1e-300)
+    return (d * (y0 * y0) - 2 * b * y0 * y1 + a * (y1 * y1)) / det
+
+
+@njit(cache=True)
+def _symmetrize_into(A, out):
+    n = A.shape[0]
+    for r in range(n):
+        for c in range(n):
+            out[r, c] = 0.5 * (A[r, c] + A[c, r])
+
+
+@njit(cache=True)
+def _cap_into(P, max_var):
+    """Scale covariance P (n, n) in place so no diagonal entry exceeds ``max_var`` (n,)
+    (as :func:`estimators.bank.cap_covariance`, which leaves uncapped ones bit for bit)."""
+    n = P.shape[0]
+    over = False
+    for r in range(n):
+        if not P[r, r] <= max_var[r]:
+            over = True
+    if not over:
+        return
+    scale = np.empty(n)
+    for r in range(n):
+        scale[r] = math.sqrt(min(1.0, max_var[r] / max(P[r, r], 1e-300)))
+    for r in range(n):
+        for c in range(n):
+            P[r, c] = P[r, c] * scale[r] * scale[c]
+
+
+@njit(cache=True)
+def _any_over(P, max_var):
+    """Whether any covariance of the bank P (N, n, n) has a diagonal entry above ``max_var``."""
+    for i in range(P.shape[0]):
+        for r in range(P.shape[1]):
+            if not P[i, r, r] <= max_var[r]:
+                return True
+    return False
+
+
+@njit(cache=True)
+def _cap_bank(P, max_var):
+    """:func:`estimators.bank.cap_covariance` of a bank (N, n, n), in place: all or nothing,
+    as numpy's version (which returns P itself when nothing exceeds the cap)."""
+    if not _any_over(P, max_var):
+        return
+    n = P.shape[1]
+    scale = np.empty(n)
+    for i in range(P.shape[0]):
+        for r in range(n):
+            scale[r] = math.sqrt(min(1.0, max_var[r] / max(P[i, r, r], 1e-300)))
+        for r in range(n):
+            for c in range(n):
+                P[i, r, c] = P[i, r, c] * scale[r] * scale[c]
+
+
+@njit(cache=True)
+def _predict_cov(F, P, Q, FP, FPF, out):
+    """out = sym(F P F' + Q) (as ``symmetrize(bank_predict(...))``); FP, FPF are scratch."""
+    mm(F, P, FP)
+    mm_bt(FP, F, FPF)
+    n = P.shape[0]
+    for r in range(n):
+        for k in range(n):
+            FPF[r, k] = FPF[r, k] + Q[r, k]
+    _symmetrize_into(FPF, out)
+
+
+# ---------------------------------------------------------------------- self-localisation
+@njit(cache=True)
+def localizer_predict(x, P, odo, trans2, rot, floor_var, max_var):
+    """Odometry prediction of every robot (:meth:`SelfLocalizer.predict`).
+
+    Args:
+        x, P: (N, 3), (N, 3, 3) pose estimates.
+        odo: (N, 3) robot-frame motion.
+        trans2: odometry_translation squared; rot: odometry_rotation.
+        floor_var, max_var: (3,) process-noise floor and cap variances.
+
+    Returns:
+        (x', P') new arrays: x' = x + R(theta) (dx, dy), P' = cap(sym(F P F' + Q)).
+    """
+    n = x.shape[0]
+    xn = np.empty_like(x)
+    Pn = np.empty_like(P)
+    F = np.eye(3)
+    Q = np.zeros((3, 3))
+    FP = np.empty((3, 3))
+    FPF = np.empty((3, 3))
+    for i in range(n):
+        th = x[i, 2]
+        c, s = math.cos(th), math.sin(th)
+        dx, dy, dth = odo[i, 0], odo[i, 1], odo[i, 2]
+        gx, gy = c * dx - s * dy, s * dx + c * dy
+        xn[i, 0], xn[i, 1], xn[i, 2] = x[i, 0] + gx, x[i, 1] + gy, wrap(th + dth)
+        F[0, 2], F[1, 2] = -gy, gx
+        tq = trans2 * (dx * dx + dy * dy)
+        q0, q1 = tq + floor_var[0], tq + floor_var[1]
+        Q[0, 0], Q[1, 1] = c * c * q0 + s * s * q1, s * s * q0 + c * c * q1
+        Q[0, 1] = Q[1, 0] = c * s * (q0 - q1)
+        t = rot * dth
+        Q[2, 2] = t * t + floor_var[2]
+        _predict_cov(F, P[i], Q, FP, FPF, Pn[i])
+    _cap_bank(Pn, max_var)
+    return xn, Pn
+
+
+@njit(cache=True)
+def _range_bearing(px, py, th, lx, ly, zh, H):
+    """Predicted range/bearing ``zh`` (2,) of field point (lx, ly) from pose (px, py, th)
+    and its Jacobian ``H`` (2, 3) wrt the pose (as ``batch_range_bearing``)."""
+    dx = lx - px
+    dy = ly - py
+    q = max(dx * dx + dy * dy, 1e-12)
+    r = math.sqrt(q)
+    zh[0] = r
+    zh[1] = wrap(math.atan2(dy, dx) - th)
+    H[0, 0], H[0, 1], H[0, 2] = -dx / r, -dy / r, 0.0
+    H[1, 0], H[1, 1], H[1, 2] = dy / q, -dx / q, -1.0
+
+
+@njit(cache=True)
+def _innovation_cov(H, P, r0, r1, HP, S):
+    """S = H P H' + diag(r0, r1) for H (2, 3) and P (3, 3)."""
+    mm(H, P, HP)
+    mm_bt(HP, H, S)
+    S[0, 0] = S[0, 0] + r0
+    S[1, 1] = S[1, 1] + r1
+
+
+@njit(cache=True)
+def localizer_associate(x, P, seen, z, var, lm_id, lm_type, map_xy, map_type, height, angle_sigma, gate):
+    """Flat association of every robot's landmark detections (:meth:`SelfLocalizer.associate`).
+
+    Args:
+        x, P: (N, 3), (N, 3, 3) pose estimates.
+        seen, z, var, lm_id, lm_type: (N, S) landmark percepts (bool, (N, S, 2) range and
+            bearing, (N, S, 2) their variances, ids or -1, type codes or -1).
+        map_xy, map_type: (L, 2), (L,) the landmark map.
+        height, angle_sigma: camera model of the range variance at the predicted range
+            (``angle_sigma`` < 0: use the percept's range variance).
+        gate: Mahalanobis gate.
+
+    Returns:
+        (owner, landmark, y, H, r, d2, ok, seen_n, bad_n): per detection (row-major) the
+        robot, map landmark (by id, or the nearest by Mahalanobis distance among its
+        type), residual (2,), Jacobian (2, 3), variances (2,), distance^2 and whether it
+        passes the gate; per robot the counts of detections and of gated-out ones.
+    """
+    N, S = seen.shape
+    L = map_xy.shape[0]
+    m = np.count_nonzero(seen)
+    owner = np.empty(m, dtype=np.int64)
+    ids = np.empty(m, dtype=np.int64)
+    y = np.empty((m, 2))
+    H = np.empty((m, 2, 3))
+    r = np.empty((m, 2))
+    d2 = np.empty(m)
+    ok = np.empty(m, dtype=np.bool_)
+    seen_n = np.zeros(N, dtype=np.int64)
+    bad_n = np.zeros(N, dtype=np.int64)
+    zh = np.empty(2)
+    Hl = np.empty((2, 3))
+    HP = np.empty((2, 3))
+    Sm = np.empty((2, 2))
+    far = 0.95 * height / math.tan(angle_sigma) if angle_sigma > 0 else np.inf
+    k = 0
+    for i in range(N):
+        px, py, th = x[i, 0], x[i, 1], x[i, 2]
+        for j in range(S):
+            if not seen[i, j]:
+                continue
+            r0, r1 = var[i, j, 0], var[i, j, 1]
+            lid = lm_id[i, j]
+            if lid < 0:
+                best = np.inf
+                lid = 0
+                for ll in range(L):
+                    _range_bearing(px, py, th, map_xy[ll, 0], map_xy[ll, 1], zh, Hl)
+                    _innovation_cov(Hl, P[i], r0, r1, HP, Sm)
+                    if lm_type[i, j] == map_type[ll]:
+                        dl = mahalanobis2_2(z[i, j, 0] - zh[0], wrap(z[i, j, 1] - zh[1]), Sm[0, 0], Sm[0, 1], Sm[1, 1])
+                    else:
+                        dl = np.inf
+                    if ll == 0 or dl < best:
+                        best = dl
+                        lid = ll
+            _range_bearing(px, py, th, map_xy[lid, 0], map_xy[lid, 1], zh, H[k])
+            if angle_sigma >= 0:
+                d = min(max(zh[0], 1e-3), far)
+                sd = height / math.tan(math.atan(height / d) - angle_sigma) - d
+                r0 = sd * sd
+            y[k, 0] = z[i, j, 0] - zh[0]
+            y[k, 1] = wrap(z[i, j, 1] - zh[1])
+            _innovation_cov(H[k], P[i], r0, r1, HP, Sm)
+            d2[k] = mahalanobis2_2(y[k, 0], y[k, 1], Sm[0, 0], Sm[0, 1], Sm[1, 1])
+            ok[k] = d2[k] < gate
+            owner[k], ids[k], r[k, 0], r[k, 1] = i, lid, r0, r1
+            seen_n[i] += 1
+            if not ok[k]:
+                bad_n[i] += 1
+            k += 1
+    return owner, ids, y, H, r, d2, ok, seen_n, bad_n
+
+
+@njit(cache=True)
+def localizer_update(x, P, owner, y, H, r, ok):
+    """Joint update of every robot with its gated landmark detections
+    (:func:`estimators.bank.bank_update_grouped` of the ``ok`` ones, then the heading
+    wrapped and P symmetrised, as :meth:`SelfLocalizer.update`).
+
+    Returns:
+        (x', P', nis, used): new arrays, and the (N,) count of detections used per robot.
+    """
+    N = x.shape[0]
+    m = 0
+    for k in range(len(ok)):
+        if ok[k]:
+            m += 1
+    used = np.zeros(N, dtype=np.int64)
+    xn = x.copy()
+    Pu = P.copy()
+    nis = np.zeros(N)
+    if m > 0:
+        A = np.zeros((N, 4, 4))  # per robot: [[Lam, b], [b', c]] = sum Ha' R^-1 Ha with Ha = [H | y]
+        Ha = np.empty((2, 4))
+        G = np.empty((4, 2))
+        for k in range(len(ok)):
+            if not ok[k]:
+                continue
+            i = owner[k]
+            used[i] += 1
+            for d in range(2):
+                Ha[d, 0], Ha[d, 1], Ha[d, 2], Ha[d, 3] = H[k, d, 0], H[k, d, 1], H[k, d, 2], y[k, d]
+            for a in range(4):
+                for d in range(2):
+                    G[a, d] = Ha[d, a] / r[k, d]
+            for a in range(4):
+                for b in range(4):
+                    A[i, a, b] = A[i, a, b] + fma(G[a, 1], Ha[1, b], G[a, 0] * Ha[0, b])
+        Lam = np.empty((3, 3))
+        PL = np.empty((3, 3))
+        M = np.empty((3, 3))
+        KH = np.empty((3, 3))
+        IKH = np.empty((3, 3))
+        T = np.empty((3, 3))
+        T2 = np.empty((3, 3))
+        T3 = np.empty((3, 3))
+        bv = np.empty(3)
+        Pib = np.empty(3)
+        for i in range(N):
+            for a in range(3):
+                bv[a] = A[i, a, 3]
+                for b in range(3):
+                    Lam[a, b] = A[i, a, b]
+            mm(P[i], Lam, PL)
+            for a in range(3):
+                for b in range(3):
+                    M[a, b] = (1.0 if a == b else 0.0) + PL[a, b]
+            Pi = np.linalg.solve(M, P[i])  # (P^-1 + Lam)^-1 = (I + P Lam)^-1 P
+            mv3(Pi, bv, Pib)
+            mm(Pi, Lam, KH)
+            for a in range(3):
+                for b in range(3):
+                    IKH[a, b] = (1.0 if a == b else 0.0) - KH[a, b]
+            mm(IKH, P[i], T)
+            mm_bt(T, IKH, T2)
+            mm(KH, Pi, T3)
+            for a in range(3):
+                xn[i, a] = x[i, a] + Pib[a]
+                for b in range(3):
+                    Pu[i, a, b] = T2[a, b] + T3[a, b]
+            nis[i] = A[i, 3, 3] - (bv[0] * Pib[0] + bv[1] * Pib[1] + bv[2] * Pib[2])
+    Pn = np.empty_like(P)
+    for i in range(N):
+        xn[i, 2] = wrap(xn[i, 2])
+        _symmetrize_into(Pu[i], Pn[i])
+    return xn, Pn, nis, used
+
+
+@njit(cache=True)
+def spow(x, e):
+    """libm ``pow(x, e)``: what numpy scalars and Python floats compute for ``x ** e``
+    (which differs from ``x * x`` in the last bit now and then). ``e`` must come in as a
+    run-time value: with a constant 2.0, LLVM would fold the call into ``x * x``."""
+    return math.pow(x, e)
+
+
+# ---------------------------------------------------------------------- detections
+@njit(cache=True)
+def _detection_into(px, py, th, P, r, b, R00, R01, R10, R11, diag, out_p, out_C):
+    """Field position (2,) and covariance (2, 2) of one range/bearing detection
+    (as :func:`estimators.ball.batch_detection_to_field`): ``diag`` means R is given as
+    the variances (R00, R11) only."""
+    a = th + b
+    c, s = math.cos(a), math.sin(a)
+    rc, rs = r * c, r * s
+    out_p[0], out_p[1] = px + rc, py + rs
+    J00, J01, J10, J11 = c, -rs, s, rc
+    if diag:
+        A00, A01, A10, A11 = J00 * R00, J01 * R11, J10 * R00, J11 * R11  # Jz * R[None, :]
+    else:  # Jz @ R
+        A00, A01 = fma(J01, R10, J00 * R00), fma(J01, R11, J00 * R01)
+        A10, A11 = fma(J11, R10, J10 * R00), fma(J11, R11, J10 * R01)
+    j0, j1 = J01, J11
+    m0, m1 = P[0, 2], P[1, 2]
+    p22 = P[2, 2]
+    # (Jz R) Jz' + P_xy + j m' + m j' + P_tt j j'
+    out_C[0, 0] = fma(A01, J01, A00 * J00) + P[0, 0] + j0 * m0 + j0 * m0 + p22 * (j0 * j0)
+    out_C[0, 1] = fma(A01, J11, A00 * J10) + P[0, 1] + j0 * m1 + j1 * m0 + p22 * (j0 * j1)
+    out_C[1, 0] = fma(A11, J01, A10 * J00) + P[1, 0] + j1 * m0 + j0 * m1 + p22 * (j1 * j0)
+    out_C[1, 1] = fma(A11, J11, A10 * J10) + P[1, 1] + j1 * m1 + j1 * m1 + p22 * (j1 * j1)
+
+
+@njit(cache=True)
+def detections_to_field(poses, pose_P, z, R):
+    """Field positions (N, K, 2) and covariances (N, K, 2, 2) of range/bearing detections
+    ``z`` (N, K, 2): ``R`` (N, K, 2) independent range and bearing variances, or (N, K, 4)
+    full covariances (row-major 2 x 2)."""
+    N, K = z.shape[0], z.shape[1]
+    diag = R.shape[2] == 2
+    p = np.empty((N, K, 2))
+    C = np.empty((N, K, 2, 2))
+    for i in range(N):
+        for k in range(K):
+            r = R[i, k]
+            if diag:
+                R00, R01, R10, R11 = r[0], 0.0, 0.0, r[1]
+            else:
+                R00, R01, R10, R11 = r[0], r[1], r[2], r[3]
+            _detection_into(poses[i, 0], poses[i, 1], poses[i, 2], pose_P[i], z[i, k, 0], z[i, k, 1],
+                            R00, R01, R10, R11, diag, p[i, k], C[i, k])
+    return p, C
+
+
+@njit(cache=True)
+def _update_position_into(x, P, z0, z1, R, xo, Po, sym):
+    """Joseph-form update of one filter whose first two states are measured directly
+    (as :func:`estimators.bank.bank_update_position`; then symmetrised if ``sym``);
+    returns the nis."""
+    n = x.shape[0]
+    y = np.empty(2)
+    y[0], y[1] = z0 - x[0], z1 - x[1]
+    S00, S01, S10, S11 = P[0, 0] + R[0, 0], P[0, 1] + R[0, 1], P[1, 0] + R[1, 0], P[1, 1] + R[1, 1]
+    det = S00 * S11 - S01 * S10
+    Si = np.empty((2, 2))
+    Si[0, 0], Si[1, 1], Si[0, 1], Si[1, 0] = S11 / det, S00 / det, -S01 / det, -S10 / det
+    K = np.empty((n, 2))
+    mm(P[:, :2], Si, K)
+    Ky = np.empty(n)
+    mv2(K, y, Ky)
+    IKH = np.empty((n, n))
+    for a in range(n):
+        for b in range(n):
+            IKH[a, b] = (1.0 if a == b else 0.0) - (K[a, b] if b < 2 else 0.0)
+    T = np.empty((n, n))
+    T2 = np.empty((n, n))
+    mm(IKH, P, T)
+    mm_bt(T, IKH, T2)
+    KR = np.empty((n, 2))
+    mm(K, R, KR)
+    T3 = np.empty((n, n))
+    mm_bt(KR, K, T3)
+    for a in range(n):
+        xo[a] = x[a] + Ky[a]
+        for b in range(n):
+            T[a, b] = T2[a, b] + T3[a, b]
+    if sym:
+        _symmetrize_into(T, Po)
+    else:
+        Po[:] = T
+    t = np.empty(2)
+    vm(y, Si, t)
+    return 0.0 + t[0] * y[0] + t[1] * y[1]
+
+
+# ---------------------------------------------------------------------- ball
+@njit(cache=True)
+def ball_predict(x, P, exists, age, kick, use_kick, contact, use_contact, dt, decel, stop_speed, stop2, kick_var,
+                 Q_free, Q_contact, Q_stopped, cap, half, max_age, max_var):
+    """Prediction of every ball estimate (:meth:`BallTracker.predict`).
+
+    The own kick ``kick`` (N, 2) is added in place to ``x`` (and ``kick_var`` to the
+    velocity variances of the kicked ones) when ``use_kick``; ``contact`` (N,) marks
+    touched balls when ``use_contact``. ``exists`` and ``age`` (N,) change in place.
+
+    Returns:
+        (x', P') new arrays: the rolling/stopped model of the existing estimates, P
+        symmetrised and capped at ``cap`` (4,), estimates kept on the carpet ``half`` (2,).
+    """
+    N = x.shape[0]
+    if use_kick:
+        for i in range(N):
+            x[i, 2] = x[i, 2] + kick[i, 0]
+            x[i, 3] = x[i, 3] + kick[i, 1]
+            if kick[i, 0] != 0 or kick[i, 1] != 0:
+                P[i, 2, 2] = P[i, 2, 2] + kick_var
+                P[i, 3, 3] = P[i, 3, 3] + kick_var
+    xo = np.empty_like(x)
+    Po = np.empty_like(P)
+    F = np.zeros((4, 4))
+    FP = np.empty((4, 4))
+    FPF = np.empty((4, 4))
+    k = 0.5 * decel * dt * dt
+    for i in range(N):
+        touched = use_contact and contact[i]
+        vel_var = np.inf if touched else max(P[i, 2, 2], P[i, 3, 3])
+        vx, vy = x[i, 2], x[i, 3]
+        v = math.hypot(vx, vy)
+        stopped = (v < stop_speed) and (vel_var < stop2)
+        if not exists[i]:
+            xo[i] = x[i]
+            _symmetrize_into(P[i], Po[i])
+            continue
+        safe = max(v, 1e-12)
+        t = min(dt, safe / decel)
+        dist = safe * t - 0.5 * decel * t * t
+        ux, uy = vx / safe, vy / safe
+        sp = max(safe - decel * t, 0.0)
+        if safe > decel * dt:  # rolls through the step
+            ap, bp, av, bv = dt - k / safe, k / (safe * safe), 1.0 - decel * dt / safe, decel * dt / (safe * safe)
+        else:
+            ap, bp, av, bv = safe / (2 * decel), 1.0 / (2 * decel), 0.0, 0.0
+        F[:] = 0.0
+        F[0, 0] = F[1, 1] = 1.0
+        if stopped:
+            xo[i, 0], xo[i, 1], xo[i, 2], xo[i, 3] = x[i, 0], x[i, 1], 0.0, 0.0
+        else:
+            xo[i, 0], xo[i, 1], xo[i, 2], xo[i, 3] = x[i, 0] + ux * dist, x[i, 1] + uy * dist, ux * sp, uy * sp
+            F[0, 2], F[0, 3], F[1, 2], F[1, 3] = bp * (vx * ux) + ap, bp * (vx * uy), bp * (vy * ux), bp * (vy * uy) + ap
+            F[2, 2], F[2, 3], F[3, 2], F[3, 3] = bv * (vx * ux) + av, bv * (vx * uy), bv * (vy * ux), bv * (vy * uy) + av
+        Q = Q_stopped if stopped else (Q_contact if touched else Q_free)
+        _predict_cov(F, P[i], Q, FP, FPF, Po[i])
+    _cap_bank(Po, cap)
+    for i in range(N):
+        age[i] = age[i] + (dt if exists[i] else 0.0)
+        for a in range(2):
+            if abs(xo[i, a]) > half[a]:
+                xo[i, a] = min(max(xo[i, a], -half[a]), half[a])
+                xo[i, 2 + a] = 0.0
+        vague = max(Po[i, 0, 0], Po[i, 1, 1]) > max_var
+        exists[i] = exists[i] and (age[i] <= max_age) and not vague
+    return xo, Po
+
+
+@njit(cache=True)
+def ball_update(x, P, exists, age, updated, misses, cand, cand_C, cand_t, cand_hits, seen, pts, C, rng_key,
+                half, gate, spread, use_expected, expected, max_misses, time, confirm_time, confirm_speed,
+                confirm_gate, max_var_confirm, confirm_hits, init_var, max_speed, two):
+    """One camera frame of every ball filter (:meth:`BallTracker.update`), state in place.
+
+    Args:
+        x, P, exists, age, updated, misses: the filters ((N, 4), (N, 4, 4), (N,) ...).
+        cand, cand_C, cand_t, cand_hits: the candidate chains ((N, 2), (N, 2, 2), (N,), (N,)).
+        seen, pts, C: (N, K) detections as field points (N, K, 2) with covariances.
+        rng_key: (N, K) which detection starts a candidate when there is no track (smallest).
+        spread: position variance added to existing balls not updated (unseen motion).
+        use_expected, expected: (N,) balls the camera should have seen (misses counted).
+        two: 2.0, as a run-time value (see :func:`spow`).
+
+    Returns:
+        (N,) normalised innovation squared of the accepted updates (0 elsewhere).
+    """
+    N, K = seen.shape
+    nis = np.zeros(N)
+    accept = np.zeros(N, dtype=np.bool_)
+    best = np.zeros(N, dtype=np.int64)
+    ok = np.zeros((N, K), dtype=np.bool_)
+    xo = np.empty(4)
+    Po = np.empty((4, 4))
+    for i in range(N):
+        updated[i] = False
+        d2min = np.inf
+        for k in range(K):
+            ok[i, k] = seen[i, k] and abs(pts[i, k, 0]) <= half[0] and abs(pts[i, k, 1]) <= half[1]
+            if ok[i, k]:
+                d2 = mahalanobis2_2(pts[i, k, 0] - x[i, 0], pts[i, k, 1] - x[i, 1], P[i, 0, 0] + C[i, k, 0, 0],
+                                    P[i, 0, 1] + C[i, k, 0, 1], P[i, 1, 1] + C[i, k, 1, 1])
+                if d2 < d2min:
+                    d2min = d2
+                    best[i] = k
+        accept[i] = exists[i] and d2min < gate
+        if accept[i]:
+            k = best[i]
+            nis[i] = _update_position_into(x[i], P[i], pts[i, k, 0], pts[i, k, 1], C[i, k], xo, Po, True)
+            x[i] = xo
+            P[i] = Po
+            age[i] = 0.0
+            updated[i] = True
+    # end of frame: unseen balls spread; misses of balls that should have been seen
+    for i in range(N):
+        if spread > 0 and exists[i] and not updated[i]:
+            P[i, 0, 0] = P[i, 0, 0] + spread
+            P[i, 1, 1] = P[i, 1, 1] + spread
+        if use_expected:
+            if updated[i]:
+                misses[i] = 0
+            elif exists[i] and expected[i]:
+                misses[i] += 1
+            if misses[i] >= max_misses:
+                exists[i] = False
+                misses[i] = 0
+    # detections not explaining the track: candidates for a new (or kicked) ball
+    for i in range(N):
+        if accept[i]:
+            continue
+        j = -1
+        key = np.inf
+        for k in range(K):
+            if ok[i, k] and (j < 0 or rng_key[i, k] < key):
+                j, key = k, rng_key[i, k]
+        if j < 0:
+            continue  # nothing seen
+        if exists[i]:
+            j = best[i]
+        c0, c1 = pts[i, j, 0], pts[i, j, 1]
+        cC = C[i, j]
+        dtc = time - cand_t[i]
+        span = min(max(dtc, 0.0), 1e3)
+        fresh = dtc <= confirm_time
+        w = confirm_speed * (span if fresh else 0.0)
+        w2 = w * w
+        near = mahalanobis2_2(c0 - cand[i, 0], c1 - cand[i, 1], (cC[0, 0] + cand_C[i, 0, 0]) + w2,
+                              (cC[0, 1] + cand_C[i, 0, 1]) + w2 * 0.0, (cC[1, 1] + cand_C[i, 1, 1]) + w2) < confirm_gate
+        precise = max(cC[0, 0], cC[1, 1]) <= max_var_confirm
+        chain = near and fresh and precise
+        cand_hits[i] = cand_hits[i] + 1 if chain else (1 if precise else 0)
+        if precise and cand_hits[i] >= confirm_hits:
+            # the two detections give position and velocity: v = (p2 - p1) / dt with
+            # Cov(v) = (C1 + C2) / dt^2 and Cov(p2, v) = C2 / dt; when that velocity is
+            # vaguer than init_speed_sigma the ball starts at rest with that sigma instead
+            s = max(time - cand_t[i], 1e-3)
+            s2 = spow(s, two)
+            Cv00, Cv01 = (cC[0, 0] + cand_C[i, 0, 0]) / s2, (cC[0, 1] + cand_C[i, 0, 1]) / s2
+            Cv10, Cv11 = (cC[1, 0] + cand_C[i, 1, 0]) / s2, (cC[1, 1] + cand_C[i, 1, 1]) / s2
+            P[i] = 0.0
+            P[i, 0, 0], P[i, 0, 1], P[i, 1, 0], P[i, 1, 1] = cC[0, 0], cC[0, 1], cC[1, 0], cC[1, 1]
+            v0, v1 = (c0 - cand[i, 0]) / s, (c1 - cand[i, 1]) / s
+            if chain and max(Cv00, Cv11) <= init_var and math.hypot(v0, v1) <= max_speed:
+                x[i, 0], x[i, 1], x[i, 2], x[i, 3] = c0, c1, v0, v1
+                for a in range(2):
+                    for b in range(2):
+                        P[i, a, 2 + b] = cC[a, b] / s
+                        P[i, 2 + a, b] = cC[a, b] / s
+                P[i, 2, 2], P[i, 2, 3], P[i, 3, 2], P[i, 3, 3] = Cv00, Cv01, Cv10, Cv11
+            else:
+                x[i, 0], x[i, 1], x[i, 2], x[i, 3] = c0, c1, 0.0, 0.0
+                P[i, 2, 2], P[i, 2, 3], P[i, 3, 2], P[i, 3, 3] = init_var, 0.0, 0.0, init_var
+            exists[i] = True
+            age[i] = 0.0
+            updated[i] = True
+            cand_hits[i] = 0
+            cand_t[i] = -np.inf
+        else:  # the newest detection becomes (or extends) the candidate
+            cand[i, 0], cand[i, 1] = c0, c1
+            cand_C[i] = cC
+            cand_t[i] = time
+    return nis
+
+
+# ---------------------------------------------------------------------- robot tracks
+@njit(cache=True)
+def tracks_predict(cov, age, alive, q, cap, dt, max_age):
+    """Random-walk prediction of every track (:meth:`TrackBank.predict`), in place:
+    variance ``q`` added per axis, covariances whose larger variance passed ``cap``
+    shrunk (both axes alike), ``dt`` added to the ages and tracks older than ``max_age``
+    dropped."""
+    N, K = age.shape
+    for i in range(N):
+        for k in range(K):
+            c = cov[i, k]
+            c[0, 0] = c[0, 0] + q
+            c[1, 1] = c[1, 1] + q
+            big = max(c[0, 0], c[1, 1])
+            if big > cap:
+                f = math.sqrt(min(1.0, cap / big))
+                for a in range(2):
+                    for b in range(2):
+                        c[a, b] = c[a, b] * f
+            age[i, k] = age[i, k] + dt
+            alive[i, k] = alive[i, k] and age[i, k] <= max_age
+
+
+@njit(cache=True)
+def tracks_gate(alive, mean, cov, team, ident, seen, pts, C, teams, idents, gate):
+    """Gated candidate pairs of live tracks and detections of the same observer
+    (:meth:`TrackBank._associate` before the assignment).
+
+    Returns:
+        (observer, track slot, detection slot, d2, shared): every pair whose Mahalanobis
+        distance^2 passes ``gate`` and whose team colours and identities agree (unknown
+        agrees with anything), in (observer, track, detection) order, and whether its
+        track or its detection has another gated pair (a conflict to assign).
+    """
+    N, K = alive.shape
+    S = seen.shape[1]
+    m = N * K * S  # room for every pair
+    oi = np.empty(m, dtype=np.int64)
+    ki = np.empty(m, dtype=np.int64)
+    sj = np.empty(m, dtype=np.int64)
+    d2 = np.empty(m)
+    n = 0
+    for i in range(N):
+        for k in range(K):
+            if not alive[i, k]:
+                continue
+            tt, ti = team[i, k], ident[i, k]
+            for j in range(S):
+                if not seen[i, j]:
+                    continue
+                c = cov[i, k]
+                dC = C[i, j]
+                d = mahalanobis2_2(pts[i, j, 0] - mean[i, k, 0], pts[i, j, 1] - mean[i, k, 1], c[0, 0] + dC[0, 0],
+                                   c[0, 1] + dC[0, 1], c[1, 1] + dC[1, 1])
+                dt_, di = teams[i, j], idents[i, j]
+                if d < gate and (tt == 0 or dt_ == 0 or tt == dt_) and (ti < 0 or di < 0 or ti == di):
+                    oi[n], ki[n], sj[n], d2[n] = i, k, j, d
+                    n += 1
+    tcount = np.zeros((N, K), dtype=np.int64)
+    dcount = np.zeros((N, S), dtype=np.int64)
+    for p in range(n):
+        tcount[oi[p], ki[p]] += 1
+        dcount[oi[p], sj[p]] += 1
+    shared = np.empty(n, dtype=np.bool_)
+    for p in range(n):
+        shared[p] = tcount[oi[p], ki[p]] > 1 or dcount[oi[p], sj[p]] > 1
+    return oi[:n].copy(), ki[:n].copy(), sj[:n].copy(), d2[:n].copy(), shared
+
+
+@njit(cache=True)
+def tracks_update(alive, mean, cov, team, ident, age, hits, misses, confirmed, frame_updated, frame_visible,
+                  last_known, oi, sj, tk, seen, pts, C, teams, idents, visible, frame_end, confirm_window,
+                  max_misses, confirm_hits, named_at_birth):
+    """Update of every observer's tracks with its assigned detections, then (at the end
+    of a frame) M-of-N confirmation and misses, and new tentative tracks from the
+    unassigned detections (:meth:`TrackBank.update` but the teammate naming). In place.
+
+    Args:
+        oi, sj, tk: (M,) assigned (observer, detection slot, track slot) pairs.
+        named_at_birth: whether a new track is confirmed at once (``confirm_hits <= 1``).
+
+    Returns:
+        newly: (N, K) tracks confirmed in this frame (to be named by the caller), and
+        whether any of them is an anonymous own-team track (the caller names those and
+        then records the last known positions again).
+    """
+    N, K = alive.shape
+    S = seen.shape[1]
+    xo = np.empty(2)
+    Po = np.empty((2, 2))
+    unassigned = seen.copy()
+    for p in range(len(oi)):
+        i, j, k = oi[p], sj[p], tk[p]
+        _update_position_into(mean[i, k], cov[i, k], pts[i, j, 0], pts[i, j, 1], C[i, j], xo, Po, False)
+        mean[i, k] = xo
+        cov[i, k] = Po
+        age[i, k] = 0.0
+        # a track takes the team colour / name of its first detection that has one
+        if team[i, k] == 0:
+            team[i, k] = teams[i, j]
+        if ident[i, k] < 0:
+            ident[i, k] = idents[i, j]
+        frame_updated[i, k] = True
+        unassigned[i, j] = False
+    newly = np.zeros((N, K), dtype=np.bool_)
+    for i in range(N):
+        for k in range(K):
+            frame_visible[i, k] = frame_visible[i, k] or visible[i, k]
+    if frame_end:
+        window = (1 << confirm_window) - 1
+        for i in range(N):
+            for k in range(K):
+                u = frame_updated[i, k]
+                if alive[i, k]:
+                    hits[i, k] = ((hits[i, k] << 1) | (1 if u else 0)) & window
+                else:
+                    hits[i, k] = 0
+                if u:
+                    misses[i, k] = 0
+                elif alive[i, k] and frame_visible[i, k]:
+                    misses[i, k] += 1
+                alive[i, k] = alive[i, k] and misses[i, k] < max_misses
+                h, count = hits[i, k], 0
+                while h:
+                    count += h & 1
+                    h >>= 1
+                newly[i, k] = alive[i, k] and not confirmed[i, k] and count >= confirm_hits
+                confirmed[i, k] = confirmed[i, k] or newly[i, k]
+                frame_updated[i, k] = False
+                frame_visible[i, k] = False
+    # new tentative tracks in the free slots (lowest first), detections in slot order
+    for i in range(N):
+        k = 0
+        for j in range(S):
+            if not unassigned[i, j]:
+                continue
+            while k < K and alive[i, k]:
+                k += 1
+            if k == K:
+                break
+            alive[i, k] = True
+            mean[i, k, 0], mean[i, k, 1] = pts[i, j, 0], pts[i, j, 1]
+            cov[i, k] = C[i, j]
+            team[i, k], ident[i, k] = teams[i, j], idents[i, j]
+            age[i, k] = 0.0
+            hits[i, k] = 1
+            misses[i, k] = 0
+            confirmed[i, k] = idents[i, j] >= 0 or named_at_birth  # a named robot needs no confirmation
+            newly[i, k] = False
+    anonymous_mates = False
+    if frame_end:
+        for i in range(N):
+            for k in range(K):
+                confirmed[i, k] = confirmed[i, k] and alive[i, k]
+                if newly[i, k] and team[i, k] > 0 and ident[i, k] < 0:
+                    anonymous_mates = True
+        _record_last_known(alive, confirmed, ident, mean, last_known)
+    return newly, anonymous_mates
+
+
+@njit(cache=True)
+def _record_last_known(alive, confirmed, ident, mean, last_known):
+    N, K = alive.shape
+    for i in range(N):
+        for k in range(K):
+            if alive[i, k] and confirmed[i, k] and ident[i, k] >= 0:
+                last_known[i, ident[i, k], 0] = mean[i, k, 0]
+                last_known[i, ident[i, k], 1] = mean[i, k, 1]
+
+
+@njit(cache=True)
+def record_last_known(alive, confirmed, ident, mean, last_known):
+    """last_known[i, ident] = mean of every confirmed, named live track (in place)."""
+    _record_last_known(alive, confirmed, ident, mean, last_known)
+
+
+@njit(cache=True)
+def tracks_visible(mean, poses, heads, half_fov, max_range):
+    """(N, K) whether each track lies well inside its observer's camera cone
+    (|bearing| < ``half_fov``) and range (< ``max_range``) (:meth:`TrackBank.visible`)."""
+    N, K = mean.shape[0], mean.shape[1]
+    out = np.empty((N, K), dtype=np.bool_)
+    for i in range(N):
+        for k in range(K):
+            dx, dy = mean[i, k, 0] - poses[i, 0], mean[i, k, 1] - poses[i, 1]
+            r = math.hypot(dx, dy)
+            b = wrap(math.atan2(dy, dx) - poses[i, 2] - heads[i])
+            out[i, k] = abs(b) < half_fov and r < max_range
+    return out
+
+
+# ---------------------------------------------------------------------- EKF wrapper helpers
+@njit(cache=True)
+def ball_contact(ball_x, poses, mean, cov, alive, reach):
+    """(N,) whether a robot is within ``reach`` of each observer's ball estimate: the
+    observer itself, or a live track within reach plus two sigma (``EKFBelief._ball_contact``)."""
+    N, K = alive.shape
+    out = np.empty(N, dtype=np.bool_)
+    for i in range(N):
+        bx, by = ball_x[i, 0], ball_x[i, 1]
+        hit = math.hypot(bx - poses[i, 0], by - poses[i, 1]) < reach
+        for k in range(K):
+            if hit:
+                break
+            if alive[i, k]:
+                d = math.hypot(mean[i, k, 0] - bx, mean[i, k, 1] - by)
+                hit = d < reach + 2 * math.sqrt(max(cov[i, k, 0, 0], cov[i, k, 1, 1]))
+        out[i] = hit
+    return out
+
+
+@njit(cache=True)
+def ball_expected(ball_x, ball_P, poses, heads, mean, alive, max_off, max_range, min_range):
+    """(N,) whether each ball estimate lies well inside its observer's view (bearing off
+    the camera axis below ``max_off``, range between ``min_range`` and ``max_range``,
+    position sigma below 0.5 m) with no live track in front of it (within 0.35 m of the
+    line of sight) (``EKFBelief._ball_expected``)."""
+    N, K = alive.shape
+    out = np.empty(N, dtype=np.bool_)
+    for i in range(N):
+        d0, d1 = ball_x[i, 0] - poses[i, 0], ball_x[i, 1] - poses[i, 1]
+        r = math.hypot(d0, d1)
+        off = abs(wrap(math.atan2(d1, d0) - poses[i, 2] - heads[i]))
+        sig = math.sqrt(max(ball_P[i, 0, 0], ball_P[i, 1, 1]))
+        inside = off < max_off and r < max_range and r > min_range and sig < 0.5
+        rr = max(r, 1e-9)
+        hidden = False
+        for k in range(K):
+            if alive[i, k]:
+                v0, v1 = mean[i, k, 0] - poses[i, 0], mean[i, k, 1] - poses[i, 1]
+                along = (v0 * d0 + v1 * d1) / rr
+                perp = abs(v0 * d1 - v1 * d0) / rr
+                if along > 0 and along < rr and perp < 0.35:
+                    hidden = True
+        out[i] = inside and not hidden
+    return out
+
+
+# ---------------------------------------------------------------------- mean baseline
+@njit(cache=True)
+def mean_fusion(team_signs, own_xy, b_owner, b_pts, b_C, r_owner, r_pts, r_C, r_team, r_ident, radius):
+    """The averaging baseline's pooling of one step (``MeanFusionBelief``), both teams.
+
+    Args:
+        team_signs: (N,) +1 / -1 team of each robot.
+        own_xy: (N, 2) each robot's own position estimate.
+        b_owner, b_pts, b_C: (B,) observer, (B, 2) field point and (B, 2, 2) covariance of
+            every ball detection (observer-major order).
+        r_owner, r_pts, r_C, r_team, r_ident: the same for robot detections, with the
+            detected robot's absolute team (+1 / -1 / 0) and identity (or -1).
+        radius: cluster radius (m).
+
+    Returns:
+        ball_ok (N,), ball_mean (N, 4), ball_cov (N, 4, 4): each robot's team ball (the
+        mean of the team's detections; covariance their mean over their number; the
+        velocity unknown: mean 0, infinite variance);
+        g_mean (G, 2), g_cov (G, 2, 2): the robot clusters of both teams (greedy, in pool
+        order; a named robot only joins its own name or an anonymous cluster);
+        row_owner, row_group, row_kind, row_ident (M,): for each robot, in order, its
+        team's clusters that are not itself: kind 1 an opponent, 2 a named teammate
+        (``row_ident``), 3 an anonymous teammate.
+    """
+    N = team_signs.shape[0]
+    R = r_owner.shape[0]
+    ball_ok = np.zeros(N, dtype=np.bool_)
+    ball_mean = np.zeros((N, 4))
+    ball_cov = np.zeros((N, 4, 4))
+    g_sum = np.zeros((R, 2))
+    g_csum = np.zeros((R, 2, 2))
+    g_n = np.zeros(R, dtype=np.int64)
+    g_teams = np.zeros(R, dtype=np.int64)
+    g_named = np.full(R, -1, dtype=np.int64)
+    g_team = np.zeros(R, dtype=np.int64)
+    G = 0
+    for t in (1, -1):
+        # the team ball
+        m = 0
+        s0 = s1 = 0.0
+        c = np.zeros((2, 2))
+        for b in range(b_owner.shape[0]):
+            if team_signs[b_owner[b]] == t:
+                if m == 0:
+                    s0, s1 = b_pts[b, 0], b_pts[b, 1]
+                    c[:] = b_C[b]
+                else:
+                    s0, s1 = s0 + b_pts[b, 0], s1 + b_pts[b, 1]
+                    for u in range(2):
+                        for v in range(2):
+                            c[u, v] = c[u, v] + b_C[b, u, v]
+                m += 1
+        # robot clusters of the team
+        first = G
+        for q in range(R):
+            if team_signs[r_owner[q]] != t:
+                continue
+            ident = r_ident[q]
+            p0, p1 = r_pts[q, 0], r_pts[q, 1]
+            g = -1
+            for h in range(first, G):
+                if ident >= 0 and g_named[h] == ident:
+                    g = h
+                    break
+                if (ident < 0 or g_named[h] < 0) and math.hypot(g_sum[h, 0] / g_n[h] - p0, g_sum[h, 1] / g_n[h] - p1) < radius:
+                    g = h
+                    break
+            if g < 0:
+                g = G
+                G += 1
+                g_sum[g, 0], g_sum[g, 1] = p0, p1
+                g_csum[g] = r_C[q]
+                g_team[g] = t
+            else:
+                g_sum[g, 0], g_sum[g, 1] = g_sum[g, 0] + p0, g_sum[g, 1] + p1
+                for u in range(2):
+                    for v in range(2):
+                        g_csum[g, u, v] = g_csum[g, u, v] + r_C[q, u, v]
+            g_n[g] += 1
+            g_teams[g] += r_team[q]
+            if ident >= 0:
+                g_named[g] = ident
+        for me in range(N):
+            if team_signs[me] != t or m == 0:
+                continue
+            ball_ok[me] = True
+            ball_mean[me, 0], ball_mean[me, 1] = s0 / m, s1 / m
+            for u in range(2):
+                for v in range(2):
+                    ball_cov[me, u, v] = c[u, v] / m / m
+            ball_cov[me, 2, 2] = ball_cov[me, 3, 3] = np.inf  # velocity is not estimated: unknown, no information
+    g_mean = np.empty((G, 2))
+    g_cov = np.empty((G, 2, 2))
+    for g in range(G):
+        g_mean[g, 0], g_mean[g, 1] = g_sum[g, 0] / g_n[g], g_sum[g, 1] / g_n[g]
+        for u in range(2):
+            for v in range(2):
+                g_cov[g, u, v] = g_csum[g, u, v] / g_n[g] / g_n[g]
+    row_owner = np.empty(N * G, dtype=np.int64)
+    row_group = np.empty(N * G, dtype=np.int64)
+    row_kind = np.empty(N * G, dtype=np.int64)
+    row_ident = np.empty(N * G, dtype=np.int64)
+    M = 0
+    for me in range(N):
+        t = team_signs[me]
+        for g in range(G):
+            if g_team[g] != t or g_named[g] == me:
+                continue  # another team's cluster, or a teammate's view of the robot itself
+            named = g_named[g] >= 0
+            side = (g_teams[g] > 0) - (g_teams[g] < 0)
+            mine = side == t or (side == 0 and named and team_signs[g_named[g]] == t)
+            if mine and not named and math.hypot(g_mean[g, 0] - own_xy[me, 0], g_mean[g, 1] - own_xy[me, 1]) < radius:
+                continue  # an anonymous view of the robot itself
+            row_owner[M], row_group[M], row_ident[M] = me, g, g_named[g]
+            row_kind[M] = 1 if not mine else (2 if named else 3)
+            M += 1
+    return (ball_ok, ball_mean, ball_cov, g_mean, g_cov, row_owner[:M].copy(), row_group[:M].copy(), row_kind[:M].copy(),
+            row_ident[:M].copy())
