@@ -356,4 +356,3 @@ def leave_one_out_nis(x: np.ndarray, P: np.ndarray, fresh: np.ndarray) -> np.nda
     :func:`fuse_ball_sources` (``x`` (N, S, 4), ``P`` (N, S, 4, 4), ``fresh`` (N, S))."""
     Pinv = np.linalg.inv(np.where(fresh[..., None, None], P, np.eye(4)))
     return _leave_one_out(x, P, Pinv, Pinv @ x[..., None], fresh)
-
