@@ -18,7 +18,8 @@ RECORDED = {
     # re-recorded on main at 3badd6a (numpy code), where the mean baseline's unknown ball
     # velocity became an infinite variance
     "mean": (OBS, "960063f63ebcee23815892057fbd2b1c0e67ede88ec099324e9df150cc9ca428"),
-    "fused": (OBS, "aad154f691c075acdc3870e4dde351d54c3711b5aee59e08fe893ae6df4a7597"),
+    # re-recorded on branch trust: the common-shift evidence changes the trust values
+    "fused": (OBS, "b7bb1a4df1494b7ecc06940aa82aadb79cfdb92ed82bf0b1bc06b8264c30ea09"),
     # landmarks seen by type only, and a kidnapped robot that re-localises (6 times in all)
     "ekf_type_landmarks_kidnap": ("b0ce17dc601f2e5c0ff280c39fd61d21af29afd6b95f87871f59c2be4a0ba6ef",
                                   "516f2f385d2a693ac2cdb09ac8d1e58fbace218bbf32594de0090ba5a91a8e6f"),
