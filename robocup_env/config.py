@@ -321,7 +321,9 @@ class RulesConfig:
         approach_weight: shaped: per metre of the potential phi = minus the distance from
             the team's robot nearest the ball to the ball.
         shaping_gamma: shaped: discount of the potential-based approach term, in [0, 1]
-            (match the learner's discount).
+            (1: a plain difference of potentials, paid only for distance closed; below 1
+            a standing team earns ``(1 - gamma) * distance`` a step, which an episode
+            ended by a goal forfeits, so scoring pays less than waiting).
         progress_weight: shaped: per half field length of ball advance toward the
             opponent goal (retreat: minus).
         kick_weight: shaped: per kick on target by a robot of the team.
@@ -332,7 +334,7 @@ class RulesConfig:
     reward_mode: str = "sparse"
     goal_weight: float = 1.0
     approach_weight: float = 0.1
-    shaping_gamma: float = 0.99
+    shaping_gamma: float = 1.0
     progress_weight: float = 1.0
     kick_weight: float = 0.1
     possession_weight: float = 0.002

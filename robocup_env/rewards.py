@@ -16,7 +16,7 @@ world after physics (before the referee restores a kick-off or puts the ball bac
 * goal (zero-sum), weight ``goal_weight`` (1.0): +1 scored, -1 conceded.
 * approach (per team), ``approach_weight`` (0.1 per m): ``gamma * phi(s') - phi(s)``
   with phi = minus the distance (m) from the team's robot nearest the ball to the ball
-  and gamma = ``shaping_gamma`` (0.99). Potential-based, so it leaves the optimal
+  and gamma = ``shaping_gamma`` (1.0). Potential-based, so it leaves the optimal
   policy unchanged; the team's nearest robot (not each robot) so that one number is
   the team's reward and supporters are not paid to crowd the ball.
 * progress (zero-sum), ``progress_weight`` (1.0 per half field length): the ball's x
@@ -33,9 +33,12 @@ approach loss of the chaser it leaves behind (0.1), so a kick toward goal pays.
 
 The approach term is computed from ``s'`` (before a kick-off jump), and the potential of
 the next step's ``s`` is taken after the referee acted, so restarts add no approach
-reward. With ``shaping_gamma < 1`` the approach term is non-zero even for a standing team
-(``(1 - gamma) * distance``), which keeps the signal dense; it is the standard
-potential-based form, so the optimal policy is the same as without it.
+reward. The default ``shaping_gamma = 1`` pays the approach only for distance actually
+closed. With ``shaping_gamma < 1`` (the textbook form with the learner's discount) the
+term is non-zero even for a standing team, ``(1 - gamma) * distance`` a step, and an
+episode that ends at a goal (``end_on_goal``) forfeits that income: in ``empty_goal``
+standing 2 m from the ball for 300 steps then earns about as much as scoring, and a PPO
+run with 0.99 learned not to score (README, "Learning curves").
 
 A **touch**: a robot kicks the ball, or its footprint ends the step within
 ``TOUCH_GAP`` of the ball's surface (nearest robot first). A kick is **on target** when
