@@ -4,18 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-pytest.importorskip("stable_baselines3")
-torch = pytest.importorskip("torch")
-
-from gymnasium.utils.env_checker import check_env as gym_check_env  # noqa: E402
-from stable_baselines3 import PPO  # noqa: E402
-from stable_baselines3.common.env_checker import check_env as sb3_check_env  # noqa: E402
-
-import robocup_env  # noqa: E402
-from agents import Goalie, RandomWalker, SB3Policy, SingleRobotEnv, TeamVecEnv, save_model  # noqa: E402
-from agents.supersuit_route import supersuit_vec_env  # noqa: E402
-from estimators import EKFBelief, OracleBelief  # noqa: E402
+import robocup_env
+from agents import Goalie, RandomWalker, SB3Policy, SingleRobotEnv, TeamVecEnv, save_model
+from agents.supersuit_route import supersuit_vec_env
+from estimators import EKFBelief, OracleBelief
 
 SMALL = {"team_size": 1, "max_cycles": 20}
 
@@ -161,8 +158,6 @@ def test_ppo_through_single_robot_env_saves_loads_and_acts(tmp_path):
 
 
 def test_ppo_through_supersuit_seeds_and_reports_truncation(tmp_path):
-    pytest.importorskip("supersuit")
-
     def train(seed):
         venv = supersuit_vec_env(robocup_env.parallel_env(**SMALL), n_envs=2)
         model = tiny_ppo(venv, seed)

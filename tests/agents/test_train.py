@@ -7,10 +7,8 @@ import json
 
 import pytest
 
-pytest.importorskip("stable_baselines3")
-
-from agents import SB3Policy, Striker  # noqa: E402
-from agents.train import evaluate, main_eval, main_train, scenario_seeds, wilson  # noqa: E402
+from agents import SB3Policy, Striker
+from agents.train import evaluate, main_eval, main_train, scenario_seeds, wilson
 
 
 def test_wilson_interval_matches_the_closed_form():

@@ -31,8 +31,9 @@ def test_first_reach_and_table(tmp_path, capsys):
     out = capsys.readouterr().out
     row = next(line for line in out.splitlines() if line.startswith("eg "))
     assert row.split()[-4:] == ["0.00", "0.92", "0.88", "2.0"]
-    matplotlib = pytest.importorskip("matplotlib.image")
-    assert matplotlib.imread(str(png)).ndim == 3
+    import matplotlib.image
+
+    assert matplotlib.image.imread(str(png)).ndim == 3
 
 
 def test_an_interrupted_run_reads_its_last_checkpoint(tmp_path):

@@ -68,7 +68,6 @@ def test_cli_reports_bad_config(capsys):
 
 
 def test_saved_sb3_models_play_in_a_match_on_beliefs_and_on_raw_observations(tmp_path):
-    pytest.importorskip("stable_baselines3")
     from stable_baselines3 import PPO
 
     from agents import SB3Policy, TeamVecEnv, save_model

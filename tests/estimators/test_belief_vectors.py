@@ -164,7 +164,8 @@ def test_the_frame_changes_the_vectors_not_the_estimates(mode):
 
 @pytest.mark.parametrize("frame", ["field", "robot"])
 def test_supersuit_normalize_obs_accepts_raw_and_belief_spaces(frame):
-    supersuit = pytest.importorskip("supersuit")
+    import supersuit
+
     for env in (robocup_env.parallel_env(team_size=2, max_cycles=30, observation_frame=frame),
                 EKFBelief(robocup_env.parallel_env(team_size=2, max_cycles=30, observation_frame=frame))):
         wrapped = supersuit.normalize_obs_v0(env, env_min=-1.0, env_max=1.0)
