@@ -11,12 +11,16 @@ key            value
 ``estimator``  ``"module.QualName"`` of the belief-wrapper class, or null (raw observations)
 ``learner``    the team the model was trained for ("blue"/"red")
 ``algo``       ``"module.QualName"`` of the SB3 algorithm class (``stable_baselines3.PPO``)
+``obs_norm``   when the model was trained through SB3's ``VecNormalize``: its observation
+               statistics at saving time, ``{"mean", "var", "count", "epsilon", "clip"}``
+               (lists of the vector's length); absent otherwise
 =============  ==============================================================================
 
 ``SB3Policy(path)`` reads it back, builds the wrapper's :class:`~estimators.belief.BeliefLayout`
 for that config, and ``act(belief)`` encodes the belief with it (in the configured frame,
 for ``belief.agent``'s team, so a model trained as blue also plays red in the "team" and
-"robot" frames). SB3 ignores the extra member, so ``PPO.load`` still reads the file.
+"robot" frames), then normalizes the vector as ``VecNormalize`` did in training when the
+spec holds ``obs_norm``. SB3 ignores the extra member, so ``PPO.load`` still reads the file.
 """
 
 from __future__ import annotations
@@ -33,10 +37,12 @@ import numpy as np
 import torch
 
 import robocup_env
+from stable_baselines3.common.vec_env import VecNormalize
+
 from estimators.belief import Belief, BeliefLayout
 from robocup_env.config import config_to_dict, make_config
 
-__all__ = ["SB3Policy", "save_model", "load_model", "model_spec", "SPEC_MEMBER"]
+__all__ = ["SB3Policy", "save_model", "load_model", "model_spec", "spec_of", "normalization_spec", "SPEC_MEMBER"]
 
 SPEC_MEMBER = "robocup.json"
 
@@ -68,14 +74,39 @@ def model_spec(config, estimator: Any, learner: str, algo: Any = None) -> dict[s
             "algo": _qualname(algo)}
 
 
+def normalization_spec(venv: VecNormalize) -> dict[str, Any] | None:
+    """The ``obs_norm`` entry of a spec: ``venv``'s observation statistics now (None when
+    it does not normalize observations)."""
+    if not venv.norm_obs:
+        return None
+    rms = venv.obs_rms
+    return {"mean": np.asarray(rms.mean, dtype=float).tolist(), "var": np.asarray(rms.var, dtype=float).tolist(),
+            "count": float(rms.count), "epsilon": float(venv.epsilon), "clip": float(venv.clip_obs)}
+
+
+def spec_of(env_or_spec: Any) -> dict[str, Any]:
+    """The model spec of a training env: a ``TeamVecEnv`` / ``SingleRobotEnv`` (its
+    ``model_spec()``), a ``VecNormalize`` around one (plus ``obs_norm``), or a spec dict
+    (copied)."""
+    if isinstance(env_or_spec, dict):
+        return dict(env_or_spec)
+    if isinstance(env_or_spec, VecNormalize):
+        spec = spec_of(env_or_spec.venv)
+        norm = normalization_spec(env_or_spec)
+        if norm is not None:
+            spec["obs_norm"] = norm
+        return spec
+    return dict(env_or_spec.model_spec())
+
+
 def save_model(model, path: str | os.PathLike, env_or_spec: Any) -> str:
     """Save an SB3 ``model`` to ``path`` (``.zip`` appended if missing) with the spec of
-    the env it was trained on (a ``TeamVecEnv`` / ``SingleRobotEnv``, or a spec dict).
-    Returns the path written."""
+    the env it was trained on (see :func:`spec_of`: a ``TeamVecEnv`` / ``SingleRobotEnv``,
+    a ``VecNormalize`` around one, or a spec dict). Returns the path written."""
     path = os.fspath(path)
     if not path.endswith(".zip"):
         path += ".zip"
-    spec = dict(env_or_spec if isinstance(env_or_spec, dict) else env_or_spec.model_spec())
+    spec = spec_of(env_or_spec)
     spec["algo"] = _qualname(type(model))
     model.save(path)
     with zipfile.ZipFile(path, "a") as zf:
@@ -127,6 +158,14 @@ class SB3Policy:
         self.estimator = _resolve(spec["estimator"]) if spec.get("estimator") else None
         self.observation_space = model.observation_space
         self.action_space = model.action_space
+        norm = spec.get("obs_norm")
+        self._norm = None
+        if norm is not None:
+            mean, var = np.asarray(norm["mean"], dtype=np.float64), np.asarray(norm["var"], dtype=np.float64)
+            if mean.shape != tuple(self.observation_space.shape) or var.shape != mean.shape:
+                raise ValueError(f"the spec's obs_norm has shape {mean.shape}, the model observes "
+                                 f"{self.observation_space.shape}")
+            self._norm = (mean, np.sqrt(var + float(norm["epsilon"])), float(norm["clip"]))
         self.layout = None
         if self.estimator is not None:
             probe = self.estimator(robocup_env.parallel_env(config=self.config))
@@ -144,8 +183,12 @@ class SB3Policy:
         self._rng = np.random.default_rng(seed)
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
-        """Actions (n, action_dim) float32 in [-1, 1] for observation vectors (n, obs_dim)."""
+        """Actions (n, action_dim) float32 in [-1, 1] for the env's observation vectors
+        (n, obs_dim), normalized first as in training when the spec holds ``obs_norm``."""
         obs = np.asarray(obs, dtype=np.float32)
+        if self._norm is not None:  # VecNormalize.normalize_obs, with the saved statistics
+            mean, sd, clip = self._norm
+            obs = np.clip((obs - mean) / sd, -clip, clip).astype(np.float32)
         if self.deterministic:
             act, _ = self.model.predict(obs, deterministic=True)
         else:
@@ -159,7 +202,8 @@ class SB3Policy:
 
     def act(self, belief: Belief | np.ndarray) -> np.ndarray:
         """The action (action_dim,) float32 for ``belief``, encoded with the spec's layout
-        (or for an observation vector as the model saw them, e.g. raw observations).
+        (or for the env's observation vector, e.g. a raw observation; ``obs_norm`` is
+        applied to either).
 
         Raises:
             TypeError: a Belief for a model trained on raw observations (it has no belief

@@ -175,14 +175,16 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
           minutes: float | None = None, cpu_minutes: float | None = None, n_envs: int = 16, workers: int = 2, opponent: str | None = None,
           out: str = "runs/train", eval_every: int = 50_000, eval_seeds: int | None = None,
           init: str | None = None, tensorboard: str | None = None, progress: bool = True,
-          ppo: dict[str, Any] | None = None, **env_overrides: Any) -> dict[str, Any]:
+          ppo: dict[str, Any] | None = None, normalize: bool = True, **env_overrides: Any) -> dict[str, Any]:
     """Train PPO on ``scenario`` (see the module docstring); returns the summary dict."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
 
+    from stable_baselines3.common.vec_env import VecNormalize
+
     from .sb3 import TeamVecEnv
-    from .sb3_policy import SB3Policy, save_model
+    from .sb3_policy import SB3Policy, load_model, save_model, spec_of
 
     torch.set_num_threads(1)  # small MLPs: threads only contend with the env workers
     opp_name = opponent or scenario_opponent(scenario)
@@ -190,9 +192,17 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
     overrides = {"scenario": scenario, "reward_mode": "shaped", **env_overrides}
     seeds = scenario_seeds(scenario, eval_seeds)
     opp = _opponent(opp_name)
-    venv = TeamVecEnv(n_envs=n_envs, workers=workers, opponent=opp, estimator=est, **overrides)
+    raw = TeamVecEnv(n_envs=n_envs, workers=workers, opponent=opp, estimator=est, **overrides)
     kwargs = {"n_steps": 256, "batch_size": 512, "n_epochs": 5, "learning_rate": 3e-4, "gamma": 0.99,
               "gae_lambda": 0.95, "ent_coef": 0.0, "policy_kwargs": {"net_arch": [64, 64]}, **(ppo or {})}
+    init_spec = load_model(init)[1] if init else {}
+    venv = raw
+    if normalize:
+        venv = VecNormalize(raw, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=kwargs["gamma"])
+        if init_spec.get("obs_norm"):  # a curriculum goes on with the statistics its model learned with
+            venv.obs_rms.mean = np.asarray(init_spec["obs_norm"]["mean"], dtype=np.float64)
+            venv.obs_rms.var = np.asarray(init_spec["obs_norm"]["var"], dtype=np.float64)
+            venv.obs_rms.count = init_spec["obs_norm"]["count"]
     if init:
         model = PPO.load(init, env=venv, device="cpu", tensorboard_log=tensorboard)  # its own hyper-parameters
         model.set_random_seed(seed)
@@ -202,13 +212,13 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
     curve_path = os.path.join(out, "curve.csv")
     fields = ["timesteps", "train_s", "cpu_s", "goal_rate", "goal_rate_lo", "goal_rate_hi", "goal_difference", "mean_length"]
     bar = _Progress(timesteps, progress)
-    clock: dict[str, Any] = {"train": 0.0, "since": time.perf_counter(), "cpu": 0.0, "cpu_since": venv.cpu_seconds(),
+    clock: dict[str, Any] = {"train": 0.0, "since": time.perf_counter(), "cpu": 0.0, "cpu_since": raw.cpu_seconds(),
                              "last": (-1, None)}
 
     def run_eval(step: int, log: bool = False) -> dict[str, Any]:
         clock["train"] += time.perf_counter() - clock["since"]
-        clock["cpu"] += venv.cpu_seconds() - clock["cpu_since"]
-        res = evaluate(SB3Policy(model, spec=venv.model_spec()), seeds, opp, est, **overrides)
+        clock["cpu"] += raw.cpu_seconds() - clock["cpu_since"]
+        res = evaluate(SB3Policy(model, spec=spec_of(venv)), seeds, opp, est, **overrides)
         row = [step, round(clock["train"], 2), round(clock["cpu"], 2), res["goal_rate"], *res["goal_rate_ci"], res["goal_difference"],
                res["mean_length"]]
         with open(curve_path, "a", newline="") as fh:
@@ -217,7 +227,7 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
         if log:  # inside learn(): the model's logger exists (TensorBoard too when enabled)
             model.logger.record("eval/goal_rate", res["goal_rate"])
             model.logger.record("eval/goal_difference", res["goal_difference"])
-        clock["since"], clock["cpu_since"] = time.perf_counter(), venv.cpu_seconds()
+        clock["since"], clock["cpu_since"] = time.perf_counter(), raw.cpu_seconds()
         clock["last"] = (step, res)
         return res
 
@@ -235,7 +245,7 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
                 self.next_eval += eval_every
                 bar.update(n, elapsed, f"goal rate {res['goal_rate']:.2f}")
             if cpu_minutes is not None and self.n_calls % 32 == 0:  # reading /proc costs a little
-                cpu = clock["cpu"] + venv.cpu_seconds() - clock["cpu_since"]
+                cpu = clock["cpu"] + raw.cpu_seconds() - clock["cpu_since"]
                 if cpu >= 60 * cpu_minutes:
                     return False
             return minutes is None or elapsed < 60 * minutes
@@ -252,7 +262,7 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
         final = run_eval(model.num_timesteps)
     path = save_model(model, os.path.join(out, "model.zip"), venv)
     venv.close()
-    summary = {"scenario": scenario, "estimator": estimator, "opponent": opp_name, "seed": seed,
+    summary = {"scenario": scenario, "estimator": estimator, "opponent": opp_name, "seed": seed, "normalize": normalize,
                "timesteps": model.num_timesteps, "train_s": clock["train"], "cpu_s": clock["cpu"], "model": path,
                "eval": {k: v for k, v in final.items() if k != "per_seed"}, "overrides": overrides}
     with open(os.path.join(out, "summary.json"), "w") as fh:
@@ -279,12 +289,14 @@ def main_train(argv: list[str] | None = None) -> int:
     p.add_argument("--tensorboard", default=None, help="TensorBoard log directory (needs tensorboard)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override (repeatable)")
     p.add_argument("--ppo", action="append", default=[], metavar="KEY=VALUE", help="PPO argument (repeatable)")
+    p.add_argument("--no-normalize", action="store_true",
+                   help="train on the vectors as they are (default: through SB3's VecNormalize, observations and rewards)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     a = p.parse_args(argv)
     try:
         s = train(a.scenario, a.estimator, a.seed, a.timesteps, a.minutes, a.cpu_minutes, a.n_envs, a.workers, a.opponent, a.out,
                   a.eval_every, a.eval_seeds, a.init, a.tensorboard, not a.no_progress, _parse_set(a.ppo),
-                  **_parse_set(a.set))
+                  not a.no_normalize, **_parse_set(a.set))
     except (ValueError, ImportError) as exc:
         print(f"robocup-train: error: {exc}", file=sys.stderr)
         return 2

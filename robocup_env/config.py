@@ -324,8 +324,8 @@ class RulesConfig:
             (1: a plain difference of potentials, paid only for distance closed; below 1
             a standing team earns ``(1 - gamma) * distance`` a step, which an episode
             ended by a goal forfeits, so scoring pays less than waiting).
-        progress_weight: shaped: per half field length of ball advance toward the
-            opponent goal (retreat: minus).
+        progress_weight: shaped: per half field length by which the ball's distance to
+            the centre of the opponent goal shrinks (grows: minus).
         kick_weight: shaped: per kick on target by a robot of the team.
         possession_weight: shaped: per step the team holds the ball (the other: minus).
         end_on_goal: terminate the episode at the first goal.

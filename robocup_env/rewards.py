@@ -19,21 +19,31 @@ world after physics (before the referee restores a kick-off or puts the ball bac
   and gamma = ``shaping_gamma`` (1.0). Potential-based, so it leaves the optimal
   policy unchanged; the team's nearest robot (not each robot) so that one number is
   the team's reward and supporters are not paid to crowd the ball.
-* progress (zero-sum), ``progress_weight`` (1.0 per half field length): the ball's x
-  advance toward the opponent goal over the step divided by ``hl`` (a retreat counts
-  negative).
+* progress (per team), ``progress_weight`` (1.0 per half field length): the decrease
+  over the step of the ball's distance to the centre of the opponent goal's line,
+  divided by ``hl``: again a difference of potentials (phi = minus that distance / hl).
+  It counts the ball's y as well as its x, so a ball rolling along the goal line, or
+  wide of the posts, earns little; a ball that moves toward one goal moves away from
+  the other, so the two teams' terms nearly cancel (not exactly: it is not zero-sum).
 * kick (per team), ``kick_weight`` (0.1): per kick on target by a robot of the team.
 * possession (zero-sum), ``possession_weight`` (0.002 per step): +1 while the robot
   nearest the ball is the team's and its footprint is within ``robot.kick_reach`` of
   the ball's surface, -1 while it is the other team's.
 
-So progress and possession are zero-sum between the teams, approach and kick are not.
-Per metre the ball advances, progress (1.0 / hl = 0.22 on the 9 m field) outweighs the
-approach loss of the chaser it leaves behind (0.1), so a kick toward goal pays.
+**A goal ends the shaping episode.** The approach term of a goal's step counts the state
+after the goal as terminal, phi(s') = 0 (both teams), as
+potential-based shaping requires at a terminal state (Ng et al. 1999), so the approach
+paid between a start and a goal sums to the start's distance whatever the path. Without
+it a kick toward goal was fined for the distance it put between the kicker and the ball,
+a fine never repaid when the goal ended the episode (``end_on_goal``): dribbling paid
+more than shooting. (Progress keeps the ball where it is: in the goal, about 0 for the
+scorer.) After a kick-off (full matches) the potentials restart from the
+formation. Per metre the ball advances toward goal, progress (1.0 / hl = 0.22 on the 9 m
+field) outweighs the approach loss of the chaser it leaves behind (0.1).
 
-The approach term is computed from ``s'`` (before a kick-off jump), and the potential of
-the next step's ``s`` is taken after the referee acted, so restarts add no approach
-reward. The default ``shaping_gamma = 1`` pays the approach only for distance actually
+The approach and progress terms are computed from ``s'`` (before a kick-off jump), and
+the potentials of the next step's ``s`` are taken after the referee acted, so restarts
+add no shaping reward. The default ``shaping_gamma = 1`` pays the approach only for distance actually
 closed. With ``shaping_gamma < 1`` (the textbook form with the learner's discount) the
 term is non-zero even for a standing team, ``(1 - gamma) * distance`` a step, and an
 episode that ends at a goal (``end_on_goal``) forfeits that income: in ``empty_goal``
@@ -99,7 +109,10 @@ class Scorekeeper:
         self.agents = list(agents)
         self._nb = config.team_sizes[0]
         self._contact = config.robot.radius + config.ball.radius  # centre distance of touching
+        hl = config.field.half_length
+        self._goals = ((hl, 0.0), (-hl, 0.0))  # the goal each team attacks (blue: red's at +x)
         self._phi = (0.0, 0.0)
+        self._prog = (0.0, 0.0)
         self.reset(np.zeros((len(agents), 3)), np.zeros(2))
 
     def reset(self, poses: np.ndarray, ball_xy) -> None:
@@ -124,6 +137,13 @@ class Scorekeeper:
         team's robot nearest the ball to the ball (0 for a team without robots)."""
         nb = self._nb
         return (-float(d[:nb].min()) if nb else 0.0, -float(d[nb:].min()) if len(d) > nb else 0.0)
+
+    def _progress(self, ball_xy) -> tuple[float, float]:
+        """The progress potentials of blue and red: minus the ball's distance (m) to the
+        centre of the goal the team attacks, over half the field length."""
+        hl = self.config.field.half_length
+        bx, by = float(ball_xy[0]), float(ball_xy[1])
+        return tuple(-math.hypot(gx - bx, gy - by) / hl for gx, gy in self._goals)
 
     def step(self, goal: Optional[str], ball_before: np.ndarray, kick: Optional[np.ndarray],
              kickers: np.ndarray, poses: np.ndarray, ball: np.ndarray) -> tuple[float, float]:
@@ -162,13 +182,15 @@ class Scorekeeper:
         if rc.reward_mode == "sparse":
             blue, red = g, -g
         else:
-            phi = self._potentials(d)
+            phi = (0.0, 0.0) if goal is not None else self._potentials(d)  # a goal is terminal
+            prog = self._progress(ball)
             owner = 0 if gap > self.config.robot.kick_reach else (1 if nearest < self._nb else -1)
-            zero_sum = (rc.goal_weight * g + rc.progress_weight * float(ball[0] - ball_before[0])
-                        / self.config.field.half_length + rc.possession_weight * owner)
-            gamma, w = rc.shaping_gamma, rc.approach_weight
-            blue = zero_sum + w * (gamma * phi[0] - self._phi[0]) + rc.kick_weight * on_target[0]
-            red = -zero_sum + w * (gamma * phi[1] - self._phi[1]) + rc.kick_weight * on_target[1]
+            zero_sum = rc.goal_weight * g + rc.possession_weight * owner
+            gamma, w, wp = rc.shaping_gamma, rc.approach_weight, rc.progress_weight
+            blue = (zero_sum + w * (gamma * phi[0] - self._phi[0]) + wp * (prog[0] - self._prog[0])
+                    + rc.kick_weight * on_target[0])
+            red = (-zero_sum + w * (gamma * phi[1] - self._phi[1]) + wp * (prog[1] - self._prog[1])
+                   + rc.kick_weight * on_target[1])
         self.returns[0] += blue
         self.returns[1] += red
         if goal is not None:
@@ -177,9 +199,10 @@ class Scorekeeper:
         return blue, red
 
     def settle(self, poses: np.ndarray, ball_xy, kickoff: bool = False) -> None:
-        """Record the potential of the state the next step starts from (after the
+        """Record the potentials of the state the next step starts from (after the
         referee acted); at a kick-off the ball counts as untouched again."""
         self._phi = self._potentials(self._distances(poses, ball_xy))
+        self._prog = self._progress(ball_xy)
         if kickoff:
             self.last_touch = None
 

@@ -145,6 +145,30 @@ def test_ppo_through_team_vec_env_saves_loads_and_plays(tmp_path):
     venv.close()
 
 
+def test_a_model_trained_through_vec_normalize_acts_on_its_saved_statistics(tmp_path):
+    from stable_baselines3.common.vec_env import VecNormalize
+    venv = VecNormalize(TeamVecEnv(n_envs=2, opponent=Goalie, estimator=OracleBelief, **SMALL), gamma=0.99)
+    model = tiny_ppo(venv)
+    model.learn(64)
+    path = save_model(model, tmp_path / "norm", venv)
+    policy = SB3Policy(path)
+    norm = policy.spec["obs_norm"]
+    np.testing.assert_array_equal(norm["mean"], venv.obs_rms.mean)
+    assert norm["clip"] == 10.0 and norm["count"] == venv.obs_rms.count > 64
+    assert np.ptp(norm["mean"]) > 0  # the statistics moved from their start (mean 0)
+    env = OracleBelief(robocup_env.parallel_env(config=policy.config))
+    env.reset(seed=3)
+    vector = policy.layout.encode(env.belief("blue_0"))
+    expected, _ = model.predict(venv.normalize_obs(vector[None]), deterministic=True)
+    np.testing.assert_allclose(policy.act(env.belief("blue_0")), np.clip(expected[0], -1, 1), rtol=1e-6)
+    unnormalized, _ = model.predict(vector[None], deterministic=True)
+    assert not np.allclose(unnormalized, expected)  # the normalization matters to the action
+    bad = {**policy.spec, "obs_norm": {**norm, "mean": norm["mean"][:-1]}}
+    with pytest.raises(ValueError, match="obs_norm has shape"):
+        SB3Policy(model, spec=bad)
+    venv.close()
+
+
 def test_ppo_through_single_robot_env_saves_loads_and_acts(tmp_path):
     env = SingleRobotEnv(others=Goalie, estimator=OracleBelief, **SMALL)
     model = tiny_ppo(env)

@@ -104,17 +104,58 @@ def test_approach_is_potential_based_on_the_nearest_robot():
     assert rewards["red_0"] == pytest.approx(0.5 * 0.1 * math.sqrt(5.0))
 
 
-def test_progress_and_possession_are_zero_sum():
+def _goal_distance(xy, gx):
+    return math.hypot(gx - xy[0], xy[1])
+
+
+def test_progress_is_the_ball_approaching_the_opponent_goal_and_possession_is_zero_sum():
     cfg = {**ONLY, "rules.progress_weight": 2.0, "rules.possession_weight": 0.01, "reward_mode": "shaped"}
     env = robocup_env.parallel_env(team_size=1, **NO_MOTION_NOISE, **cfg)
     hl = env.config.field.half_length
     env.reset(seed=0, options={"poses": {"blue_0": (-3.0, 0.0, 0.0), "red_0": (0.27, 0.0, math.pi)},
                                "ball": (0.0, 0.0, -1.0, 0.0)})
-    before = env.truth().ball[0]
+    before = env.truth().ball[:2].copy()
     _, rewards, _, _, _ = env.step({a: np.zeros(4, np.float32) for a in env.agents})
-    dx = env.truth().ball[0] - before
-    assert dx < 0  # rolling toward blue's goal, red at the ball
-    assert rewards["blue_0"] == pytest.approx(2.0 * dx / hl - 0.01) and rewards["red_0"] == -rewards["blue_0"]
+    after = env.truth().ball[:2]
+    assert after[0] < before[0]  # rolling toward blue's goal, red at the ball
+    blue = 2.0 * (_goal_distance(before, hl) - _goal_distance(after, hl)) / hl
+    red = 2.0 * (_goal_distance(before, -hl) - _goal_distance(after, -hl)) / hl
+    assert blue < 0 < red
+    assert rewards["blue_0"] == pytest.approx(blue - 0.01, abs=1e-12)
+    assert rewards["red_0"] == pytest.approx(red + 0.01, abs=1e-12)
+    assert rewards["red_0"] == pytest.approx(-rewards["blue_0"], abs=1e-9)  # on the centre line: it cancels
+    # near red's goal line, a ball rolling along the line toward the goal's centre is progress; away is not
+    for vy, sign in ((1.0, 1), (-1.0, -1)):
+        env.reset(seed=0, options={"poses": {"blue_0": (-3.0, 0.0, 0.0), "red_0": (-3.0, 2.0, 0.0)},
+                                   "ball": (hl - 0.4, -1.5, 0.0, vy)})
+        before = env.truth().ball[:2].copy()
+        _, rewards, _, _, _ = env.step({a: np.zeros(4, np.float32) for a in env.agents})
+        after = env.truth().ball[:2]
+        assert after[0] == pytest.approx(before[0])
+        blue = 2.0 * (_goal_distance(before, hl) - _goal_distance(after, hl)) / hl
+        assert sign * rewards["blue_0"] > 0 and rewards["blue_0"] == pytest.approx(blue, abs=1e-12)
+
+
+def test_a_goal_is_terminal_for_the_approach_so_a_shot_is_not_fined():
+    """The approach paid from the start to a goal sums to the start's distance, however far
+    the shot left the kicker behind (phi = 0 after a goal)."""
+    w = 0.5
+    env, _ = _kick_setup(**{**ONLY, "rules.approach_weight": w, "reward_mode": "shaped"})
+    start = env.truth()
+    d0 = {t: min(math.hypot(*(start.poses[i, :2] - start.ball[:2])) for i in idx)
+          for t, idx in (("blue", [0]), ("red", [1]))}
+    total, gap = {"blue": 0.0, "red": 0.0}, 0.0
+    infos = {"blue_0": {"goal": None}}
+    act = _act(1.0)
+    while infos["blue_0"]["goal"] is None:
+        before = env.truth()
+        _, rewards, _, _, infos = env.step(act)
+        act = _act(-1.0)
+        total = {"blue": total["blue"] + rewards["blue_0"], "red": total["red"] + rewards["red_0"]}
+        gap = max(gap, math.hypot(*(before.poses[0, :2] - before.ball[:2])))
+    assert gap > 1.0  # the ball ran more than a metre away from the kicker before the goal
+    assert total["blue"] == pytest.approx(w * d0["blue"], abs=1e-9)
+    assert total["red"] == pytest.approx(w * d0["red"], abs=1e-9)
 
 
 def test_shaped_reward_is_dense_and_finite_per_team():
