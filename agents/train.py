@@ -262,7 +262,7 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
         final = run_eval(model.num_timesteps)
     path = save_model(model, os.path.join(out, "model.zip"), venv)
     venv.close()
-    summary = {"scenario": scenario, "estimator": estimator, "opponent": opp_name, "seed": seed, "normalize": normalize,
+    summary = {"scenario": scenario, "estimator": estimator, "opponent": opp_name, "seed": seed, "normalize": normalize, "init": init,
                "timesteps": model.num_timesteps, "train_s": clock["train"], "cpu_s": clock["cpu"], "model": path,
                "eval": {k: v for k, v in final.items() if k != "per_seed"}, "overrides": overrides}
     with open(os.path.join(out, "summary.json"), "w") as fh:

@@ -6,12 +6,16 @@ Run::
 
 Each argument is the output directory of one ``robocup-train`` run (its ``curve.csv``
 and ``summary.json``). The table lists, per run: scenario, estimator, opponent, training
-minutes and timesteps, the goal rate of the untrained policy (the evaluation at step 0),
-the best and the final goal rate on the scenario's evaluation seeds, and the training
-minutes at which the goal rate first reached ``--target`` (if it did). ``--scripted
-striker`` adds a row per scenario with the scripted policy's goal rate on the same
-seeds (``robocup-eval --policy striker``). The plot shows goal rate against training
-minutes, one line per run.
+minutes (wall clock) and CPU-minutes (the trainer and its workers), timesteps, the goal
+rate of the untrained policy (the evaluation at step 0), the best and the final goal rate
+on the scenario's evaluation seeds, and the CPU-minutes at which the goal rate first
+reached ``--target`` (if it did). Time is counted in CPU-minutes because the machine may
+be shared: an idle 2-core machine gives 2 CPU-minutes per minute, so the aims' 10 and 30
+minutes are 20 and 60 CPU-minutes. A run started from another run's model
+(``--init``, a curriculum) counts from that run's CPU time, so its curve continues the
+first one's. ``--scripted striker`` adds a row per scenario with the scripted policy's
+goal rate on the same seeds (``robocup-eval --policy striker``). The plot shows goal
+rate against CPU-minutes, one line per run.
 """
 
 from __future__ import annotations
@@ -34,7 +38,17 @@ def read_run(path: str) -> dict:
             summary = json.load(fh)
     except FileNotFoundError:
         summary = _from_checkpoint(path, rows[-1])
-    return {**summary, "curve": rows, "path": path, "name": os.path.basename(os.path.normpath(path))}
+    offset = 0.0
+    init = summary.get("init")
+    if init:  # a curriculum: count from the CPU time of the run that wrote the initial model
+        try:
+            offset = read_run(os.path.dirname(os.path.abspath(init)))["curve"][-1]["cpu_s"]
+        except (FileNotFoundError, KeyError):
+            offset = 0.0
+    for r in rows:
+        r["cpu_min"] = (offset + r.get("cpu_s", r["train_s"])) / 60
+    return {**summary, "curve": rows, "path": path, "name": os.path.basename(os.path.normpath(path)),
+            "offset_cpu_min": offset / 60}
 
 
 def _from_checkpoint(path: str, last: dict) -> dict:
@@ -51,8 +65,8 @@ def _from_checkpoint(path: str, last: dict) -> dict:
 
 
 def first_reach(curve: list[dict], target: float) -> float | None:
-    """Training minutes at the first evaluation with goal rate >= ``target``, or None."""
-    return next((r["train_s"] / 60 for r in curve if r["goal_rate"] >= target), None)
+    """CPU-minutes at the first evaluation with goal rate >= ``target``, or None."""
+    return next((r["cpu_min"] for r in curve if r["goal_rate"] >= target), None)
 
 
 def plot(runs: list[dict], path: str, scripted: dict[str, float]) -> None:
@@ -62,12 +76,14 @@ def plot(runs: list[dict], path: str, scripted: dict[str, float]) -> None:
 
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for run in runs:
-        xs = [r["train_s"] / 60 for r in run["curve"]]
+        xs = [r["cpu_min"] for r in run["curve"]]
         ax.plot(xs, [r["goal_rate"] for r in run["curve"]], marker="o", ms=3, label=run["name"])
     for scen, rate in scripted.items():
         ax.axhline(rate, ls="--", lw=1, color="gray")
         ax.text(0, rate + 0.01, f"scripted Striker on {scen}", fontsize=7, color="gray")
-    ax.set_xlabel("training time (min, evaluation excluded)")
+    for minutes in (20, 60):
+        ax.axvline(minutes, ls=":", lw=1, color="gray")
+    ax.set_xlabel("training CPU-minutes (trainer + workers, evaluation excluded; 2 per minute on 2 idle cores)")
     ax.set_ylabel("goal rate on the evaluation seeds")
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
@@ -91,16 +107,17 @@ def main(argv: list[str] | None = None) -> int:
             res = evaluate(OPPONENTS[a.scripted], scenario_seeds(scen), OPPONENTS[scenario_opponent(scen)],
                            None, scenario=scen)
             scripted[scen] = res["goal_rate"]
-    print(f"{'run':<22} {'scenario':<11} {'estimator':<9} {'opponent':<8} {'min':>5} {'steps':>8} "
+    print(f"{'run':<22} {'scenario':<11} {'estimator':<9} {'opponent':<8} {'min':>5} {'CPU-min':>7} {'steps':>8} "
           f"{'untrained':>9} {'best':>5} {'final':>5} {'reach':>6}")
     for r in runs:
         c = r["curve"]
         reach = first_reach(c, a.target)
-        cpu = f" ({c[-1]['cpu_s'] / 60:.1f} CPU-min)" if "cpu_s" in c[-1] else ""
         note = " interrupted" if r.get("interrupted") else ""
+        if r["offset_cpu_min"]:
+            note += f" (from {os.path.basename(os.path.dirname(os.path.abspath(r['init'])))}: +{r['offset_cpu_min']:.1f} CPU-min)"
         print(f"{r['name']:<22} {r['scenario']:<11} {r['estimator']:<9} {r['opponent']:<8} {r['train_s'] / 60:>5.1f} "
-              f"{r['timesteps']:>8} {c[0]['goal_rate']:>9.2f} {max(x['goal_rate'] for x in c):>5.2f} "
-              f"{c[-1]['goal_rate']:>5.2f} {'-' if reach is None else f'{reach:.1f}':>6}{cpu}{note}")
+              f"{c[-1]['cpu_min']:>7.1f} {r['timesteps']:>8} {c[0]['goal_rate']:>9.2f} {max(x['goal_rate'] for x in c):>5.2f} "
+              f"{c[-1]['goal_rate']:>5.2f} {'-' if reach is None else f'{reach:.1f}':>6}{note}")
     for scen, rate in scripted.items():
         print(f"scripted {a.scripted} on {scen} (truth beliefs, vs {scenario_opponent(scen)}): goal rate {rate:.2f}")
     if a.plot:
