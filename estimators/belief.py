@@ -15,7 +15,7 @@ from typing import Optional
 import numpy as np
 from gymnasium import spaces
 
-from robocup_env.arrays import rank_in_groups
+from .vector_kernels import FRAME_CODES, encode_vectors, picture_slots
 
 __all__ = ["Estimate", "Belief", "BeliefLayout", "BeliefArrays", "ArrayBeliefs", "MAX_AGE"]
 
@@ -87,36 +87,6 @@ _BALL = ("known", "x", "y", "vx", "vy", "velocity_known", "sd_x", "sd_y", "sd_vx
 _OTHER = ("present", "x", "y", "sd_x", "sd_y", "r_xy", "age")
 
 
-_TRIU = {k: np.triu_indices(k, 1) for k in (2, 3, 4)}
-
-
-def _sd_corr(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Standard deviations (n, k) and correlations (n, k (k - 1) / 2) of covariances
-    (n, k, k), upper triangle row by row; a correlation is 0 where a deviation is 0 (the
-    caller clips round-off beyond +-1)."""
-    k = cov.shape[-1]
-    sd = np.sqrt(np.maximum(np.diagonal(cov, axis1=-2, axis2=-1), 0.0))
-    i, j = _TRIU[k]
-    den = sd[:, i] * sd[:, j]
-    den[den == 0.0] = np.inf
-    return sd, cov[:, i, j] / den
-
-
-def _rotated(cov: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Covariances (n, k, k) seen in frames turned by R(-theta) (c, s = cos, sin theta, (n,)):
-    ``B C B^T`` with ``B`` the rotation on each (x, y) pair of components (and 1 on an odd
-    last one, a heading)."""
-    k = cov.shape[-1]
-    b = np.zeros((len(c), k, k))
-    for q in range(0, k - 1, 2):
-        b[:, q, q] = b[:, q + 1, q + 1] = c
-        b[:, q, q + 1] = s
-        b[:, q + 1, q] = -s
-    if k % 2:
-        b[:, -1, -1] = 1.0
-    return b @ cov @ b.transpose(0, 2, 1)
-
-
 class BeliefLayout:
     """Flat encoding of a :class:`Belief` (float32), scaled to about [-1, 1] and bounded,
     in the configuration's ``observation_frame``.
@@ -182,9 +152,13 @@ class BeliefLayout:
         self._other0 = self._ball0 + self.BALL
         self.low, self.high = self._bounds()
         self._space = spaces.Box(self.low.astype(np.float32), self.high.astype(np.float32), (self.size,), np.float32)
+        # the encoding kernel's constants
+        self._frame_code = FRAME_CODES[self.frame]
+        self._scales = np.array([self.position_scale, self.speed_scale, self.max_age])
+        self._offsets = np.array([self.size, self.SELF, self._ball0, self._other0], dtype=np.int64)
         n = len(self.agents)
         #: (N, N) slot of agent j among observer i's teammates (agent order), -1 otherwise
-        self._mate_slots = np.full((n, n), -1)
+        self._mate_slots = np.full((n, n), -1, dtype=np.int64)
         for i, a in enumerate(self.agents):
             for slot, mate in enumerate(self.teammates_of(a)):
                 self._mate_slots[i, self.agents.index(mate)] = slot
@@ -266,7 +240,8 @@ class BeliefLayout:
 
     def encode_arrays(self, observer, self_mean, self_cov, self_age, ball_present, ball_mean, ball_cov, ball_age,
                       owner, slot, mean, cov, age) -> np.ndarray:
-        """Belief vectors (N, size) float32 of N robots at once, straight from field-frame arrays.
+        """Belief vectors (N, size) float32 of N robots at once, straight from field-frame arrays
+        (one call of the compiled :func:`~estimators.vector_kernels.encode_vectors`).
 
         Args:
             observer: (N,) agent index (in ``agents``) of each row's robot.
@@ -274,118 +249,35 @@ class BeliefLayout:
             ball_present, ball_mean, ball_cov, ball_age: (N,), (N, 4), (N, 4, 4), (N,);
                 a non-finite velocity variance means the velocity is unknown.
             owner, slot: (M,) the row each other-robot estimate belongs to and its slot:
-                0 .. m - 2 for teammates (in agent order), then opponents (nearest first).
+                0 .. m - 2 for teammates (in agent order), then opponents (nearest first);
+                an estimate with a negative slot is left out.
             mean, cov, age: (M, 2), (M, 2, 2), (M,) those estimates.
         """
-        n = len(self_mean)
-        p, t = self.position_scale, self.max_age
-        self_mean = np.asarray(self_mean, dtype=np.float64)
-        self_cov = np.asarray(self_cov, dtype=np.float64)
-        sign = self.sign[np.asarray(observer, dtype=np.int64)]
-        robot = self.frame == "robot"
-        # field-frame vectors (x, y) map into the frame as c x + s y, -s x + c y after
-        # subtracting the origin: R(-theta) about the robot in the robot frame, else the
-        # identity or (red, team frame) the rotation by pi, which leaves every covariance
-        # as it is but the position-heading ones (negated)
-        if robot:
-            c, s = np.cos(self_mean[:, 2]), np.sin(self_mean[:, 2])
-            origin = self_mean[:, :2]
-            self_cov = _rotated(self_cov, c, s)
-        else:
-            c, s, origin = sign, np.zeros(n), np.zeros((n, 2))
-        out = np.zeros((n, self.size))
-        k = 0
-        if not robot:
-            out[:, 0] = c * self_mean[:, 0] / p
-            out[:, 1] = c * self_mean[:, 1] / p
-            k = 2
-        heading = self_mean[:, 2] + np.where(sign < 0, np.pi, 0.0)  # in the team frame
-        out[:, k] = np.cos(heading)
-        out[:, k + 1] = np.sin(heading)
-        sd, r = _sd_corr(self_cov)
-        if not robot:
-            r[:, 1:] *= sign[:, None]  # r_xt, r_yt
-        out[:, k + 2:k + 4] = sd[:, :2] / p
-        out[:, k + 4] = sd[:, 2] / np.pi
-        out[:, k + 5:k + 8] = r
-        out[:, k + 8] = np.minimum(self_age, t) / t
-        if robot:  # the opponent goal: team frame -> field frame -> robot frame
-            gx = sign[:, None] * self.goal_points[None, :, 0] - origin[:, :1]
-            gy = sign[:, None] * self.goal_points[None, :, 1] - origin[:, 1:]
-            out[:, self.SELF:self.SELF + 6:2] = (c[:, None] * gx + s[:, None] * gy) / p
-            out[:, self.SELF + 1:self.SELF + 6:2] = (-s[:, None] * gx + c[:, None] * gy) / p
-        self._encode_ball(out, c, s, origin, np.asarray(ball_present, dtype=bool),
-                          np.asarray(ball_mean, dtype=np.float64), np.asarray(ball_cov, dtype=np.float64),
-                          np.asarray(ball_age, dtype=np.float64))
-        if len(owner):
-            owner = np.asarray(owner, dtype=np.int64)
-            co, so = c[owner], s[owner]
-            d = np.asarray(mean, dtype=np.float64) - origin[owner]
-            cov = np.asarray(cov, dtype=np.float64)
-            sd, r = _sd_corr(_rotated(cov, co, so) if robot else cov)
-            rows = np.empty((len(owner), self.OTHER))
-            rows[:, 0] = 1.0
-            rows[:, 1] = (co * d[:, 0] + so * d[:, 1]) / p
-            rows[:, 2] = (-so * d[:, 0] + co * d[:, 1]) / p
-            rows[:, 3:5] = sd / p
-            rows[:, 5] = r[:, 0]
-            rows[:, 6] = np.minimum(age, t) / t
-            cols = (self._other0 + self.OTHER * np.asarray(slot, dtype=np.int64))[:, None] + np.arange(self.OTHER)
-            out[owner[:, None], cols] = rows
-        np.clip(out, self.low, self.high, out=out)
-        return out.astype(np.float32)
-
-    def _encode_ball(self, out, c, s, origin, present, mean, cov, age) -> None:
-        """Fill the ball block of ``out`` (n, size) in place (see :meth:`encode_arrays`)."""
-        if not present.any():
-            return
-        p, v, t = self.position_scale, self.speed_scale, self.max_age
-        rows = np.flatnonzero(present)
-        c, s, origin, mean, cov, age = c[rows], s[rows], origin[rows], mean[rows], cov[rows], age[rows]
-        vel_known = np.isfinite(cov[:, 2, 2]) & np.isfinite(cov[:, 3, 3])
-        if not vel_known.all():  # an unknown velocity: its rows and columns carry nothing
-            cov = cov.copy()
-            cov[~vel_known, 2:, :] = 0.0
-            cov[~vel_known, :, 2:] = 0.0
-        if self.frame == "robot":
-            cov = _rotated(cov, c, s)
-        sd, r = _sd_corr(cov)
-        d = mean[:, :2] - origin
-        vx, vy = mean[:, 2] * vel_known, mean[:, 3] * vel_known
-        block = np.empty((len(rows), self.BALL))
-        block[:, 0] = 1.0
-        block[:, 1] = (c * d[:, 0] + s * d[:, 1]) / p
-        block[:, 2] = (-s * d[:, 0] + c * d[:, 1]) / p
-        block[:, 3] = (c * vx + s * vy) / v
-        block[:, 4] = (-s * vx + c * vy) / v
-        block[:, 5] = vel_known
-        block[:, 6:8] = sd[:, :2] / p
-        block[:, 8:10] = sd[:, 2:] / v
-        block[:, 10:16] = r
-        block[:, 16] = np.minimum(age, t) / t
-        out[rows, self._ball0:self._ball0 + self.BALL] = block
+        f, i = _floats, _ints
+        return encode_vectors(self._frame_code, i(observer), self.sign, self._scales, self.goal_points, self.low,
+                              self.high, f(self_mean), f(self_cov), f(self_age), np.ascontiguousarray(ball_present, bool),
+                              f(ball_mean), f(ball_cov), f(ball_age), i(owner), i(slot), f(mean).reshape(-1, 2),
+                              f(cov).reshape(-1, 2, 2), f(age), self._offsets)
 
     def encode_picture(self, pic: "BeliefArrays") -> np.ndarray:
         """Belief vectors (N, size) of every robot from a :class:`BeliefArrays` snapshot:
         teammates go to their agent-order slot, opponents to the opponent slots nearest
         first (ties in row order)."""
-        n = len(pic.self_mean)
-        mate = pic.team > 0
-        slot = np.full(len(pic.owner), -1)
-        if mate.any():
-            slot[mate] = self._mate_slots[pic.owner[mate], pic.ident[mate]]
-        opp = ~mate
-        if opp.any():
-            rows = opp.nonzero()[0]
-            d = pic.mean[rows] - pic.self_mean[pic.owner[rows], :2]
-            order = rows[np.lexsort((d[:, 0] ** 2 + d[:, 1] ** 2, pic.owner[rows]))]
-            rank = rank_in_groups(pic.owner[order])
-            keep = rank < self.opponent_slots
-            slot[order[keep]] = self.mate_slots + rank[keep]
-        use = slot >= 0
-        return self.encode_arrays(np.arange(n), pic.self_mean, pic.self_cov, pic.self_age, pic.ball_exists,
-                                  pic.ball_mean, pic.ball_cov, pic.ball_age, pic.owner[use], slot[use], pic.mean[use],
-                                  pic.cov[use], pic.age[use])[:n]
+        i = _ints
+        owner = i(pic.owner)
+        slot = picture_slots(owner, i(pic.team), i(pic.ident), _floats(pic.mean).reshape(-1, 2), pic.self_mean,
+                             self._mate_slots, self.mate_slots, self.opponent_slots)
+        return self.encode_arrays(np.arange(len(pic.self_mean)), pic.self_mean, pic.self_cov, pic.self_age,
+                                  pic.ball_exists, pic.ball_mean, pic.ball_cov, pic.ball_age, owner, slot, pic.mean,
+                                  pic.cov, pic.age)
+
+
+def _floats(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _ints(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.int64)
 
 
 @dataclass(frozen=True)

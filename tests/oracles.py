@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from estimators.bank import mahalanobis2
+from robocup_env.arrays import rank_in_groups
 from robocup_env.camera import range_sigma
 from robocup_env.geometry import wrap_angle
 
@@ -88,3 +89,138 @@ def associate(x, P, pc, lm_xy, lm_type, camera_range=None):
     S[:, 0, 0] += r[:, 0]
     S[:, 1, 1] += r[:, 1]
     return oi, ids, y, H, r, mahalanobis2(y, S)
+
+
+# ---------------------------------------------------------------------- belief vectors
+_TRIU = {k: np.triu_indices(k, 1) for k in (2, 3, 4)}
+
+
+def _sd_corr(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Standard deviations (n, k) and correlations (n, k (k - 1) / 2) of covariances (n, k, k)."""
+    k = cov.shape[-1]
+    sd = np.sqrt(np.maximum(np.diagonal(cov, axis1=-2, axis2=-1), 0.0))
+    i, j = _TRIU[k]
+    den = sd[:, i] * sd[:, j]
+    den[den == 0.0] = np.inf
+    return sd, cov[:, i, j] / den
+
+
+def _rotated(cov: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Covariances (n, k, k) seen in frames turned by R(-theta): ``B C B^T``."""
+    k = cov.shape[-1]
+    b = np.zeros((len(c), k, k))
+    for q in range(0, k - 1, 2):
+        b[:, q, q] = b[:, q + 1, q + 1] = c
+        b[:, q, q + 1] = s
+        b[:, q + 1, q] = -s
+    if k % 2:
+        b[:, -1, -1] = 1.0
+    return b @ cov @ b.transpose(0, 2, 1)
+
+
+def encode_arrays(lay, observer, self_mean, self_cov, self_age, ball_present, ball_mean, ball_cov, ball_age,
+                  owner, slot, mean, cov, age) -> np.ndarray:
+    """``BeliefLayout.encode_arrays`` of layout ``lay`` in numpy (every slot >= 0)."""
+    n = len(self_mean)
+    p, t = lay.position_scale, lay.max_age
+    self_mean = np.asarray(self_mean, dtype=np.float64)
+    self_cov = np.asarray(self_cov, dtype=np.float64)
+    sign = lay.sign[np.asarray(observer, dtype=np.int64)]
+    robot = lay.frame == "robot"
+    if robot:
+        c, s = np.cos(self_mean[:, 2]), np.sin(self_mean[:, 2])
+        origin = self_mean[:, :2]
+        self_cov = _rotated(self_cov, c, s)
+    else:
+        c, s, origin = sign, np.zeros(n), np.zeros((n, 2))
+    out = np.zeros((n, lay.size))
+    k = 0
+    if not robot:
+        out[:, 0] = c * self_mean[:, 0] / p
+        out[:, 1] = c * self_mean[:, 1] / p
+        k = 2
+    heading = self_mean[:, 2] + np.where(sign < 0, np.pi, 0.0)
+    out[:, k] = np.cos(heading)
+    out[:, k + 1] = np.sin(heading)
+    sd, r = _sd_corr(self_cov)
+    if not robot:
+        r[:, 1:] *= sign[:, None]
+    out[:, k + 2:k + 4] = sd[:, :2] / p
+    out[:, k + 4] = sd[:, 2] / np.pi
+    out[:, k + 5:k + 8] = r
+    out[:, k + 8] = np.minimum(self_age, t) / t
+    if robot:
+        gx = sign[:, None] * lay.goal_points[None, :, 0] - origin[:, :1]
+        gy = sign[:, None] * lay.goal_points[None, :, 1] - origin[:, 1:]
+        out[:, lay.SELF:lay.SELF + 6:2] = (c[:, None] * gx + s[:, None] * gy) / p
+        out[:, lay.SELF + 1:lay.SELF + 6:2] = (-s[:, None] * gx + c[:, None] * gy) / p
+    _encode_ball(lay, out, c, s, origin, np.asarray(ball_present, dtype=bool), np.asarray(ball_mean, dtype=np.float64),
+                 np.asarray(ball_cov, dtype=np.float64), np.asarray(ball_age, dtype=np.float64))
+    if len(owner):
+        owner = np.asarray(owner, dtype=np.int64)
+        co, so = c[owner], s[owner]
+        d = np.asarray(mean, dtype=np.float64) - origin[owner]
+        cov = np.asarray(cov, dtype=np.float64)
+        sd, r = _sd_corr(_rotated(cov, co, so) if robot else cov)
+        rows = np.empty((len(owner), lay.OTHER))
+        rows[:, 0] = 1.0
+        rows[:, 1] = (co * d[:, 0] + so * d[:, 1]) / p
+        rows[:, 2] = (-so * d[:, 0] + co * d[:, 1]) / p
+        rows[:, 3:5] = sd / p
+        rows[:, 5] = r[:, 0]
+        rows[:, 6] = np.minimum(age, t) / t
+        cols = (lay._other0 + lay.OTHER * np.asarray(slot, dtype=np.int64))[:, None] + np.arange(lay.OTHER)
+        out[owner[:, None], cols] = rows
+    np.clip(out, lay.low, lay.high, out=out)
+    return out.astype(np.float32)
+
+
+def _encode_ball(lay, out, c, s, origin, present, mean, cov, age) -> None:
+    if not present.any():
+        return
+    p, v, t = lay.position_scale, lay.speed_scale, lay.max_age
+    rows = np.flatnonzero(present)
+    c, s, origin, mean, cov, age = c[rows], s[rows], origin[rows], mean[rows], cov[rows], age[rows]
+    vel_known = np.isfinite(cov[:, 2, 2]) & np.isfinite(cov[:, 3, 3])
+    if not vel_known.all():
+        cov = cov.copy()
+        cov[~vel_known, 2:, :] = 0.0
+        cov[~vel_known, :, 2:] = 0.0
+    if lay.frame == "robot":
+        cov = _rotated(cov, c, s)
+    sd, r = _sd_corr(cov)
+    d = mean[:, :2] - origin
+    vx, vy = mean[:, 2] * vel_known, mean[:, 3] * vel_known
+    block = np.empty((len(rows), lay.BALL))
+    block[:, 0] = 1.0
+    block[:, 1] = (c * d[:, 0] + s * d[:, 1]) / p
+    block[:, 2] = (-s * d[:, 0] + c * d[:, 1]) / p
+    block[:, 3] = (c * vx + s * vy) / v
+    block[:, 4] = (-s * vx + c * vy) / v
+    block[:, 5] = vel_known
+    block[:, 6:8] = sd[:, :2] / p
+    block[:, 8:10] = sd[:, 2:] / v
+    block[:, 10:16] = r
+    block[:, 16] = np.minimum(age, t) / t
+    out[rows, lay._ball0:lay._ball0 + lay.BALL] = block
+
+
+def encode_picture(lay, pic) -> np.ndarray:
+    """``BeliefLayout.encode_picture`` of layout ``lay`` in numpy."""
+    n = len(pic.self_mean)
+    mate = pic.team > 0
+    slot = np.full(len(pic.owner), -1)
+    if mate.any():
+        slot[mate] = lay._mate_slots[pic.owner[mate], pic.ident[mate]]
+    opp = ~mate
+    if opp.any():
+        rows = opp.nonzero()[0]
+        d = pic.mean[rows] - pic.self_mean[pic.owner[rows], :2]
+        order = rows[np.lexsort((d[:, 0] ** 2 + d[:, 1] ** 2, pic.owner[rows]))]
+        rank = rank_in_groups(pic.owner[order])
+        keep = rank < lay.opponent_slots
+        slot[order[keep]] = lay.mate_slots + rank[keep]
+    use = slot >= 0
+    return encode_arrays(lay, np.arange(n), pic.self_mean, pic.self_cov, pic.self_age, pic.ball_exists, pic.ball_mean,
+                         pic.ball_cov, pic.ball_age, pic.owner[use], slot[use], pic.mean[use], pic.cov[use],
+                         pic.age[use])[:n]

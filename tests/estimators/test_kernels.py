@@ -8,13 +8,14 @@ import sys
 import numpy as np
 import pytest
 from numba import config
-from oracles import associate, batch_detection_to_field
+from oracles import associate, batch_detection_to_field, encode_picture
 
 import robocup_env
-from estimators import EKFBelief, FusedEKFBelief, MeanFusionBelief, kernels
+from estimators import BeliefArrays, BeliefLayout, EKFBelief, FusedEKFBelief, MeanFusionBelief, kernels, vector_kernels
 from estimators.bank import bank_update_grouped, bank_update_position, symmetrize
 from estimators.localization import SelfLocalizer
 from estimators.percepts import read_percepts
+from robocup_env import RoboCupConfig
 from robocup_env import kernels as env_kernels
 from robocup_env.geometry import wrap_angle
 
@@ -115,8 +116,52 @@ def test_landmark_association_equals_the_numpy_form(identity):
         assert (pc.lm_id[pc.lm_seen] < 0).all()
 
 
+def _picture(gen, n, m, n_agents):
+    """A random snapshot of ``n`` observers with ``m`` other-robot estimates, with the
+    cases the encoding distinguishes: no ball, an unknown ball velocity (infinite
+    variance), zero and signed-zero covariances, more opponents than slots, equal
+    distances, ages beyond saturation."""
+    self_mean = np.column_stack([gen.uniform(-6, 6, (n, 2)), gen.uniform(-4, 4, n)])
+    self_cov = _covariances(gen, n, 3, 0.2)
+    self_cov[0] = 0.0
+    self_cov[1, 0, 1] = self_cov[1, 1, 0] = self_cov[1, 2, 2] = -0.0
+    ball_cov = _covariances(gen, n, 4, 0.3)
+    ball_cov[2, 2:, 2:] = np.inf
+    ball_cov[3] = 0.0
+    ball_mean = gen.normal(size=(n, 4)) * [3, 2, 4, 4]
+    owner = np.sort(gen.integers(0, n, m))
+    team = gen.choice([-1, 0, 1], m)
+    ident = gen.integers(0, n_agents, m)
+    mean = gen.uniform(-6, 6, (m, 2))
+    cov = _covariances(gen, m, 2, 0.3)
+    if m >= 3:
+        owner[1], team[:2], mean[1] = owner[0], -1, mean[0]  # two opponents at the same distance
+        cov[2] = 0.0
+    ages = gen.uniform(0, 15, (3, n))
+    return BeliefArrays(1.5, self_mean, self_cov, ages[0], gen.random(n) < 0.7, ball_mean, ball_cov, ages[1], owner,
+                        team, ident, mean, cov, gen.uniform(0, 15, m))
+
+
+@pytest.mark.parametrize("frame", ["field", "team", "robot"])
+def test_belief_vectors_equal_the_numpy_encoding(frame):
+    """``encode_picture`` (both kernels) against the numpy encoding it replaced, bit for
+    bit, on random snapshots of 4 v 4 and 4 v 3 (a red observer's vectors turn by pi)."""
+    gen = np.random.default_rng(5)
+    for sizes, m in [((4, 4), 40), ((4, 3), 6), ((4, 4), 0)]:
+        agents = [f"blue_{k}" for k in range(sizes[0])] + [f"red_{k}" for k in range(sizes[1])]
+        lay = BeliefLayout(RoboCupConfig(team_size=sizes, observation_frame=frame), agents)
+        for _ in range(5):
+            pic = _picture(gen, len(agents), m, len(agents))
+            got, want = lay.encode_picture(pic), encode_picture(lay, pic)
+            assert got.dtype == np.float32 and got.shape == (len(agents), lay.size)
+            np.testing.assert_array_equal(got, want)
+            assert np.array_equal(np.signbit(got), np.signbit(want))  # signed zeros too
+            if m:
+                assert (got[:, lay.index("opp0.present")] > 0).any()
+
+
 def _signatures():
-    return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, env_kernels) for name, f in vars(mod).items()
+    return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, vector_kernels, env_kernels) for name, f in vars(mod).items()
             if hasattr(f, "signatures")}
 
 
@@ -142,6 +187,8 @@ def test_a_match_compiles_nothing_after_warm_up():
                    "detections_to_field", "tracks_predict", "tracks_gate", "tracks_update", "tracks_visible",
                    "ball_contact", "ball_expected", "mean_fusion"):
         assert before[f"estimators.kernels.{public}"] == 1, public
+    for public in ("encode_vectors", "picture_slots"):
+        assert before[f"estimators.vector_kernels.{public}"] == 1, public
     for public in ("camera_candidates", "camera_fill", "odometry"):
         assert before[f"robocup_env.kernels.{public}"] == 1, public
     for wrapper in (EKFBelief, MeanFusionBelief, FusedEKFBelief):
