@@ -255,7 +255,7 @@ class BeliefLayout:
         """
         f, i = _floats, _ints
         return encode_vectors(self._frame_code, i(observer), self.sign, self._scales, self.goal_points, self.low,
-                              self.high, f(self_mean), f(self_cov), f(self_age), np.ascontiguousarray(ball_present, bool),
+                              self.high, f(self_mean), f(self_cov), f(self_age), _readonly(np.ascontiguousarray(ball_present, bool)),
                               f(ball_mean), f(ball_cov), f(ball_age), i(owner), i(slot), f(mean).reshape(-1, 2),
                               f(cov).reshape(-1, 2, 2), f(age), self._offsets)
 
@@ -265,19 +265,29 @@ class BeliefLayout:
         first (ties in row order)."""
         i = _ints
         owner = i(pic.owner)
-        slot = picture_slots(owner, i(pic.team), i(pic.ident), _floats(pic.mean).reshape(-1, 2), pic.self_mean,
+        slot = picture_slots(owner, i(pic.team), i(pic.ident), _floats(pic.mean).reshape(-1, 2), _floats(pic.self_mean),
                              self._mate_slots, self.mate_slots, self.opponent_slots)
         return self.encode_arrays(np.arange(len(pic.self_mean)), pic.self_mean, pic.self_cov, pic.self_age,
                                   pic.ball_exists, pic.ball_mean, pic.ball_cov, pic.ball_age, owner, slot, pic.mean,
                                   pic.cov, pic.age)
 
 
+def _readonly(a: np.ndarray) -> np.ndarray:
+    """``a`` as a read-only array (a view if it is writeable): the kernels see one array
+    type whether their inputs come from a read-only :class:`BeliefArrays` or not, so they
+    compile once."""
+    if a.flags.writeable:
+        a = a.view()
+        a.flags.writeable = False
+    return a
+
+
 def _floats(a) -> np.ndarray:
-    return np.ascontiguousarray(a, dtype=np.float64)
+    return _readonly(np.ascontiguousarray(a, dtype=np.float64))
 
 
 def _ints(a) -> np.ndarray:
-    return np.ascontiguousarray(a, dtype=np.int64)
+    return _readonly(np.ascontiguousarray(a, dtype=np.int64))
 
 
 @dataclass(frozen=True)

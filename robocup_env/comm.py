@@ -77,6 +77,8 @@ class Channel:
         self._mates = {a: [b for b in self.agents if b != a and self._team_of[b] == self._team_of[a]]
                        for a in self.agents}
         self._rng: np.random.Generator | None = None
+        self._budget_config: RoboCupConfig | None = None  # the config self._budget was computed from
+        self._budget = 0
         self._clear()
 
     def _clear(self) -> None:
@@ -91,7 +93,9 @@ class Channel:
     @property
     def budget(self) -> int:
         """Messages per team for this match (``config.message_budget``)."""
-        return self.config.message_budget
+        if self._budget_config is not self.config:  # computed once per config (it is immutable)
+            self._budget_config, self._budget = self.config, self.config.message_budget
+        return self._budget
 
     @property
     def time(self) -> float:

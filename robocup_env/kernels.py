@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["camera_candidates", "camera_fill", "odometry"]
+__all__ = ["camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state"]
 
 _TWO_PI = 2 * np.pi
 
@@ -202,3 +202,66 @@ def odometry(prev, now, noise, forward_factor, trans_frac, rot_frac):
         out[i, 1] = dy + trans_frac * t * noise[i, 1]
         out[i, 2] = dth + rot_frac * abs(dth) * noise[i, 2]
     return out
+
+
+@njit(cache=True)
+def walk_commands(act, z, scale, sigma, low, high):
+    """Executed walk commands (n, 3) and walking flags (n,) of clipped actions ``act``
+    (n, >= 3) (:meth:`robocup_env.RoboCupEnv.step`): forward scaled by ``scale[0]`` (>= 0)
+    or ``scale[1]`` (< 0), leftward by ``scale[2]``, turn by ``scale[3]``; a robot with a
+    non-zero command gets the process noise ``sigma`` (3,) times the normal draws in the
+    first three columns of ``z`` (n, >= 3); then limited to ``low`` .. ``high`` (3,);
+    walking = any executed component != 0."""
+    n = act.shape[0]
+    cmd = np.empty((n, 3))
+    walking = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        a0 = act[i, 0]
+        c0 = a0 * scale[0] if a0 >= 0 else a0 * scale[1]
+        c1 = act[i, 1] * scale[2]
+        c2 = act[i, 2] * scale[3]
+        m = 1.0 if (c0 != 0.0 or c1 != 0.0 or c2 != 0.0) else 0.0
+        c0 = c0 + m * sigma[0] * z[i, 0]
+        c1 = c1 + m * sigma[1] * z[i, 1]
+        c2 = c2 + m * sigma[2] * z[i, 2]
+        c0 = min(max(c0, low[0]), high[0])
+        c1 = min(max(c1, low[1]), high[1])
+        c2 = min(max(c2, low[2]), high[2])
+        cmd[i, 0], cmd[i, 1], cmd[i, 2] = c0, c1, c2
+        walking[i] = c0 != 0.0 or c1 != 0.0 or c2 != 0.0
+    return cmd, walking
+
+
+@njit(cache=True)
+def control_rows(rows, write, robot_rows, control_rows, walk, dt):
+    """Fill ``write`` with the body records (bodies, 6: angle, x, y, vx, vy, omega) of one
+    step: ``rows`` as read, with each control body on its robot's pose, moving with its
+    walk command ``walk`` (n, 3) rotated to the field frame at the heading expected
+    mid-period (:meth:`robocup_env.physics.World.step`)."""
+    write[:, :] = rows
+    for i in range(robot_rows.shape[0]):
+        r, k = robot_rows[i], control_rows[i]
+        th = rows[r, 0] + 0.5 * walk[i, 2] * dt
+        c, s = math.cos(th), math.sin(th)
+        write[k, 0] = rows[r, 0]
+        write[k, 1] = rows[r, 1]
+        write[k, 2] = rows[r, 2]
+        write[k, 3] = c * walk[i, 0] - s * walk[i, 1]
+        write[k, 4] = s * walk[i, 0] + c * walk[i, 1]
+        write[k, 5] = walk[i, 2]
+
+
+@njit(cache=True)
+def body_state(rows, robot_rows, ball_row):
+    """(poses (n, 3) x, y, wrapped theta; velocities (n, 3) vx, vy, omega; ball (4,) x, y,
+    vx, vy) from body records ``rows`` (bodies, 6: angle, x, y, vx, vy, omega)."""
+    n = robot_rows.shape[0]
+    poses, vel = np.empty((n, 3)), np.empty((n, 3))
+    for i in range(n):
+        r = robot_rows[i]
+        poses[i, 0], poses[i, 1], poses[i, 2] = rows[r, 1], rows[r, 2], _wrap(rows[r, 0])
+        vel[i, 0], vel[i, 1], vel[i, 2] = rows[r, 3], rows[r, 4], rows[r, 5]
+    ball = np.empty(4)
+    for j in range(4):
+        ball[j] = rows[ball_row, 1 + j]
+    return poses, vel, ball

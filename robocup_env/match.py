@@ -102,6 +102,7 @@ from .config import RoboCupConfig, make_config
 from .faults import FaultInjector
 from .field import Field
 from .geometry import wrap_angle
+from .kernels import walk_commands
 from .physics import World, WorldState
 from .rewards import Scorekeeper
 from .rules import Referee, ball_at_feet
@@ -150,9 +151,15 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self.sensors = Sensors(cfg, self.field, self.layout)
         self.channel = Channel(cfg, self.possible_agents)
         self.faults = FaultInjector(cfg, self.possible_agents)
+        #: per agent in possible_agents order: its team's name, and whether it plays blue
+        self._teams = [self.channel.team_of(a) for a in self.possible_agents]
+        self._blue = [bool(s > 0) for s in cfg.team_signs]
         rc = cfg.robot
         self._walk_low = np.array([-rc.max_backward, -rc.max_sideways, -rc.max_turn])
         self._walk_high = np.array([rc.max_forward, rc.max_sideways, rc.max_turn])
+        self._walk_scale = np.array([rc.max_forward, rc.max_backward, rc.max_sideways, rc.max_turn], dtype=float)
+        nc = cfg.noise
+        self._walk_sigma = np.array([nc.motion_sigma_xy, nc.motion_sigma_xy, nc.motion_sigma_theta], dtype=float)
         self._renderer = None
         self._overlays: list = []
         #: generator of the seeds of unseeded resets, from the last seeded reset (None before one)
@@ -161,7 +168,6 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self._rng_sensor: np.random.Generator | None = None
         self._state: WorldState | None = None
         self._frames: dict[str, CameraFrame] = {}
-        self._obs64: np.ndarray | None = None
         self._cycles = 0
         self._score = [0, 0]
         self._time = 0.0
@@ -309,10 +315,9 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         act = self._validate_actions(actions)
         cfg = self.config
         z = self._rng_motion.standard_normal((len(self.possible_agents), 7))  # walk 3, kick 1, odometry 3
-        walk = self._walk_command(act, z[:, :3])
+        walk, walking = self._walk_command(act, z)  # the first three columns of z
         if self._commanded_head:
             self._turn_heads(act[:, 4])
-        walking = (walk != 0.0).any(axis=1)
         kick, kickers = self._kick_velocity(act[:, 3], z[:, 3])
         prev_poses = self._poses
         prev_ball = self._state.ball.copy()
@@ -337,11 +342,11 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         self._snapshot(None if kickoff or decision.out else snap)
         self.scorekeeper.settle(self._poses, self._state.ball[:2], kickoff)
         obs = self._sense(odom, walking)
-        rewards = {a: (blue_r if sign > 0 else red_r) for a, sign in zip(self.possible_agents, cfg.team_signs)}
+        rewards = {a: (blue_r if blue else red_r) for a, blue in zip(self.possible_agents, self._blue)}
         done = cfg.rules.end_on_goal and decision.goal is not None
         trunc = self._cycles >= cfg.max_cycles
-        terminations = {a: done for a in self.possible_agents}
-        truncations = {a: trunc and not done for a in self.possible_agents}
+        terminations = dict.fromkeys(self.possible_agents, done)
+        truncations = dict.fromkeys(self.possible_agents, trunc and not done)
         infos = self._infos(decision.goal, kickoff, decision.out)
         if done or trunc:
             self.agents = []
@@ -350,14 +355,17 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         return obs, rewards, terminations, truncations, infos
 
     def _infos(self, goal: str | None, kickoff: bool, ball_out: bool) -> dict[str, dict[str, Any]]:
-        ch = self.channel
+        ch, frames, keeper = self.channel, self._frames, self.scorekeeper
+        budget = ch.budget
         left = {t: ch.budget_left(t) for t in ch.teams}
         infos = {}
-        for i, a in enumerate(self.possible_agents):
-            team = ch.team_of(a)
-            comm = {**ch.counts(a), "team_used": ch.budget - left[team], "team_remaining": left[team]}
-            infos[a] = {"camera": self._frames[a], "goal": goal, "kickoff": kickoff, "ball_out": ball_out,
-                        "comm": comm, **self.scorekeeper.info(a, i)}
+        for i, (a, team) in enumerate(zip(self.possible_agents, self._teams)):
+            comm = ch.counts(a)
+            comm["team_used"] = budget - left[team]
+            comm["team_remaining"] = left[team]
+            info = {"camera": frames[a], "goal": goal, "kickoff": kickoff, "ball_out": ball_out, "comm": comm}
+            info.update(keeper.info(a, i))
+            infos[a] = info
         return infos
 
     def _validate_actions(self, actions: dict[str, Any]) -> np.ndarray:
@@ -397,16 +405,10 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         step = cam.head_speed * self.config.dt
         self._head = self._head + np.clip(command * cam.max_head_yaw - self._head, -step, step)
 
-    def _walk_command(self, act: np.ndarray, z: np.ndarray) -> np.ndarray:
-        rc, nc = self.config.robot, self.config.noise
-        cmd = np.empty((len(act), 3))
-        cmd[:, 0] = np.where(act[:, 0] >= 0, act[:, 0] * rc.max_forward, act[:, 0] * rc.max_backward)
-        cmd[:, 1] = act[:, 1] * rc.max_sideways
-        cmd[:, 2] = act[:, 2] * rc.max_turn
-        moving = (cmd != 0.0).any(axis=1, keepdims=True)
-        sig = np.array([nc.motion_sigma_xy, nc.motion_sigma_xy, nc.motion_sigma_theta])
-        cmd = cmd + moving * sig * z
-        return np.minimum(np.maximum(cmd, self._walk_low), self._walk_high)
+    def _walk_command(self, act: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Executed walk commands (N, 3) of clipped actions (scaled, noised, limited) and
+        whether each robot walks (N,)."""
+        return walk_commands(act, z, self._walk_scale, self._walk_sigma, self._walk_low, self._walk_high)
 
     def _kick_velocity(self, kick: np.ndarray, z: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
         """The (2,) ball velocity change of this step's kicks (None without one) and the
@@ -437,7 +439,6 @@ class RoboCupEnv(ParallelEnv, EzPickle):
                                      self._rng_sensor, camera_on, faults)
         layout = self.layout
         np.clip(obs64, layout.low, layout.high, out=obs64)  # the documented bounds (see robocup_env.spaces)
-        self._obs64 = obs64
         obs32 = (obs64 if layout.frame == "field" else layout.to_frame(obs64)).astype(np.float32)
         frames = {}
         out = {}

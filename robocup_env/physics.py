@@ -22,7 +22,7 @@ import pymunk.batch as pb
 
 from .config import RoboCupConfig
 from .field import Field
-from .geometry import wrap_angle
+from .kernels import body_state, control_rows
 
 __all__ = ["World", "WorldState"]
 
@@ -84,6 +84,8 @@ class World:
         self._write_buffer = pb.Buffer()
         #: (bodies * 6,) float64 records written to the space each step, exported by _write_buffer
         self._write = np.zeros(0)
+        #: (bodies, 6) the records of the last snapshot while the space has not changed since, else None
+        self._rows: np.ndarray | None = None
 
     # ------------------------------------------------------------------ building
     def reset(self, poses: np.ndarray, ball: np.ndarray) -> None:
@@ -104,9 +106,10 @@ class World:
             self._write = np.zeros(len(ids) * _STRIDE)
             self._write_buffer.set_float_buf(self._write)
         row = {int(b): k for k, b in enumerate(ids)}
-        self._robot_rows = np.array([row[b.id] for b in self._robots])
-        self._control_rows = np.array([row[b.id] for b in self._controls])
+        self._robot_rows = np.array([row[b.id] for b in self._robots], dtype=np.int64)
+        self._control_rows = np.array([row[b.id] for b in self._controls], dtype=np.int64)
         self._ball_row = row[ball_body.id]
+        self._rows = None
 
     def _static_shapes(self, static: pymunk.Body) -> list[pymunk.Shape]:
         """Carpet walls, goal posts and nets."""
@@ -181,21 +184,9 @@ class World:
 
         poses are x, y, theta (wrapped to (-pi, pi]); velocities vx, vy (field frame), omega.
         """
-        rows = self._read()
-        r = rows[self._robot_rows]
-        poses = np.stack([r[:, 1], r[:, 2], wrap_angle(r[:, 0])], axis=1)
-        vel = r[:, 3:6].copy()
-        b = rows[self._ball_row]
-        return poses, vel, b[1:5].copy()
-
-    def poses(self) -> np.ndarray:
-        return self.snapshot()[0]
-
-    def velocities(self) -> np.ndarray:
-        return self.snapshot()[1]
-
-    def ball(self) -> np.ndarray:
-        return self.snapshot()[2]
+        if self._rows is None:
+            self._rows = self._read()
+        return body_state(self._rows, self._robot_rows, self._ball_row)
 
     def place_robot(self, i: int, pose: np.ndarray) -> None:
         """Move robot ``i`` to ``pose`` (3,) at rest (a referee pick-up)."""
@@ -204,11 +195,13 @@ class World:
         body.angle = float(pose[2])
         body.velocity = control.velocity = (0.0, 0.0)
         body.angular_velocity = control.angular_velocity = 0.0
+        self._rows = None
 
     def place_ball(self, x: float, y: float, vx: float = 0.0, vy: float = 0.0) -> None:
         self._ball.position = (float(x), float(y))
         self._ball.velocity = (float(vx), float(vy))
         self._ball.angular_velocity = 0.0
+        self._rows = None
 
     # ------------------------------------------------------------------ stepping
     def step(self, walk: np.ndarray, kick_velocity: np.ndarray | None = None) -> None:
@@ -223,20 +216,13 @@ class World:
         The control bodies are set in one batched write: each moves with its robot's
         command rotated to the field frame at the heading expected mid-period.
         """
-        rows = self._read()
-        r = rows[self._robot_rows]
-        th = r[:, 0] + 0.5 * walk[:, 2] * self.config.dt
-        c, s = np.cos(th), np.sin(th)
-        ctrl = rows[self._control_rows]
-        ctrl[:, 0] = r[:, 0]
-        ctrl[:, 1:3] = r[:, 1:3]
-        ctrl[:, 3] = c * walk[:, 0] - s * walk[:, 1]
-        ctrl[:, 4] = s * walk[:, 0] + c * walk[:, 1]
-        ctrl[:, 5] = walk[:, 2]
-        rows[self._control_rows] = ctrl
+        rows = self._read() if self._rows is None else self._rows
+        self._rows = None  # the space moves on
+        write = self._write.reshape(rows.shape)  # in place: the write buffer exports this array
+        control_rows(rows, write, self._robot_rows, self._control_rows, np.ascontiguousarray(walk, dtype=float),
+                     self.config.dt)
         if kick_velocity is not None:
-            rows[self._ball_row, 3:5] += kick_velocity
-        self._write[:] = rows.ravel()  # in place: the write buffer exports this array
+            write[self._ball_row, 3:5] += kick_velocity
         pb.set_space_bodies(self.space, _FIELDS_SET, self._write_buffer)
         h = self.config.substep_dt
         space = self.space

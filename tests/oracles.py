@@ -224,3 +224,20 @@ def encode_picture(lay, pic) -> np.ndarray:
     return encode_arrays(lay, np.arange(n), pic.self_mean, pic.self_cov, pic.self_age, pic.ball_exists, pic.ball_mean,
                          pic.ball_cov, pic.ball_age, pic.owner[use], slot[use], pic.mean[use], pic.cov[use],
                          pic.age[use])[:n]
+
+
+# ---------------------------------------------------------------------- walk commands
+def walk_command(config, act: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The env's executed walk commands (N, 3) and walking flags (N,) in numpy."""
+    rc, nc = config.robot, config.noise
+    cmd = np.empty((len(act), 3))
+    cmd[:, 0] = np.where(act[:, 0] >= 0, act[:, 0] * rc.max_forward, act[:, 0] * rc.max_backward)
+    cmd[:, 1] = act[:, 1] * rc.max_sideways
+    cmd[:, 2] = act[:, 2] * rc.max_turn
+    moving = (cmd != 0.0).any(axis=1, keepdims=True)
+    sig = np.array([nc.motion_sigma_xy, nc.motion_sigma_xy, nc.motion_sigma_theta])
+    cmd = cmd + moving * sig * z[:, :3]
+    low = np.array([-rc.max_backward, -rc.max_sideways, -rc.max_turn])
+    high = np.array([rc.max_forward, rc.max_sideways, rc.max_turn])
+    walk = np.minimum(np.maximum(cmd, low), high)
+    return walk, (walk != 0.0).any(axis=1)

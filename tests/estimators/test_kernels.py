@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 from numba import config
-from oracles import associate, batch_detection_to_field, encode_picture
+from oracles import associate, batch_detection_to_field, encode_picture, walk_command
 
 import robocup_env
 from estimators import BeliefArrays, BeliefLayout, EKFBelief, FusedEKFBelief, MeanFusionBelief, kernels, vector_kernels
@@ -116,6 +116,27 @@ def test_landmark_association_equals_the_numpy_form(identity):
         assert (pc.lm_id[pc.lm_seen] < 0).all()
 
 
+def test_walk_commands_equal_the_numpy_form():
+    """Standing robots (no noise), forward and backward commands, saturated ones (beyond
+    the limits after the noise), with and without the commanded head's fifth column."""
+    gen = np.random.default_rng(4)
+    env = robocup_env.parallel_env(team_size=4, **{"noise.motion_sigma_xy": 0.05})
+    u = env.unwrapped
+    for width in (4, 5):
+        act = np.clip(gen.uniform(-1.3, 1.3, (8, width)), -1, 1)
+        act[0, :3] = 0.0
+        act[1, :3] = (-0.0, 0.0, -0.0)
+        z = gen.standard_normal((8, 7)) * 3
+        act[2, :3], z[2, :3] = -1.0, -5.0  # beyond the lower limits
+        act[3, :3], z[3, :3] = 1.0, 5.0  # beyond the upper ones
+        walk, walking = u._walk_command(act, z)
+        want, want_walking = walk_command(u.config, act, z)
+        np.testing.assert_array_equal(walk, want)
+        np.testing.assert_array_equal(walking, want_walking)
+        assert not walking[:2].any() and walking[2:].all()
+        assert (walk == u._walk_high).any() and (walk == u._walk_low).any()
+
+
 def _picture(gen, n, m, n_agents):
     """A random snapshot of ``n`` observers with ``m`` other-robot estimates, with the
     cases the encoding distinguishes: no ball, an unknown ball velocity (infinite
@@ -189,7 +210,7 @@ def test_a_match_compiles_nothing_after_warm_up():
         assert before[f"estimators.kernels.{public}"] == 1, public
     for public in ("encode_vectors", "picture_slots"):
         assert before[f"estimators.vector_kernels.{public}"] == 1, public
-    for public in ("camera_candidates", "camera_fill", "odometry"):
+    for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state"):
         assert before[f"robocup_env.kernels.{public}"] == 1, public
     for wrapper in (EKFBelief, MeanFusionBelief, FusedEKFBelief):
         _run(wrapper, 7, 60)
