@@ -24,11 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bank import cap_covariance, symmetrize
-from .kernels import ball_predict, ball_update, detections_to_field
+from .kernels import ball_predict, ball_propagate, ball_update, detections_to_field
 from .params import check_params
 
-__all__ = ["BallTracker", "BallParams", "batch_ball_predict", "batch_detection_to_field", "at_rest"]
+__all__ = ["BallTracker", "BallParams", "batch_detection_to_field", "at_rest"]
 
 
 @dataclass(frozen=True)
@@ -68,50 +67,6 @@ class BallParams:
                      integer=("confirm_hits", "max_misses"))
         if len(self.field_half_extent) != 2:
             raise ValueError(f"invalid BallParams: field_half_extent={self.field_half_extent!r} (must be 2 numbers: x, y)")
-
-
-def batch_ball_predict(x: np.ndarray, dt: float, decel: float, stop_speed: float,
-                       vel_var: np.ndarray | None = None):
-    """Vectorised rolling/stopped prediction: x (N, 4) -> (x', F (N, 4, 4), stopped (N,)).
-
-    The stopped model applies where the speed is below ``stop_speed`` and, if the largest
-    velocity variance ``vel_var`` (N,) is given, the velocity is known that well.
-    Both velocity blocks of F have the form a I + b v v' / |v| (``U``): while the ball
-    rolls through the step, d(pos)/dv = (dt - k / |v|) I + (k / |v|^2) U with
-    k = decel dt^2 / 2 and d(vel)/dv = (1 - decel dt / |v|) I + (decel dt / |v|^2) U; when
-    it stops within the step, d(pos)/dv = (|v| I + U) / (2 decel) and d(vel)/dv = 0.
-    """
-    vel = x[:, 2:4]
-    v = np.hypot(vel[:, 0], vel[:, 1])
-    stopped = v < stop_speed if vel_var is None else (v < stop_speed) & (vel_var < stop_speed ** 2)
-    safe = np.maximum(v, 1e-12)
-    t = np.minimum(dt, safe / decel)
-    dist = safe * t - 0.5 * decel * t * t
-    u = vel / safe[:, None]
-    x_new = np.empty_like(x)
-    x_new[:, :2] = x[:, :2] + u * dist[:, None]
-    x_new[:, 2:] = u * np.maximum(safe - decel * t, 0.0)[:, None]
-    rolls = safe > decel * dt
-    k = 0.5 * decel * dt * dt
-    ap = np.where(rolls, dt - k / safe, safe / (2 * decel))
-    bp = np.where(rolls, k / safe ** 2, 1.0 / (2 * decel))
-    av = np.where(rolls, 1.0 - decel * dt / safe, 0.0)
-    bv = np.where(rolls, decel * dt / safe ** 2, 0.0)
-    U = vel[:, :, None] * u[:, None, :]  # v v' / |v|
-    F = np.zeros((len(x), 4, 4))
-    F[:, 0, 0] = F[:, 1, 1] = 1.0
-    F[:, 0:2, 2:4] = bp[:, None, None] * U
-    F[:, 2:4, 2:4] = bv[:, None, None] * U
-    F[:, 0, 2] += ap
-    F[:, 1, 3] += ap
-    F[:, 2, 2] += av
-    F[:, 3, 3] += av
-    # stopped model: keep position, velocity zero
-    if stopped.any():
-        x_new[stopped, :2] = x[stopped, :2]
-        x_new[stopped, 2:] = 0.0
-        F[stopped, :, 2:4] = 0.0
-    return x_new, F, stopped
 
 
 def at_rest(xy: np.ndarray, var: np.ndarray, speed_var: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
@@ -196,15 +151,6 @@ class BallTracker:
                                       Q_free, Q_contact, Q_stopped, self._cap, self._half_extent, p.max_age,
                                       p.max_sigma ** 2)
 
-    def _on_carpet(self, x: np.ndarray) -> np.ndarray:
-        """The ball cannot leave the carpet (walls): estimates beyond its edge stop there (in place)."""
-        lim = self._half_extent
-        out = np.abs(x[:, :2]) > lim
-        if out.any():
-            x[:, :2] = np.minimum(np.maximum(x[:, :2], -lim), lim)
-            x[:, 2:] = np.where(out, 0.0, x[:, 2:])
-        return x
-
     def propagate(self, x: np.ndarray, P: np.ndarray, dt: float,
                   contact: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Predict ball estimates that no camera of this tracker updates (teammates'
@@ -220,16 +166,12 @@ class BallTracker:
             (x', P'), the estimates ``dt`` later.
         """
         p = self.params
-        vel_var = np.maximum(P[:, 2, 2], P[:, 3, 3])
-        if contact is not None:
-            vel_var = np.where(contact, np.inf, vel_var)
-        x_new, F, stopped = batch_ball_predict(x, dt, p.deceleration, p.stop_speed, vel_var)
         Q_free, Q_contact, Q_stopped = self._process_noise(dt)
-        Q = Q_free if contact is None else np.where(contact[:, None, None], Q_contact, Q_free)
-        P_new = F @ P @ F.swapaxes(-1, -2) + np.where(stopped[:, None, None], Q_stopped, Q)  # P = F P F' + Q
-        P_new[:, 0, 0] += p.unseen_move_rate * dt
-        P_new[:, 1, 1] += p.unseen_move_rate * dt
-        return self._on_carpet(x_new), cap_covariance(symmetrize(P_new), self._cap)
+        c = np.ascontiguousarray
+        touched = self._no_contact[:0] if contact is None else c(contact, dtype=bool)
+        return ball_propagate(c(x, dtype=float), c(P, dtype=float), touched, contact is not None, float(dt),
+                              p.deceleration, p.stop_speed, p.stop_speed ** 2, Q_free, Q_contact, Q_stopped,
+                              p.unseen_move_rate * dt, self._cap, self._half_extent)
 
     def _process_noise(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(4, 4) process noise rolling freely, in contact and stopped (cached per dt):

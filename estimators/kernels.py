@@ -27,7 +27,7 @@ from numba import config, njit, types
 from numba.extending import intrinsic
 
 __all__ = ["fma", "wrap", "mm", "mm_bt", "mv2", "mv3", "vm", "mahalanobis2_2",
-           "localizer_predict", "localizer_associate", "localizer_update"]
+           "localizer_predict", "localizer_associate", "localizer_update", "ball_propagate"]
 
 _TWO_PI = 2 * np.pi
 
@@ -548,6 +548,73 @@ def ball_predict(x, P, exists, age, kick, use_kick, contact, use_contact, dt, de
                 xo[i, 2 + a] = 0.0
         vague = max(Po[i, 0, 0], Po[i, 1, 1]) > max_var
         exists[i] = exists[i] and (age[i] <= max_age) and not vague
+    return xo, Po
+
+
+@njit(cache=True)
+def ball_propagate(x, P, contact, use_contact, dt, decel, stop_speed, stop2, Q_free, Q_contact, Q_stopped, spread,
+                   cap, half):
+    """Prediction of ball estimates no camera of the tracker updates (:meth:`BallTracker.propagate`).
+
+    The rolling/stopped model of :func:`ball_predict` for every row of ``x`` (k, 4), ``P``
+    (k, 4, 4) (not modified), ``contact`` (k,) touched ones when ``use_contact`` (contact
+    noise, never stopped); ``spread`` added to both position variances after the process
+    noise; P symmetrised and capped at ``cap`` (4,), estimates kept on the carpet ``half`` (2,).
+
+    Returns:
+        (x', P') new arrays.
+    """
+    N = x.shape[0]
+    xo = np.empty_like(x)
+    Po = np.empty_like(P)
+    F = np.zeros((4, 4))
+    FP = np.empty((4, 4))
+    FPF = np.empty((4, 4))
+    k = 0.5 * decel * dt * dt
+    for i in range(N):
+        touched = use_contact and contact[i]
+        vel_var = np.inf if touched else max(P[i, 2, 2], P[i, 3, 3])
+        vx, vy = x[i, 2], x[i, 3]
+        v = math.hypot(vx, vy)
+        stopped = (v < stop_speed) and (vel_var < stop2)
+        safe = max(v, 1e-12)
+        t = min(dt, safe / decel)
+        dist = safe * t - 0.5 * decel * t * t
+        ux, uy = vx / safe, vy / safe
+        sp = max(safe - decel * t, 0.0)
+        if safe > decel * dt:  # rolls through the step
+            ap, bp, av, bv = dt - k / safe, k / (safe * safe), 1.0 - decel * dt / safe, decel * dt / (safe * safe)
+        else:
+            ap, bp, av, bv = safe / (2 * decel), 1.0 / (2 * decel), 0.0, 0.0
+        F[:] = 0.0
+        F[0, 0] = F[1, 1] = 1.0
+        if stopped:
+            xo[i, 0], xo[i, 1], xo[i, 2], xo[i, 3] = x[i, 0], x[i, 1], 0.0, 0.0
+        else:
+            xo[i, 0], xo[i, 1], xo[i, 2], xo[i, 3] = x[i, 0] + ux * dist, x[i, 1] + uy * dist, ux * sp, uy * sp
+            F[0, 2], F[0, 3], F[1, 2], F[1, 3] = bp * (vx * ux) + ap, bp * (vx * uy), bp * (vy * ux), bp * (vy * uy) + ap
+            F[2, 2], F[2, 3], F[3, 2], F[3, 3] = bv * (vx * ux) + av, bv * (vx * uy), bv * (vy * ux), bv * (vy * uy) + av
+        Q = Q_stopped if stopped else (Q_contact if touched else Q_free)
+        mm(F, P[i], FP)
+        mm_bt(FP, F, FPF)
+        for r in range(4):
+            for c in range(4):
+                FPF[r, c] = FPF[r, c] + Q[r, c]
+        FPF[0, 0] = FPF[0, 0] + spread
+        FPF[1, 1] = FPF[1, 1] + spread
+        _symmetrize_into(FPF, Po[i])
+    _cap_bank(Po, cap)
+    out = False
+    for i in range(N):
+        for a in range(2):
+            if abs(xo[i, a]) > half[a]:
+                out = True
+    if out:  # the ball cannot leave the carpet: estimates beyond its edge stop there
+        for i in range(N):
+            for a in range(2):
+                if abs(xo[i, a]) > half[a]:
+                    xo[i, a] = min(max(xo[i, a], -half[a]), half[a])
+                    xo[i, 2 + a] = 0.0
     return xo, Po
 
 

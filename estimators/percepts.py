@@ -23,8 +23,8 @@ class Percepts:
     """Every robot's percepts of one step (N robots in ``possible_agents`` order).
 
     Camera mode: ``*_seen`` (N, S) bool and ``*_z`` (N, S, 2) range/bearing with
-    ``*_var`` (N, S, 2) their range and bearing variances (independent; ``*_R`` gives
-    them as (N, S, 2, 2) covariances); ``lm_id`` (N, S) landmark id or -1, ``lm_type``
+    ``*_var`` (N, S, 2) their range and bearing variances (independent;
+    :func:`diagonal_covariance` makes covariances of them); ``lm_id`` (N, S) landmark id or -1, ``lm_type``
     (N, S) type code or -1; ``rb_team`` (N, S) +1 teammate / -1 opponent / 0 unknown,
     ``rb_ident`` (N, S) agent index or -1.
 
@@ -53,18 +53,6 @@ class Percepts:
     ge_ball_R: np.ndarray | None = None
     ge_robots: np.ndarray | None = None
     ge_robots_R: np.ndarray | None = None
-
-    @property
-    def ball_R(self) -> np.ndarray | None:
-        return diagonal_covariance(self.ball_var)
-
-    @property
-    def rb_R(self) -> np.ndarray | None:
-        return diagonal_covariance(self.rb_var)
-
-    @property
-    def lm_R(self) -> np.ndarray | None:
-        return diagonal_covariance(self.lm_var)
 
 
 def diagonal_covariance(var: np.ndarray | None) -> np.ndarray | None:

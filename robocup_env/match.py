@@ -440,15 +440,11 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         layout = self.layout
         np.clip(obs64, layout.low, layout.high, out=obs64)  # the documented bounds (see robocup_env.spaces)
         obs32 = (obs64 if layout.frame == "field" else layout.to_frame(obs64)).astype(np.float32)
-        frames = {}
-        out = {}
-        for i, a in enumerate(self.possible_agents):
-            row = obs64[i]
-            frames[a] = CameraFrame(a, self._time, row[1:4].copy(), float(heads[i]),
-                                    build=_Decoder(layout, row, a))
-            out[a] = obs32[i]
-        self._frames = frames
-        return out
+        odometry = obs64[:, 1:4].copy()  # each frame's (3,) row of it, apart from the observation
+        t = self._time
+        self._frames = {a: CameraFrame(a, t, odometry[i], yaw, build=_Decoder(layout, obs64[i], a))
+                        for i, (a, yaw) in enumerate(zip(self.possible_agents, heads.tolist()))}
+        return dict(zip(self.possible_agents, obs32))
 
     def _snapshot(self, snap: tuple | None = None) -> None:
         """Record the world's state (``snap``: a ``World.snapshot()`` taken since the last change)."""

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimators.bank import mahalanobis2
+from estimators.bank import cap_covariance, mahalanobis2, symmetrize
 from robocup_env.arrays import rank_in_groups
 from robocup_env.camera import range_sigma
 from robocup_env.geometry import wrap_angle
@@ -241,3 +241,68 @@ def walk_command(config, act: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np
     high = np.array([rc.max_forward, rc.max_sideways, rc.max_turn])
     walk = np.minimum(np.maximum(cmd, low), high)
     return walk, (walk != 0.0).any(axis=1)
+
+
+# ---------------------------------------------------------------------- ball prediction
+def batch_ball_predict(x: np.ndarray, dt: float, decel: float, stop_speed: float,
+                       vel_var: np.ndarray | None = None):
+    """Vectorised rolling/stopped prediction: x (N, 4) -> (x', F (N, 4, 4), stopped (N,)).
+
+    The stopped model applies where the speed is below ``stop_speed`` and, if the largest
+    velocity variance ``vel_var`` (N,) is given, the velocity is known that well.
+    Both velocity blocks of F have the form a I + b v v' / |v| (``U``): while the ball
+    rolls through the step, d(pos)/dv = (dt - k / |v|) I + (k / |v|^2) U with
+    k = decel dt^2 / 2 and d(vel)/dv = (1 - decel dt / |v|) I + (decel dt / |v|^2) U; when
+    it stops within the step, d(pos)/dv = (|v| I + U) / (2 decel) and d(vel)/dv = 0.
+    """
+    vel = x[:, 2:4]
+    v = np.hypot(vel[:, 0], vel[:, 1])
+    stopped = v < stop_speed if vel_var is None else (v < stop_speed) & (vel_var < stop_speed ** 2)
+    safe = np.maximum(v, 1e-12)
+    t = np.minimum(dt, safe / decel)
+    dist = safe * t - 0.5 * decel * t * t
+    u = vel / safe[:, None]
+    x_new = np.empty_like(x)
+    x_new[:, :2] = x[:, :2] + u * dist[:, None]
+    x_new[:, 2:] = u * np.maximum(safe - decel * t, 0.0)[:, None]
+    rolls = safe > decel * dt
+    k = 0.5 * decel * dt * dt
+    ap = np.where(rolls, dt - k / safe, safe / (2 * decel))
+    bp = np.where(rolls, k / safe ** 2, 1.0 / (2 * decel))
+    av = np.where(rolls, 1.0 - decel * dt / safe, 0.0)
+    bv = np.where(rolls, decel * dt / safe ** 2, 0.0)
+    U = vel[:, :, None] * u[:, None, :]  # v v' / |v|
+    F = np.zeros((len(x), 4, 4))
+    F[:, 0, 0] = F[:, 1, 1] = 1.0
+    F[:, 0:2, 2:4] = bp[:, None, None] * U
+    F[:, 2:4, 2:4] = bv[:, None, None] * U
+    F[:, 0, 2] += ap
+    F[:, 1, 3] += ap
+    F[:, 2, 2] += av
+    F[:, 3, 3] += av
+    # stopped model: keep position, velocity zero
+    if stopped.any():
+        x_new[stopped, :2] = x[stopped, :2]
+        x_new[stopped, 2:] = 0.0
+        F[stopped, :, 2:4] = 0.0
+    return x_new, F, stopped
+
+
+def ball_propagate(tracker, x: np.ndarray, P: np.ndarray, dt: float, contact: np.ndarray | None = None):
+    """``BallTracker.propagate`` in numpy (``tracker`` gives the parameters)."""
+    p = tracker.params
+    vel_var = np.maximum(P[:, 2, 2], P[:, 3, 3])
+    if contact is not None:
+        vel_var = np.where(contact, np.inf, vel_var)
+    x_new, F, stopped = batch_ball_predict(x, dt, p.deceleration, p.stop_speed, vel_var)
+    Q_free, Q_contact, Q_stopped = tracker._process_noise(dt)
+    Q = Q_free if contact is None else np.where(contact[:, None, None], Q_contact, Q_free)
+    P_new = F @ P @ F.swapaxes(-1, -2) + np.where(stopped[:, None, None], Q_stopped, Q)
+    P_new[:, 0, 0] += p.unseen_move_rate * dt
+    P_new[:, 1, 1] += p.unseen_move_rate * dt
+    lim = np.asarray(p.field_half_extent, dtype=float)
+    out = np.abs(x_new[:, :2]) > lim
+    if out.any():
+        x_new[:, :2] = np.minimum(np.maximum(x_new[:, :2], -lim), lim)
+        x_new[:, 2:] = np.where(out, 0.0, x_new[:, 2:])
+    return x_new, cap_covariance(symmetrize(P_new), tracker._cap)

@@ -8,10 +8,11 @@ import sys
 import numpy as np
 import pytest
 from numba import config
-from oracles import associate, batch_detection_to_field, encode_picture, walk_command
+from oracles import associate, ball_propagate, batch_detection_to_field, encode_picture, walk_command
 
 import robocup_env
 from estimators import BeliefArrays, BeliefLayout, EKFBelief, FusedEKFBelief, MeanFusionBelief, kernels, vector_kernels
+from estimators.ball import BallParams, BallTracker
 from estimators.bank import bank_update_grouped, bank_update_position, symmetrize
 from estimators.localization import SelfLocalizer
 from estimators.percepts import read_percepts
@@ -116,6 +117,29 @@ def test_landmark_association_equals_the_numpy_form(identity):
         assert (pc.lm_id[pc.lm_seen] < 0).all()
 
 
+def test_ball_propagation_equals_the_numpy_form():
+    """Rolling, stopping within the step, stopped (slow and certain), touched, capped and
+    off-carpet estimates, with and without contact flags."""
+    gen = np.random.default_rng(6)
+    tracker = BallTracker(4, BallParams(field_half_extent=(5.2, 3.7), max_sigma=0.5))
+    x = np.column_stack([gen.uniform(-5, 5, 12), gen.uniform(-3.5, 3.5, 12), gen.normal(0, 1.5, (12, 2))])
+    x[0, 2:] = 0.01  # slow
+    x[1, 2:] = 0.02  # stops within the step
+    x[2, :2], x[2, 2:] = (5.19, 0.0), (3.0, 0.5)  # rolls off the carpet
+    P = _covariances(gen, 12, 4, 0.1)
+    P[0, 2:, 2:] = np.diag([1e-6, 1e-6])  # certain: the stopped model
+    P[3] *= 40  # beyond the cap
+    contact = gen.random(12) < 0.4
+    contact[0] = False  # the slow, certain ball stays stopped
+    for touched in (None, contact):
+        x1, P1 = tracker.propagate(x, P, 0.1, touched)
+        x0, P0 = ball_propagate(tracker, x.copy(), P.copy(), 0.1, touched)
+        np.testing.assert_array_equal(x1, x0)
+        np.testing.assert_array_equal(P1, P0)
+    assert x1[0, 2] == 0.0 and abs(x1[2, 0]) == 5.2 and x1[2, 2] == 0.0
+    assert P1[3, 0, 0] == pytest.approx(tracker._cap[0])  # capped
+
+
 def test_walk_commands_equal_the_numpy_form():
     """Standing robots (no noise), forward and backward commands, saturated ones (beyond
     the limits after the noise), with and without the commanded head's fifth column."""
@@ -206,7 +230,7 @@ def test_a_match_compiles_nothing_after_warm_up():
     before = _signatures()
     for public in ("localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_update",
                    "detections_to_field", "tracks_predict", "tracks_gate", "tracks_update", "tracks_visible",
-                   "ball_contact", "ball_expected", "mean_fusion"):
+                   "ball_contact", "ball_expected", "mean_fusion", "ball_propagate"):
         assert before[f"estimators.kernels.{public}"] == 1, public
     for public in ("encode_vectors", "picture_slots"):
         assert before[f"estimators.vector_kernels.{public}"] == 1, public

@@ -79,9 +79,9 @@ def test_detection_to_field_covariance_matches_monte_carlo():
 
 def test_batched_models_agree_with_the_scalar_ones():
     """The batched forms used by the estimators against the reference functions above."""
-    from oracles import batch_range_bearing
+    from oracles import batch_ball_predict, batch_range_bearing
 
-    from estimators.ball import batch_ball_predict, batch_detection_to_field
+    from estimators.ball import batch_detection_to_field
     from estimators.localization import LocalizerParams, SelfLocalizer
     from robocup_env.config import FieldConfig
     from robocup_env.field import Field
