@@ -484,6 +484,37 @@ def _update_position_into(x, P, z0, z1, R, xo, Po, sym):
 
 # ---------------------------------------------------------------------- ball
 @njit(cache=True)
+def _roll(x, P, touched, dt, decel, stop_speed, stop2, F, xo):
+    """The rolling/stopped motion model of one ball estimate ``x`` (4,) with covariance
+    ``P`` (4, 4) over ``dt``: the predicted state into ``xo`` (4,), the Jacobian into
+    ``F`` (4, 4); returns whether the stopped model applies (slow, a well-known velocity,
+    and not ``touched``)."""
+    k = 0.5 * decel * dt * dt
+    vel_var = np.inf if touched else max(P[2, 2], P[3, 3])
+    vx, vy = x[2], x[3]
+    v = math.hypot(vx, vy)
+    stopped = (v < stop_speed) and (vel_var < stop2)
+    safe = max(v, 1e-12)
+    t = min(dt, safe / decel)
+    dist = safe * t - 0.5 * decel * t * t
+    ux, uy = vx / safe, vy / safe
+    sp = max(safe - decel * t, 0.0)
+    if safe > decel * dt:  # rolls through the step
+        ap, bp, av, bv = dt - k / safe, k / (safe * safe), 1.0 - decel * dt / safe, decel * dt / (safe * safe)
+    else:
+        ap, bp, av, bv = safe / (2 * decel), 1.0 / (2 * decel), 0.0, 0.0
+    F[:] = 0.0
+    F[0, 0] = F[1, 1] = 1.0
+    if stopped:
+        xo[0], xo[1], xo[2], xo[3] = x[0], x[1], 0.0, 0.0
+    else:
+        xo[0], xo[1], xo[2], xo[3] = x[0] + ux * dist, x[1] + uy * dist, ux * sp, uy * sp
+        F[0, 2], F[0, 3], F[1, 2], F[1, 3] = bp * (vx * ux) + ap, bp * (vx * uy), bp * (vy * ux), bp * (vy * uy) + ap
+        F[2, 2], F[2, 3], F[3, 2], F[3, 3] = bv * (vx * ux) + av, bv * (vx * uy), bv * (vy * ux), bv * (vy * uy) + av
+    return stopped
+
+
+@njit(cache=True)
 def ball_predict(x, P, exists, age, kick, use_kick, contact, use_contact, dt, decel, stop_speed, stop2, kick_var,
                  Q_free, Q_contact, Q_stopped, cap, half, max_age, max_var):
     """Prediction of every ball estimate (:meth:`BallTracker.predict`).
@@ -509,34 +540,13 @@ def ball_predict(x, P, exists, age, kick, use_kick, contact, use_contact, dt, de
     F = np.zeros((4, 4))
     FP = np.empty((4, 4))
     FPF = np.empty((4, 4))
-    k = 0.5 * decel * dt * dt
     for i in range(N):
         touched = use_contact and contact[i]
-        vel_var = np.inf if touched else max(P[i, 2, 2], P[i, 3, 3])
-        vx, vy = x[i, 2], x[i, 3]
-        v = math.hypot(vx, vy)
-        stopped = (v < stop_speed) and (vel_var < stop2)
         if not exists[i]:
             xo[i] = x[i]
             _symmetrize_into(P[i], Po[i])
             continue
-        safe = max(v, 1e-12)
-        t = min(dt, safe / decel)
-        dist = safe * t - 0.5 * decel * t * t
-        ux, uy = vx / safe, vy / safe
-        sp = max(safe - decel * t, 0.0)
-        if safe > decel * dt:  # rolls through the step
-            ap, bp, av, bv = dt - k / safe, k / (safe * safe), 1.0 - decel * dt / safe, decel * dt / (safe * safe)
-        else:
-            ap, bp, av, bv = safe / (2 * decel), 1.0 / (2 * decel), 0.0, 0.0
-        F[:] = 0.0
-        F[0, 0] = F[1, 1] = 1.0
-        if stopped:
-            xo[i, 0], xo[i, 1], xo[i, 2], xo[i, 3] = x[i, 0], x[i, 1], 0.0, 0.0
-        else:
-            xo[i, 0], xo[i, 1], xo[i, 2], xo[i, 3] = x[i, 0] + ux * dist, x[i, 1] + uy * dist, ux * sp, uy * sp
-            F[0, 2], F[0, 3], F[1, 2], F[1, 3] = bp * (vx * ux) + ap, bp * (vx * uy), bp * (vy * ux), bp * (vy * uy) + ap
-            F[2, 2], F[2, 3], F[3, 2], F[3, 3] = bv * (vx * ux) + av, bv * (vx * uy), bv * (vy * ux), bv * (vy * uy) + av
+        stopped = _roll(x[i], P[i], touched, dt, decel, stop_speed, stop2, F, xo[i])
         Q = Q_stopped if stopped else (Q_contact if touched else Q_free)
         _predict_cov(F, P[i], Q, FP, FPF, Po[i])
     _cap_bank(Po, cap)
@@ -570,30 +580,9 @@ def ball_propagate(x, P, contact, use_contact, dt, decel, stop_speed, stop2, Q_f
     F = np.zeros((4, 4))
     FP = np.empty((4, 4))
     FPF = np.empty((4, 4))
-    k = 0.5 * decel * dt * dt
     for i in range(N):
         touched = use_contact and contact[i]
-        vel_var = np.inf if touched else max(P[i, 2, 2], P[i, 3, 3])
-        vx, vy = x[i, 2], x[i, 3]
-        v = math.hypot(vx, vy)
-        stopped = (v < stop_speed) and (vel_var < stop2)
-        safe = max(v, 1e-12)
-        t = min(dt, safe / decel)
-        dist = safe * t - 0.5 * decel * t * t
-        ux, uy = vx / safe, vy / safe
-        sp = max(safe - decel * t, 0.0)
-        if safe > decel * dt:  # rolls through the step
-            ap, bp, av, bv = dt - k / safe, k / (safe * safe), 1.0 - decel * dt / safe, decel * dt / (safe * safe)
-        else:
-            ap, bp, av, bv = safe / (2 * decel), 1.0 / (2 * decel), 0.0, 0.0
-        F[:] = 0.0
-        F[0, 0] = F[1, 1] = 1.0
-        if stopped:
-            xo[i, 0], xo[i, 1], xo[i, 2], xo[i, 3] = x[i, 0], x[i, 1], 0.0, 0.0
-        else:
-            xo[i, 0], xo[i, 1], xo[i, 2], xo[i, 3] = x[i, 0] + ux * dist, x[i, 1] + uy * dist, ux * sp, uy * sp
-            F[0, 2], F[0, 3], F[1, 2], F[1, 3] = bp * (vx * ux) + ap, bp * (vx * uy), bp * (vy * ux), bp * (vy * uy) + ap
-            F[2, 2], F[2, 3], F[3, 2], F[3, 3] = bv * (vx * ux) + av, bv * (vx * uy), bv * (vy * ux), bv * (vy * uy) + av
+        stopped = _roll(x[i], P[i], touched, dt, decel, stop_speed, stop2, F, xo[i])
         Q = Q_stopped if stopped else (Q_contact if touched else Q_free)
         mm(F, P[i], FP)
         mm_bt(FP, F, FPF)

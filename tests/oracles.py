@@ -9,7 +9,6 @@ from __future__ import annotations
 import numpy as np
 
 from estimators.bank import cap_covariance, mahalanobis2, symmetrize
-from robocup_env.arrays import rank_in_groups
 from robocup_env.camera import range_sigma
 from robocup_env.geometry import wrap_angle
 
@@ -203,6 +202,15 @@ def _encode_ball(lay, out, c, s, origin, present, mean, cov, age) -> None:
     block[:, 10:16] = r
     block[:, 16] = np.minimum(age, t) / t
     out[rows, lay._ball0:lay._ball0 + lay.BALL] = block
+
+
+def rank_in_groups(groups: np.ndarray) -> np.ndarray:
+    """Position of each element within its run of equal values in a sorted (m,) array
+    ([0, 0, 3, 3, 3, 5] -> [0, 1, 0, 1, 2, 0])."""
+    first = np.ones(len(groups), dtype=bool)
+    first[1:] = groups[1:] != groups[:-1]
+    idx = np.arange(len(groups))
+    return idx - np.maximum.accumulate(np.where(first, idx, 0))
 
 
 def encode_picture(lay, pic) -> np.ndarray:
