@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimators.bank import mahalanobis2
+from estimators.bank import cap_covariance, mahalanobis2, symmetrize
 from robocup_env.camera import range_sigma
 from robocup_env.geometry import wrap_angle
 
@@ -88,3 +88,229 @@ def associate(x, P, pc, lm_xy, lm_type, camera_range=None):
     S[:, 0, 0] += r[:, 0]
     S[:, 1, 1] += r[:, 1]
     return oi, ids, y, H, r, mahalanobis2(y, S)
+
+
+# ---------------------------------------------------------------------- belief vectors
+_TRIU = {k: np.triu_indices(k, 1) for k in (2, 3, 4)}
+
+
+def _sd_corr(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Standard deviations (n, k) and correlations (n, k (k - 1) / 2) of covariances (n, k, k)."""
+    k = cov.shape[-1]
+    sd = np.sqrt(np.maximum(np.diagonal(cov, axis1=-2, axis2=-1), 0.0))
+    i, j = _TRIU[k]
+    den = sd[:, i] * sd[:, j]
+    den[den == 0.0] = np.inf
+    return sd, cov[:, i, j] / den
+
+
+def _rotated(cov: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Covariances (n, k, k) seen in frames turned by R(-theta): ``B C B^T``."""
+    k = cov.shape[-1]
+    b = np.zeros((len(c), k, k))
+    for q in range(0, k - 1, 2):
+        b[:, q, q] = b[:, q + 1, q + 1] = c
+        b[:, q, q + 1] = s
+        b[:, q + 1, q] = -s
+    if k % 2:
+        b[:, -1, -1] = 1.0
+    return b @ cov @ b.transpose(0, 2, 1)
+
+
+def encode_arrays(lay, observer, self_mean, self_cov, self_age, ball_present, ball_mean, ball_cov, ball_age,
+                  owner, slot, mean, cov, age) -> np.ndarray:
+    """``BeliefLayout.encode_arrays`` of layout ``lay`` in numpy (every slot >= 0)."""
+    n = len(self_mean)
+    p, t = lay.position_scale, lay.max_age
+    self_mean = np.asarray(self_mean, dtype=np.float64)
+    self_cov = np.asarray(self_cov, dtype=np.float64)
+    sign = lay.sign[np.asarray(observer, dtype=np.int64)]
+    robot = lay.frame == "robot"
+    if robot:
+        c, s = np.cos(self_mean[:, 2]), np.sin(self_mean[:, 2])
+        origin = self_mean[:, :2]
+        self_cov = _rotated(self_cov, c, s)
+    else:
+        c, s, origin = sign, np.zeros(n), np.zeros((n, 2))
+    out = np.zeros((n, lay.size))
+    k = 0
+    if not robot:
+        out[:, 0] = c * self_mean[:, 0] / p
+        out[:, 1] = c * self_mean[:, 1] / p
+        k = 2
+    heading = self_mean[:, 2] + np.where(sign < 0, np.pi, 0.0)
+    out[:, k] = np.cos(heading)
+    out[:, k + 1] = np.sin(heading)
+    sd, r = _sd_corr(self_cov)
+    if not robot:
+        r[:, 1:] *= sign[:, None]
+    out[:, k + 2:k + 4] = sd[:, :2] / p
+    out[:, k + 4] = sd[:, 2] / np.pi
+    out[:, k + 5:k + 8] = r
+    out[:, k + 8] = np.minimum(self_age, t) / t
+    if robot:
+        gx = sign[:, None] * lay.goal_points[None, :, 0] - origin[:, :1]
+        gy = sign[:, None] * lay.goal_points[None, :, 1] - origin[:, 1:]
+        out[:, lay.SELF:lay.SELF + 6:2] = (c[:, None] * gx + s[:, None] * gy) / p
+        out[:, lay.SELF + 1:lay.SELF + 6:2] = (-s[:, None] * gx + c[:, None] * gy) / p
+    _encode_ball(lay, out, c, s, origin, np.asarray(ball_present, dtype=bool), np.asarray(ball_mean, dtype=np.float64),
+                 np.asarray(ball_cov, dtype=np.float64), np.asarray(ball_age, dtype=np.float64))
+    if len(owner):
+        owner = np.asarray(owner, dtype=np.int64)
+        co, so = c[owner], s[owner]
+        d = np.asarray(mean, dtype=np.float64) - origin[owner]
+        cov = np.asarray(cov, dtype=np.float64)
+        sd, r = _sd_corr(_rotated(cov, co, so) if robot else cov)
+        rows = np.empty((len(owner), lay.OTHER))
+        rows[:, 0] = 1.0
+        rows[:, 1] = (co * d[:, 0] + so * d[:, 1]) / p
+        rows[:, 2] = (-so * d[:, 0] + co * d[:, 1]) / p
+        rows[:, 3:5] = sd / p
+        rows[:, 5] = r[:, 0]
+        rows[:, 6] = np.minimum(age, t) / t
+        cols = (lay._other0 + lay.OTHER * np.asarray(slot, dtype=np.int64))[:, None] + np.arange(lay.OTHER)
+        out[owner[:, None], cols] = rows
+    np.clip(out, lay.low, lay.high, out=out)
+    return out.astype(np.float32)
+
+
+def _encode_ball(lay, out, c, s, origin, present, mean, cov, age) -> None:
+    if not present.any():
+        return
+    p, v, t = lay.position_scale, lay.speed_scale, lay.max_age
+    rows = np.flatnonzero(present)
+    c, s, origin, mean, cov, age = c[rows], s[rows], origin[rows], mean[rows], cov[rows], age[rows]
+    vel_known = np.isfinite(cov[:, 2, 2]) & np.isfinite(cov[:, 3, 3])
+    if not vel_known.all():
+        cov = cov.copy()
+        cov[~vel_known, 2:, :] = 0.0
+        cov[~vel_known, :, 2:] = 0.0
+    if lay.frame == "robot":
+        cov = _rotated(cov, c, s)
+    sd, r = _sd_corr(cov)
+    d = mean[:, :2] - origin
+    vx, vy = mean[:, 2] * vel_known, mean[:, 3] * vel_known
+    block = np.empty((len(rows), lay.BALL))
+    block[:, 0] = 1.0
+    block[:, 1] = (c * d[:, 0] + s * d[:, 1]) / p
+    block[:, 2] = (-s * d[:, 0] + c * d[:, 1]) / p
+    block[:, 3] = (c * vx + s * vy) / v
+    block[:, 4] = (-s * vx + c * vy) / v
+    block[:, 5] = vel_known
+    block[:, 6:8] = sd[:, :2] / p
+    block[:, 8:10] = sd[:, 2:] / v
+    block[:, 10:16] = r
+    block[:, 16] = np.minimum(age, t) / t
+    out[rows, lay._ball0:lay._ball0 + lay.BALL] = block
+
+
+def rank_in_groups(groups: np.ndarray) -> np.ndarray:
+    """Position of each element within its run of equal values in a sorted (m,) array
+    ([0, 0, 3, 3, 3, 5] -> [0, 1, 0, 1, 2, 0])."""
+    first = np.ones(len(groups), dtype=bool)
+    first[1:] = groups[1:] != groups[:-1]
+    idx = np.arange(len(groups))
+    return idx - np.maximum.accumulate(np.where(first, idx, 0))
+
+
+def encode_picture(lay, pic) -> np.ndarray:
+    """``BeliefLayout.encode_picture`` of layout ``lay`` in numpy."""
+    n = len(pic.self_mean)
+    mate = pic.team > 0
+    slot = np.full(len(pic.owner), -1)
+    if mate.any():
+        slot[mate] = lay._mate_slots[pic.owner[mate], pic.ident[mate]]
+    opp = ~mate
+    if opp.any():
+        rows = opp.nonzero()[0]
+        d = pic.mean[rows] - pic.self_mean[pic.owner[rows], :2]
+        order = rows[np.lexsort((d[:, 0] ** 2 + d[:, 1] ** 2, pic.owner[rows]))]
+        rank = rank_in_groups(pic.owner[order])
+        keep = rank < lay.opponent_slots
+        slot[order[keep]] = lay.mate_slots + rank[keep]
+    use = slot >= 0
+    return encode_arrays(lay, np.arange(n), pic.self_mean, pic.self_cov, pic.self_age, pic.ball_exists, pic.ball_mean,
+                         pic.ball_cov, pic.ball_age, pic.owner[use], slot[use], pic.mean[use], pic.cov[use],
+                         pic.age[use])[:n]
+
+
+# ---------------------------------------------------------------------- walk commands
+def walk_command(config, act: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The env's executed walk commands (N, 3) and walking flags (N,) in numpy."""
+    rc, nc = config.robot, config.noise
+    cmd = np.empty((len(act), 3))
+    cmd[:, 0] = np.where(act[:, 0] >= 0, act[:, 0] * rc.max_forward, act[:, 0] * rc.max_backward)
+    cmd[:, 1] = act[:, 1] * rc.max_sideways
+    cmd[:, 2] = act[:, 2] * rc.max_turn
+    moving = (cmd != 0.0).any(axis=1, keepdims=True)
+    sig = np.array([nc.motion_sigma_xy, nc.motion_sigma_xy, nc.motion_sigma_theta])
+    cmd = cmd + moving * sig * z[:, :3]
+    low = np.array([-rc.max_backward, -rc.max_sideways, -rc.max_turn])
+    high = np.array([rc.max_forward, rc.max_sideways, rc.max_turn])
+    walk = np.minimum(np.maximum(cmd, low), high)
+    return walk, (walk != 0.0).any(axis=1)
+
+
+# ---------------------------------------------------------------------- ball prediction
+def batch_ball_predict(x: np.ndarray, dt: float, decel: float, stop_speed: float,
+                       vel_var: np.ndarray | None = None):
+    """Vectorised rolling/stopped prediction: x (N, 4) -> (x', F (N, 4, 4), stopped (N,)).
+
+    The stopped model applies where the speed is below ``stop_speed`` and, if the largest
+    velocity variance ``vel_var`` (N,) is given, the velocity is known that well.
+    Both velocity blocks of F have the form a I + b v v' / |v| (``U``): while the ball
+    rolls through the step, d(pos)/dv = (dt - k / |v|) I + (k / |v|^2) U with
+    k = decel dt^2 / 2 and d(vel)/dv = (1 - decel dt / |v|) I + (decel dt / |v|^2) U; when
+    it stops within the step, d(pos)/dv = (|v| I + U) / (2 decel) and d(vel)/dv = 0.
+    """
+    vel = x[:, 2:4]
+    v = np.hypot(vel[:, 0], vel[:, 1])
+    stopped = v < stop_speed if vel_var is None else (v < stop_speed) & (vel_var < stop_speed ** 2)
+    safe = np.maximum(v, 1e-12)
+    t = np.minimum(dt, safe / decel)
+    dist = safe * t - 0.5 * decel * t * t
+    u = vel / safe[:, None]
+    x_new = np.empty_like(x)
+    x_new[:, :2] = x[:, :2] + u * dist[:, None]
+    x_new[:, 2:] = u * np.maximum(safe - decel * t, 0.0)[:, None]
+    rolls = safe > decel * dt
+    k = 0.5 * decel * dt * dt
+    ap = np.where(rolls, dt - k / safe, safe / (2 * decel))
+    bp = np.where(rolls, k / safe ** 2, 1.0 / (2 * decel))
+    av = np.where(rolls, 1.0 - decel * dt / safe, 0.0)
+    bv = np.where(rolls, decel * dt / safe ** 2, 0.0)
+    U = vel[:, :, None] * u[:, None, :]  # v v' / |v|
+    F = np.zeros((len(x), 4, 4))
+    F[:, 0, 0] = F[:, 1, 1] = 1.0
+    F[:, 0:2, 2:4] = bp[:, None, None] * U
+    F[:, 2:4, 2:4] = bv[:, None, None] * U
+    F[:, 0, 2] += ap
+    F[:, 1, 3] += ap
+    F[:, 2, 2] += av
+    F[:, 3, 3] += av
+    # stopped model: keep position, velocity zero
+    if stopped.any():
+        x_new[stopped, :2] = x[stopped, :2]
+        x_new[stopped, 2:] = 0.0
+        F[stopped, :, 2:4] = 0.0
+    return x_new, F, stopped
+
+
+def ball_propagate(tracker, x: np.ndarray, P: np.ndarray, dt: float, contact: np.ndarray | None = None):
+    """``BallTracker.propagate`` in numpy (``tracker`` gives the parameters)."""
+    p = tracker.params
+    vel_var = np.maximum(P[:, 2, 2], P[:, 3, 3])
+    if contact is not None:
+        vel_var = np.where(contact, np.inf, vel_var)
+    x_new, F, stopped = batch_ball_predict(x, dt, p.deceleration, p.stop_speed, vel_var)
+    Q_free, Q_contact, Q_stopped = tracker._process_noise(dt)
+    Q = Q_free if contact is None else np.where(contact[:, None, None], Q_contact, Q_free)
+    P_new = F @ P @ F.swapaxes(-1, -2) + np.where(stopped[:, None, None], Q_stopped, Q)
+    P_new[:, 0, 0] += p.unseen_move_rate * dt
+    P_new[:, 1, 1] += p.unseen_move_rate * dt
+    lim = np.asarray(p.field_half_extent, dtype=float)
+    out = np.abs(x_new[:, :2]) > lim
+    if out.any():
+        x_new[:, :2] = np.minimum(np.maximum(x_new[:, :2], -lim), lim)
+        x_new[:, 2:] = np.where(out, 0.0, x_new[:, 2:])
+    return x_new, cap_covariance(symmetrize(P_new), tracker._cap)
