@@ -47,7 +47,6 @@ Beliefs carry the trust of each teammate (``Belief.trust``), drawn by ``render()
 from __future__ import annotations
 
 import numpy as np
-from scipy.stats import chi2
 
 from robocup_env import RoboCupEnv
 from robocup_env.geometry import wrap_angle
@@ -56,7 +55,7 @@ from .ball import at_rest
 from .bank import mahalanobis2
 from .belief import BeliefArrays
 from .ekf import EKFBelief
-from .fusion import chi2_bound, fuse_ball_sources, leave_one_out_nis, merge_track_sets, random_walk_position
+from .fusion import chi2_bound, chi2_isf, fuse_ball_sources, leave_one_out_nis, merge_track_sets, random_walk_position
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
@@ -417,7 +416,7 @@ class FusedEKFBelief(EKFBelief):
         d, S, C = np.array(d), k * np.array(S) + self.SHIFT_ITEM_SIGMA ** 2 * np.eye(2), k * msg.pose_cov[:2, :2]
         test = self.shifts.add(i, j, now, d, S, C)
         self._evidence_added = True
-        self.assessor.add(i, j, "shift", evidence_from_nis(float(chi2.isf(max(test.p, 1e-300), 2)), 2,
+        self.assessor.add(i, j, "shift", evidence_from_nis(chi2_isf(max(test.p, 1e-300), 2), 2,
                                                            self.trust_params.strength("shift"), low=self.SHIFT_EVIDENCE_P), now)
 
     def _in_view(self, i: int, pos: np.ndarray) -> bool:

@@ -22,6 +22,7 @@ import functools
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment, minimize, minimize_scalar
+from scipy.special import chdtrc, chdtri
 from scipy.stats import chi2
 
 from .bank import mahalanobis2, symmetrize
@@ -155,6 +156,18 @@ def chi2_bound(dof: int, prob: float = 0.99) -> float:
     if not 0.0 < prob < 1.0:
         raise ValueError(f"chi2_bound: prob={prob!r} (must lie in (0, 1))")
     return float(chi2.ppf(prob, int(dof)))
+
+
+def chi2_sf(value: float, dof: int) -> float:
+    """``chi2.sf(value, dof)``, the upper tail probability of one number: the function
+    scipy's ``chi2.sf`` evaluates (``scipy.special.chdtrc``, the same float) without the
+    distribution machinery around it (about 1 us instead of 60); 1 below 0 as ``chi2.sf``."""
+    return 1.0 if value < 0 else float(chdtrc(dof, value))
+
+
+def chi2_isf(p: float, dof: int) -> float:
+    """``chi2.isf(p, dof)`` of one probability (``scipy.special.chdtri``, the same float)."""
+    return float(chdtri(dof, p))
 
 
 def chi2_gate(value: float, dof: int, prob: float = 0.99) -> bool:

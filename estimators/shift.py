@@ -22,6 +22,7 @@ import numpy as np
 from scipy.stats import chi2
 
 from .bank import mahalanobis2, symmetrize
+from .fusion import chi2_sf
 
 __all__ = ["ShiftTest", "common_shift_test", "ShiftWindows", "OUTLIER_GATE"]
 
@@ -120,10 +121,10 @@ def _drops(k: int) -> int:
 
 def _shift_p(nis_t: float, total: float, k: int) -> float:
     """p-value of a shift statistic (2 dof) and a sum of k items' NIS (2 k dof), Bonferroni-combined."""
-    p_shift = float(chi2.sf(nis_t, 2))
+    p_shift = chi2_sf(nis_t, 2)
     if k == 1:
         return p_shift
-    return min(1.0, 2.0 * min(p_shift, float(chi2.sf(total, 2 * k))))
+    return min(1.0, 2.0 * min(p_shift, chi2_sf(total, 2 * k)))
 
 
 class ShiftWindows:

@@ -50,9 +50,7 @@ import numbers
 from dataclasses import dataclass
 from typing import ClassVar, Iterable
 
-from scipy.stats import chi2
-
-from .fusion import chi2_bound
+from .fusion import chi2_bound, chi2_sf
 from .params import check_params
 
 __all__ = ["Mass", "combine", "combine_all", "discount", "pignistic", "evidence_from_nis", "evidence_from_localisation",
@@ -179,7 +177,7 @@ def evidence_from_nis(nis: float, dof: int, strength: float, *, low: float = 0.1
     _unit("evidence_from_nis: support", support)
     if not 0.0 < low < 1.0:
         raise ValueError(f"evidence_from_nis: low={low!r} (must lie in (0, 1))")
-    p = float(chi2.sf(nis, dof))
+    p = chi2_sf(nis, dof)
     if p < low:
         return _mass(0.0, strength * (1.0 - p / low))
     return _mass(strength * support * (p - low) / (1.0 - low), 0.0)

@@ -1,11 +1,14 @@
 import numpy as np
 import pytest
 from filterpy.kalman import KalmanFilter
+from scipy.stats import chi2
 
 from estimators.fusion import (
     associate,
     chi2_bound,
     chi2_gate,
+    chi2_isf,
+    chi2_sf,
     covariance_intersection,
     information_fusion,
     merge_track_sets,
@@ -151,6 +154,19 @@ def test_nis_and_gate():
     assert chi2_gate(7.81, 3, prob=0.95) and not chi2_gate(7.82, 3, prob=0.95)
     with pytest.raises(ValueError, match=r"chi2_bound: dof=0 \(must be an integer >= 1\)"):
         chi2_gate(1.0, 0)
+
+
+def test_chi2_tails_equal_scipy_stats_bit_for_bit():
+    """The trust and shift tests' p-values: the same floats as ``scipy.stats.chi2``,
+    including 0, negative and infinite values and NaN."""
+    gen = np.random.default_rng(3)
+    xs = np.concatenate([gen.exponential(4.0, 300) * 10.0 ** gen.uniform(-3, 2, 300), [0.0, -0.0, -1e-12, np.inf, np.nan]])
+    for x in xs:
+        for dof in (1, 2, 4, 10):
+            np.testing.assert_array_equal(chi2_sf(float(x), dof), float(chi2.sf(x, dof)))
+    for p in np.concatenate([10.0 ** gen.uniform(-300, 0, 200), [0.0, 1.0, 0.5]]):
+        np.testing.assert_array_equal(chi2_isf(float(p), 2), float(chi2.isf(p, 2)))
+    assert chi2_sf(chi2_bound(2), 2) == pytest.approx(0.01, abs=1e-12)
 
 
 def test_random_walk_position_single_and_batched():
