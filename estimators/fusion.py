@@ -175,6 +175,10 @@ def chi2_gate(value: float, dof: int, prob: float = 0.99) -> bool:
     return bool(value <= chi2_bound(dof, prob))
 
 
+_EYE2 = np.eye(2)
+_EYE2.setflags(write=False)
+
+
 def random_walk_position(mean: np.ndarray, cov: np.ndarray, dt: float, speed_sigma: float
                          ) -> tuple[np.ndarray, np.ndarray]:
     """Propagate position estimates by ``dt`` under a random walk of speed sigma ``speed_sigma``.
@@ -196,7 +200,7 @@ def random_walk_position(mean: np.ndarray, cov: np.ndarray, dt: float, speed_sig
         raise ValueError(f"random_walk_position: speed_sigma={speed_sigma!r} (must be finite and >= 0)")
     P = np.asarray(cov, dtype=float)
     var = (speed_sigma * np.asarray(dt, dtype=float)) ** 2
-    return np.array(mean, dtype=float), P + var[..., None, None] * np.eye(2)  # P + (s dt)^2 I
+    return np.array(mean, dtype=float), P + var[..., None, None] * _EYE2  # P + (s dt)^2 I
 
 
 def _cost_matrix(means_a, covs_a, means_b, covs_b) -> np.ndarray:

@@ -83,7 +83,7 @@ class Mass:
 
     def __post_init__(self) -> None:
         values = (self.reliable, self.unreliable, self.unknown)
-        ok = all(isinstance(v, numbers.Real) and math.isfinite(v) and v >= 0 for v in values)
+        ok = all((type(v) is float or isinstance(v, numbers.Real)) and math.isfinite(v) and v >= 0 for v in values)
         if not ok or abs(sum(values) - 1.0) > _SUM_TOL:
             raise ValueError(f"invalid Mass: reliable={self.reliable!r}, unreliable={self.unreliable!r}, "
                              f"unknown={self.unknown!r} (each must be >= 0 and they must sum to 1)")
