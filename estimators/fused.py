@@ -592,6 +592,8 @@ class FusedEKFBelief(EKFBelief):
             return None
         rm, rc, ra = rep
         ok = np.maximum(rc[:, 0, 0], rc[:, 1, 1]) <= self.fusion_params.track_sigma ** 2
+        if not ok.any():
+            return None
         # a robot of unknown team reported where the receiver or a teammate stands is one of them
         mates = np.vstack([self.localizer.x[i, :2], self.rep_pose[i, self._mate[i] & self.rep_ok[i], :2]])
         ok &= (np.hypot(*(rm[:, None, :] - mates[None]).transpose(2, 0, 1)) >= 0.5).all(axis=1)

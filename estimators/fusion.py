@@ -19,6 +19,7 @@ Association (:func:`associate`, :func:`merge_track_sets`) is gated Hungarian ass
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment, minimize, minimize_scalar
@@ -194,9 +195,9 @@ def random_walk_position(mean: np.ndarray, cov: np.ndarray, dt: float, speed_sig
     Returns:
         (mean, cov + (speed_sigma dt)^2 I).
     """
-    if not np.all(np.isfinite(dt)):
+    if not (math.isfinite(dt) if isinstance(dt, float) else np.all(np.isfinite(dt))):
         raise ValueError(f"random_walk_position: dt={dt!r} (must be finite)")
-    if not (np.isfinite(speed_sigma) and speed_sigma >= 0):
+    if not (math.isfinite(speed_sigma) and speed_sigma >= 0):
         raise ValueError(f"random_walk_position: speed_sigma={speed_sigma!r} (must be finite and >= 0)")
     P = np.asarray(cov, dtype=float)
     var = (speed_sigma * np.asarray(dt, dtype=float)) ** 2
