@@ -19,9 +19,11 @@ Association (:func:`associate`, :func:`merge_track_sets`) is gated Hungarian ass
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment, minimize, minimize_scalar
+from scipy.special import chdtrc, chdtri
 from scipy.stats import chi2
 
 from .bank import mahalanobis2, symmetrize
@@ -157,9 +159,25 @@ def chi2_bound(dof: int, prob: float = 0.99) -> float:
     return float(chi2.ppf(prob, int(dof)))
 
 
+def chi2_sf(value: float, dof: int) -> float:
+    """``chi2.sf(value, dof)``, the upper tail probability of one number: the function
+    scipy's ``chi2.sf`` evaluates (``scipy.special.chdtrc``, the same float) without the
+    distribution machinery around it (about 1 us instead of 60); 1 below 0 as ``chi2.sf``."""
+    return 1.0 if value < 0 else float(chdtrc(dof, value))
+
+
+def chi2_isf(p: float, dof: int) -> float:
+    """``chi2.isf(p, dof)`` of one probability (``scipy.special.chdtri``, the same float)."""
+    return float(chdtri(dof, p))
+
+
 def chi2_gate(value: float, dof: int, prob: float = 0.99) -> bool:
     """True when ``value`` (a NIS or NEES) lies inside the chi-square gate: value <= chi2.ppf(prob, dof)."""
     return bool(value <= chi2_bound(dof, prob))
+
+
+_EYE2 = np.eye(2)
+_EYE2.setflags(write=False)
 
 
 def random_walk_position(mean: np.ndarray, cov: np.ndarray, dt: float, speed_sigma: float
@@ -177,13 +195,13 @@ def random_walk_position(mean: np.ndarray, cov: np.ndarray, dt: float, speed_sig
     Returns:
         (mean, cov + (speed_sigma dt)^2 I).
     """
-    if not np.all(np.isfinite(dt)):
+    if not (math.isfinite(dt) if isinstance(dt, float) else np.all(np.isfinite(dt))):
         raise ValueError(f"random_walk_position: dt={dt!r} (must be finite)")
-    if not (np.isfinite(speed_sigma) and speed_sigma >= 0):
+    if not (math.isfinite(speed_sigma) and speed_sigma >= 0):
         raise ValueError(f"random_walk_position: speed_sigma={speed_sigma!r} (must be finite and >= 0)")
     P = np.asarray(cov, dtype=float)
     var = (speed_sigma * np.asarray(dt, dtype=float)) ** 2
-    return np.array(mean, dtype=float), P + var[..., None, None] * np.eye(2)  # P + (s dt)^2 I
+    return np.array(mean, dtype=float), P + var[..., None, None] * _EYE2  # P + (s dt)^2 I
 
 
 def _cost_matrix(means_a, covs_a, means_b, covs_b) -> np.ndarray:
