@@ -35,10 +35,9 @@ from typing import Any
 
 import numpy as np
 import torch
-
-import robocup_env
 from stable_baselines3.common.vec_env import VecNormalize
 
+import robocup_env
 from estimators.belief import Belief, BeliefLayout
 from robocup_env.config import config_to_dict, make_config
 

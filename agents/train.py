@@ -180,7 +180,6 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
-
     from stable_baselines3.common.vec_env import VecNormalize
 
     from .sb3 import TeamVecEnv
