@@ -171,7 +171,21 @@ class _Progress:
             sys.stderr.write("\n")
 
 
-def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: int = 1_000_000,
+#: the timestep cap of a run given a time budget (``--minutes`` / ``--cpu-minutes``) and no ``--timesteps``
+BUDGET_TIMESTEPS = 1_000_000_000
+
+
+def run_timesteps(timesteps: int | None, minutes: float | None, cpu_minutes: float | None) -> int:
+    """The timesteps a run may take: ``timesteps`` when given; else 1M, or, when a time
+    budget is given, :data:`BUDGET_TIMESTEPS` (so that the budget, not the cap, ends it)."""
+    if timesteps is not None:
+        if timesteps <= 0:
+            raise ValueError(f"invalid timesteps={timesteps!r} (must be > 0)")
+        return int(timesteps)
+    return BUDGET_TIMESTEPS if (minutes is not None or cpu_minutes is not None) else 1_000_000
+
+
+def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: int | None = None,
           minutes: float | None = None, cpu_minutes: float | None = None, n_envs: int = 16, workers: int = 2, opponent: str | None = None,
           out: str = "runs/train", eval_every: int = 50_000, eval_seeds: int | None = None,
           init: str | None = None, tensorboard: str | None = None, progress: bool = True,
@@ -186,6 +200,7 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
     from .sb3_policy import SB3Policy, load_model, save_model, spec_of
 
     torch.set_num_threads(1)  # small MLPs: threads only contend with the env workers
+    timesteps = run_timesteps(timesteps, minutes, cpu_minutes)
     opp_name = opponent or scenario_opponent(scenario)
     est = _estimator(estimator)
     overrides = {"scenario": scenario, "reward_mode": "shaped", **env_overrides}
@@ -275,7 +290,9 @@ def main_train(argv: list[str] | None = None) -> int:
     p.add_argument("--estimator", default="oracle", choices=sorted(ESTIMATORS))
     p.add_argument("--opponent", default=None, help=f"{sorted(OPPONENTS)} or a saved model (default: the scenario's)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--timesteps", type=int, default=1_000_000, help="PPO timesteps (learner-robot steps)")
+    p.add_argument("--timesteps", type=int, default=None,
+                   help="PPO timesteps (learner-robot steps); default 1M, or no cap below the time budget when "
+                        "--minutes or --cpu-minutes is given")
     p.add_argument("--minutes", type=float, default=None, help="stop after this much training time (wall clock)")
     p.add_argument("--cpu-minutes", type=float, default=None,
                    help="stop after this much CPU time of the trainer and its workers (2 per wall minute on an idle 2-core machine)")

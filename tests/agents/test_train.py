@@ -8,7 +8,7 @@ import json
 import pytest
 
 from agents import SB3Policy, Striker
-from agents.train import evaluate, main_eval, main_train, scenario_seeds, wilson
+from agents.train import BUDGET_TIMESTEPS, evaluate, main_eval, main_train, run_timesteps, scenario_seeds, wilson
 
 
 def test_wilson_interval_matches_the_closed_form():
@@ -54,3 +54,11 @@ def test_cli_errors_name_the_value(capsys):
     assert "no scenario" in capsys.readouterr().err
     assert main_eval(["--policy", "striker", "--scenario", "empty_goal", "--opponent", "ghost"]) == 2
     assert "unknown opponent 'ghost'" in capsys.readouterr().err
+
+
+def test_a_time_budget_is_not_cut_short_by_the_default_timestep_cap():
+    assert run_timesteps(None, None, None) == 1_000_000
+    assert run_timesteps(None, None, 20.0) == run_timesteps(None, 10.0, None) == BUDGET_TIMESTEPS
+    assert run_timesteps(5000, None, 20.0) == 5000  # an explicit cap still wins
+    with pytest.raises(ValueError, match="invalid timesteps=0"):
+        run_timesteps(0, None, None)
