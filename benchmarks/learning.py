@@ -9,7 +9,8 @@ and ``summary.json``). The table lists, per run: scenario, estimator, opponent, 
 minutes (wall clock) and CPU-minutes (the trainer and its workers), timesteps, the goal
 rate of the untrained policy (the evaluation at step 0), the best and the final goal rate
 on the scenario's evaluation seeds, and the CPU-minutes at which the goal rate first
-reached ``--target`` (if it did). Time is counted in CPU-minutes because the machine may
+reached ``--target`` (if it did; the wall-clock minutes of that evaluation follow
+the row). Time is counted in CPU-minutes because the machine may
 be shared: an idle 2-core machine gives 2 CPU-minutes per minute, so the aims' 10 and 30
 minutes are 20 and 60 CPU-minutes. A run started from another run's model
 (``--init``, a curriculum) counts from that run's CPU time, so its curve continues the
@@ -69,6 +70,12 @@ def first_reach(curve: list[dict], target: float) -> float | None:
     return next((r["cpu_min"] for r in curve if r["goal_rate"] >= target), None)
 
 
+def first_reach_minutes(curve: list[dict], target: float) -> float | None:
+    """Wall-clock training minutes (evaluation excluded) at the first evaluation with goal
+    rate >= ``target``, or None."""
+    return next((r["train_s"] / 60 for r in curve if r["goal_rate"] >= target), None)
+
+
 def plot(runs: list[dict], path: str, scripted: dict[str, float]) -> None:
     import matplotlib
     matplotlib.use("Agg")
@@ -113,6 +120,8 @@ def main(argv: list[str] | None = None) -> int:
         c = r["curve"]
         reach = first_reach(c, a.target)
         note = " interrupted" if r.get("interrupted") else ""
+        if reach is not None:
+            note += f" (reached at {first_reach_minutes(c, a.target):.1f} min wall clock)"
         if r["offset_cpu_min"]:
             note += f" (from {os.path.basename(os.path.dirname(os.path.abspath(r['init'])))}: +{r['offset_cpu_min']:.1f} CPU-min)"
         print(f"{r['name']:<22} {r['scenario']:<11} {r['estimator']:<9} {r['opponent']:<8} {r['train_s'] / 60:>5.1f} "

@@ -33,7 +33,8 @@ def test_first_reach_and_table(tmp_path, capsys):
     assert main([str(tmp_path / "eg"), "--plot", str(png)]) == 0
     out = capsys.readouterr().out
     row = next(line for line in out.splitlines() if line.startswith("eg "))
-    assert row.split()[4:] == ["3.0", "6.0", "3000", "0.00", "0.92", "0.88", "4.0"]
+    assert row.split()[4:11] == ["3.0", "6.0", "3000", "0.00", "0.92", "0.88", "4.0"]
+    assert row.endswith("(reached at 2.0 min wall clock)")
     import matplotlib.image
 
     assert matplotlib.image.imread(str(png)).ndim == 3
@@ -59,4 +60,4 @@ def test_a_curriculum_run_counts_from_its_initial_run(tmp_path, capsys):
     assert first_reach(run["curve"], 0.5) == pytest.approx(8.0)
     assert main([str(tmp_path / "eg"), str(tmp_path / "st"), "--target", "0.5"]) == 0
     row = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("st "))
-    assert "8.0 (from eg: +4.0 CPU-min)" in row
+    assert "8.0 (reached at 2.0 min wall clock) (from eg: +4.0 CPU-min)" in row
