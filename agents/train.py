@@ -150,20 +150,23 @@ def _parse_set(items: list[str]) -> dict[str, Any]:
 
 
 class _Progress:
-    """A one-line text progress bar on stderr (``\\r``-updated)."""
+    """A one-line text progress bar on stderr (``\\r``-updated): the fraction of the
+    timesteps, or of the time budget when that ends the run first (``budget``: a callable
+    giving the fraction of the time budget used, or None)."""
 
-    def __init__(self, total: int, enabled: bool) -> None:
-        self.total, self.enabled, self.last = total, enabled, 0.0
+    def __init__(self, total: int, enabled: bool, budget=None) -> None:
+        self.total, self.enabled, self.last, self.budget = total, enabled, 0.0, budget
 
     def update(self, done: int, seconds: float, note: str = "") -> None:
         now = time.perf_counter()
         if not self.enabled or (now - self.last < 0.5 and done < self.total):
             return
         self.last = now
-        frac = min(1.0, done / self.total)
+        frac = min(1.0, max(done / self.total, self.budget() if self.budget else 0.0))
         bar = "#" * int(30 * frac)
         rate = done / max(seconds, 1e-9)
-        sys.stderr.write(f"\r[{bar:<30}] {done}/{self.total} steps, {rate:.0f} steps/s {note}")
+        of = "" if self.total == BUDGET_TIMESTEPS else f"/{self.total}"
+        sys.stderr.write(f"\r[{bar:<30}] {done}{of} steps, {rate:.0f} steps/s {note}")
         sys.stderr.flush()
 
     def close(self) -> None:
@@ -225,8 +228,12 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
     os.makedirs(os.path.join(out, "checkpoints"), exist_ok=True)
     curve_path = os.path.join(out, "curve.csv")
     fields = ["timesteps", "train_s", "cpu_s", "goal_rate", "goal_rate_lo", "goal_rate_hi", "goal_difference", "mean_length"]
-    bar = _Progress(timesteps, progress)
-    clock: dict[str, Any] = {"train": 0.0, "since": time.perf_counter(), "cpu": 0.0, "cpu_since": raw.cpu_seconds(),
+    def budget_used() -> float:  # fraction of the time budget, from the clock of the last step
+        wall = clock["train"] + time.perf_counter() - clock["since"]
+        return max(wall / (60 * minutes) if minutes else 0.0, clock["cpu_now"] / (60 * cpu_minutes) if cpu_minutes else 0.0)
+
+    bar = _Progress(timesteps, progress, budget_used)
+    clock: dict[str, Any] = {"train": 0.0, "since": time.perf_counter(), "cpu": 0.0, "cpu_since": raw.cpu_seconds(), "cpu_now": 0.0,
                              "last": (-1, None)}
 
     def run_eval(step: int, log: bool = False) -> dict[str, Any]:
@@ -259,7 +266,7 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
                 self.next_eval += eval_every
                 bar.update(n, elapsed, f"goal rate {res['goal_rate']:.2f}")
             if cpu_minutes is not None and self.n_calls % 32 == 0:  # reading /proc costs a little
-                cpu = clock["cpu"] + raw.cpu_seconds() - clock["cpu_since"]
+                cpu = clock["cpu_now"] = clock["cpu"] + raw.cpu_seconds() - clock["cpu_since"]
                 if cpu >= 60 * cpu_minutes:
                     return False
             return minutes is None or elapsed < 60 * minutes
