@@ -20,7 +20,9 @@ key            value
 for that config, and ``act(belief)`` encodes the belief with it (in the configured frame,
 for ``belief.agent``'s team, so a model trained as blue also plays red in the "team" and
 "robot" frames), then normalizes the vector as ``VecNormalize`` did in training when the
-spec holds ``obs_norm``. SB3 ignores the extra member, so ``PPO.load`` still reads the file.
+spec holds ``obs_norm`` (features whose saved variance is below :data:`VAR_FLOOR`
+count as variance 1, so a model plays scenarios with robots its training never saw
+without their features blown up to the clip). SB3 ignores the extra member, so ``PPO.load`` still reads the file.
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ import robocup_env
 from estimators.belief import Belief, BeliefLayout
 from robocup_env.config import config_to_dict, make_config
 
-__all__ = ["SB3Policy", "save_model", "load_model", "model_spec", "spec_of", "normalization_spec", "SPEC_MEMBER"]
+__all__ = ["SB3Policy", "save_model", "load_model", "model_spec", "spec_of", "normalization_spec", "floored_variance", "VAR_FLOOR", "SPEC_MEMBER"]
 
 SPEC_MEMBER = "robocup.json"
 
@@ -71,6 +73,19 @@ def model_spec(config, estimator: Any, learner: str, algo: Any = None) -> dict[s
         raise TypeError(f"a model spec needs a belief-wrapper class or None as estimator, got {estimator!r}")
     return {"config": config_to_dict(config), "estimator": _qualname(estimator), "learner": learner,
             "algo": _qualname(algo)}
+
+
+#: variances below this count as a feature the training never saw vary
+VAR_FLOOR = 1e-6
+
+
+def floored_variance(var) -> np.ndarray:
+    """``var`` (float64) with every entry below :data:`VAR_FLOOR` set to 1. A feature
+    constant in training (an absent opponent slot in ``empty_goal``) keeps its mean but is
+    not divided by ``sqrt(epsilon)``: where it stays at its mean it normalizes to 0 as in
+    training, and where it moves (a keeper in ``striker``) it does not saturate at the clip."""
+    var = np.asarray(var, dtype=np.float64)
+    return np.where(var < VAR_FLOOR, 1.0, var)
 
 
 def normalization_spec(venv: VecNormalize) -> dict[str, Any] | None:
@@ -164,7 +179,7 @@ class SB3Policy:
             if mean.shape != tuple(self.observation_space.shape) or var.shape != mean.shape:
                 raise ValueError(f"the spec's obs_norm has shape {mean.shape}, the model observes "
                                  f"{self.observation_space.shape}")
-            self._norm = (mean, np.sqrt(var + float(norm["epsilon"])), float(norm["clip"]))
+            self._norm = (mean, np.sqrt(floored_variance(var) + float(norm["epsilon"])), float(norm["clip"]))
         self.layout = None
         if self.estimator is not None:
             probe = self.estimator(robocup_env.parallel_env(config=self.config))

@@ -200,10 +200,16 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
     from stable_baselines3.common.vec_env import VecNormalize
 
     from .sb3 import TeamVecEnv
-    from .sb3_policy import SB3Policy, load_model, save_model, spec_of
+    from .sb3_policy import SB3Policy, floored_variance, load_model, save_model, spec_of
 
     torch.set_num_threads(1)  # small MLPs: threads only contend with the env workers
     timesteps = run_timesteps(timesteps, minutes, cpu_minutes)
+    for name, value in (("minutes", minutes), ("cpu_minutes", cpu_minutes)):
+        if value is not None and not value > 0:
+            raise ValueError(f"invalid {name}={value!r} (must be > 0)")
+    if init and ppo:
+        raise ValueError(f"--ppo {sorted(ppo)} with --init {init!r}: a curriculum keeps the saved model's "
+                         f"PPO settings; drop --ppo")
     opp_name = opponent or scenario_opponent(scenario)
     est = _estimator(estimator)
     overrides = {"scenario": scenario, "reward_mode": "shaped", **env_overrides}
@@ -212,14 +218,22 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
     raw = TeamVecEnv(n_envs=n_envs, workers=workers, opponent=opp, estimator=est, **overrides)
     kwargs = {"n_steps": 256, "batch_size": 512, "n_epochs": 5, "learning_rate": 3e-4, "gamma": 0.99,
               "gae_lambda": 0.95, "ent_coef": 0.0, "policy_kwargs": {"net_arch": [64, 64]}, **(ppo or {})}
-    init_spec = load_model(init)[1] if init else {}
+    gamma = kwargs["gamma"]
+    init_spec: dict[str, Any] = {}
+    if init:
+        init_model, init_spec = load_model(init)
+        gamma = init_model.gamma
     venv = raw
     if normalize:
-        venv = VecNormalize(raw, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=kwargs["gamma"])
-        if init_spec.get("obs_norm"):  # a curriculum goes on with the statistics its model learned with
-            venv.obs_rms.mean = np.asarray(init_spec["obs_norm"]["mean"], dtype=np.float64)
-            venv.obs_rms.var = np.asarray(init_spec["obs_norm"]["var"], dtype=np.float64)
-            venv.obs_rms.count = init_spec["obs_norm"]["count"]
+        norm = init_spec.get("obs_norm")
+        venv = VecNormalize(raw, norm_obs=True, norm_reward=True, gamma=gamma,
+                            clip_obs=norm["clip"] if norm else 10.0, epsilon=norm["epsilon"] if norm else 1e-8)
+        if norm:  # a curriculum goes on from the statistics its model learned with, ...
+            venv.obs_rms.mean = np.asarray(norm["mean"], dtype=np.float64)
+            # ... features it never saw vary (var 1 instead of 0: a keeper's slot not blown up to the clip) ...
+            venv.obs_rms.var = floored_variance(norm["var"])
+            # ... and they adapt to the new scenario within a rollout or two
+            venv.obs_rms.count = min(float(norm["count"]), float(raw.num_envs * init_model.n_steps))
     if init:
         model = PPO.load(init, env=venv, device="cpu", tensorboard_log=tensorboard)  # its own hyper-parameters
         model.set_random_seed(seed)
@@ -283,7 +297,8 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
         final = run_eval(model.num_timesteps)
     path = save_model(model, os.path.join(out, "model.zip"), venv)
     venv.close()
-    summary = {"scenario": scenario, "estimator": estimator, "opponent": opp_name, "seed": seed, "normalize": normalize, "init": init,
+    summary = {"scenario": scenario, "estimator": estimator, "opponent": opp_name, "seed": seed, "normalize": normalize,
+               "init": os.path.abspath(init) if init else None,
                "timesteps": model.num_timesteps, "train_s": clock["train"], "cpu_s": clock["cpu"], "model": path,
                "eval": {k: v for k, v in final.items() if k != "per_seed"}, "overrides": overrides}
     with open(os.path.join(out, "summary.json"), "w") as fh:

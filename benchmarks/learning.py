@@ -39,15 +39,18 @@ def read_run(path: str) -> dict:
             summary = json.load(fh)
     except FileNotFoundError:
         summary = _from_checkpoint(path, rows[-1])
-    offset = 0.0
+    offset, wall = 0.0, 0.0
     init = summary.get("init")
-    if init:  # a curriculum: count from the CPU time of the run that wrote the initial model
+    if init:  # a curriculum: count from the clocks of the run that wrote the initial model
+        first = os.path.dirname(init if os.path.isabs(init) else os.path.join(os.getcwd(), init))
         try:
-            offset = read_run(os.path.dirname(os.path.abspath(init)))["curve"][-1]["cpu_s"]
-        except (FileNotFoundError, KeyError):
-            offset = 0.0
+            last = read_run(first)["curve"][-1]
+            offset, wall = last.get("cpu_s", last["train_s"]), last["train_s"]
+        except FileNotFoundError:
+            print(f"warning: {path}: its initial run {first!r} is not there; its clocks start at 0", file=sys.stderr)
     for r in rows:
         r["cpu_min"] = (offset + r.get("cpu_s", r["train_s"])) / 60
+        r["wall_min"] = (wall + r["train_s"]) / 60
     return {**summary, "curve": rows, "path": path, "name": os.path.basename(os.path.normpath(path)),
             "offset_cpu_min": offset / 60}
 
@@ -71,9 +74,9 @@ def first_reach(curve: list[dict], target: float) -> float | None:
 
 
 def first_reach_minutes(curve: list[dict], target: float) -> float | None:
-    """Wall-clock training minutes (evaluation excluded) at the first evaluation with goal
-    rate >= ``target``, or None."""
-    return next((r["train_s"] / 60 for r in curve if r["goal_rate"] >= target), None)
+    """Wall-clock training minutes (evaluation excluded; a curriculum's include its initial
+    run's) at the first evaluation with goal rate >= ``target``, or None."""
+    return next((r.get("wall_min", r["train_s"] / 60) for r in curve if r["goal_rate"] >= target), None)
 
 
 def plot(runs: list[dict], path: str, scripted: dict[str, float]) -> None:

@@ -30,25 +30,27 @@ world after physics (before the referee restores a kick-off or puts the ball bac
   nearest the ball is the team's and its footprint is within ``robot.kick_reach`` of
   the ball's surface, -1 while it is the other team's.
 
-**A goal ends the shaping episode.** The approach term of a goal's step counts the state
-after the goal as terminal, phi(s') = 0 (both teams), as
+**A goal that ends the episode is terminal for the approach term** (``end_on_goal``, as
+in ``empty_goal`` and ``striker``): in that step phi(s') = 0 for both teams, as
 potential-based shaping requires at a terminal state (Ng et al. 1999), so the approach
 paid between a start and a goal sums to the start's distance whatever the path. Without
 it a kick toward goal was fined for the distance it put between the kicker and the ball,
-a fine never repaid when the goal ended the episode (``end_on_goal``): dribbling paid
-more than shooting. (Progress keeps the ball where it is: in the goal, about 0 for the
-scorer.) After a kick-off (full matches) the potentials restart from the
-formation. Per metre the ball advances toward goal, progress (1.0 / hl = 0.22 on the 9 m
-field) outweighs the approach loss of the chaser it leaves behind (0.1).
+a fine never repaid: dribbling paid more than shooting. (Progress keeps the ball where it
+is: in the goal, about 0 for the scorer.) In a full match (``end_on_goal`` False) a goal
+is not terminal: phi(s') is the world's as on any step, and after the kick-off the
+potentials restart from the formation (the jump is not paid), so a goal pays neither
+team an approach refund and conceding is never softened. Per metre the ball advances
+toward goal, progress (1.0 / hl = 0.22 on the 9 m field) outweighs the approach loss of
+the chaser it leaves behind (0.1).
 
 The approach and progress terms are computed from ``s'`` (before a kick-off jump), and
 the potentials of the next step's ``s`` are taken after the referee acted, so restarts
-add no shaping reward. The default ``shaping_gamma = 1`` pays the approach only for distance actually
-closed. With ``shaping_gamma < 1`` (the textbook form with the learner's discount) the
-term is non-zero even for a standing team, ``(1 - gamma) * distance`` a step, and an
-episode that ends at a goal (``end_on_goal``) forfeits that income: in ``empty_goal``
-standing 2 m from the ball for 300 steps then earns about as much as scoring, and a PPO
-run with 0.99 learned not to score (README, "Learning curves").
+add no shaping reward. The default ``shaping_gamma = 1`` pays the approach only for
+distance actually closed. With ``shaping_gamma < 1`` (the textbook form with the
+learner's discount) the term is non-zero even for a standing team, ``(1 - gamma) *
+distance`` a step. Before goals were terminal for the approach, an episode ended by a
+goal forfeited that income, and a PPO run with 0.99 learned not to score (README,
+"Learning curves"); the default stayed 1.0.
 
 A **touch**: a robot kicks the ball, or its footprint ends the step within
 ``TOUCH_GAP`` of the ball's surface (nearest robot first). A kick is **on target** when
@@ -182,7 +184,8 @@ class Scorekeeper:
         if rc.reward_mode == "sparse":
             blue, red = g, -g
         else:
-            phi = (0.0, 0.0) if goal is not None else self._potentials(d)  # a goal is terminal
+            terminal = goal is not None and rc.end_on_goal
+            phi = (0.0, 0.0) if terminal else self._potentials(d)  # a goal that ends the episode is terminal
             prog = self._progress(ball)
             owner = 0 if gap > self.config.robot.kick_reach else (1 if nearest < self._nb else -1)
             zero_sum = rc.goal_weight * g + rc.possession_weight * owner

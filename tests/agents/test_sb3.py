@@ -163,6 +163,18 @@ def test_a_model_trained_through_vec_normalize_acts_on_its_saved_statistics(tmp_
     np.testing.assert_allclose(policy.act(env.belief("blue_0")), np.clip(expected[0], -1, 1), rtol=1e-6)
     unnormalized, _ = model.predict(vector[None], deterministic=True)
     assert not np.allclose(unnormalized, expected)  # the normalization matters to the action
+    # a feature that never varied in training counts as variance 1: moved off its mean it is
+    # not blown up to the clip (a keeper's slot for a model trained without opponents)
+    k = int(np.argmax(np.abs(vector - np.asarray(norm["mean"]))))
+    assert abs(vector[k] - norm["mean"][k]) > 1e-3
+    unseen = {**policy.spec, "obs_norm": {**norm, "var": [0.0 if i == k else v for i, v in enumerate(norm["var"])]}}
+    floored = np.asarray(unseen["obs_norm"]["var"])
+    floored[k] = 1.0
+    z = np.clip((vector - np.asarray(norm["mean"])) / np.sqrt(floored + norm["epsilon"]), -10, 10)
+    assert abs(z[k]) < 10
+    expected, _ = model.predict(z[None].astype(np.float32), deterministic=True)
+    np.testing.assert_allclose(SB3Policy(model, spec=unseen).act(env.belief("blue_0")), np.clip(expected[0], -1, 1),
+                               rtol=1e-6)
     bad = {**policy.spec, "obs_norm": {**norm, "mean": norm["mean"][:-1]}}
     with pytest.raises(ValueError, match="obs_norm has shape"):
         SB3Policy(model, spec=bad)

@@ -62,3 +62,25 @@ def test_a_time_budget_is_not_cut_short_by_the_default_timestep_cap():
     assert run_timesteps(5000, None, 20.0) == 5000  # an explicit cap still wins
     with pytest.raises(ValueError, match="invalid timesteps=0"):
         run_timesteps(0, None, None)
+
+
+def test_the_cli_leaves_the_cap_to_the_budget_and_refuses_ppo_settings_for_a_curriculum(tmp_path, monkeypatch, capsys):
+    import agents.train as train_mod
+    seen = {}
+
+    def fake_train(*args, **kwargs):
+        seen["timesteps"] = args[3]
+        raise ValueError("stop here")
+
+    monkeypatch.setattr(train_mod, "train", fake_train)
+    assert main_train(["--scenario", "empty_goal", "--cpu-minutes", "1", "--no-progress"]) == 2
+    assert seen["timesteps"] is None and "stop here" in capsys.readouterr().err
+    monkeypatch.undo()
+    out = tmp_path / "run"
+    assert main_train(["--scenario", "empty_goal", "--timesteps", "64", "--n-envs", "1", "--workers", "1",
+                       "--eval-every", "1000", "--eval-seeds", "1", "--out", str(out), "--no-progress",
+                       "--ppo", "n_steps=64", "--ppo", "batch_size=64", "--ppo", "n_epochs=1"]) == 0
+    capsys.readouterr()
+    assert main_train(["--scenario", "striker", "--init", str(out / "model.zip"), "--timesteps", "64", "--n-envs", "1",
+                       "--workers", "1", "--out", str(tmp_path / "st"), "--no-progress", "--ppo", "gamma=0.9"]) == 2
+    assert "--ppo ['gamma'] with --init" in capsys.readouterr().err

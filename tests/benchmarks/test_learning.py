@@ -60,4 +60,12 @@ def test_a_curriculum_run_counts_from_its_initial_run(tmp_path, capsys):
     assert first_reach(run["curve"], 0.5) == pytest.approx(8.0)
     assert main([str(tmp_path / "eg"), str(tmp_path / "st"), "--target", "0.5"]) == 0
     row = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("st "))
-    assert "8.0 (reached at 2.0 min wall clock) (from eg: +4.0 CPU-min)" in row
+    assert "8.0 (reached at 4.0 min wall clock) (from eg: +4.0 CPU-min)" in row
+
+
+def test_a_curriculum_whose_initial_run_is_gone_warns(tmp_path, capsys):
+    write_run(tmp_path / "st", [0.1, 0.4], init=str(tmp_path / "gone" / "model.zip"), scenario="striker")
+    run = read_run(str(tmp_path / "st"))
+    assert [r["cpu_min"] for r in run["curve"]] == pytest.approx([0.0, 2.0])
+    err = capsys.readouterr().err
+    assert "its initial run" in err and str(tmp_path / "gone") in err

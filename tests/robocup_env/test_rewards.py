@@ -140,7 +140,7 @@ def test_a_goal_is_terminal_for_the_approach_so_a_shot_is_not_fined():
     """The approach paid from the start to a goal sums to the start's distance, however far
     the shot left the kicker behind (phi = 0 after a goal)."""
     w = 0.5
-    env, _ = _kick_setup(**{**ONLY, "rules.approach_weight": w, "reward_mode": "shaped"})
+    env, _ = _kick_setup(**{**ONLY, "rules.approach_weight": w, "reward_mode": "shaped", "rules.end_on_goal": True})
     start = env.truth()
     d0 = {t: min(math.hypot(*(start.poses[i, :2] - start.ball[:2])) for i in idx)
           for t, idx in (("blue", [0]), ("red", [1]))}
@@ -195,3 +195,21 @@ def test_reward_settings_are_validated(key, value, why):
     with pytest.raises(ValueError, match=rf"{key}=") as exc:
         make_config(**{key: value})
     assert why in str(exc.value)
+
+
+def test_in_a_full_match_a_goal_pays_no_approach_refund():
+    """Without end_on_goal a goal is not terminal: the conceding team's step is the goal's
+    -1 plus its ordinary approach change, never softened by a refund of its distance."""
+    w = 0.5
+    env, _ = _kick_setup(**{**ONLY, "rules.approach_weight": w, "rules.goal_weight": 1.0, "reward_mode": "shaped"})
+    infos, act = {"blue_0": {"goal": None}}, _act(1.0)
+    while infos["blue_0"]["goal"] is None:
+        before = env.truth()
+        _, rewards, _, _, infos = env.step(act)
+        act = _act(-1.0)
+    # red_0 stands far from the ball, which rolls away from it into the goal: its approach
+    # change is negative; a refund of its distance (> 2 m) would have made the step positive
+    d_red = math.hypot(*(before.poses[1, :2] - before.ball[:2]))
+    assert d_red > 2.0
+    assert -1.0 - w * 0.5 < rewards["red_0"] <= -1.0
+    assert rewards["blue_0"] < 1.0 + w * 0.1  # no refund of blue's distance either
