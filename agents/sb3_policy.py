@@ -43,7 +43,8 @@ import robocup_env
 from estimators.belief import Belief, BeliefLayout
 from robocup_env.config import config_to_dict, make_config
 
-__all__ = ["SB3Policy", "save_model", "load_model", "model_spec", "spec_of", "normalization_spec", "floored_variance", "VAR_FLOOR", "SPEC_MEMBER"]
+__all__ = ["SB3Policy", "save_model", "load_model", "model_spec", "spec_of", "normalization_spec", "floored_variance",
+           "VAR_FLOOR", "SPEC_MEMBER"]
 
 SPEC_MEMBER = "robocup.json"
 
