@@ -68,15 +68,11 @@ def _from_checkpoint(path: str, last: dict) -> dict:
             "train_s": last["train_s"], "interrupted": True}
 
 
-def first_reach(curve: list[dict], target: float) -> float | None:
-    """CPU-minutes at the first evaluation with goal rate >= ``target``, or None."""
-    return next((r["cpu_min"] for r in curve if r["goal_rate"] >= target), None)
-
-
-def first_reach_minutes(curve: list[dict], target: float) -> float | None:
-    """Wall-clock training minutes (evaluation excluded; a curriculum's include its initial
-    run's) at the first evaluation with goal rate >= ``target``, or None."""
-    return next((r.get("wall_min", r["train_s"] / 60) for r in curve if r["goal_rate"] >= target), None)
+def first_reach(curve: list[dict], target: float, clock: str = "cpu_min") -> float | None:
+    """The ``clock`` of the first evaluation with goal rate >= ``target``, or None:
+    ``"cpu_min"`` (CPU-minutes) or ``"wall_min"`` (wall-clock training minutes, evaluation
+    excluded); a curriculum's clocks include its initial run's (:func:`read_run`)."""
+    return next((r[clock] for r in curve if r["goal_rate"] >= target), None)
 
 
 def plot(runs: list[dict], path: str, scripted: dict[str, float]) -> None:
@@ -124,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
         reach = first_reach(c, a.target)
         note = " interrupted" if r.get("interrupted") else ""
         if reach is not None:
-            note += f" (reached at {first_reach_minutes(c, a.target):.1f} min wall clock)"
+            note += f" (reached at {first_reach(c, a.target, 'wall_min'):.1f} min wall clock)"
         if r["offset_cpu_min"]:
             note += f" (from {os.path.basename(os.path.dirname(os.path.abspath(r['init'])))}: +{r['offset_cpu_min']:.1f} CPU-min)"
         print(f"{r['name']:<22} {r['scenario']:<11} {r['estimator']:<9} {r['opponent']:<8} {r['train_s'] / 60:>5.1f} "
