@@ -12,7 +12,7 @@ fusion rules are offered:
   error), at the price of a larger covariance.
 
 Association (:func:`associate`, :func:`merge_track_sets`) is gated Hungarian assignment
-(``scipy.optimize.linear_sum_assignment``) on the Mahalanobis cost d' (Pa + Pb)^-1 d, as in
+(the exact minimum-cost assignment :func:`estimators.kernels.linear_assignment`) on the Mahalanobis cost d' (Pa + Pb)^-1 d, as in
 ``estimators/tracks.py``.
 """
 
@@ -22,11 +22,12 @@ import functools
 import math
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment, minimize, minimize_scalar
+from scipy.optimize import minimize, minimize_scalar
 from scipy.special import chdtrc, chdtri
 from scipy.stats import chi2
 
 from .bank import mahalanobis2, symmetrize
+from .kernels import linear_assignment
 
 __all__ = ["information_fusion", "covariance_intersection", "nis", "chi2_gate", "chi2_bound", "random_walk_position",
            "associate", "merge_track_sets", "fuse_ball_sources", "leave_one_out_nis"]
@@ -235,7 +236,7 @@ def associate(means_a: np.ndarray, covs_a: np.ndarray, means_b: np.ndarray, covs
     if len(xa) == 0 or len(xb) == 0:
         return np.zeros(0, dtype=int), np.zeros(0, dtype=int)
     cost = _cost_matrix(xa, Pa, xb, Pb)
-    rows, cols = linear_sum_assignment(np.where(cost <= gate, cost, _NO_MATCH))
+    rows, cols = linear_assignment(np.where(cost <= gate, cost, _NO_MATCH))
     keep = cost[rows, cols] <= gate
     return rows[keep].astype(int), cols[keep].astype(int)
 

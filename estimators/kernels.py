@@ -1110,3 +1110,65 @@ def camera_percepts(obs, header, width, starts, counts, floor0, floor1):
     r = _section(obs, header, width, starts[1], counts[1], floor0, floor1)
     lm = _section(obs, header, width, starts[2], counts[2], floor0, floor1)
     return b, r, lm
+
+
+# ---------------------------------------------------------------------- assignment
+#: the largest side of a cost matrix solved by :func:`_assignment_search` (above: scipy)
+SMALL_ASSIGNMENT = 8
+
+
+@njit(cache=True)
+def _assignment_search(cost):
+    """Columns (r,) of the minimum-cost injective map of the r rows of ``cost`` (r, c),
+    r <= c, entries >= 0: depth-first search in lexicographic column order, pruned by
+    the best total so far (of equal totals the first found is kept)."""
+    r, c = cost.shape
+    best = np.inf
+    best_cols = np.zeros(r, dtype=np.int64)
+    cols = np.full(r, -1, dtype=np.int64)
+    used = np.zeros(c, dtype=np.bool_)
+    partial = np.zeros(r + 1)
+    depth = 0
+    while depth >= 0:
+        j = cols[depth]
+        if j >= 0:
+            used[j] = False
+        j += 1
+        while j < c and used[j]:
+            j += 1
+        if j == c:
+            cols[depth] = -1
+            depth -= 1
+            continue
+        cols[depth] = j
+        s = partial[depth] + cost[depth, j]
+        if s >= best:
+            continue
+        if depth == r - 1:
+            best = s
+            best_cols[:] = cols
+            continue
+        used[j] = True
+        partial[depth + 1] = s
+        depth += 1
+    return best_cols
+
+
+def linear_assignment(cost) -> tuple[np.ndarray, np.ndarray]:
+    """The minimum-cost assignment of a finite, non-negative cost matrix (r, c): like
+    ``scipy.optimize.linear_sum_assignment`` (min(r, c) pairs, row indices ascending),
+    compiled for matrices of at most :data:`SMALL_ASSIGNMENT` rows and columns (the
+    robots of a team; scipy above). Of two assignments with exactly equal totals the
+    two may pick different ones."""
+    cost = np.ascontiguousarray(cost, dtype=float)
+    r, c = cost.shape
+    if r == 0 or c == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    if max(r, c) > SMALL_ASSIGNMENT:
+        from scipy.optimize import linear_sum_assignment
+        return linear_sum_assignment(cost)
+    if r <= c:
+        return np.arange(r), _assignment_search(cost)
+    rows = _assignment_search(np.ascontiguousarray(cost.T))
+    order = np.argsort(rows, kind="stable")
+    return rows[order], np.arange(c)[order]

@@ -4,7 +4,7 @@ Robots are seen anonymously by default (team colour only), so each observer keep
 ``capacity`` tracks: position (x, y) with a random-walk motion model (standard
 deviation ``walk_speed * dt`` per step), detections moved into the field frame with the
 observer's own pose uncertainty, gated association by Hungarian assignment
-(``scipy.optimize.linear_sum_assignment``) on Mahalanobis cost where team colours (and
+(the exact minimum-cost assignment :func:`estimators.kernels.linear_assignment`) on Mahalanobis cost where team colours (and
 identities, when known) agree, M-of-N confirmation (``confirm_hits`` of the last
 ``confirm_window`` frames) and deletion after ``max_misses`` consecutive frames in which
 the track lay well inside the camera cone but was not detected (it should have been
@@ -21,9 +21,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
-from .kernels import record_last_known, tracks_gate, tracks_predict, tracks_update, tracks_visible
+from .kernels import linear_assignment, record_last_known, tracks_gate, tracks_predict, tracks_update, tracks_visible
 from .params import check_params
 
 __all__ = ["TrackBank", "TrackerParams", "assign_identities"]
@@ -67,7 +66,7 @@ def assign_identities(previous: dict[str, np.ndarray], candidates, max_distance:
         return {}
     d = np.array([previous[n] for n in names])[:, None, :] - np.asarray(candidates)[None, :, :]
     cost = np.hypot(d[..., 0], d[..., 1])
-    rows, cols = linear_sum_assignment(np.minimum(cost, 1e3))
+    rows, cols = linear_assignment(np.minimum(cost, 1e3))
     return {names[r]: int(c) for r, c in zip(rows, cols) if cost[r, c] < max_distance}
 
 
@@ -168,7 +167,7 @@ class TrackBank:
             cols, c_of = np.unique(sj[sel], return_inverse=True)
             sub = np.full((len(rows), len(cols)), np.inf)
             sub[r_of, c_of] = d2[sel]
-            r, c = linear_sum_assignment(np.where(np.isfinite(sub), sub, 1e9))
+            r, c = linear_assignment(np.where(np.isfinite(sub), sub, 1e9))
             good = np.isfinite(sub[r, c])
             out.append((np.full(good.sum(), i), cols[c[good]], rows[r[good]]))
         return tuple(np.concatenate(z) for z in zip(*out))

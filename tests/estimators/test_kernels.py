@@ -210,6 +210,26 @@ def _signatures():
             if hasattr(f, "signatures")}
 
 
+@pytest.mark.parametrize("shape", [(1, 1), (1, 5), (5, 1), (3, 3), (3, 6), (6, 3), (8, 8), (9, 4), (12, 12)])
+def test_linear_assignment_finds_scipys_assignment(shape):
+    """The compiled assignment (at most 8 x 8; scipy's above) returns what scipy's
+    ``linear_sum_assignment`` returns: the same pairs, rows ascending, on random costs,
+    on costs with gated-out (1e9) entries and on an exact tie's total."""
+    from scipy.optimize import linear_sum_assignment
+    gen = np.random.default_rng(sum(shape))
+    for trial in range(40):
+        cost = gen.uniform(0, 5, shape)
+        if trial % 2:
+            cost[gen.uniform(size=shape) < 0.4] = 1e9
+        rows, cols = kernels.linear_assignment(cost)
+        r_ref, c_ref = linear_sum_assignment(cost)
+        assert rows.tolist() == r_ref.tolist() and cols.tolist() == c_ref.tolist(), (shape, trial)
+    tie = np.array([[1.0, 1.0], [1.0, 1.0]])
+    rows, cols = kernels.linear_assignment(tie)
+    assert rows.tolist() == [0, 1] and sorted(cols.tolist()) == [0, 1] and tie[rows, cols].sum() == 2.0
+    assert [len(x) for x in kernels.linear_assignment(np.zeros((0, 3)))] == [0, 0]
+
+
 def _run(wrapper, seed, steps, **overrides):
     env = wrapper(robocup_env.parallel_env(team_size=4, **overrides))
     env.reset(seed=seed)
