@@ -2,9 +2,10 @@
 
 State (x, y, vx, vy), field frame. Prediction uses the simulator's friction model
 (constant deceleration, stopping at zero speed); below ``stop_speed`` the stopped model
-(velocity held at zero) applies. Each ball detection is moved into the field frame with
-the robot's own pose uncertainty propagated into its covariance
-(:func:`~estimators.models.detection_to_field`, vectorised here). The detection nearest
+(velocity held at zero) applies (:func:`~estimators.models.ball_roll`,
+:func:`~estimators.models.ball_process_noise`). Each ball detection is moved into the
+field frame with the robot's own pose uncertainty propagated into its covariance
+(:func:`~estimators.models.batch_detection_to_field`). The detection nearest
 the track in Mahalanobis distance updates it if it passes the gate.
 
 False positives: a new ball (no track yet, or detections that keep failing the gate, as
@@ -24,10 +25,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kernels import ball_predict, ball_propagate, ball_update, detections_to_field
+from .kernels import ball_predict, ball_propagate, ball_update
+from .models import ball_process_noise, batch_detection_to_field
 from .params import check_params
 
-__all__ = ["BallTracker", "BallParams", "batch_detection_to_field", "at_rest"]
+__all__ = ["BallTracker", "BallParams", "at_rest"]
 
 
 @dataclass(frozen=True)
@@ -79,19 +81,6 @@ def at_rest(xy: np.ndarray, var: np.ndarray, speed_var: float = 1e-4) -> tuple[n
     P[:, 0, 0], P[:, 1, 1] = var[:, 0], var[:, 1]
     P[:, 2, 2] = P[:, 3, 3] = speed_var
     return x, P
-
-
-def batch_detection_to_field(poses: np.ndarray, pose_P: np.ndarray, z: np.ndarray, R: np.ndarray):
-    """Field positions (N, K, 2) and covariances (N, K, 2, 2) of range/bearing detections.
-
-    C = J_z R J_z' + J_p P J_p' (measurement noise plus the robot's pose uncertainty).
-    ``R`` is (N, K, 2, 2), or (N, K, 2) range and bearing variances (independent).
-    The heading column of J_p equals the bearing column j of J_z, so
-    J_p P J_p' = P_xy + j m' + m j' + P_tt j j' with m = P[:2, 2].
-    """
-    c = np.ascontiguousarray
-    R = R if R.shape == z.shape else R.reshape(z.shape[:-1] + (4,))
-    return detections_to_field(c(poses, dtype=float), c(pose_P, dtype=float), c(z, dtype=float), c(R, dtype=float))
 
 
 class BallTracker:
@@ -174,14 +163,12 @@ class BallTracker:
                               p.unseen_move_rate * dt, self._cap, self._half_extent)
 
     def _process_noise(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(4, 4) process noise rolling freely, in contact and stopped (cached per dt):
-        sigma_a^2 G G' with G = (dt^2 / 2 I, dt I) (white acceleration), and the stopped
-        model's small diagonal noise."""
+        """(4, 4) process noise rolling freely, in contact and stopped
+        (:func:`~estimators.models.ball_process_noise`, cached per dt)."""
         if self._Q_dt != dt:
             p = self.params
-            G = np.array([[0.5 * dt * dt, 0.0], [0.0, 0.5 * dt * dt], [dt, 0.0], [0.0, dt]])
-            self._Q = (p.accel_sigma ** 2 * (G @ G.T), p.contact_accel_sigma ** 2 * (G @ G.T),
-                       np.diag([p.stopped_position_sigma ** 2] * 2 + [p.stopped_sigma ** 2] * 2))
+            self._Q = ball_process_noise(dt, p.accel_sigma, p.contact_accel_sigma, p.stopped_position_sigma,
+                                         p.stopped_sigma)
             self._Q_dt = dt
         return self._Q
 

@@ -18,9 +18,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .ball import BallTracker, batch_detection_to_field
+from .ball import BallTracker
 from .belief import BeliefArrays
 from .ekf import EKFBelief
+from .models import batch_detection_to_field
 from .percepts import Percepts
 from .tracks import TrackBank
 

@@ -37,10 +37,11 @@ import numpy as np
 
 from robocup_env.rules import ball_at_feet
 
-from .ball import BallParams, BallTracker, batch_detection_to_field
+from .ball import BallParams, BallTracker
 from .belief import BeliefArrays
 from .kernels import ball_contact, ball_expected
 from .localization import LocalizerParams, SelfLocalizer
+from .models import batch_detection_to_field
 from .percepts import Percepts
 from .tracks import TrackBank, TrackerParams
 from .wrappers import BeliefWrapper

@@ -8,105 +8,27 @@ helpers. Inputs are C-contiguous float64 / int64 / bool arrays and Python floats
 kernel compiles once per signature and never again after warm-up (compiled code is
 cached in ``__pycache__`` next to this file; ``NUMBA_CACHE_DIR`` moves it).
 
+The motion and measurement models the stages apply live in :mod:`estimators.models`.
 Bit-for-bit equal to the numpy code they replaced (kept beside the tests as the oracle):
-the same operations in the same order, no fastmath. Matrix products reproduce
-OpenBLAS's order (what numpy's ``@`` calls): a fused multiply-add chain over the inner
-index from zero (:func:`mm`, :func:`mm_bt`); numpy's matrix-vector products of width 2
-and 3 accumulate in the orders of :func:`mv2` and :func:`mv3`, and its vector-matrix
-products without fma (:func:`vm`). Linear solves call LAPACK (``np.linalg.solve``) as
-numpy does. ``NUMBA_DISABLE_JIT=1`` runs the same code as Python (with an exact fma).
+the same operations in the same order, no fastmath, the matrix products of
+:mod:`estimators.linalg` (OpenBLAS's order); linear solves call LAPACK
+(``np.linalg.solve``) as numpy does. ``NUMBA_DISABLE_JIT=1`` runs the same code as Python
+(with an exact fma).
 """
 
 from __future__ import annotations
 
 import math
-from fractions import Fraction
 
 import numpy as np
-from numba import config, njit, types
-from numba.extending import intrinsic
+from numba import njit
 
-__all__ = ["fma", "wrap", "mm", "mm_bt", "mv2", "mv3", "vm", "mahalanobis2_2",
-           "localizer_predict", "localizer_associate", "localizer_update", "ball_propagate"]
+from .linalg import fma, mahalanobis2_2, mm, mm_bt, mv2, mv3, spow, vm, wrap
+from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearing
 
-_TWO_PI = 2 * np.pi
-
-if config.DISABLE_JIT:
-    def fma(a, b, c):
-        """a * b + c rounded once (exact rational arithmetic; the compiled form uses llvm.fma)."""
-        if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
-            return a * b + c
-        return float(Fraction(a) * Fraction(b) + Fraction(c))
-else:
-    @intrinsic
-    def fma(typingctx, a, b, c):
-        """a * b + c rounded once (``llvm.fma.f64``: the hardware fused multiply-add)."""
-        sig = types.float64(types.float64, types.float64, types.float64)
-
-        def codegen(context, builder, signature, args):
-            d = args[0].type  # the LLVM double type (no llvmlite import of our own)
-            fnty = type(builder.function.function_type)(d, [d, d, d])
-            return builder.call(builder.module.declare_intrinsic("llvm.fma", [d], fnty), args)
-
-        return sig, codegen
-
-
-# ---------------------------------------------------------------------- small linear algebra
-@njit(cache=True)
-def wrap(a):
-    """An angle wrapped to (-pi, pi], exactly as :func:`robocup_env.geometry.wrap_angle`."""
-    return np.pi - (np.pi - a) % _TWO_PI
-
-
-@njit(cache=True)
-def mm(A, B, out):
-    """out = A @ B for small 2-D matrices, in OpenBLAS's order (fma chain over k from 0)."""
-    n, k = A.shape
-    m = B.shape[1]
-    for r in range(n):
-        for c in range(m):
-            s = 0.0
-            for j in range(k):
-                s = fma(A[r, j], B[j, c], s)
-            out[r, c] = s
-
-
-@njit(cache=True)
-def mm_bt(A, B, out):
-    """out = A @ B' for small 2-D matrices (OpenBLAS order, as :func:`mm`)."""
-    mm(A, B.T, out)
-
-
-@njit(cache=True)
-def mv2(A, v, out):
-    """out = A @ v for (n, 2) A: numpy's order, fma(a0, v0, a1 v1)."""
-    for r in range(A.shape[0]):
-        out[r] = fma(A[r, 0], v[0], A[r, 1] * v[1])
-
-
-@njit(cache=True)
-def mv3(A, v, out):
-    """out = A @ v for (n, 3) A: numpy's order, fma(a2, v2, fma(a0, v0, a1 v1))."""
-    for r in range(A.shape[0]):
-        out[r] = fma(A[r, 2], v[2], fma(A[r, 0], v[0], A[r, 1] * v[1]))
-
-
-@njit(cache=True)
-def vm(v, A, out):
-    """out = v @ A (a row vector times a matrix): numpy's order, a plain sum from 0 (no fma)."""
-    k, m = A.shape
-    for c in range(m):
-        s = 0.0
-        for j in range(k):
-            s = s + v[j] * A[j, c]
-        out[c] = s
-
-
-@njit(cache=True)
-def mahalanobis2_2(y0, y1, a, b, d):
-    """y' S^-1 y of a 2-vector with S = [[a, b], [b, d]] (as :func:`estimators.bank.mahalanobis2`)."""
-    det = max(a * d - b * b, 1e-300)
-    return (d * (y0 * y0) - 2 * b * y0 * y1 + a * (y1 * y1)) / det
+__all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
+           "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
+           "ball_contact", "ball_expected", "mean_fusion", "camera_percepts"]
 
 
 @njit(cache=True)
@@ -186,7 +108,7 @@ def localizer_predict(x, P, odo, trans2, rot, floor_var, max_var):
         floor_var, max_var: (3,) process-noise floor and cap variances.
 
     Returns:
-        (x', P') new arrays: x' = x + R(theta) (dx, dy), P' = cap(sym(F P F' + Q)).
+        (x', P') new arrays: x' by :func:`~estimators.models.odometry_step`, P' = cap(sym(F P F' + Q)).
     """
     n = x.shape[0]
     xn = np.empty_like(x)
@@ -196,35 +118,10 @@ def localizer_predict(x, P, odo, trans2, rot, floor_var, max_var):
     FP = np.empty((3, 3))
     FPF = np.empty((3, 3))
     for i in range(n):
-        th = x[i, 2]
-        c, s = math.cos(th), math.sin(th)
-        dx, dy, dth = odo[i, 0], odo[i, 1], odo[i, 2]
-        gx, gy = c * dx - s * dy, s * dx + c * dy
-        xn[i, 0], xn[i, 1], xn[i, 2] = x[i, 0] + gx, x[i, 1] + gy, wrap(th + dth)
-        F[0, 2], F[1, 2] = -gy, gx
-        tq = trans2 * (dx * dx + dy * dy)
-        q0, q1 = tq + floor_var[0], tq + floor_var[1]
-        Q[0, 0], Q[1, 1] = c * c * q0 + s * s * q1, s * s * q0 + c * c * q1
-        Q[0, 1] = Q[1, 0] = c * s * (q0 - q1)
-        t = rot * dth
-        Q[2, 2] = t * t + floor_var[2]
+        odometry_step(x[i, 0], x[i, 1], x[i, 2], odo[i, 0], odo[i, 1], odo[i, 2], trans2, rot, floor_var, xn[i], F, Q)
         _predict_cov(F, P[i], Q, FP, FPF, Pn[i])
     _cap_bank(Pn, max_var)
     return xn, Pn
-
-
-@njit(cache=True)
-def _range_bearing(px, py, th, lx, ly, zh, H):
-    """Predicted range/bearing ``zh`` (2,) of field point (lx, ly) from pose (px, py, th)
-    and its Jacobian ``H`` (2, 3) wrt the pose (as ``batch_range_bearing``)."""
-    dx = lx - px
-    dy = ly - py
-    q = max(dx * dx + dy * dy, 1e-12)
-    r = math.sqrt(q)
-    zh[0] = r
-    zh[1] = wrap(math.atan2(dy, dx) - th)
-    H[0, 0], H[0, 1], H[0, 2] = -dx / r, -dy / r, 0.0
-    H[1, 0], H[1, 1], H[1, 2] = dy / q, -dx / q, -1.0
 
 
 @njit(cache=True)
@@ -271,7 +168,6 @@ def localizer_associate(x, P, seen, z, var, lm_id, lm_type, map_xy, map_type, he
     Hl = np.empty((2, 3))
     HP = np.empty((2, 3))
     Sm = np.empty((2, 2))
-    far = 0.95 * height / math.tan(angle_sigma) if angle_sigma > 0 else np.inf
     k = 0
     for i in range(N):
         px, py, th = x[i, 0], x[i, 1], x[i, 2]
@@ -284,7 +180,7 @@ def localizer_associate(x, P, seen, z, var, lm_id, lm_type, map_xy, map_type, he
                 best = np.inf
                 lid = 0
                 for ll in range(L):
-                    _range_bearing(px, py, th, map_xy[ll, 0], map_xy[ll, 1], zh, Hl)
+                    range_bearing(px, py, th, map_xy[ll, 0], map_xy[ll, 1], zh, Hl)
                     _innovation_cov(Hl, P[i], r0, r1, HP, Sm)
                     if lm_type[i, j] == map_type[ll]:
                         dl = mahalanobis2_2(z[i, j, 0] - zh[0], wrap(z[i, j, 1] - zh[1]), Sm[0, 0], Sm[0, 1], Sm[1, 1])
@@ -293,10 +189,9 @@ def localizer_associate(x, P, seen, z, var, lm_id, lm_type, map_xy, map_type, he
                     if ll == 0 or dl < best:
                         best = dl
                         lid = ll
-            _range_bearing(px, py, th, map_xy[lid, 0], map_xy[lid, 1], zh, H[k])
+            range_bearing(px, py, th, map_xy[lid, 0], map_xy[lid, 1], zh, H[k])
             if angle_sigma >= 0:
-                d = min(max(zh[0], 1e-3), far)
-                sd = height / math.tan(math.atan(height / d) - angle_sigma) - d
+                sd = landmark_range_sigma(zh[0], height, angle_sigma)
                 r0 = sd * sd
             y[k, 0] = z[i, j, 0] - zh[0]
             y[k, 1] = wrap(z[i, j, 1] - zh[1])
@@ -386,61 +281,7 @@ def localizer_update(x, P, owner, y, H, r, ok):
     return xn, Pn, nis, used
 
 
-@njit(cache=True)
-def spow(x, e):
-    """libm ``pow(x, e)``: what numpy scalars and Python floats compute for ``x ** e``
-    (which differs from ``x * x`` in the last bit now and then). ``e`` must come in as a
-    run-time value: with a constant 2.0, LLVM would fold the call into ``x * x``."""
-    return math.pow(x, e)
-
-
 # ---------------------------------------------------------------------- detections
-@njit(cache=True)
-def _detection_into(px, py, th, P, r, b, R00, R01, R10, R11, diag, out_p, out_C):
-    """Field position (2,) and covariance (2, 2) of one range/bearing detection
-    (as :func:`estimators.ball.batch_detection_to_field`): ``diag`` means R is given as
-    the variances (R00, R11) only."""
-    a = th + b
-    c, s = math.cos(a), math.sin(a)
-    rc, rs = r * c, r * s
-    out_p[0], out_p[1] = px + rc, py + rs
-    J00, J01, J10, J11 = c, -rs, s, rc
-    if diag:
-        A00, A01, A10, A11 = J00 * R00, J01 * R11, J10 * R00, J11 * R11  # Jz * R[None, :]
-    else:  # Jz @ R
-        A00, A01 = fma(J01, R10, J00 * R00), fma(J01, R11, J00 * R01)
-        A10, A11 = fma(J11, R10, J10 * R00), fma(J11, R11, J10 * R01)
-    j0, j1 = J01, J11
-    m0, m1 = P[0, 2], P[1, 2]
-    p22 = P[2, 2]
-    # (Jz R) Jz' + P_xy + j m' + m j' + P_tt j j'
-    out_C[0, 0] = fma(A01, J01, A00 * J00) + P[0, 0] + j0 * m0 + j0 * m0 + p22 * (j0 * j0)
-    out_C[0, 1] = fma(A01, J11, A00 * J10) + P[0, 1] + j0 * m1 + j1 * m0 + p22 * (j0 * j1)
-    out_C[1, 0] = fma(A11, J01, A10 * J00) + P[1, 0] + j1 * m0 + j0 * m1 + p22 * (j1 * j0)
-    out_C[1, 1] = fma(A11, J11, A10 * J10) + P[1, 1] + j1 * m1 + j1 * m1 + p22 * (j1 * j1)
-
-
-@njit(cache=True)
-def detections_to_field(poses, pose_P, z, R):
-    """Field positions (N, K, 2) and covariances (N, K, 2, 2) of range/bearing detections
-    ``z`` (N, K, 2): ``R`` (N, K, 2) independent range and bearing variances, or (N, K, 4)
-    full covariances (row-major 2 x 2)."""
-    N, K = z.shape[0], z.shape[1]
-    diag = R.shape[2] == 2
-    p = np.empty((N, K, 2))
-    C = np.empty((N, K, 2, 2))
-    for i in range(N):
-        for k in range(K):
-            r = R[i, k]
-            if diag:
-                R00, R01, R10, R11 = r[0], 0.0, 0.0, r[1]
-            else:
-                R00, R01, R10, R11 = r[0], r[1], r[2], r[3]
-            _detection_into(poses[i, 0], poses[i, 1], poses[i, 2], pose_P[i], z[i, k, 0], z[i, k, 1],
-                            R00, R01, R10, R11, diag, p[i, k], C[i, k])
-    return p, C
-
-
 @njit(cache=True)
 def _update_position_into(x, P, z0, z1, R, xo, Po, sym):
     """Joseph-form update of one filter whose first two states are measured directly
@@ -484,37 +325,6 @@ def _update_position_into(x, P, z0, z1, R, xo, Po, sym):
 
 # ---------------------------------------------------------------------- ball
 @njit(cache=True)
-def _roll(x, P, touched, dt, decel, stop_speed, stop2, F, xo):
-    """The rolling/stopped motion model of one ball estimate ``x`` (4,) with covariance
-    ``P`` (4, 4) over ``dt``: the predicted state into ``xo`` (4,), the Jacobian into
-    ``F`` (4, 4); returns whether the stopped model applies (slow, a well-known velocity,
-    and not ``touched``)."""
-    k = 0.5 * decel * dt * dt
-    vel_var = np.inf if touched else max(P[2, 2], P[3, 3])
-    vx, vy = x[2], x[3]
-    v = math.hypot(vx, vy)
-    stopped = (v < stop_speed) and (vel_var < stop2)
-    safe = max(v, 1e-12)
-    t = min(dt, safe / decel)
-    dist = safe * t - 0.5 * decel * t * t
-    ux, uy = vx / safe, vy / safe
-    sp = max(safe - decel * t, 0.0)
-    if safe > decel * dt:  # rolls through the step
-        ap, bp, av, bv = dt - k / safe, k / (safe * safe), 1.0 - decel * dt / safe, decel * dt / (safe * safe)
-    else:
-        ap, bp, av, bv = safe / (2 * decel), 1.0 / (2 * decel), 0.0, 0.0
-    F[:] = 0.0
-    F[0, 0] = F[1, 1] = 1.0
-    if stopped:
-        xo[0], xo[1], xo[2], xo[3] = x[0], x[1], 0.0, 0.0
-    else:
-        xo[0], xo[1], xo[2], xo[3] = x[0] + ux * dist, x[1] + uy * dist, ux * sp, uy * sp
-        F[0, 2], F[0, 3], F[1, 2], F[1, 3] = bp * (vx * ux) + ap, bp * (vx * uy), bp * (vy * ux), bp * (vy * uy) + ap
-        F[2, 2], F[2, 3], F[3, 2], F[3, 3] = bv * (vx * ux) + av, bv * (vx * uy), bv * (vy * ux), bv * (vy * uy) + av
-    return stopped
-
-
-@njit(cache=True)
 def ball_predict(x, P, exists, age, kick, use_kick, contact, use_contact, dt, decel, stop_speed, stop2, kick_var,
                  Q_free, Q_contact, Q_stopped, cap, half, max_age, max_var):
     """Prediction of every ball estimate (:meth:`BallTracker.predict`).
@@ -546,7 +356,7 @@ def ball_predict(x, P, exists, age, kick, use_kick, contact, use_contact, dt, de
             xo[i] = x[i]
             _symmetrize_into(P[i], Po[i])
             continue
-        stopped = _roll(x[i], P[i], touched, dt, decel, stop_speed, stop2, F, xo[i])
+        stopped = ball_roll(x[i], P[i], touched, dt, decel, stop_speed, stop2, F, xo[i])
         Q = Q_stopped if stopped else (Q_contact if touched else Q_free)
         _predict_cov(F, P[i], Q, FP, FPF, Po[i])
     _cap_bank(Po, cap)
@@ -566,7 +376,7 @@ def ball_propagate(x, P, contact, use_contact, dt, decel, stop_speed, stop2, Q_f
                    cap, half):
     """Prediction of ball estimates no camera of the tracker updates (:meth:`BallTracker.propagate`).
 
-    The rolling/stopped model of :func:`ball_predict` for every row of ``x`` (k, 4), ``P``
+    The rolling/stopped model (:func:`~estimators.models.ball_roll`) of :func:`ball_predict` for every row of ``x`` (k, 4), ``P``
     (k, 4, 4) (not modified), ``contact`` (k,) touched ones when ``use_contact`` (contact
     noise, never stopped); ``spread`` added to both position variances after the process
     noise; P symmetrised and capped at ``cap`` (4,), estimates kept on the carpet ``half`` (2,).
@@ -582,7 +392,7 @@ def ball_propagate(x, P, contact, use_contact, dt, decel, stop_speed, stop2, Q_f
     FPF = np.empty((4, 4))
     for i in range(N):
         touched = use_contact and contact[i]
-        stopped = _roll(x[i], P[i], touched, dt, decel, stop_speed, stop2, F, xo[i])
+        stopped = ball_roll(x[i], P[i], touched, dt, decel, stop_speed, stop2, F, xo[i])
         Q = Q_stopped if stopped else (Q_contact if touched else Q_free)
         mm(F, P[i], FP)
         mm_bt(FP, F, FPF)

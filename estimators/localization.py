@@ -1,8 +1,9 @@
 """Self-localisation of every robot at once: an EKF per robot in one filter bank.
 
 Each step: predict with odometry (noise proportional to the motion, the simulator's
-odometry model), then one joint update with all landmark detections of the frame that
-pass a Mahalanobis gate. With landmarks reported by type only, each detection is
+odometry model: :func:`~estimators.models.odometry_step`), then one joint update with all
+landmark detections of the frame that pass a Mahalanobis gate
+(:func:`~estimators.models.range_bearing`). With landmarks reported by type only, each detection is
 associated with the map landmark of its type that has the smallest Mahalanobis distance.
 
 Kidnap recovery: when, over the last ``lost_window`` frames, at least ``lost_min_seen``

@@ -20,10 +20,10 @@ import numpy as np
 
 from robocup_env.geometry import wrap_angle
 
-from .ball import batch_detection_to_field
 from .belief import BeliefArrays
 from .kernels import mean_fusion
 from .localization import SelfLocalizer
+from .models import batch_detection_to_field
 from .tracks import assign_identities
 from .wrappers import BeliefWrapper
 

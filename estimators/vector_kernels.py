@@ -6,7 +6,7 @@ other-robot estimates of a :class:`~estimators.belief.BeliefArrays` snapshot to 
 vector slots (teammates by name, opponents nearest first). Bit for bit the numpy code
 they replaced (kept beside the tests as the oracle, ``tests/oracles.py``): the same
 element-wise operations in the same order, the covariance rotations as OpenBLAS's
-products (:func:`~estimators.kernels.mm`), numpy's NaN rules of ``minimum``, ``maximum``
+products (:func:`~estimators.linalg.mm`), numpy's NaN rules of ``minimum``, ``maximum``
 and ``clip``; no fastmath. Inputs are C-contiguous float64 / int64 / bool arrays and
 Python floats and ints, so each kernel compiles once. ``NUMBA_DISABLE_JIT=1`` runs the
 same code as Python.
@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .kernels import mm, mm_bt
+from .linalg import mm, mm_bt
 
 __all__ = ["FRAME_CODES", "encode_vectors", "picture_slots"]
 

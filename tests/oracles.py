@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from estimators.bank import cap_covariance, mahalanobis2, symmetrize
+from estimators.models import ball_process_noise
 from robocup_env.camera import range_sigma
 from robocup_env.geometry import wrap_angle
 
@@ -303,7 +304,8 @@ def ball_propagate(tracker, x: np.ndarray, P: np.ndarray, dt: float, contact: np
     if contact is not None:
         vel_var = np.where(contact, np.inf, vel_var)
     x_new, F, stopped = batch_ball_predict(x, dt, p.deceleration, p.stop_speed, vel_var)
-    Q_free, Q_contact, Q_stopped = tracker._process_noise(dt)
+    Q_free, Q_contact, Q_stopped = ball_process_noise(dt, p.accel_sigma, p.contact_accel_sigma, p.stopped_position_sigma,
+                                                      p.stopped_sigma)
     Q = Q_free if contact is None else np.where(contact[:, None, None], Q_contact, Q_free)
     P_new = F @ P @ F.swapaxes(-1, -2) + np.where(stopped[:, None, None], Q_stopped, Q)
     P_new[:, 0, 0] += p.unseen_move_rate * dt

@@ -1,10 +1,9 @@
 import numpy as np
 import pytest
 from oracles import batch_range_bearing
+from reference import PoseEKF, odometry_jacobians, odometry_motion, odometry_noise
 
 from estimators.bank import bank_predict, bank_update, cap_covariance
-from estimators.models import odometry_jacobians, odometry_motion, odometry_noise
-from estimators.reference import PoseEKF
 from robocup_env.geometry import wrap_angle
 
 LANDMARKS = np.array([[4.5, 0.8], [4.5, -0.8], [3.2, 0.0], [0.0, 0.0], [0.0, 3.0], [-4.5, 3.0]])

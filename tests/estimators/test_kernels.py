@@ -11,7 +11,7 @@ from numba import config
 from oracles import associate, ball_propagate, batch_detection_to_field, encode_picture, walk_command
 
 import robocup_env
-from estimators import BeliefArrays, BeliefLayout, EKFBelief, FusedEKFBelief, MeanFusionBelief, kernels, vector_kernels
+from estimators import BeliefArrays, BeliefLayout, EKFBelief, FusedEKFBelief, MeanFusionBelief, kernels, linalg, models, vector_kernels
 from estimators.ball import BallParams, BallTracker
 from estimators.bank import bank_update_grouped, bank_update_position, symmetrize
 from estimators.localization import SelfLocalizer
@@ -32,21 +32,21 @@ def test_matrix_products_reproduce_numpy_bit_for_bit():
     for n, k, m in [(3, 3, 3), (4, 4, 4), (2, 3, 3), (2, 3, 2), (4, 2, 2), (2, 2, 2), (4, 4, 2)]:
         A, B = gen.normal(size=(n, k)), gen.normal(size=(k, m))
         out = np.empty((n, m))
-        kernels.mm(A, B, out)
+        linalg.mm(A, B, out)
         np.testing.assert_array_equal(out, A @ B)
         Bt = np.ascontiguousarray(B.T)
-        kernels.mm_bt(A, Bt, out)
+        linalg.mm_bt(A, Bt, out)
         np.testing.assert_array_equal(out, A @ Bt.T)
     for n in (2, 3, 4):
         A2, A3, v2, v3 = gen.normal(size=(n, 2)), gen.normal(size=(n, 3)), gen.normal(size=2), gen.normal(size=3)
         o = np.empty(n)
-        kernels.mv2(A2, v2, o)
+        linalg.mv2(A2, v2, o)
         np.testing.assert_array_equal(o, (A2 @ v2[:, None])[:, 0])
-        kernels.mv3(A3, v3, o)
+        linalg.mv3(A3, v3, o)
         np.testing.assert_array_equal(o, (A3 @ v3[:, None])[:, 0])
     v, S = gen.normal(size=2), gen.normal(size=(2, 2))
     o = np.empty(2)
-    kernels.vm(v, S, o)
+    linalg.vm(v, S, o)
     np.testing.assert_array_equal(o, (v[None, :] @ S)[0])
 
 
@@ -58,7 +58,7 @@ def test_detections_to_field_equal_the_numpy_form():
     var = gen.uniform(1e-4, 0.05, (6, 4, 2))
     R = _covariances(gen, 24, 2, 0.1).reshape(6, 4, 2, 2)
     for noise in (var, R):
-        p, C = kernels.detections_to_field(poses, P, z, noise if noise is var else noise.reshape(6, 4, 4))
+        p, C = models.detections_to_field(poses, P, z, noise if noise is var else noise.reshape(6, 4, 4))
         p0, C0 = batch_detection_to_field(poses, P, z, noise)
         np.testing.assert_array_equal(p, p0)
         np.testing.assert_array_equal(C, C0)
@@ -206,8 +206,8 @@ def test_belief_vectors_equal_the_numpy_encoding(frame):
 
 
 def _signatures():
-    return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, vector_kernels, env_kernels) for name, f in vars(mod).items()
-            if hasattr(f, "signatures")}
+    return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, models, vector_kernels, env_kernels)
+            for name, f in vars(mod).items() if hasattr(f, "signatures")}
 
 
 def _run(wrapper, seed, steps, **overrides):
@@ -229,9 +229,10 @@ def test_a_match_compiles_nothing_after_warm_up():
         _run(wrapper, 0, 10, sensor_mode="global_eye")
     before = _signatures()
     for public in ("localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_update",
-                   "detections_to_field", "tracks_predict", "tracks_gate", "tracks_update", "tracks_visible",
+                   "tracks_predict", "tracks_gate", "tracks_update", "tracks_visible",
                    "ball_contact", "ball_expected", "mean_fusion", "ball_propagate"):
         assert before[f"estimators.kernels.{public}"] == 1, public
+    assert before["estimators.models.detections_to_field"] == 1
     for public in ("encode_vectors", "picture_slots"):
         assert before[f"estimators.vector_kernels.{public}"] == 1, public
     for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state"):

@@ -1,0 +1,108 @@
+"""Compiled small linear algebra in numpy's order of operations (numba, ``@njit(cache=True)``).
+
+The estimators' kernels (:mod:`estimators.kernels`, :mod:`estimators.models`,
+:mod:`estimators.vector_kernels`) build on these so that their numbers equal numpy's bit
+for bit: matrix products reproduce OpenBLAS's order (what numpy's ``@`` calls), a fused
+multiply-add chain over the inner index from zero (:func:`mm`, :func:`mm_bt`); numpy's
+matrix-vector products of width 2 and 3 accumulate in the orders of :func:`mv2` and
+:func:`mv3`, and its vector-matrix products without fma (:func:`vm`). ``NUMBA_DISABLE_JIT=1``
+runs the same code as Python, with an exact :func:`fma`.
+"""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+import numpy as np
+from numba import config, njit, types
+from numba.extending import intrinsic
+
+__all__ = ["fma", "wrap", "mm", "mm_bt", "mv2", "mv3", "vm", "mahalanobis2_2", "spow"]
+
+_TWO_PI = 2 * np.pi
+
+if config.DISABLE_JIT:
+    def fma(a, b, c):
+        """a * b + c rounded once (exact rational arithmetic; the compiled form uses llvm.fma)."""
+        if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
+            return a * b + c
+        return float(Fraction(a) * Fraction(b) + Fraction(c))
+else:
+    @intrinsic
+    def fma(typingctx, a, b, c):
+        """a * b + c rounded once (``llvm.fma.f64``: the hardware fused multiply-add)."""
+        sig = types.float64(types.float64, types.float64, types.float64)
+
+        def codegen(context, builder, signature, args):
+            d = args[0].type  # the LLVM double type (no llvmlite import of our own)
+            fnty = type(builder.function.function_type)(d, [d, d, d])
+            return builder.call(builder.module.declare_intrinsic("llvm.fma", [d], fnty), args)
+
+        return sig, codegen
+
+
+# ---------------------------------------------------------------------- small linear algebra
+@njit(cache=True)
+def wrap(a):
+    """An angle wrapped to (-pi, pi], exactly as :func:`robocup_env.geometry.wrap_angle`."""
+    return np.pi - (np.pi - a) % _TWO_PI
+
+
+@njit(cache=True)
+def mm(A, B, out):
+    """out = A @ B for small 2-D matrices, in OpenBLAS's order (fma chain over k from 0)."""
+    n, k = A.shape
+    m = B.shape[1]
+    for r in range(n):
+        for c in range(m):
+            s = 0.0
+            for j in range(k):
+                s = fma(A[r, j], B[j, c], s)
+            out[r, c] = s
+
+
+@njit(cache=True)
+def mm_bt(A, B, out):
+    """out = A @ B' for small 2-D matrices (OpenBLAS order, as :func:`mm`)."""
+    mm(A, B.T, out)
+
+
+@njit(cache=True)
+def mv2(A, v, out):
+    """out = A @ v for (n, 2) A: numpy's order, fma(a0, v0, a1 v1)."""
+    for r in range(A.shape[0]):
+        out[r] = fma(A[r, 0], v[0], A[r, 1] * v[1])
+
+
+@njit(cache=True)
+def mv3(A, v, out):
+    """out = A @ v for (n, 3) A: numpy's order, fma(a2, v2, fma(a0, v0, a1 v1))."""
+    for r in range(A.shape[0]):
+        out[r] = fma(A[r, 2], v[2], fma(A[r, 0], v[0], A[r, 1] * v[1]))
+
+
+@njit(cache=True)
+def vm(v, A, out):
+    """out = v @ A (a row vector times a matrix): numpy's order, a plain sum from 0 (no fma)."""
+    k, m = A.shape
+    for c in range(m):
+        s = 0.0
+        for j in range(k):
+            s = s + v[j] * A[j, c]
+        out[c] = s
+
+
+@njit(cache=True)
+def mahalanobis2_2(y0, y1, a, b, d):
+    """y' S^-1 y of a 2-vector with S = [[a, b], [b, d]] (as :func:`estimators.bank.mahalanobis2`)."""
+    det = max(a * d - b * b, 1e-300)
+    return (d * (y0 * y0) - 2 * b * y0 * y1 + a * (y1 * y1)) / det
+
+
+@njit(cache=True)
+def spow(x, e):
+    """libm ``pow(x, e)``: what numpy scalars and Python floats compute for ``x ** e``
+    (which differs from ``x * x`` in the last bit now and then). ``e`` must come in as a
+    run-time value: with a constant 2.0, LLVM would fold the call into ``x * x``."""
+    return math.pow(x, e)
