@@ -23,6 +23,8 @@ import math
 import numpy as np
 from numba import njit
 
+from robocup_env.spaces import CameraSlot as C
+
 from .linalg import fma, mahalanobis2_2, mm, mm_bt, mv2, mv3, spow, vm, wrap
 from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearing
 
@@ -903,11 +905,11 @@ def _section(obs, header, width, start, count, floor0, floor1):
     for i in range(N):
         for k in range(count):
             col = header + (start + k) * width
-            seen[i, k] = obs[i, col] > 0.5
-            z[i, k, 0], z[i, k, 1] = obs[i, col + 1], obs[i, col + 2]
-            var[i, k, 0], var[i, k, 1] = max(obs[i, col + 3], floor0), max(obs[i, col + 4], floor1)
-            for c in range(3):
-                codes[i, k, c] = np.int64(np.rint(obs[i, col + 5 + c]))
+            seen[i, k] = obs[i, col + C.SEEN] > 0.5
+            z[i, k, 0], z[i, k, 1] = obs[i, col + C.RANGE], obs[i, col + C.BEARING]
+            var[i, k, 0], var[i, k, 1] = max(obs[i, col + C.VAR_RANGE], floor0), max(obs[i, col + C.VAR_BEARING], floor1)
+            for c in range(3):  # team, ident, type
+                codes[i, k, c] = np.int64(np.rint(obs[i, col + C.TEAM + c]))
     return seen, z, var, codes
 
 

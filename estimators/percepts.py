@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robocup_env.spaces import HEADER, SLOT_WIDTH, ObservationLayout
+from robocup_env.spaces import HEADER, SLOT_WIDTH, GlobalSlot, ObservationLayout
 
 from .kernels import camera_percepts
 
@@ -89,8 +89,10 @@ def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None =
         c = np.ascontiguousarray  # the kernels take contiguous arrays
         return Percepts(time, c(odo), c(head), "camera", b[0], b[1], b[2], r[0], r[1], r[2], c(r[3][..., 0]), c(r[3][..., 1] - 1),
                         lm[0], lm[1], lm[2], c(lm[3][..., 1] - 1), c(lm[3][..., 2] - 1))
+    G = GlobalSlot  # seen, x, y(, theta) then their variances
     b = layout.slots(obs, "ball")[:, 0]
     r = layout.slots(obs, "robot")
-    return Percepts(time, np.ascontiguousarray(odo), np.ascontiguousarray(head), "global_eye", ge_ball=b[:, 0:3],
-                    ge_ball_R=diagonal_covariance(np.maximum(b[:, 4:6], 1e-10)), ge_robots=r[..., 0:4],
-                    ge_robots_R=diagonal_covariance(np.maximum(r[..., 4:7], 1e-10)))
+    return Percepts(time, np.ascontiguousarray(odo), np.ascontiguousarray(head), "global_eye", ge_ball=b[:, G.SEEN:G.Y + 1],
+                    ge_ball_R=diagonal_covariance(np.maximum(b[:, G.VAR_X:G.VAR_Y + 1], 1e-10)),
+                    ge_robots=r[..., G.SEEN:G.THETA + 1],
+                    ge_robots_R=diagonal_covariance(np.maximum(r[..., G.VAR_X:G.VAR_THETA + 1], 1e-10)))

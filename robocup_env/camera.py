@@ -36,7 +36,7 @@ from .faults import SensorFaults
 from .field import Field
 from .geometry import wrap_angle
 from .kernels import camera_candidates, camera_fill, odometry
-from .spaces import HEADER, SLOT_WIDTH, ObservationLayout
+from .spaces import HEADER, SLOT_WIDTH, GlobalSlot, ObservationLayout
 
 __all__ = ["Sensors", "range_sigma", "measure_odometry", "head_yaws"]
 
@@ -213,26 +213,28 @@ class Sensors:
         keep = rng.random((n, 1 + n)) >= ge.dropout
         z = rng.standard_normal((n, 1 + n, 3))
         ps, hs = ge.position_sigma, ge.heading_sigma
+        G = GlobalSlot
+        xy, var_xy = slice(G.X, G.Y + 1), slice(G.VAR_X, G.VAR_Y + 1)
         b = self.layout.slots(obs, "ball")[:, 0]
-        b[:, 0] = keep[:, 0]
-        b[:, 1:3] = ball[None, :2] + ps * z[:, 0, :2]
-        b[:, 4:6] = ps ** 2
+        b[:, G.SEEN] = keep[:, 0]
+        b[:, xy] = ball[None, :2] + ps * z[:, 0, :2]
+        b[:, var_xy] = ps ** 2
         r = self.layout.slots(obs, "robot")
-        r[..., 0] = keep[:, 1:]
-        r[..., 1:3] = poses[None, :, :2] + ps * z[:, 1:, :2]
-        r[..., 3] = wrap_angle(poses[None, :, 2] + hs * z[:, 1:, 2])
-        r[..., 4:6] = ps ** 2
-        r[..., 6] = hs ** 2
-        r[..., 7] = np.arange(n) + 1.0
+        r[..., G.SEEN] = keep[:, 1:]
+        r[..., xy] = poses[None, :, :2] + ps * z[:, 1:, :2]
+        r[..., G.THETA] = wrap_angle(poses[None, :, 2] + hs * z[:, 1:, 2])
+        r[..., var_xy] = ps ** 2
+        r[..., G.VAR_THETA] = hs ** 2
+        r[..., G.IDENT] = np.arange(n) + 1.0
         if faults is not None:
             if faults.biased >= 0:  # the misled robot measures itself at T(pose)
                 k = faults.biased
-                r[k, k, 1:3] = faults.biased_pose[:2] + ps * z[k, 1 + k, :2]
-                r[k, k, 3] = wrap_angle(float(faults.biased_pose[2] + hs * z[k, 1 + k, 2]))
+                r[k, k, xy] = faults.biased_pose[:2] + ps * z[k, 1 + k, :2]
+                r[k, k, G.THETA] = wrap_angle(float(faults.biased_pose[2] + hs * z[k, 1 + k, 2]))
             if faults.ghost >= 0 and faults.rng.random() < faults.ghost_prob:  # one variate per frame
                 k = faults.ghost  # its ball measurement is the ghost spot, present
-                b[k, 0] = 1.0
-                b[k, 1:3] = faults.ghost_spot + ps * z[k, 0, :2]
+                b[k, G.SEEN] = 1.0
+                b[k, xy] = faults.ghost_spot + ps * z[k, 0, :2]
         h = len(HEADER)
         slots = obs[:, h:].reshape(n, -1, SLOT_WIDTH)
-        slots *= slots[..., :1]
+        slots *= slots[..., G.SEEN, None]  # unseen slots all zero

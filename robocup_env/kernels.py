@@ -17,6 +17,9 @@ import math
 import numpy as np
 from numba import njit
 
+from .spaces import SLOT_WIDTH
+from .spaces import CameraSlot as C
+
 __all__ = ["camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state"]
 
 _TWO_PI = 2 * np.pi
@@ -130,7 +133,7 @@ def camera_fill(obs, header, width, oi, tj, dist, bear, keep, z, sb, section_t, 
     total = nk + ng + len(f_i)
     who = np.empty(total, dtype=np.int64)
     sec = np.empty(total, dtype=np.int64)
-    rows = np.empty((total, 8))
+    rows = np.empty((total, SLOT_WIDTH))
     q = 0
     for m in range(len(keep)):
         if not keep[m]:
@@ -138,8 +141,8 @@ def camera_fill(obs, header, width, oi, tj, dist, bear, keep, z, sb, section_t, 
         i, j, d = oi[m], tj[m], dist[m]
         r = abs(d + _range_sigma(d, height, angle_sigma, far) * z[q, 0])
         who[q], sec[q] = i, section_t[j]
-        rows[q, 1], rows[q, 2] = r, _wrap(bear[m] + sb[i] * z[q, 1])
-        rows[q, 5], rows[q, 6], rows[q, 7] = team_t[i, j], ident_t[j], type_t[j]
+        rows[q, C.RANGE], rows[q, C.BEARING] = r, _wrap(bear[m] + sb[i] * z[q, 1])
+        rows[q, C.TEAM], rows[q, C.IDENT], rows[q, C.TYPE] = team_t[i, j], ident_t[j], type_t[j]
         q += 1
     for i in range(n):
         for k in range(G2):
@@ -147,21 +150,21 @@ def camera_fill(obs, header, width, oi, tj, dist, bear, keep, z, sb, section_t, 
                 continue
             robot = k >= n_ghost_kinds
             who[q], sec[q] = i, 1 if robot else 0
-            rows[q, 1] = ghost_min[k] + (ghost_max[k] - ghost_min[k]) * g[i, k, 1]
-            rows[q, 2] = _wrap(heads[i] + (g[i, k, 2] - 0.5) * fov)
-            rows[q, 5] = (1.0 if g[i, k, 3] < 0.5 else -1.0) * team_factor * (1.0 if robot else 0.0)
-            rows[q, 6] = rows[q, 7] = 0.0
+            rows[q, C.RANGE] = ghost_min[k] + (ghost_max[k] - ghost_min[k]) * g[i, k, 1]
+            rows[q, C.BEARING] = _wrap(heads[i] + (g[i, k, 2] - 0.5) * fov)
+            rows[q, C.TEAM] = (1.0 if g[i, k, 3] < 0.5 else -1.0) * team_factor * (1.0 if robot else 0.0)
+            rows[q, C.IDENT] = rows[q, C.TYPE] = 0.0
             q += 1
     for f in range(len(f_i)):
         who[q], sec[q] = f_i[f], 0
-        rows[q, 1], rows[q, 2] = f_r[f], f_b[f]
-        rows[q, 5] = rows[q, 6] = rows[q, 7] = 0.0
+        rows[q, C.RANGE], rows[q, C.BEARING] = f_r[f], f_b[f]
+        rows[q, C.TEAM] = rows[q, C.IDENT] = rows[q, C.TYPE] = 0.0
         q += 1
     for q in range(total):
-        rows[q, 0] = 1.0
-        s = _range_sigma(rows[q, 1], height, angle_sigma, far)
-        rows[q, 3] = s * s
-        rows[q, 4] = sb[who[q]] * sb[who[q]]
+        rows[q, C.SEEN] = 1.0
+        s = _range_sigma(rows[q, C.RANGE], height, angle_sigma, far)
+        rows[q, C.VAR_RANGE] = s * s
+        rows[q, C.VAR_BEARING] = sb[who[q]] * sb[who[q]]
     # each (observer, section) group in range order (stable: ties keep this order), the
     # nearest ones in the section's slots
     order = np.empty(total, dtype=np.int64)
@@ -172,14 +175,14 @@ def camera_fill(obs, header, width, oi, tj, dist, bear, keep, z, sb, section_t, 
                 if who[q] == i and sec[q] == s:
                     # insertion into the range-sorted list (after equal ranges)
                     p = cnt
-                    while p > 0 and rows[order[p - 1], 1] > rows[q, 1]:
+                    while p > 0 and rows[order[p - 1], C.RANGE] > rows[q, C.RANGE]:
                         order[p] = order[p - 1]
                         p -= 1
                     order[p] = q
                     cnt += 1
             for rank in range(min(cnt, section_slots[s])):
                 col = header + (section_start[s] + rank) * width
-                for c in range(8):
+                for c in range(SLOT_WIDTH):
                     obs[i, col + c] = rows[order[rank], c]
 
 

@@ -1,6 +1,7 @@
 """The flat observation layout: fixed slots with a "seen" flag, its bounds, frames and decoder.
 
-Every observation is ``header + slots``; each slot holds :data:`SLOT_WIDTH` floats.
+Every observation is ``header + slots``; each slot holds :data:`SLOT_WIDTH` floats, its
+columns named by :class:`CameraSlot` and :class:`GlobalSlot` (``slots[..., CameraSlot.RANGE]``).
 
 Header (5 floats): ``time`` (s), ``odom_dx``, ``odom_dy`` (m, robot frame),
 ``odom_dtheta`` (rad), ``head_yaw`` (rad).
@@ -58,6 +59,7 @@ the ego-centric view is the belief vector's, see :class:`estimators.BeliefLayout
 
 from __future__ import annotations
 
+import enum
 import math
 
 import numpy as np
@@ -68,13 +70,42 @@ from .field import LANDMARK_TYPES, Field
 from .geometry import wrap_angle
 from .types import CameraFrame, Detection
 
-__all__ = ["ObservationLayout", "HEADER", "CAMERA_SLOT_FIELDS", "GLOBAL_SLOT_FIELDS", "SLOT_WIDTH",
-           "mirrored_landmarks"]
+__all__ = ["ObservationLayout", "HEADER", "CameraSlot", "GlobalSlot", "CAMERA_SLOT_FIELDS", "GLOBAL_SLOT_FIELDS",
+           "SLOT_WIDTH", "mirrored_landmarks"]
 
 HEADER = ("time", "odom_dx", "odom_dy", "odom_dtheta", "head_yaw")
-CAMERA_SLOT_FIELDS = ("seen", "range", "bearing", "var_range", "var_bearing", "team", "ident", "type")
-GLOBAL_SLOT_FIELDS = ("seen", "x", "y", "theta", "var_x", "var_y", "var_theta", "ident")
-SLOT_WIDTH = 8
+
+
+class CameraSlot(enum.IntEnum):
+    """Column of each field in a camera-mode slot (the table in the module docstring):
+    ``slots[..., CameraSlot.RANGE]``."""
+
+    SEEN = 0
+    RANGE = 1
+    BEARING = 2
+    VAR_RANGE = 3
+    VAR_BEARING = 4
+    TEAM = 5
+    IDENT = 6
+    TYPE = 7
+
+
+class GlobalSlot(enum.IntEnum):
+    """Column of each field in a ``global_eye`` slot (field frame)."""
+
+    SEEN = 0
+    X = 1
+    Y = 2
+    THETA = 3
+    VAR_X = 4
+    VAR_Y = 5
+    VAR_THETA = 6
+    IDENT = 7
+
+
+CAMERA_SLOT_FIELDS = tuple(c.name.lower() for c in CameraSlot)
+GLOBAL_SLOT_FIELDS = tuple(c.name.lower() for c in GlobalSlot)
+SLOT_WIDTH = len(CameraSlot)  #: floats per slot (both modes)
 _KINDS = ("ball", "robot", "landmark")
 #: fastest a robot could be displaced (m/s): bound of the odometry translation per step
 _MAX_DISPLACEMENT_SPEED = 10.0
@@ -153,14 +184,18 @@ class ObservationLayout:
                                  cam.ball_range, cam.robot_range, cam.landmark_range)
             var_r = float(range_sigma(self.max_range, cam.height, cam.radial_angle_sigma)) ** 2
             var_b = max(cam.bearing_sigma_walking, cam.bearing_sigma_standing) ** 2
-            bounds = [(0, 1), (0, self.max_range), (-math.pi, math.pi), (0, _nonzero(var_r)), (0, _nonzero(var_b)),
-                      (-1, 1), (0, max(n, field.n_landmarks)), (0, len(LANDMARK_TYPES))]
+            C = CameraSlot
+            bounds = {C.SEEN: (0, 1), C.RANGE: (0, self.max_range), C.BEARING: (-math.pi, math.pi),
+                      C.VAR_RANGE: (0, _nonzero(var_r)), C.VAR_BEARING: (0, _nonzero(var_b)), C.TEAM: (-1, 1),
+                      C.IDENT: (0, max(n, field.n_landmarks)), C.TYPE: (0, len(LANDMARK_TYPES))}
         else:
+            G = GlobalSlot
             hl, hw = fc.carpet_half_length, fc.carpet_half_width
             var_p, var_t = _nonzero(ge.position_sigma ** 2), _nonzero(ge.heading_sigma ** 2)
-            bounds = [(0, 1), (-hl, hl), (-hw, hw), (-math.pi, math.pi), (0, var_p), (0, var_p), (0, var_t), (0, n)]
-        slot_low = np.array([b[0] for b in bounds], dtype=np.float64)
-        slot_high = np.array([b[1] for b in bounds], dtype=np.float64)
+            bounds = {G.SEEN: (0, 1), G.X: (-hl, hl), G.Y: (-hw, hw), G.THETA: (-math.pi, math.pi), G.VAR_X: (0, var_p),
+                      G.VAR_Y: (0, var_p), G.VAR_THETA: (0, var_t), G.IDENT: (0, n)}
+        slot_low = np.array([bounds[c][0] for c in sorted(bounds)], dtype=np.float64)
+        slot_high = np.array([bounds[c][1] for c in sorted(bounds)], dtype=np.float64)
         return (np.concatenate([head_low, np.tile(slot_low, self.n_slots)]),
                 np.concatenate([head_high, np.tile(slot_high, self.n_slots)]))
 
@@ -237,29 +272,31 @@ class ObservationLayout:
         idx = np.arange(len(self.agents)) if observers is None else np.asarray(observers, dtype=np.int64)
         flip = self.flipped[idx]
         if self.mode == "camera":
+            C = CameraSlot
             r = self.slots(out, "robot")
-            ident = np.rint(r[..., 6]).astype(np.int64) - 1  # agent index (field) or order position (frame)
+            ident = np.rint(r[..., C.IDENT]).astype(np.int64) - 1  # agent index (field) or order position (frame)
             named = ident >= 0
             table = self.rank if forward else self.order
-            r[..., 6] = np.where(named, table[idx[:, None], np.maximum(ident, 0)] + 1, 0.0)
+            r[..., C.IDENT] = np.where(named, table[idx[:, None], np.maximum(ident, 0)] + 1, 0.0)
             lm = self.slots(out, "landmark")
-            lid = np.rint(lm[..., 6]).astype(np.int64) - 1
+            lid = np.rint(lm[..., C.IDENT]).astype(np.int64) - 1
             swap = flip[:, None] & (lid >= 0)
-            lm[..., 6] = np.where(swap, self.landmark_mirror[np.maximum(lid, 0)] + 1, lm[..., 6])
+            lm[..., C.IDENT] = np.where(swap, self.landmark_mirror[np.maximum(lid, 0)] + 1, lm[..., C.IDENT])
             return out
+        G, xy = GlobalSlot, slice(GlobalSlot.X, GlobalSlot.Y + 1)
         sign = np.where(flip, -1.0, 1.0)[:, None]
         b = self.slots(out, "ball")[:, 0]
-        b[:, 1:3] *= sign
+        b[:, xy] *= sign
         r = self.slots(out, "robot")
         order = self.order[idx]  # (k, N): frame slot p holds agent order[p]
         rows_k = np.arange(len(idx))[:, None]
         if forward:
             r[:] = r[rows_k, order]
-        seen = r[..., 0] > 0.5
-        r[..., 1:3] *= sign[..., None]
-        turned = wrap_angle(r[..., 3] + (np.pi if forward else -np.pi))
-        r[..., 3] = np.where(flip[:, None] & seen, turned, r[..., 3])
-        r[..., 7] = np.where(seen, (np.arange(len(self.agents)) if forward else order) + 1.0, 0.0)
+        seen = r[..., G.SEEN] > 0.5
+        r[..., xy] *= sign[..., None]
+        turned = wrap_angle(r[..., G.THETA] + (np.pi if forward else -np.pi))
+        r[..., G.THETA] = np.where(flip[:, None] & seen, turned, r[..., G.THETA])
+        r[..., G.IDENT] = np.where(seen, (np.arange(len(self.agents)) if forward else order) + 1.0, 0.0)
         if not forward:
             r[rows_k, order] = r.copy()
         out += 0.0  # no negative zeros in unused slots
@@ -299,33 +336,35 @@ class ObservationLayout:
     def _decode_camera(self, obs: np.ndarray, agent: str) -> tuple[Detection, ...]:
         own = agent.split("_")[0]
         other = "red" if own == "blue" else "blue"
+        C = CameraSlot
         out: list[Detection] = []
         for kind in _KINDS:
             sl = self.slots(obs, kind)
-            for row in sl[sl[:, 0] > 0.5].astype(np.float64):
-                cov = np.array([[row[3], 0.0], [0.0, row[4]]])
-                team = own if row[5] > 0.5 else other if row[5] < -0.5 else None
-                ident = int(round(row[6])) - 1
+            for row in sl[sl[:, C.SEEN] > 0.5].astype(np.float64):
+                cov = np.array([[row[C.VAR_RANGE], 0.0], [0.0, row[C.VAR_BEARING]]])
+                team = own if row[C.TEAM] > 0.5 else other if row[C.TEAM] < -0.5 else None
+                ident = int(round(row[C.IDENT])) - 1
+                z = float(row[C.RANGE]), float(row[C.BEARING])
                 if kind == "robot":
-                    out.append(Detection("robot", float(row[1]), float(row[2]), cov, team=team,
-                                         agent=self.agents[ident] if ident >= 0 else None))
+                    out.append(Detection("robot", *z, cov, team=team, agent=self.agents[ident] if ident >= 0 else None))
                 elif kind == "landmark":
-                    out.append(Detection("landmark", float(row[1]), float(row[2]), cov,
-                                         landmark_id=ident if ident >= 0 else None,
-                                         landmark_type=LANDMARK_TYPES[int(round(row[7])) - 1]))
+                    out.append(Detection("landmark", *z, cov, landmark_id=ident if ident >= 0 else None,
+                                         landmark_type=LANDMARK_TYPES[int(round(row[C.TYPE])) - 1]))
                 else:
-                    out.append(Detection("ball", float(row[1]), float(row[2]), cov))
+                    out.append(Detection("ball", *z, cov))
         return tuple(out)
 
     def _decode_global(self, obs: np.ndarray) -> tuple[Detection, ...]:
+        G = GlobalSlot
+        xy, pose = slice(G.X, G.Y + 1), slice(G.X, G.THETA + 1)
         out: list[Detection] = []
         nan = float("nan")
         b = self.slots(obs, "ball")[0].astype(np.float64)
-        if b[0] > 0.5:
-            out.append(Detection("ball", nan, nan, np.diag(b[4:6]), frame="field", position=b[1:3].copy()))
+        if b[G.SEEN] > 0.5:
+            out.append(Detection("ball", nan, nan, np.diag(b[G.VAR_X:G.VAR_Y + 1]), frame="field", position=b[xy].copy()))
         for row in self.slots(obs, "robot").astype(np.float64):
-            if row[0] > 0.5:
-                name = self.agents[int(round(row[7])) - 1]
-                out.append(Detection("robot", nan, nan, np.diag(row[4:7]), team=name.split("_")[0],
-                                     agent=name, frame="field", position=row[1:4].copy()))
+            if row[G.SEEN] > 0.5:
+                name = self.agents[int(round(row[G.IDENT])) - 1]
+                out.append(Detection("robot", nan, nan, np.diag(row[G.VAR_X:G.VAR_THETA + 1]), team=name.split("_")[0],
+                                     agent=name, frame="field", position=row[pose].copy()))
         return tuple(out)

@@ -10,6 +10,7 @@ from pettingzoo.test import max_cycles_test, parallel_api_test, parallel_seed_te
 
 import robocup_env
 from robocup_env import CameraFrame, Detection
+from robocup_env.spaces import CameraSlot, GlobalSlot
 
 
 @pytest.mark.parametrize("frame", ["field", "team", "robot"])
@@ -40,6 +41,39 @@ def test_agents_spaces_and_first_observation():
         frame = infos[a]["camera"]
         assert isinstance(frame, CameraFrame) and frame.agent == a
         assert all(isinstance(d, Detection) for d in frame.detections)
+
+
+@pytest.mark.parametrize("mode", ["camera", "global_eye"])
+def test_named_slot_columns_hold_the_decoded_detections(mode):
+    """``CameraSlot`` / ``GlobalSlot`` name the columns the layout writes and decodes."""
+    env = robocup_env.parallel_env(sensor_mode=mode)
+    obs, infos = env.reset(seed=5)
+    for _ in range(3):
+        obs, _, _, _, infos = env.step({a: np.array([0.5, 0.0, 0.3, 0.0], np.float32) for a in env.agents})
+    lay = env.layout
+    a = max(env.agents, key=lambda a: len(infos[a]["camera"].detections))
+    assert lay.slot_fields == tuple(c.name.lower() for c in (CameraSlot if mode == "camera" else GlobalSlot))
+    dets = infos[a]["camera"].detections
+    if mode == "camera":
+        C = CameraSlot
+        rows = [r for kind in ("ball", "robot", "landmark") for r in lay.slots(obs[a], kind) if r[C.SEEN] > 0.5]
+        assert len(rows) == len(dets) > 3
+        for r, d in zip(rows, dets):
+            assert (r[C.RANGE], r[C.BEARING]) == (np.float32(d.range), np.float32(d.bearing))
+            assert (r[C.VAR_RANGE], r[C.VAR_BEARING]) == (np.float32(d.cov[0, 0]), np.float32(d.cov[1, 1]))
+            if d.kind == "landmark":
+                assert r[C.IDENT] == d.landmark_id + 1 and r[C.TYPE] > 0
+    else:
+        G = GlobalSlot
+        robots = lay.slots(obs[a], "robot")
+        seen = [d for d in dets if d.kind == "robot"]
+        assert len(seen) == int((robots[:, G.SEEN] > 0.5).sum()) > 3
+        for d in seen:
+            j = env.possible_agents.index(d.agent)  # field frame: slot j holds agent j
+            r = robots[j]
+            assert r[G.IDENT] == j + 1
+            np.testing.assert_array_equal(r[G.X:G.THETA + 1], d.position.astype(np.float32))
+            assert r[G.VAR_THETA] == np.float32(d.cov[2, 2])
 
 
 def _rollout(seed, steps, action_seed=123, **overrides):
