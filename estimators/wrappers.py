@@ -18,6 +18,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from robocup_env import RoboCupEnv
+from robocup_env.rules import kickoff_formation
 
 from .belief import ArrayBeliefs, Belief, BeliefArrays, BeliefLayout, Estimate
 from .percepts import Percepts, read_percepts
@@ -200,7 +201,7 @@ class BeliefWrapper(BaseParallelWrapper):
     def _initial_poses(self, options: dict, kicking: str = "blue", trust_options: bool = True) -> np.ndarray:
         """(N, 3) poses a robot knows at a (re)start: the kick-off formation, or where
         the reset options placed it (as the referee would tell it)."""
-        poses, _ = self.env.unwrapped.referee.kickoff(kicking)
+        poses, _ = kickoff_formation(self.config, kicking)
         if trust_options:
             for agent, pose in (options.get("poses") or {}).items():
                 poses[self.possible_agents.index(agent)] = np.asarray(pose, dtype=float)

@@ -29,7 +29,7 @@ from .config import BallConfig, RoboCupConfig, RobotConfig
 from .field import Field
 from .geometry import wrap_angle
 
-__all__ = ["Referee", "RefereeDecision", "ball_at_feet"]
+__all__ = ["Referee", "RefereeDecision", "ball_at_feet", "kickoff_formation"]
 
 # role positions of the blue team as fractions of (half_length, half_width); red mirrors
 _ROLES = [(-0.93, 0.0), (-0.6, 0.4), (-0.6, -0.4), (None, 0.0), (-0.3, 0.7), (-0.3, -0.7), (-0.45, 0.0)]
@@ -42,6 +42,43 @@ def ball_at_feet(pose, ball_xy, robot: RobotConfig, ball: BallConfig) -> bool:
     dx, dy = float(ball_xy[0]) - float(pose[0]), float(ball_xy[1]) - float(pose[1])
     gap = math.hypot(dx, dy) - robot.radius - ball.radius
     return gap <= robot.kick_reach and abs(wrap_angle(math.atan2(dy, dx) - float(pose[2]))) <= robot.kick_half_angle
+
+
+def kickoff_formation(config: RoboCupConfig, kicking: str) -> tuple[np.ndarray, np.ndarray]:
+    """The kick-off formation (the rule in the module docstring), a pure function of the
+    configuration (field size, team sizes, robot and ball radii).
+
+    Args:
+        config: the match configuration.
+        kicking: the team that kicks off, ``"blue"`` or ``"red"``.
+
+    Returns:
+        (poses (N, 3) in ``config.agent_names`` order, field frame; the ball (4,) at rest
+        on the centre spot).
+
+    Raises:
+        ValueError: if ``kicking`` is not a team.
+    """
+    if kicking not in ("blue", "red"):
+        raise ValueError(f"kicking team must be 'blue' or 'red', got {kicking!r}")
+    fc, rc = config.field, config.robot
+    hl, hw = fc.half_length, fc.half_width
+    poses = np.zeros((config.n_agents, 3))
+    row = 0
+    for team, m in zip(("blue", "red"), config.team_sizes):
+        sign = 1.0 if team == "blue" else -1.0
+        for i in range(m):
+            fx, fy = _ROLES[i]
+            if fx is None:  # striker
+                if team == kicking:
+                    x = -(rc.radius + config.ball.radius + 0.1)
+                else:
+                    x = -(fc.center_circle_radius + rc.radius + 0.05)
+            else:
+                x = fx * hl
+            poses[row] = (sign * x, sign * fy * hw, 0.0 if team == "blue" else np.pi)
+            row += 1
+    return poses, np.zeros(4)
 
 
 @dataclass(frozen=True)
@@ -72,27 +109,9 @@ class Referee:
         self.field = field
 
     def kickoff(self, kicking: str) -> tuple[np.ndarray, np.ndarray]:
-        """Kick-off formation: poses (N, 3) in agent order and the ball (4,) at rest."""
-        if kicking not in ("blue", "red"):
-            raise ValueError(f"kicking team must be 'blue' or 'red', got {kicking!r}")
-        fc, rc = self.config.field, self.config.robot
-        hl, hw = fc.half_length, fc.half_width
-        poses = np.zeros((self.config.n_agents, 3))
-        row = 0
-        for team, m in zip(("blue", "red"), self.config.team_sizes):
-            sign = 1.0 if team == "blue" else -1.0
-            for i in range(m):
-                fx, fy = _ROLES[i]
-                if fx is None:  # striker
-                    if team == kicking:
-                        x = -(rc.radius + self.config.ball.radius + 0.1)
-                    else:
-                        x = -(fc.center_circle_radius + rc.radius + 0.05)
-                else:
-                    x = fx * hl
-                poses[row] = (sign * x, sign * fy * hw, 0.0 if team == "blue" else np.pi)
-                row += 1
-        return poses, np.zeros(4)
+        """Kick-off formation: poses (N, 3) in agent order and the ball (4,) at rest
+        (:func:`kickoff_formation` of this match's configuration)."""
+        return kickoff_formation(self.config, kicking)
 
     def judge(self, ball: np.ndarray) -> RefereeDecision:
         """Check the ball (4,) after a step for a goal or for leaving the field."""

@@ -36,7 +36,7 @@ import numpy as np
 
 from .config import RoboCupConfig
 from .field import Field
-from .rules import Referee
+from .rules import kickoff_formation
 
 __all__ = ["Scenario", "SCENARIOS", "EVAL_SEEDS"]
 
@@ -98,7 +98,7 @@ def _striker_and_ball(config: RoboCupConfig, field: Field, rng: np.random.Genera
 def _striker_and_keeper(config: RoboCupConfig, field: Field, rng: np.random.Generator) -> Spawn:
     """:func:`_striker_and_ball` plus red_0 at its kick-off place in front of its goal."""
     out = _striker_and_ball(config, field, rng)
-    poses, _ = Referee(config, field).kickoff("blue")
+    poses, _ = kickoff_formation(config, "blue")
     out["poses"]["red_0"] = tuple(poses[config.agent_names.index("red_0")])
     return out
 

@@ -121,6 +121,32 @@ def test_ordinary_kickoff_scenarios_start_from_the_formation():
         assert np.array_equal(_spawn(env, 3)[0], _spawn(plain, 3)[0])
 
 
+def test_kickoff_formation_is_a_pure_rule_of_the_config():
+    """The formation the env resets to, the referee's after a goal and the scenarios' red
+    keeper come from one function of the configuration alone."""
+    from robocup_env.rules import kickoff_formation
+
+    cfg = make_config(team_size=(3, 2))
+    env = robocup_env.parallel_env(config=cfg)
+    env.reset(seed=1)
+    poses, ball = kickoff_formation(cfg, "blue")
+    np.testing.assert_array_equal(env.truth().poses, poses)
+    np.testing.assert_array_equal(ball, np.zeros(4))
+    red = kickoff_formation(cfg, "red")[0]
+    np.testing.assert_array_equal(env.unwrapped.referee.kickoff("red")[0], red)
+    np.testing.assert_array_equal(red, poses)  # no striker (index 3) at these sizes: who kicks off changes nothing
+    four = make_config(team_size=4)
+    blue4, red4 = kickoff_formation(four, "blue")[0], kickoff_formation(four, "red")[0]
+    changed = np.flatnonzero((blue4 != red4).any(axis=1)).tolist()
+    assert changed == [3, 7]  # the two strikers: the kicking one at the ball, the other outside the circle
+    assert math.hypot(*blue4[3, :2]) < four.field.center_circle_radius < math.hypot(*blue4[7, :2])
+    striker = robocup_env.parallel_env(scenario="striker")
+    keeper = striker.possible_agents.index("red_0")
+    np.testing.assert_array_equal(_spawn(striker, 2)[0][keeper], kickoff_formation(striker.config, "blue")[0][keeper])
+    with pytest.raises(ValueError, match="kicking team must be 'blue' or 'red', got 'green'"):
+        kickoff_formation(cfg, "green")
+
+
 def _striker_goals(scenario, seeds):
     from agents.roles import Goalie, Striker
     from estimators import OracleBelief
