@@ -87,14 +87,18 @@ def _cap_bank(P, max_var):
 
 
 @njit(cache=True)
-def _predict_cov(F, P, Q, FP, FPF, out):
-    """out = sym(F P F' + Q) (as ``symmetrize(bank_predict(...))``); FP, FPF are scratch."""
+def _predict_cov(F, P, Q, FP, FPF, out, use_spread, spread):
+    """out = sym(F P F' + Q) (as ``symmetrize(bank_predict(...))``), with ``spread`` added
+    to the first two variances before symmetrising when ``use_spread``; FP, FPF are scratch."""
     mm(F, P, FP)
     mm_bt(FP, F, FPF)
     n = P.shape[0]
     for r in range(n):
         for k in range(n):
             FPF[r, k] = FPF[r, k] + Q[r, k]
+    if use_spread:
+        FPF[0, 0] = FPF[0, 0] + spread
+        FPF[1, 1] = FPF[1, 1] + spread
     _symmetrize_into(FPF, out)
 
 
@@ -121,7 +125,7 @@ def localizer_predict(x, P, odo, trans2, rot, floor_var, max_var):
     FPF = np.empty((3, 3))
     for i in range(n):
         odometry_step(x[i, 0], x[i, 1], x[i, 2], odo[i, 0], odo[i, 1], odo[i, 2], trans2, rot, floor_var, xn[i], F, Q)
-        _predict_cov(F, P[i], Q, FP, FPF, Pn[i])
+        _predict_cov(F, P[i], Q, FP, FPF, Pn[i], False, 0.0)
     _cap_bank(Pn, max_var)
     return xn, Pn
 
@@ -327,61 +331,15 @@ def _update_position_into(x, P, z0, z1, R, xo, Po, sym):
 
 # ---------------------------------------------------------------------- ball
 @njit(cache=True)
-def ball_predict(x, P, exists, age, kick, use_kick, contact, use_contact, dt, decel, stop_speed, stop2, kick_var,
-                 Q_free, Q_contact, Q_stopped, cap, half, max_age, max_var):
-    """Prediction of every ball estimate (:meth:`BallTracker.predict`).
+def _roll_bank(x, P, active, contact, use_contact, dt, decel, stop_speed, stop2, Q_free, Q_contact, Q_stopped,
+               use_spread, spread, cap, half):
+    """The ball's motion (:func:`~estimators.models.ball_roll`) for the ``active`` rows of
+    ``x`` (N, 4), ``P`` (N, 4, 4) (not modified; inactive rows keep x, P symmetrised).
 
-    The own kick ``kick`` (N, 2) is added in place to ``x`` (and ``kick_var`` to the
-    velocity variances of the kicked ones) when ``use_kick``; ``contact`` (N,) marks
-    touched balls when ``use_contact``. ``exists`` and ``age`` (N,) change in place.
-
-    Returns:
-        (x', P') new arrays: the rolling/stopped model of the existing estimates, P
-        symmetrised and capped at ``cap`` (4,), estimates kept on the carpet ``half`` (2,).
-    """
-    N = x.shape[0]
-    if use_kick:
-        for i in range(N):
-            x[i, 2] = x[i, 2] + kick[i, 0]
-            x[i, 3] = x[i, 3] + kick[i, 1]
-            if kick[i, 0] != 0 or kick[i, 1] != 0:
-                P[i, 2, 2] = P[i, 2, 2] + kick_var
-                P[i, 3, 3] = P[i, 3, 3] + kick_var
-    xo = np.empty_like(x)
-    Po = np.empty_like(P)
-    F = np.zeros((4, 4))
-    FP = np.empty((4, 4))
-    FPF = np.empty((4, 4))
-    for i in range(N):
-        touched = use_contact and contact[i]
-        if not exists[i]:
-            xo[i] = x[i]
-            _symmetrize_into(P[i], Po[i])
-            continue
-        stopped = ball_roll(x[i], P[i], touched, dt, decel, stop_speed, stop2, F, xo[i])
-        Q = Q_stopped if stopped else (Q_contact if touched else Q_free)
-        _predict_cov(F, P[i], Q, FP, FPF, Po[i])
-    _cap_bank(Po, cap)
-    for i in range(N):
-        age[i] = age[i] + (dt if exists[i] else 0.0)
-        for a in range(2):
-            if abs(xo[i, a]) > half[a]:
-                xo[i, a] = min(max(xo[i, a], -half[a]), half[a])
-                xo[i, 2 + a] = 0.0
-        vague = max(Po[i, 0, 0], Po[i, 1, 1]) > max_var
-        exists[i] = exists[i] and (age[i] <= max_age) and not vague
-    return xo, Po
-
-
-@njit(cache=True)
-def ball_propagate(x, P, contact, use_contact, dt, decel, stop_speed, stop2, Q_free, Q_contact, Q_stopped, spread,
-                   cap, half):
-    """Prediction of ball estimates no camera of the tracker updates (:meth:`BallTracker.propagate`).
-
-    The rolling/stopped model (:func:`~estimators.models.ball_roll`) of :func:`ball_predict` for every row of ``x`` (k, 4), ``P``
-    (k, 4, 4) (not modified), ``contact`` (k,) touched ones when ``use_contact`` (contact
-    noise, never stopped); ``spread`` added to both position variances after the process
-    noise; P symmetrised and capped at ``cap`` (4,), estimates kept on the carpet ``half`` (2,).
+    P' = sym(F P F' + Q (+ ``spread`` on both position variances when ``use_spread``)),
+    Q the stopped, contact (``contact`` (N,) when ``use_contact``) or free process noise;
+    then every P' capped at ``cap`` (4,) and every estimate kept on the carpet ``half``
+    (2,): beyond its edge it stops there.
 
     Returns:
         (x', P') new arrays.
@@ -393,30 +351,67 @@ def ball_propagate(x, P, contact, use_contact, dt, decel, stop_speed, stop2, Q_f
     FP = np.empty((4, 4))
     FPF = np.empty((4, 4))
     for i in range(N):
+        if not active[i]:
+            xo[i] = x[i]
+            _symmetrize_into(P[i], Po[i])
+            continue
         touched = use_contact and contact[i]
         stopped = ball_roll(x[i], P[i], touched, dt, decel, stop_speed, stop2, F, xo[i])
         Q = Q_stopped if stopped else (Q_contact if touched else Q_free)
-        mm(F, P[i], FP)
-        mm_bt(FP, F, FPF)
-        for r in range(4):
-            for c in range(4):
-                FPF[r, c] = FPF[r, c] + Q[r, c]
-        FPF[0, 0] = FPF[0, 0] + spread
-        FPF[1, 1] = FPF[1, 1] + spread
-        _symmetrize_into(FPF, Po[i])
+        _predict_cov(F, P[i], Q, FP, FPF, Po[i], use_spread, spread)
     _cap_bank(Po, cap)
-    out = False
     for i in range(N):
         for a in range(2):
             if abs(xo[i, a]) > half[a]:
-                out = True
-    if out:  # the ball cannot leave the carpet: estimates beyond its edge stop there
-        for i in range(N):
-            for a in range(2):
-                if abs(xo[i, a]) > half[a]:
-                    xo[i, a] = min(max(xo[i, a], -half[a]), half[a])
-                    xo[i, 2 + a] = 0.0
+                xo[i, a] = min(max(xo[i, a], -half[a]), half[a])
+                xo[i, 2 + a] = 0.0
     return xo, Po
+
+
+@njit(cache=True)
+def ball_predict(x, P, exists, age, kick, use_kick, contact, use_contact, dt, decel, stop_speed, stop2, kick_var,
+                 Q_free, Q_contact, Q_stopped, cap, half, max_age, max_var):
+    """Prediction of every ball estimate (:meth:`BallTracker.predict`).
+
+    The own kick ``kick`` (N, 2) is added in place to ``x`` (and ``kick_var`` to the
+    velocity variances of the kicked ones) when ``use_kick``; ``contact`` (N,) marks
+    touched balls when ``use_contact``. ``exists`` and ``age`` (N,) change in place.
+
+    Returns:
+        (x', P') new arrays: the rolling/stopped model of the existing estimates
+        (:func:`_roll_bank`); estimates older than ``max_age`` or with a position variance
+        above ``max_var`` cease to exist.
+    """
+    N = x.shape[0]
+    if use_kick:
+        for i in range(N):
+            x[i, 2] = x[i, 2] + kick[i, 0]
+            x[i, 3] = x[i, 3] + kick[i, 1]
+            if kick[i, 0] != 0 or kick[i, 1] != 0:
+                P[i, 2, 2] = P[i, 2, 2] + kick_var
+                P[i, 3, 3] = P[i, 3, 3] + kick_var
+    xo, Po = _roll_bank(x, P, exists, contact, use_contact, dt, decel, stop_speed, stop2, Q_free, Q_contact, Q_stopped,
+                        False, 0.0, cap, half)
+    for i in range(N):
+        age[i] = age[i] + (dt if exists[i] else 0.0)
+        vague = max(Po[i, 0, 0], Po[i, 1, 1]) > max_var
+        exists[i] = exists[i] and (age[i] <= max_age) and not vague
+    return xo, Po
+
+
+@njit(cache=True)
+def ball_propagate(x, P, contact, use_contact, dt, decel, stop_speed, stop2, Q_free, Q_contact, Q_stopped, spread,
+                   cap, half):
+    """Prediction of ball estimates no camera of the tracker updates (:meth:`BallTracker.propagate`):
+    :func:`_roll_bank` of every row of ``x`` (k, 4), ``P`` (k, 4, 4) (not modified), with
+    ``spread`` added to both position variances after the process noise; ``contact`` (k,)
+    touched ones when ``use_contact`` (contact noise, never stopped).
+
+    Returns:
+        (x', P') new arrays.
+    """
+    return _roll_bank(x, P, np.ones(x.shape[0], dtype=np.bool_), contact, use_contact, dt, decel, stop_speed, stop2,
+                      Q_free, Q_contact, Q_stopped, True, spread, cap, half)
 
 
 @njit(cache=True)
