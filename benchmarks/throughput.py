@@ -11,8 +11,10 @@ numpy function calls the EKF makes per step (counted with ``sys.setprofile``). B
 envs step with uniformly random actions drawn in advance from one generator (so
 action sampling is not timed), and each rate is the best of ``--repeats`` runs. mpe2's
 ``simple_tag`` (v4, or v3 in older mpe2 releases) uses 4 good agents, 4 adversaries, 2
-obstacles and continuous actions. Memory is measured in a fresh subprocess: peak resident set size after the
-imports, and its growth while one env is built and stepped.
+obstacles and continuous actions. Memory is measured in fresh subprocesses: peak resident set size after the
+imports, its growth while one env is built and stepped, and the growth of the resident
+set per further env (1 then 5 envs kept alive, raw and ``EKFBelief``-wrapped). Cost per
+step against team size: ``python -m benchmarks.scaling``.
 """
 
 from __future__ import annotations
@@ -27,21 +29,31 @@ import numpy as np
 
 _MEMORY_PROBE = r"""
 import numpy as np, robocup_env
-def rss():  # peak resident set (VmHWM) of this process; ru_maxrss would include the forking parent
+def status(key):  # MB; VmHWM is the peak (ru_maxrss would include the forking parent), VmRSS the current
     for line in open("/proc/self/status"):
-        if line.startswith("VmHWM:"):
+        if line.startswith(key + ":"):
             return float(line.split()[1]) / 1024.0
-base = rss()
-env = robocup_env.parallel_env(team_size=4)
-env.reset(seed=0)
+if {wrapped}:
+    from estimators import EKFBelief
+base = status("VmHWM")
+envs, rows = [], []
 rng = np.random.default_rng(0)
-for _ in range({steps}):
-    env.step({{a: rng.uniform(-1, 1, 4).astype(np.float32) for a in env.agents}})
-print(base, rss())
+for total in (1, {more}):
+    while len(envs) < total:
+        env = robocup_env.parallel_env(team_size=4, max_cycles=10 ** 9)
+        env = EKFBelief(env) if {wrapped} else env
+        env.reset(seed=len(envs))
+        for _ in range({steps}):
+            env.step({{a: rng.uniform(-1, 1, 4).astype(np.float32) for a in env.agents}})
+        envs.append(env)
+    rows.append((status("VmHWM"), status("VmRSS")))
+print(base, *rows[0], *rows[1])
 """
 
 
-def _rate(env, steps: int, repeats: int, seed: int = 0) -> float:
+def steps_per_second(env, steps: int, repeats: int, seed: int = 0) -> float:
+    """Best rate of ``repeats`` runs of ``steps`` env-steps with uniformly random actions
+    drawn in advance (a ParallelEnv or a belief wrapper; reset when the episode ends)."""
     agents = list(env.possible_agents)
     rng = np.random.default_rng(seed)
     lows = np.stack([env.action_space(a).low for a in agents])
@@ -62,7 +74,7 @@ def _rate(env, steps: int, repeats: int, seed: int = 0) -> float:
 def robocup_rate(steps: int, repeats: int, wrapper=None, **overrides) -> float:
     import robocup_env
     env = robocup_env.parallel_env(team_size=4, max_cycles=10 ** 9, **overrides)
-    return _rate(env if wrapper is None else wrapper(env), steps, repeats)
+    return steps_per_second(env if wrapper is None else wrapper(env), steps, repeats)
 
 
 def simple_tag():
@@ -78,7 +90,7 @@ def simple_tag():
 def mpe2_rate(steps: int, repeats: int) -> float:
     env = simple_tag().parallel_env(num_good=4, num_adversaries=4, num_obstacles=2, max_cycles=10 ** 9,
                                      continuous_actions=True)
-    return _rate(env, steps, repeats)
+    return steps_per_second(env, steps, repeats)
 
 
 def component_costs(steps: int = 2000) -> dict[str, float]:
@@ -125,7 +137,7 @@ def ekf_stage_us(steps: int = 1000) -> dict[str, float]:
     import robocup_env
     from estimators import EKFBelief
     env = EKFBelief(robocup_env.parallel_env(team_size=4, max_cycles=10 ** 9))
-    _rate(env, steps, 1)
+    steps_per_second(env, steps, 1)
     return {stage: 1e6 * env.clock.seconds.get(stage, 0.0) / steps for stage in EKF_STAGES}
 
 
@@ -162,9 +174,25 @@ def ekf_calls_per_step(steps: int = 100) -> float:
 
 def memory_mb(steps: int = 1000) -> tuple[float, float]:
     """(peak RSS after imports, peak RSS after one env stepped ``steps`` times), MB."""
-    out = subprocess.run([sys.executable, "-c", _MEMORY_PROBE.format(steps=steps)], check=True,
-                         capture_output=True, text=True).stdout.split()
-    return float(out[0]), float(out[1])
+    probe = memory_per_env(1, steps)
+    return probe["imports_mb"], probe["peak_one_mb"]
+
+
+def memory_per_env(more: int = 5, steps: int = 300, wrapped: bool = False) -> dict[str, float]:
+    """Memory of a fresh process that builds one 4 v 4 camera env (``EKFBelief``-wrapped if
+    ``wrapped``), steps it ``steps`` times, then does the same with more envs up to
+    ``more`` in all (every env kept alive), MB.
+
+    Returns:
+        ``imports_mb`` (peak RSS after the imports), ``peak_one_mb`` (peak after the first
+        env), ``per_env_mb`` (growth of the resident set per further env; 0 when
+        ``more`` is 1).
+    """
+    code = _MEMORY_PROBE.format(steps=steps, more=more, wrapped=bool(wrapped))
+    out = [float(v) for v in subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                                            text=True).stdout.split()]
+    base, (peak1, rss1), (_, rss_more) = out[0], out[1:3], out[3:5]
+    return {"imports_mb": base, "peak_one_mb": peak1, "per_env_mb": (rss_more - rss1) / (more - 1) if more > 1 else 0.0}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -182,6 +210,7 @@ def main(argv: list[str] | None = None) -> int:
     ours_central = robocup_rate(max(args.steps // 5, 1), args.repeats, wrapper=CentralizedBelief)
     theirs = mpe2_rate(args.steps, args.repeats)
     base, peak = memory_mb()
+    extra = {name: memory_per_env(5, min(args.steps, 300), wrapped=name == "EKF")["per_env_mb"] for name in ("raw", "EKF")}
     parts = component_costs()
     unit = numpy_call_us()
     calls = ekf_calls_per_step()
@@ -215,6 +244,8 @@ def main(argv: list[str] | None = None) -> int:
           f"camera for all robots {parts['sensors_us']:.0f} us")
     print(f"memory: peak RSS {peak:.1f} MB (imports alone {base:.1f} MB; one env adds {peak - base:.1f} MB); "
           f"aim < 200 MB with numba loaded -> {'met' if peak < 200 else 'not met'}")
+    print(f"memory: each further env adds {extra['raw']:.1f} MB raw, {extra['EKF']:.1f} MB EKF-wrapped (1 then 5 envs in "
+          f"one process); aim < 5 MB -> {'met' if max(extra.values()) < 5 else 'not met'}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump({"robocup_camera": ours, "robocup_global_eye": ours_ge, "robocup_camera_ekf": ours_ekf,
@@ -222,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
                        "robocup_camera_centralized": ours_central, "mpe2_simple_tag": theirs,
                        "ratio": ours / theirs, "numpy_call_us": unit, "ekf_calls_per_step": calls,
                        "ekf_stage_us": stages,
-                       "rss_imports_mb": base, "rss_peak_mb": peak, **parts}, fh, indent=2)
+                       "rss_imports_mb": base, "rss_peak_mb": peak, "per_env_mb": extra, **parts}, fh, indent=2)
     return 0
 
 

@@ -64,6 +64,7 @@ def test_throughput_command_prints_ratio(capsys):
     assert tmain(["--steps", "50", "--repeats", "1"]) == 0
     text = capsys.readouterr().out
     assert "x mpe2" in text and "robocup 4v4 camera" in text and "peak RSS" in text
+    assert "each further env adds" in text and "EKF-wrapped" in text
     assert "x one small numpy call" in text and "numpy function calls per step" in text
     assert "EKFBelief per step: percepts" in text and "self-localisation" in text and "belief vectors" in text
 
