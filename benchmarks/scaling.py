@@ -53,6 +53,7 @@ def run(sizes: list[int], steps: int, repeats: int) -> list[dict]:
 
 def plot(rows: list[dict], path: str) -> None:
     import matplotlib
+    import matplotlib.ticker
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     robots = [r["robots"] for r in rows]
@@ -63,10 +64,11 @@ def plot(rows: list[dict], path: str) -> None:
         ax.plot(robots, [costs[0] * R / robots[0] for R in robots], ls=":", color=line.get_color(), lw=1)
     ax.set_xscale("log")
     ax.set_yscale("log")
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.set_xticks(robots, [str(R) for R in robots])
     ax.set_xlabel("robots on the field (n v n)")
     ax.set_ylabel("us per env-step")
-    ax.set_title("Cost per step against team size (dotted: linear from the smallest)")
+    ax.set_title("Cost per step against team size\n(dotted: linear growth from the smallest)", fontsize=10)
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)
