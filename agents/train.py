@@ -24,6 +24,7 @@ a 95 % Wilson interval) and the mean goal difference per episode (95 % normal in
 from __future__ import annotations
 
 import argparse
+import copy
 import csv
 import json
 import math
@@ -174,6 +175,17 @@ class _Progress:
             sys.stderr.write("\n")
 
 
+#: match copies a run steps by default (in 2 workers). Per step of the vec env the trainer's
+#: own work (the policy's forward pass, VecNormalize, the rollout buffer, the pipes) costs
+#: the same for 16 copies as for 32 while the workers wait, so 32 copies (with n_steps 128,
+#: the same 4096-step rollouts as 16 x 256) train 1.5 x faster per wall-clock second; see
+#: the README, "Learning curves"
+N_ENVS = 32
+
+#: PPO's settings unless ``--ppo`` overrides them (a curriculum keeps its model's)
+PPO_DEFAULTS: dict[str, Any] = {"n_steps": 128, "batch_size": 512, "n_epochs": 5, "learning_rate": 3e-4, "gamma": 0.99,
+                                "gae_lambda": 0.95, "ent_coef": 0.0, "policy_kwargs": {"net_arch": [64, 64]}}
+
 #: the timestep cap of a run given a time budget (``--minutes`` / ``--cpu-minutes``) and no ``--timesteps``
 BUDGET_TIMESTEPS = 1_000_000_000
 
@@ -189,7 +201,8 @@ def run_timesteps(timesteps: int | None, minutes: float | None, cpu_minutes: flo
 
 
 def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: int | None = None,
-          minutes: float | None = None, cpu_minutes: float | None = None, n_envs: int = 16, workers: int = 2, opponent: str | None = None,
+          minutes: float | None = None, cpu_minutes: float | None = None, n_envs: int = N_ENVS, workers: int = 2,
+          opponent: str | None = None,
           out: str = "runs/train", eval_every: int = 50_000, eval_seeds: int | None = None,
           init: str | None = None, tensorboard: str | None = None, progress: bool = True,
           ppo: dict[str, Any] | None = None, normalize: bool = True, **env_overrides: Any) -> dict[str, Any]:
@@ -216,8 +229,7 @@ def train(scenario: str, estimator: str = "oracle", seed: int = 0, timesteps: in
     seeds = scenario_seeds(scenario, eval_seeds)
     opp = _opponent(opp_name)
     raw = TeamVecEnv(n_envs=n_envs, workers=workers, opponent=opp, estimator=est, **overrides)
-    kwargs = {"n_steps": 256, "batch_size": 512, "n_epochs": 5, "learning_rate": 3e-4, "gamma": 0.99,
-              "gae_lambda": 0.95, "ent_coef": 0.0, "policy_kwargs": {"net_arch": [64, 64]}, **(ppo or {})}
+    kwargs = {**copy.deepcopy(PPO_DEFAULTS), **(ppo or {})}  # SB3 may write into policy_kwargs
     gamma = kwargs["gamma"]
     init_spec: dict[str, Any] = {}
     if init:
@@ -318,7 +330,7 @@ def main_train(argv: list[str] | None = None) -> int:
     p.add_argument("--minutes", type=float, default=None, help="stop after this much training time (wall clock)")
     p.add_argument("--cpu-minutes", type=float, default=None,
                    help="stop after this much CPU time of the trainer and its workers (2 per wall minute on an idle 2-core machine)")
-    p.add_argument("--n-envs", type=int, default=16, help="match copies")
+    p.add_argument("--n-envs", type=int, default=N_ENVS, help="match copies")
     p.add_argument("--workers", type=int, default=2, help="worker processes stepping the copies")
     p.add_argument("--eval-every", type=int, default=50_000, help="timesteps between evaluations")
     p.add_argument("--eval-seeds", type=int, default=None, help="use the first N evaluation seeds (default all)")
