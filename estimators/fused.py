@@ -56,6 +56,7 @@ from .bank import mahalanobis2
 from .belief import BeliefArrays
 from .ekf import EKFBelief
 from .fusion import chi2_bound, chi2_isf, fuse_ball_sources, leave_one_out_nis, merge_track_sets, random_walk_position
+from .kernels import extra_opponents
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
@@ -163,7 +164,12 @@ class FusedEKFBelief(EKFBelief):
         self.rep_ball_P = np.tile(np.eye(4), (n, n, 1, 1))
         self.rep_ball_seen = np.zeros((n, n))  # time of the sender's sighting
         self.rep_robots: dict[tuple[int, int], tuple] = {}
-        self._opp_cache: dict[int, tuple] = {}
+        # each receiver's merged reported opponents (None: none), for the usable teammates
+        # _opp_mates, valid until a report arrives; _opp_all: all of them concatenated
+        self._opp_sets: list[tuple | None] = [None] * n
+        self._opp_mates = np.zeros((n, n), dtype=bool)
+        self._opp_valid = np.zeros(n, dtype=bool)
+        self._opp_all = None
         self._new = np.zeros((n, n), dtype=bool)
         self._usable_last = self._mate.copy()
         self._miss = np.zeros((n, n), dtype=int)
@@ -271,7 +277,7 @@ class FusedEKFBelief(EKFBelief):
             if msg.time < self._put_back_time - 1e-9:  # made before the referee put the ball back
                 self._put_back_reports(([i], [j]))
         self.rep_robots[i, j] = (msg.time, msg.robots)
-        self._opp_cache.pop(i, None)
+        self._opp_valid[i] = False
         self._new[i, j] = True
         if self.assessment != "none":
             self._assess_report(i, j, msg, now)
@@ -570,68 +576,67 @@ class FusedEKFBelief(EKFBelief):
         keep = (local.team <= 0) | ~rep[local.owner, np.maximum(local.ident, 0)]
         parts = [(local.owner[keep], local.team[keep], local.ident[keep], local.mean[keep], local.cov[keep], local.age[keep]),
                  (ri, np.ones(len(ri), dtype=int), rj, self.rep_pose[ri, rj, :2], C[ri, rj], age[ri, rj])]
-        for i in range(len(self.possible_agents)):
-            extra = self._extra_opponents(i, time, local, usable)
-            if extra is not None:
-                m_, c_, a_ = extra
-                parts.append((np.full(len(m_), i), np.full(len(m_), -1), np.full(len(m_), -1), m_, c_, a_))
+        extra = self._extra_opponents(time, local, usable)
+        if extra is not None:
+            src, m_, c_, a_ = extra
+            parts.append((src, np.full(len(src), -1), np.full(len(src), -1), m_, c_, a_))
         owner, tm, ident, mean, cov, ages = (np.concatenate(z) for z in zip(*parts))
         order = np.argsort(owner, kind="stable")
         bexists, bx, bP, bage = team["ball"]
         return BeliefArrays(time, local.self_mean, local.self_cov, local.self_age, bexists, bx, bP, bage, owner[order],
                             tm[order], ident[order], mean[order], cov[order], ages[order], team["trust"])
 
-    def _extra_opponents(self, i: int, time: float, local: BeliefArrays, usable: np.ndarray):
+    def _extra_opponents(self, time: float, local: BeliefArrays, usable: np.ndarray):
         """The teammates' reported opponents (merged by covariance intersection) that no own
-        opponent track of receiver ``i`` explains, that are still precise and that do not
-        stand where the receiver or a teammate stands, or None."""
-        if not self.rep_ok[i].any():
+        opponent track of their receiver explains, that are still precise and that do not
+        stand where the receiver or a teammate stands (:func:`~estimators.kernels.extra_opponents`,
+        every receiver at once): (owner, mean, cov, age) or None."""
+        sets = self._reported_opponents(usable)
+        if sets is None:
             return None
-        rep = self._reported_opponents(i, time, usable)
-        if rep is None:
+        src, m_, c_, a_, t_ref = sets
+        keep, C, ages = extra_opponents(src, m_, c_, a_, t_ref, float(time), float(self.fusion_params.walk_sigma), 2.0,
+                                        self.fusion_params.track_sigma ** 2, self.localizer.x, self.rep_pose,
+                                        self._mate & self.rep_ok, np.ascontiguousarray(local.owner, dtype=np.int64),
+                                        np.ascontiguousarray(local.team, dtype=np.int64),
+                                        np.ascontiguousarray(local.mean, dtype=float),
+                                        np.ascontiguousarray(local.cov, dtype=float), chi2_bound(2, self.fusion_params.gate_prob))
+        if not keep.any():
             return None
-        rm, rc, ra = rep
-        ok = np.maximum(rc[:, 0, 0], rc[:, 1, 1]) <= self.fusion_params.track_sigma ** 2
-        if not ok.any():
-            return None
-        # a robot of unknown team reported where the receiver or a teammate stands is one of them
-        mates = np.vstack([self.localizer.x[i, :2], self.rep_pose[i, self._mate[i] & self.rep_ok[i], :2]])
-        ok &= (np.hypot(*(rm[:, None, :] - mates[None]).transpose(2, 0, 1)) >= 0.5).all(axis=1)
-        own = (local.owner == i) & (local.team <= 0)
-        if own.any() and ok.any():
-            d = rm[:, None, :] - local.mean[own][None]
-            S = rc[:, None] + local.cov[own][None]
-            ok &= ~(mahalanobis2(d, S) <= chi2_bound(2, self.fusion_params.gate_prob)).any(axis=1)
-        if not ok.any():
-            return None
-        return rm[ok], rc[ok], ra[ok]
+        return src[keep], m_[keep], C[keep], ages[keep]
 
-    def _reported_opponents(self, i: int, time: float, usable: np.ndarray):
-        """The opponents (and robots of unknown team) reported by receiver ``i``'s usable
-        teammates, merged into one set and propagated to ``time``, or None. Each
-        teammate's set is first predicted (random walk) to the newest report's time, so
-        that gating and covariance intersection compare estimates of one time; the merged
-        set is cached until a report arrives or the usable teammates change."""
-        mates = self._mate[i] & usable[i]
-        key = self._opp_cache.get(i)
-        if key is None or not np.array_equal(key[0], mates):
+    def _reported_opponents(self, usable: np.ndarray):
+        """The opponents (and robots of unknown team) reported by each receiver's usable
+        teammates, merged into one set per receiver at the newest report's time ``t_ref``:
+        (src (k,) receiver of each robot, ascending, means (k, 2), covs (k, 2, 2), ages (k,),
+        t_ref (N,)), or None when no receiver has any. Each teammate's set is first
+        predicted (random walk) to ``t_ref``, so that gating and covariance intersection
+        compare estimates of one time; a receiver's merged set is kept until a report
+        arrives or its usable teammates change."""
+        mates = self._mate & usable
+        stale = ~self._opp_valid | (self._opp_mates != mates).any(axis=1)
+        if stale.any():
             walk = self.fusion_params.walk_sigma
-            reports = [self.rep_robots.get((i, int(j)), (None, ())) for j in np.flatnonzero(mates)]
-            reports = [(t, [r for r in robots if r.team <= 0]) for t, robots in reports]
-            reports = [(t, opp) for t, opp in reports if opp]
-            merged = None
-            if reports:
-                t_ref = max(t for t, _ in reports)
-                sets = [(*random_walk_position(np.array([r.position for r in opp]), np.array([r.cov for r in opp]),
-                                               t_ref - t, walk), np.full(len(opp), t_ref - t)) for t, opp in reports]
-                m_, c_, a_, _ = merge_track_sets(sets, rule="ci") if len(sets) > 1 else (*sets[0], None)
-                merged = (m_, c_, a_, t_ref)
-            self._opp_cache[i] = key = (mates.copy(), merged)
-        if key[1] is None:
-            return None
-        m_, c_, a_, t_ref = key[1]
-        span = time - t_ref
-        return (*random_walk_position(m_, c_, span, self.fusion_params.walk_sigma), a_ + span)
+            for i in map(int, np.flatnonzero(stale)):
+                reports = [self.rep_robots.get((i, int(j)), (None, ())) for j in np.flatnonzero(mates[i])]
+                reports = [(t, [r for r in robots if r.team <= 0]) for t, robots in reports]
+                reports = [(t, opp) for t, opp in reports if opp]
+                merged = None
+                if reports:
+                    t_ref = max(t for t, _ in reports)
+                    sets = [(*random_walk_position(np.array([r.position for r in opp]), np.array([r.cov for r in opp]),
+                                                   t_ref - t, walk), np.full(len(opp), t_ref - t)) for t, opp in reports]
+                    m_, c_, a_, _ = merge_track_sets(sets, rule="ci") if len(sets) > 1 else (*sets[0], None)
+                    merged = (m_, c_, a_, t_ref)
+                self._opp_sets[i] = merged
+            self._opp_mates[stale] = mates[stale]
+            self._opp_valid[:] = True
+            have = [i for i, m in enumerate(self._opp_sets) if m is not None]
+            self._opp_all = None if not have else (
+                np.concatenate([np.full(len(self._opp_sets[i][0]), i, dtype=np.int64) for i in have]),
+                *(np.ascontiguousarray(np.concatenate([self._opp_sets[i][c] for i in have]), dtype=float) for c in range(3)),
+                np.array([0.0 if m is None else m[3] for m in self._opp_sets], dtype=float))
+        return self._opp_all
 
     # ------------------------------------------------------------------ statistics
     def comm_stats(self) -> dict[str, int]:

@@ -30,7 +30,7 @@ from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearin
 
 __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
-           "ball_contact", "ball_expected", "mean_fusion", "camera_percepts"]
+           "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents"]
 
 
 @njit(cache=True)
@@ -917,6 +917,71 @@ def camera_percepts(obs, header, width, starts, counts, floor0, floor1):
     r = _section(obs, header, width, starts[1], counts[1], floor0, floor1)
     lm = _section(obs, header, width, starts[2], counts[2], floor0, floor1)
     return b, r, lm
+
+
+# ---------------------------------------------------------------------- fused estimator
+@njit(cache=True)
+def _max_nan(a, b):
+    """np.maximum of two floats (NaN propagates)."""
+    return a if (a >= b or a != a) else b
+
+
+@njit(cache=True)
+def extra_opponents(src, mean, cov, age, t_ref, time, walk, two, max_var, poses, rep_pose, known, owner, team,
+                    track_mean, track_cov, gate):
+    """The teammates' merged reported opponents that each receiver adds to its picture
+    (``FusedEKFBelief._extra_opponents``, every receiver at once).
+
+    Each receiver's merged set (made at ``t_ref``) is propagated to ``time`` as a random
+    walk (``estimators.fusion.random_walk_position``: variance ``(walk * span) ** 2``, a
+    scalar power, added to the diagonal); a robot is kept when it is still precise (both
+    position variances <= ``max_var``), stands at least 0.5 m from the receiver and from
+    every teammate it holds a report of, and no own opponent track (team <= 0) of the
+    receiver explains it (Mahalanobis distance on the summed covariances <= ``gate``).
+
+    Args:
+        src: (k,) int64 receiver of each merged robot, ascending.
+        mean, cov, age: (k, 2) m, (k, 2, 2) m^2, (k,) s: the merged sets at ``t_ref``.
+        t_ref: (N,) s, the time of each receiver's merged set.
+        time, walk, two, max_var: s, m/s, 2.0 as a run-time value (:func:`spow`), m^2.
+        poses: (N, 3) the receivers' own poses; rep_pose (N, N, 3) their teammates' reported
+            poses, ``known`` (N, N) where a teammate's report is held.
+        owner, team, track_mean, track_cov: (M,) int64, (M,) int64, (M, 2), (M, 2, 2) the
+            receivers' own robot estimates (their local picture).
+        gate: chi-square bound (2 dof).
+
+    Returns:
+        (keep (k,) bool, cov (k, 2, 2) at ``time``, age (k,) at ``time``).
+    """
+    k = len(src)
+    N = len(t_ref)
+    keep = np.zeros(k, dtype=np.bool_)
+    C = np.empty((k, 2, 2))
+    ages = np.empty(k)
+    for m in range(k):
+        i = src[m]
+        span = time - t_ref[i]
+        var = spow(walk * span, two)
+        zero = var * 0.0
+        c00, c01 = cov[m, 0, 0] + var, cov[m, 0, 1] + zero
+        c10, c11 = cov[m, 1, 0] + zero, cov[m, 1, 1] + var
+        C[m, 0, 0], C[m, 0, 1], C[m, 1, 0], C[m, 1, 1] = c00, c01, c10, c11
+        ages[m] = age[m] + span
+        if not _max_nan(c00, c11) <= max_var:
+            continue
+        x0, x1 = mean[m, 0], mean[m, 1]
+        ok = math.hypot(x0 - poses[i, 0], x1 - poses[i, 1]) >= 0.5
+        for j in range(N):
+            if ok and known[i, j]:
+                ok = math.hypot(x0 - rep_pose[i, j, 0], x1 - rep_pose[i, j, 1]) >= 0.5
+        for t in range(len(owner)):
+            if not ok:
+                break
+            if owner[t] == i and team[t] <= 0:
+                ok = not (mahalanobis2_2(x0 - track_mean[t, 0], x1 - track_mean[t, 1], c00 + track_cov[t, 0, 0],
+                                         c01 + track_cov[t, 0, 1], c11 + track_cov[t, 1, 1]) <= gate)
+        keep[m] = ok
+    return keep, C, ages
 
 
 # ---------------------------------------------------------------------- assignment
