@@ -26,8 +26,8 @@ from scipy.optimize import minimize, minimize_scalar
 from scipy.special import chdtrc, chdtri
 from scipy.stats import chi2
 
-from .bank import mahalanobis2, symmetrize
-from .kernels import linear_assignment
+from .bank import symmetrize
+from .kernels import ball_loo_nis, fuse_ball, linear_assignment
 
 __all__ = ["information_fusion", "covariance_intersection", "nis", "chi2_gate", "chi2_bound", "random_walk_position",
            "associate", "merge_track_sets", "fuse_ball_sources", "leave_one_out_nis"]
@@ -322,56 +322,15 @@ def fuse_ball_sources(x: np.ndarray, P: np.ndarray, age: np.ndarray, ok: np.ndar
         age of its freshest source, whether there is one, and which sources it used
         (:func:`leave_one_out_nis` gives each source's consistency with the others).
     """
-    N, S = ok.shape
-    eye4 = np.eye(4)
-    Pinv = np.linalg.inv(np.where(ok[..., None, None], P, eye4))  # P_s^-1
-    info = Pinv @ x[..., None]  # P_s^-1 x_s, (N, S, 4, 1)
-    fresh = ok & (age <= fresh_age)
-    loo = _leave_one_out(x, P, Pinv, info, fresh)
-    # drop the most inconsistent fresh source where it fails the gate (of two equal ones, not the preferred)
-    pref = np.zeros((N, S)) if prefer is None else prefer.astype(float)
-    bad = np.where(fresh, np.nan_to_num(loo, nan=-np.inf) * (1.0 - 1e-6 * pref), -np.inf)
-    worst = np.argmax(bad, axis=1)
-    drop = bad[np.arange(N), worst] > gate
-    fresh[np.arange(N)[drop], worst[drop]] = False
-    # stale rows: covariance intersection of the sources consistent with the most precise one
-    tr = np.where(ok, P[..., 0, 0] + P[..., 1, 1], np.inf)
-    anchor = np.argmin(tr, axis=1)
-    xa, Pa = x[np.arange(N), anchor], P[np.arange(N), anchor]
-    d = x[..., :2] - xa[:, None, :2]
-    consistent = ok & (mahalanobis2(d, P[..., :2, :2] + Pa[:, None, :2, :2]) <= gate)
-    w_ci = np.where(consistent, 1.0 / tr, 0.0)
-    w_ci /= np.maximum(w_ci.sum(axis=1, keepdims=True), 1e-300)  # w_s ~ 1 / tr(P_s), sum w = 1
-    has_fresh = fresh.any(axis=1)
-    w = np.where(has_fresh[:, None], fresh.astype(float), w_ci)  # information sum where fresh, else CI
-    used = w > 0
-    exists = used.any(axis=1)
-    Y = np.einsum("ns,nsij->nij", w, Pinv) + (~exists)[:, None, None] * eye4  # P^-1 = sum w_s P_s^-1
-    P_f = symmetrize(np.linalg.inv(Y))
-    x_f = (P_f @ np.einsum("ns,nsij->nij", w, info))[..., 0]  # x = P sum w_s P_s^-1 x_s
-    age_f = np.where(used, age, np.inf).min(axis=1)
-    return x_f, P_f, np.where(exists, age_f, 0.0), exists, used
-
-
-def _leave_one_out(x, P, Pinv, info, fresh) -> np.ndarray:
-    """(N, S) NIS of each source's position against the information sum of the *other*
-    fresh sources of its row (NaN where there is no other)."""
-    Yall = np.einsum("ns,nsij->nij", fresh.astype(float), Pinv)
-    yall = np.einsum("ns,nsij->nij", fresh.astype(float), info)
-    Y = Yall[:, None] - np.where(fresh[..., None, None], Pinv, 0.0)  # information of the others
-    yv = yall[:, None] - np.where(fresh[..., None, None], info, 0.0)
-    others = fresh.sum(axis=1, keepdims=True) - fresh
-    has = others > 0
-    Y = np.where(has[..., None, None], Y, np.eye(4))
-    Po = np.linalg.inv(Y)
-    xo = (Po @ yv)[..., 0]
-    nis = mahalanobis2(x[..., :2] - xo[..., :2], P[..., :2, :2] + Po[..., :2, :2])
-    return np.where(has, nis, np.nan)
+    c = np.ascontiguousarray
+    prefer = np.zeros(ok.shape, dtype=bool) if prefer is None else prefer
+    return fuse_ball(c(x, dtype=float), c(P, dtype=float), c(age, dtype=float), c(ok, dtype=bool), c(prefer, dtype=bool),
+                     float(fresh_age), float(gate))
 
 
 def leave_one_out_nis(x: np.ndarray, P: np.ndarray, fresh: np.ndarray) -> np.ndarray:
     """(N, S) NIS of each source's position against the information sum of the other
     ``fresh`` sources of its row (NaN where there is no other), as in
     :func:`fuse_ball_sources` (``x`` (N, S, 4), ``P`` (N, S, 4, 4), ``fresh`` (N, S))."""
-    Pinv = np.linalg.inv(np.where(fresh[..., None, None], P, np.eye(4)))
-    return _leave_one_out(x, P, Pinv, Pinv @ x[..., None], fresh)
+    c = np.ascontiguousarray
+    return ball_loo_nis(c(x, dtype=float), c(P, dtype=float), c(fresh, dtype=bool))

@@ -30,7 +30,8 @@ from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearin
 
 __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
-           "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents"]
+           "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents",
+           "fuse_ball", "ball_loo_nis"]
 
 
 @njit(cache=True)
@@ -982,6 +983,178 @@ def extra_opponents(src, mean, cov, age, t_ref, time, walk, two, max_var, poses,
                                          c01 + track_cov[t, 0, 1], c11 + track_cov[t, 1, 1]) <= gate)
         keep[m] = ok
     return keep, C, ages
+
+
+@njit(cache=True)
+def _pairwise_sum(a):
+    """numpy's sum of a contiguous float row (its pairwise summation: 8 accumulators from
+    8 elements on, halves above 128), without the initial 0.0 numpy's reduction adds."""
+    n = len(a)
+    if n < 8:
+        res = 0.0
+        for v in a:
+            res += v
+        return res
+    if n <= 128:
+        r = a[:8].copy()
+        i = 8
+        while i < n - n % 8:
+            for j in range(8):
+                r[j] += a[i + j]
+            i += 8
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+        while i < n:
+            res += a[i]
+            i += 1
+        return res
+    h = n // 2
+    h -= h % 8
+    return _pairwise_sum(a[:h]) + _pairwise_sum(a[h:])
+
+
+@njit(cache=True)
+def _mv4(A, v, out):
+    """out = A @ v for (4, 4) A: numpy's order for stacked 4 x 4 by 4 x 1 products,
+    (a0 v0 + a2 v2) + (a1 v1 + a3 v3), no fma."""
+    for r in range(4):
+        out[r] = (A[r, 0] * v[0] + A[r, 2] * v[2]) + (A[r, 1] * v[1] + A[r, 3] * v[3])
+
+
+@njit(cache=True)
+def _ball_information(x, P, use, eye4):
+    """(N, S, 4, 4) inverses of the used sources' covariances (the identity elsewhere; an
+    inverse is ``np.linalg.solve(P, I)``, LAPACK's gesv as ``np.linalg.inv`` calls it) and
+    (N, S, 4) the information vectors P^-1 x."""
+    N, S = use.shape
+    Pinv = np.empty((N, S, 4, 4))
+    info = np.empty((N, S, 4))
+    for n in range(N):
+        for s in range(S):
+            Pinv[n, s] = np.linalg.solve(P[n, s], eye4) if use[n, s] else eye4
+            _mv4(Pinv[n, s], x[n, s], info[n, s])
+    return Pinv, info
+
+
+@njit(cache=True)
+def _leave_one_out_into(x, P, Pinv, info, fresh, eye4):
+    """(N, S) NIS of each source's position against the information sum of the other fresh
+    sources of its row, NaN where there is none (``estimators.fusion.leave_one_out_nis``)."""
+    N, S = fresh.shape
+    out = np.full((N, S), np.nan)
+    Yall, yall = np.empty((4, 4)), np.empty(4)
+    Y, yv, xo = np.empty((4, 4)), np.empty(4), np.empty(4)
+    for n in range(N):
+        Yall[:] = 0.0
+        yall[:] = 0.0
+        count = 0
+        for s in range(S):  # einsum's order: a sum over the sources from 0.0
+            f = 1.0 if fresh[n, s] else 0.0
+            count += 1 if fresh[n, s] else 0
+            for a in range(4):
+                for b in range(4):
+                    Yall[a, b] = Yall[a, b] + f * Pinv[n, s, a, b]
+                yall[a] = yall[a] + f * info[n, s, a]
+        for s in range(S):
+            if count - (1 if fresh[n, s] else 0) <= 0:
+                continue
+            for a in range(4):
+                for b in range(4):
+                    Y[a, b] = Yall[a, b] - (Pinv[n, s, a, b] if fresh[n, s] else 0.0)
+                yv[a] = yall[a] - (info[n, s, a] if fresh[n, s] else 0.0)
+            Po = np.linalg.solve(Y, eye4)
+            _mv4(Po, yv, xo)
+            out[n, s] = mahalanobis2_2(x[n, s, 0] - xo[0], x[n, s, 1] - xo[1], P[n, s, 0, 0] + Po[0, 0],
+                                       P[n, s, 0, 1] + Po[0, 1], P[n, s, 1, 1] + Po[1, 1])
+    return out
+
+
+@njit(cache=True)
+def ball_loo_nis(x, P, fresh):
+    """(N, S) NIS of each source's position against the information sum of the other
+    ``fresh`` sources of its row, NaN where there is none: x (N, S, 4), P (N, S, 4, 4),
+    fresh (N, S) bool (:func:`estimators.fusion.leave_one_out_nis`)."""
+    eye4 = np.eye(4)
+    Pinv, info = _ball_information(x, P, fresh, eye4)
+    return _leave_one_out_into(x, P, Pinv, info, fresh, eye4)
+
+
+@njit(cache=True)
+def fuse_ball(x, P, age, ok, prefer, fresh_age, gate):
+    """The team ball of N receivers from S sources each (:func:`estimators.fusion.fuse_ball_sources`,
+    which documents the rule), in numpy's order of operations.
+
+    Args:
+        x, P: (N, S, 4), (N, S, 4, 4) the sources' estimates at the receiving time.
+        age: (N, S) s since each source's sighting; ok, prefer: (N, S) bool.
+        fresh_age: s; gate: chi-square bound (2 dof).
+
+    Returns:
+        (x (N, 4), P (N, 4, 4), age (N,), exists (N,), used (N, S)).
+    """
+    N, S = ok.shape
+    eye4 = np.eye(4)
+    big = np.finfo(np.float64).max
+    Pinv, info = _ball_information(x, P, ok, eye4)
+    fresh = ok & (age <= fresh_age)
+    loo = _leave_one_out_into(x, P, Pinv, info, fresh, eye4)
+    x_f, P_f = np.empty((N, 4)), np.empty((N, 4, 4))
+    age_f, exists, used = np.empty(N), np.zeros(N, dtype=np.bool_), np.zeros((N, S), dtype=np.bool_)
+    tr, w = np.empty(S), np.empty(S)
+    Y, y = np.empty((4, 4)), np.empty(4)
+    for n in range(N):
+        # drop the most inconsistent fresh source where it fails the gate (of two equal ones, not the preferred)
+        best, worst = -np.inf, 0
+        for s in range(S):
+            v = -np.inf
+            if fresh[n, s]:
+                v = loo[n, s]
+                v = -np.inf if v != v else (big if v == np.inf else (-big if v == -np.inf else v))  # nan_to_num
+                v = v * (1.0 - 1e-6 * (1.0 if prefer[n, s] else 0.0))
+            if s == 0 or v > best:
+                best, worst = v, s
+        if best > gate:
+            fresh[n, worst] = False
+        # stale rows: covariance intersection of the sources consistent with the most precise one
+        anchor = 0
+        for s in range(S):
+            tr[s] = P[n, s, 0, 0] + P[n, s, 1, 1] if ok[n, s] else np.inf
+            if tr[s] < tr[anchor]:
+                anchor = s
+        for s in range(S):
+            consistent = ok[n, s] and mahalanobis2_2(
+                x[n, s, 0] - x[n, anchor, 0], x[n, s, 1] - x[n, anchor, 1], P[n, s, 0, 0] + P[n, anchor, 0, 0],
+                P[n, s, 0, 1] + P[n, anchor, 0, 1], P[n, s, 1, 1] + P[n, anchor, 1, 1]) <= gate
+            w[s] = 1.0 / tr[s] if consistent else 0.0
+        total = max(0.0 + _pairwise_sum(w), 1e-300)
+        has_fresh = False
+        for s in range(S):
+            has_fresh = has_fresh or fresh[n, s]
+        for s in range(S):
+            w[s] = (1.0 if fresh[n, s] else 0.0) if has_fresh else w[s] / total
+            used[n, s] = w[s] > 0
+            exists[n] = exists[n] or used[n, s]
+        Y[:] = 0.0
+        y[:] = 0.0
+        age_f[n] = np.inf
+        for s in range(S):  # P^-1 = sum w_s P_s^-1, y = sum w_s P_s^-1 x_s (einsum's order)
+            for a in range(4):
+                for b in range(4):
+                    Y[a, b] = Y[a, b] + w[s] * Pinv[n, s, a, b]
+                y[a] = y[a] + w[s] * info[n, s, a]
+            if used[n, s]:
+                age_f[n] = min(age_f[n], age[n, s])
+        pad = 0.0 if exists[n] else 1.0
+        for a in range(4):
+            for b in range(4):
+                Y[a, b] = Y[a, b] + (pad if a == b else 0.0)
+        Pi = np.linalg.solve(Y, eye4)
+        for a in range(4):
+            for b in range(4):
+                P_f[n, a, b] = 0.5 * (Pi[a, b] + Pi[b, a])
+        _mv4(P_f[n], y, x_f[n])
+        if not exists[n]:
+            age_f[n] = 0.0
+    return x_f, P_f, age_f, exists, used
 
 
 # ---------------------------------------------------------------------- assignment
