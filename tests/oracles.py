@@ -316,3 +316,81 @@ def ball_propagate(tracker, x: np.ndarray, P: np.ndarray, dt: float, contact: np
         x_new[:, :2] = np.minimum(np.maximum(x_new[:, :2], -lim), lim)
         x_new[:, 2:] = np.where(out, 0.0, x_new[:, 2:])
     return x_new, cap_covariance(symmetrize(P_new), tracker._cap)
+
+
+def fuse_ball_sources(x, P, age, ok, fresh_age, gate, prefer=None):
+    """The numpy form of :func:`estimators.fusion.fuse_ball_sources` (the oracle of
+    ``estimators.kernels.fuse_ball``)."""
+    N, S = ok.shape
+    eye4 = np.eye(4)
+    Pinv = np.linalg.inv(np.where(ok[..., None, None], P, eye4))  # P_s^-1
+    info = Pinv @ x[..., None]  # P_s^-1 x_s, (N, S, 4, 1)
+    fresh = ok & (age <= fresh_age)
+    loo = _leave_one_out(x, P, Pinv, info, fresh)
+    # drop the most inconsistent fresh source where it fails the gate (of two equal ones, not the preferred)
+    pref = np.zeros((N, S)) if prefer is None else prefer.astype(float)
+    bad = np.where(fresh, np.nan_to_num(loo, nan=-np.inf) * (1.0 - 1e-6 * pref), -np.inf)
+    worst = np.argmax(bad, axis=1)
+    drop = bad[np.arange(N), worst] > gate
+    fresh[np.arange(N)[drop], worst[drop]] = False
+    # stale rows: covariance intersection of the sources consistent with the most precise one
+    tr = np.where(ok, P[..., 0, 0] + P[..., 1, 1], np.inf)
+    anchor = np.argmin(tr, axis=1)
+    xa, Pa = x[np.arange(N), anchor], P[np.arange(N), anchor]
+    d = x[..., :2] - xa[:, None, :2]
+    consistent = ok & (mahalanobis2(d, P[..., :2, :2] + Pa[:, None, :2, :2]) <= gate)
+    w_ci = np.where(consistent, 1.0 / tr, 0.0)
+    w_ci /= np.maximum(w_ci.sum(axis=1, keepdims=True), 1e-300)  # w_s ~ 1 / tr(P_s), sum w = 1
+    has_fresh = fresh.any(axis=1)
+    w = np.where(has_fresh[:, None], fresh.astype(float), w_ci)  # information sum where fresh, else CI
+    used = w > 0
+    exists = used.any(axis=1)
+    Y = np.einsum("ns,nsij->nij", w, Pinv) + (~exists)[:, None, None] * eye4  # P^-1 = sum w_s P_s^-1
+    P_f = symmetrize(np.linalg.inv(Y))
+    x_f = (P_f @ np.einsum("ns,nsij->nij", w, info))[..., 0]  # x = P sum w_s P_s^-1 x_s
+    age_f = np.where(used, age, np.inf).min(axis=1)
+    return x_f, P_f, np.where(exists, age_f, 0.0), exists, used
+
+
+def _leave_one_out(x, P, Pinv, info, fresh) -> np.ndarray:
+    """(N, S) NIS of each source's position against the information sum of the *other*
+    fresh sources of its row (NaN where there is no other)."""
+    Yall = np.einsum("ns,nsij->nij", fresh.astype(float), Pinv)
+    yall = np.einsum("ns,nsij->nij", fresh.astype(float), info)
+    Y = Yall[:, None] - np.where(fresh[..., None, None], Pinv, 0.0)  # information of the others
+    yv = yall[:, None] - np.where(fresh[..., None, None], info, 0.0)
+    others = fresh.sum(axis=1, keepdims=True) - fresh
+    has = others > 0
+    Y = np.where(has[..., None, None], Y, np.eye(4))
+    Po = np.linalg.inv(Y)
+    xo = (Po @ yv)[..., 0]
+    nis = mahalanobis2(x[..., :2] - xo[..., :2], P[..., :2, :2] + Po[..., :2, :2])
+    return np.where(has, nis, np.nan)
+
+
+def leave_one_out_nis(x, P, fresh):
+    """The numpy form of :func:`estimators.fusion.leave_one_out_nis` (``estimators.kernels.ball_loo_nis``)."""
+    Pinv = np.linalg.inv(np.where(fresh[..., None, None], P, np.eye(4)))
+    return _leave_one_out(x, P, Pinv, Pinv @ x[..., None], fresh)
+
+
+def extra_opponents(src, mean, cov, age, t_ref, time, walk, max_var, poses, rep_pose, known, owner, team, track_mean,
+                    track_cov, gate):
+    """The numpy form of ``estimators.kernels.extra_opponents`` (what ``FusedEKFBelief``
+    computed receiver by receiver): keep (k,), cov (k, 2, 2), age (k,)."""
+    from estimators.fusion import random_walk_position
+    keep, C, ages = np.zeros(len(src), dtype=bool), np.empty_like(cov), np.empty_like(age)
+    for i in np.unique(src):
+        rows = np.flatnonzero(src == i)
+        span = time - t_ref[i]
+        rm, rc = random_walk_position(mean[rows], cov[rows], span, walk)
+        C[rows], ages[rows] = rc, age[rows] + span
+        ok = np.maximum(rc[:, 0, 0], rc[:, 1, 1]) <= max_var
+        mates = np.vstack([poses[i, :2], rep_pose[i, known[i], :2]])
+        ok &= (np.hypot(*(rm[:, None, :] - mates[None]).transpose(2, 0, 1)) >= 0.5).all(axis=1)
+        own = (owner == i) & (team <= 0)
+        if own.any():
+            S = rc[:, None] + track_cov[own][None]
+            ok &= ~(mahalanobis2(rm[:, None, :] - track_mean[own][None], S) <= gate).any(axis=1)
+        keep[rows] = ok
+    return keep, C, ages

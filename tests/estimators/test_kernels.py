@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import oracles
 import pytest
 from numba import config
 from oracles import associate, ball_propagate, batch_detection_to_field, encode_picture, walk_command
@@ -205,6 +206,65 @@ def test_belief_vectors_equal_the_numpy_encoding(frame):
                 assert (got[:, lay.index("opp0.present")] > 0).any()
 
 
+def _same(got, want):
+    np.testing.assert_array_equal(got, want)
+    assert np.array_equal(np.signbit(got), np.signbit(want))  # signed zeros too
+
+
+@pytest.mark.parametrize("sources", [4, 6, 9])
+def test_team_ball_fusion_equals_the_numpy_form(sources):
+    """``fuse_ball`` and ``ball_loo_nis`` (the fused estimator's team ball) against the
+    numpy code they replaced, bit for bit: fresh rows with an outlier dropped, stale rows
+    fused by covariance intersection, rows without a source; 9 sources take numpy's
+    pairwise summation."""
+    from estimators.fusion import fuse_ball_sources, leave_one_out_nis
+    gen = np.random.default_rng(sources)
+    N = 40
+    x = gen.normal(size=(N, sources, 4)) * [1.0, 1.0, 0.3, 0.3]
+    x[::5, 1, :2] += 3.0  # an outlier among fresh sources
+    P = _covariances(gen, N * sources, 4, 0.3).reshape(N, sources, 4, 4)
+    age = gen.uniform(0, 4, (N, sources))
+    age[1::3] += 5.0  # no fresh source: covariance intersection
+    ok = gen.uniform(size=(N, sources)) < 0.7
+    ok[7] = False
+    prefer = np.zeros((N, sources), dtype=bool)
+    prefer[:, 0] = True
+    got = fuse_ball_sources(x, P, age, ok, 2.0, 9.21, prefer=prefer)
+    want = oracles.fuse_ball_sources(x, P, age, ok, 2.0, 9.21, prefer=prefer)
+    for g, w in zip(got, want):
+        _same(g, w)
+    assert got[3][1::3].any() and got[3][::5].any() and not got[3][7]
+    fresh = ok & (age <= 2.0)
+    _same(leave_one_out_nis(x, P, fresh), oracles.leave_one_out_nis(x, P, fresh))
+
+
+def test_extra_opponents_equal_the_numpy_form():
+    """``extra_opponents`` (the teammates' reported robots a receiver adds) against the
+    numpy form it replaced, bit for bit, with robots dropped by each rule."""
+    gen = np.random.default_rng(5)
+    N, k, M = 6, 30, 20
+    src = np.sort(gen.integers(0, N, k))
+    mean = gen.uniform(-3, 3, (k, 2))
+    cov = _covariances(gen, k, 2, 0.2)
+    age, t_ref = gen.uniform(0, 2, k), gen.uniform(0, 3, N)
+    poses = np.concatenate([gen.uniform(-3, 3, (N, 2)), gen.uniform(-3, 3, (N, 1))], axis=1)
+    rep_pose = gen.uniform(-3, 3, (N, N, 3))
+    known = gen.uniform(size=(N, N)) < 0.5
+    poses[src[0], :2] = mean[0] + 0.1  # a robot where its receiver stands
+    owner, team = np.sort(gen.integers(0, N, M)), gen.integers(-1, 2, M)
+    track_mean, track_cov = gen.uniform(-3, 3, (M, 2)), _covariances(gen, M, 2, 0.2)
+    track_mean[0], owner[0], team[0] = mean[-1], src[-1], -1  # explained by an own track
+    for a in (owner, team, track_mean, track_cov):
+        a.setflags(write=False)  # as a picture's arrays are (one signature)
+    args = (src, mean, cov, age, t_ref, 3.5, 0.3)
+    rest = (poses, rep_pose, known, owner, team, track_mean, track_cov, 9.21)
+    got = kernels.extra_opponents(*args, 2.0, 0.5, *rest)
+    want = oracles.extra_opponents(*args, 0.5, *rest)
+    for g, w in zip(got, want):
+        _same(g, w)
+    assert 0 < got[0].sum() < k - 2 and not got[0][0] and not got[0][-1]
+
+
 def _signatures():
     return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, models, vector_kernels, env_kernels)
             for name, f in vars(mod).items() if hasattr(f, "signatures")}
@@ -250,7 +310,8 @@ def test_a_match_compiles_nothing_after_warm_up():
     before = _signatures()
     for public in ("localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_update",
                    "tracks_predict", "tracks_gate", "tracks_update", "tracks_visible",
-                   "ball_contact", "ball_expected", "mean_fusion", "ball_propagate"):
+                   "ball_contact", "ball_expected", "mean_fusion", "ball_propagate", "extra_opponents", "fuse_ball",
+                   "ball_loo_nis"):
         assert before[f"estimators.kernels.{public}"] == 1, public
     assert before["estimators.models.detections_to_field"] == 1
     for public in ("encode_vectors", "picture_slots"):
