@@ -328,17 +328,18 @@ _SCRIPT = """
 import sys
 sys.path.insert(0, {tests!r})
 from replay import replay_hashes
-print(replay_hashes("ekf", seeds=(3,), steps=12)[1])
+print(replay_hashes("ekf", seeds=(3,), steps=12)[1], replay_hashes("fused", seeds=(3,), steps=60)[1])
 """
 
 
 def test_interpreted_kernels_give_the_same_beliefs():
     """``NUMBA_DISABLE_JIT=1`` (debugging, coverage) runs the same kernels as Python, with
-    an exact fused multiply-add: the same beliefs bit for bit."""
+    an exact fused multiply-add: the same beliefs bit for bit (the EKF, and the fused
+    estimator over its first messages)."""
     script = _SCRIPT.format(tests=os.path.dirname(os.path.dirname(__file__)))
     runs = []
     for disable in ("1", "0"):
         env = dict(os.environ, NUMBA_DISABLE_JIT=disable)
         runs.append(subprocess.run([sys.executable, "-c", script], env=env, check=True, capture_output=True,
-                                   text=True).stdout.split()[-1])
+                                   text=True).stdout.split()[-2:])
     assert runs[0] == runs[1]
