@@ -56,7 +56,7 @@ from .bank import mahalanobis2
 from .belief import BeliefArrays
 from .ekf import EKFBelief
 from .fusion import chi2_bound, chi2_isf, fuse_ball_sources, leave_one_out_nis, merge_track_sets, random_walk_position
-from .kernels import extra_opponents
+from .kernels import extra_opponents, report_misses
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
@@ -478,23 +478,14 @@ class FusedEKFBelief(EKFBelief):
         robot that is wrong about where it stands)."""
         if not self.config.camera_frame_at(pc.time) or pc.mode != "camera" or not self.rep_ball_ok.any():
             return
-        n = len(self.possible_agents)
-        rows = np.arange(n)
-        gate = chi2_bound(2, self.fusion_params.gate_prob)
-        own, balls = self.balls.x, self.balls
-        for k in range(self._mate_cols.shape[1]):  # the k-th teammate of every receiver at once
+        cam, balls = self.config.camera, self.balls
+        gone = report_misses(self.rep_ball_ok, self.rep_ball, self.rep_ball_P, self._mate_cols, balls.x, balls.P,
+                             balls.updated, balls.exists, self._miss, self.localizer.x, pc.head_yaw, self.tracks.mean,
+                             self.tracks.alive, 0.9 * cam.fov / 2, 0.8 * cam.ball_range, cam.min_ground_range + 0.2,
+                             chi2_bound(2, self.fusion_params.gate_prob), int(self.ball_params.max_misses))
+        for k in range(gone.shape[1]):  # the k-th teammate of every receiver
             j = self._mate_cols[:, k]
-            ok = self.rep_ball_ok[rows, j]
-            if not ok.any():
-                continue
-            x, P = self.rep_ball[rows, j], self.rep_ball_P[rows, j]
-            expected = ok & self._ball_expected(pc, x, P)
-            d = own[:, :2] - x[:, :2]
-            seen = balls.updated & balls.exists & (mahalanobis2(d, balls.P[:, :2, :2] + P[:, :2, :2]) <= gate)
-            miss = self._miss[rows, j]
-            self._miss[rows, j] = np.where(seen, 0, miss + expected)
-            gone = self._miss[rows, j] >= self.ball_params.max_misses
-            for i in np.flatnonzero(gone):
+            for i in np.flatnonzero(gone[:, k]):
                 if pc.time - self.rep_ball_seen[i, j[i]] <= self.fusion_params.evidence_age and self.assessment != "none":
                     self._evidence(int(i), int(j[i]), "ball", nis=_MISSED_NIS, now=pc.time)
                 self.rep_ball_ok[i, j[i]] = False

@@ -31,7 +31,7 @@ from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearin
 __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents",
-           "fuse_ball", "ball_loo_nis"]
+           "fuse_ball", "ball_loo_nis", "report_misses"]
 
 
 @njit(cache=True)
@@ -766,6 +766,46 @@ def ball_expected(ball_x, ball_P, poses, heads, mean, alive, max_off, max_range,
                     hidden = True
         out[i] = inside and not hidden
     return out
+
+
+@njit(cache=True)
+def report_misses(rep_ok, rep_ball, rep_P, cols, own_x, own_P, updated, exists, miss, poses, heads, mean, alive, max_off,
+                  max_range, min_range, gate, max_misses):
+    """"Should have seen it" for the teammates' reported balls (``FusedEKFBelief._report_misses``),
+    one camera frame: for the k-th teammate ``cols[:, k]`` of every receiver at once (a
+    column none of whose reports holds a ball is skipped), a reported ball the receiver's
+    camera should show (:func:`ball_expected`) but that no own detection explained this
+    frame (its ball updated, existing and within ``gate`` of the report) adds a miss; one
+    explained resets them. ``miss`` (N, N) int64 is updated in place.
+
+    Args:
+        rep_ok, rep_ball, rep_P: (N, N), (N, N, 4), (N, N, 4, 4) the reported balls.
+        cols: (N, W) int64 each receiver's teammates (padded with itself).
+        own_x, own_P, updated, exists: the receivers' own balls.
+        poses, heads, mean, alive, max_off, max_range, min_range: see :func:`ball_expected`.
+
+    Returns:
+        (N, W) bool: the reports missed ``max_misses`` frames in a row.
+    """
+    N, W = cols.shape
+    gone = np.zeros((N, W), dtype=np.bool_)
+    x, P = np.empty((N, 4)), np.empty((N, 4, 4))
+    for k in range(W):
+        any_ok = False
+        for i in range(N):
+            any_ok = any_ok or rep_ok[i, cols[i, k]]
+            x[i], P[i] = rep_ball[i, cols[i, k]], rep_P[i, cols[i, k]]
+        if not any_ok:
+            continue
+        expected = ball_expected(x, P, poses, heads, mean, alive, max_off, max_range, min_range)
+        for i in range(N):
+            j = cols[i, k]
+            seen = updated[i] and exists[i] and mahalanobis2_2(
+                own_x[i, 0] - x[i, 0], own_x[i, 1] - x[i, 1], own_P[i, 0, 0] + P[i, 0, 0], own_P[i, 0, 1] + P[i, 0, 1],
+                own_P[i, 1, 1] + P[i, 1, 1]) <= gate
+            miss[i, j] = 0 if seen else miss[i, j] + (1 if rep_ok[i, j] and expected[i] else 0)
+            gone[i, k] = miss[i, j] >= max_misses
+    return gone
 
 
 # ---------------------------------------------------------------------- mean baseline
