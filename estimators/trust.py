@@ -82,7 +82,11 @@ class Mass:
     VACUOUS: ClassVar[Mass]  # Mass(0, 0, 1): total ignorance, the identity of Dempster's rule
 
     def __post_init__(self) -> None:
-        values = (self.reliable, self.unreliable, self.unknown)
+        r, u, k = self.reliable, self.unreliable, self.unknown
+        if (type(r) is float and type(u) is float and type(k) is float and 0.0 <= r < math.inf and 0.0 <= u < math.inf
+                and 0.0 <= k < math.inf and abs(r + u + k - 1.0) <= _SUM_TOL):
+            return  # the common case, checked without the generic number tests below
+        values = (r, u, k)
         ok = all((type(v) is float or isinstance(v, numbers.Real)) and math.isfinite(v) and v >= 0 for v in values)
         if not ok or abs(sum(values) - 1.0) > _SUM_TOL:
             raise ValueError(f"invalid Mass: reliable={self.reliable!r}, unreliable={self.unreliable!r}, "
@@ -288,6 +292,8 @@ class _PairWindows:
         self._cache: dict[tuple[int, int], tuple[object, float]] = {}  # pair -> (summary, valid until)
 
     def pair(self, observer: int, teammate: int) -> tuple[int, int]:
+        if type(observer) is int and type(teammate) is int and 0 <= observer < self.n_agents and 0 <= teammate < self.n_agents:
+            return observer, teammate  # the common case (bools and numpy integers take the checks below)
         for name, i in (("observer", observer), ("teammate", teammate)):
             if isinstance(i, bool) or not isinstance(i, numbers.Integral) or not 0 <= i < self.n_agents:
                 raise ValueError(f"{name}={i!r} (must be an agent index in 0..{self.n_agents - 1})")
