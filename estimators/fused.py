@@ -447,7 +447,7 @@ class FusedEKFBelief(EKFBelief):
                 trust[i, j] = self.assessor.trust(i, j, now)
             self._trust, self._trust_time, self._evidence_added = trust, now, False
         trust = self._trust
-        return self._mate & (np.nan_to_num(trust) >= self.trust_params.flag_threshold), trust.copy()
+        return self._mate & (trust >= self.trust_params.flag_threshold), trust.copy()  # NaN off the teammates
 
     # ------------------------------------------------------------------ fusion
     def _fuse(self, now: float, pc: Percepts) -> dict:
@@ -460,7 +460,7 @@ class FusedEKFBelief(EKFBelief):
         src_age = np.where(eye, self.balls.age[:, None], now - self.rep_ball_seen)
         src_ok &= src_age <= np.where(eye, np.inf, fp.keep_report)
         x = np.where(eye[..., None], self.balls.x[:, None], self.rep_ball)
-        scale = np.where(eye, 1.0, 1.0 / np.clip(np.nan_to_num(trust, nan=1.0), 0.05, 1.0))
+        scale = np.where(eye, 1.0, 1.0 / np.clip(np.where(np.isnan(trust), 1.0, trust), 0.05, 1.0))
         P = np.where(eye[..., None, None], self.balls.P[:, None], self.rep_ball_P) * scale[..., None, None]
         bx, bP, bage, bexists, _ = fuse_ball_sources(x, P, src_age, src_ok, fp.fresh_age, chi2_bound(2, fp.gate_prob),
                                                      prefer=eye)
