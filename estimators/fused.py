@@ -319,6 +319,9 @@ class FusedEKFBelief(EKFBelief):
         reports is compared with the nearest teammate position receiver ``i`` knows (its
         own pose and the other teammates' reports, predicted to now); one chi-square value
         with 2 dof per reported robot."""
+        mates = [r for r in msg.robots if r.team > 0]
+        if not mates:
+            return
         fp = self.fusion_params
         known = self._mate[i] & self.rep_ok[i] & self._usable_last[i]
         known[j] = False
@@ -326,9 +329,6 @@ class FusedEKFBelief(EKFBelief):
         _, mates_cov = random_walk_position(pos[1:], self.rep_pose_cov[i, known, :2, :2], now - self.rep_time[i, known],
                                             fp.walk_sigma)
         cov = np.concatenate([self.localizer.P[i, None, :2, :2], mates_cov])
-        mates = [r for r in msg.robots if r.team > 0]
-        if not mates:
-            return
         total = sum(float(mahalanobis2(pos - r.position, cov + r.cov + walk).min()) for r in mates)
         self._evidence(i, j, "tracks", nis=total, dof=2 * len(mates), now=now)
 

@@ -282,7 +282,9 @@ def merge_track_sets(sets: list[tuple[np.ndarray, np.ndarray, np.ndarray]], gate
         ia, ib = associate(means, covs, x_s, P_s, gate)
         for c, j in zip(ia, ib):
             members[c].append((x_s[j], P_s[j], age_s[j]))
-        new = np.setdiff1d(np.arange(len(x_s)), ib)
+        unmatched = np.ones(len(x_s), dtype=bool)
+        unmatched[ib] = False
+        new = np.flatnonzero(unmatched)  # the tracks no cluster took, ascending
         members.extend([(x_s[j], P_s[j], age_s[j])] for j in new)
         means, covs = np.concatenate([means, x_s[new]]), np.concatenate([covs, P_s[new]])
         for c in ia:  # only the clusters that grew are re-fused
