@@ -56,7 +56,7 @@ from .bank import mahalanobis2
 from .belief import BeliefArrays
 from .ekf import EKFBelief
 from .fusion import chi2_bound, chi2_isf, fuse_ball_sources, leave_one_out_nis, merge_track_sets, random_walk_position
-from .kernels import extra_opponents, report_misses
+from .kernels import extra_opponents, report_misses, team_picture
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
@@ -68,6 +68,8 @@ __all__ = ["FusedEKFBelief", "FusionParams", "SendPolicy"]  # the last two live 
 #: NIS given to "no own track where the teammate says it stands, though it lies well in
 #: view": chi-square p = 0.05 at 2 dof, mild evidence (the camera misses robots at times)
 _NO_TRACK_NIS = 6.0
+#: no reported opponents to add (the arrays of :func:`~estimators.kernels.team_picture`)
+_NO_EXTRA = (np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros((0, 2, 2)), np.zeros(0))
 #: NIS given to a teammate's fresh ball report that the receiver's camera should have seen
 #: for ``max_misses`` frames but did not (chi-square p = 1e-4 at 2 dof)
 _MISSED_NIS = 18.4
@@ -553,29 +555,18 @@ class FusedEKFBelief(EKFBelief):
         team = self._team
         if team is None:
             return local
-        fp = self.fusion_params
-        usable = team["usable"]
-        age = time - self.rep_time
-        _, C = random_walk_position(self.rep_pose[..., :2], self.rep_pose_cov[..., :2, :2], age, fp.walk_sigma)
-        rep = self._mate & self.rep_ok & usable & (np.maximum(C[..., 0, 0], C[..., 1, 1]) <= fp.track_sigma ** 2)
-        if self._names_reliable:  # a named own track more precise than the report replaces it
-            own = (local.team > 0) & (local.ident >= 0)
-            tr_own = np.full(rep.shape, np.inf)
-            tr_own[local.owner[own], local.ident[own]] = local.cov[own, 0, 0] + local.cov[own, 1, 1]
-            rep &= C[..., 0, 0] + C[..., 1, 1] < tr_own
-        ri, rj = np.nonzero(rep)
-        keep = (local.team <= 0) | ~rep[local.owner, np.maximum(local.ident, 0)]
-        parts = [(local.owner[keep], local.team[keep], local.ident[keep], local.mean[keep], local.cov[keep], local.age[keep]),
-                 (ri, np.ones(len(ri), dtype=int), rj, self.rep_pose[ri, rj, :2], C[ri, rj], age[ri, rj])]
+        fp, usable = self.fusion_params, team["usable"]
         extra = self._extra_opponents(time, local, usable)
-        if extra is not None:
-            src, m_, c_, a_ = extra
-            parts.append((src, np.full(len(src), -1), np.full(len(src), -1), m_, c_, a_))
-        owner, tm, ident, mean, cov, ages = (np.concatenate(z) for z in zip(*parts))
-        order = np.argsort(owner, kind="stable")
+        ex = _NO_EXTRA if extra is None else extra
+        c = np.ascontiguousarray
+        owner, tm, ident, mean, cov, ages = team_picture(
+            self._mate & self.rep_ok & usable, self.rep_pose, self.rep_pose_cov, self.rep_time, float(time),
+            float(fp.walk_sigma), fp.track_sigma ** 2, bool(self._names_reliable), c(local.owner, dtype=np.int64),
+            c(local.team, dtype=np.int64), c(local.ident, dtype=np.int64), c(local.mean, dtype=float),
+            c(local.cov, dtype=float), c(local.age, dtype=float), *ex)
         bexists, bx, bP, bage = team["ball"]
-        return BeliefArrays(time, local.self_mean, local.self_cov, local.self_age, bexists, bx, bP, bage, owner[order],
-                            tm[order], ident[order], mean[order], cov[order], ages[order], team["trust"])
+        return BeliefArrays(time, local.self_mean, local.self_cov, local.self_age, bexists, bx, bP, bage, owner, tm, ident,
+                            mean, cov, ages, team["trust"])
 
     def _extra_opponents(self, time: float, local: BeliefArrays, usable: np.ndarray):
         """The teammates' reported opponents (merged by covariance intersection) that no own

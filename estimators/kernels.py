@@ -31,7 +31,7 @@ from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearin
 __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents",
-           "fuse_ball", "ball_loo_nis", "report_misses"]
+           "fuse_ball", "ball_loo_nis", "report_misses", "team_picture"]
 
 
 @njit(cache=True)
@@ -1195,6 +1195,84 @@ def fuse_ball(x, P, age, ok, prefer, fresh_age, gate):
         if not exists[n]:
             age_f[n] = 0.0
     return x_f, P_f, age_f, exists, used
+
+
+@njit(cache=True)
+def team_picture(reported, rep_pose, rep_pose_cov, rep_time, time, walk, max_var, names_reliable, owner, team, ident,
+                 mean, cov, age, ex_src, ex_mean, ex_cov, ex_age):
+    """The other robots of every receiver's team picture (``FusedEKFBelief._picture``).
+
+    Teammates' reported poses are propagated to ``time`` as a random walk (variance
+    ``(walk * age) ** 2`` added to the diagonal); a report replaces the receiver's own
+    named track of that teammate when it is still precise (both variances <= ``max_var``)
+    and, with ``names_reliable``, more precise (smaller trace) than that track.
+
+    Args:
+        reported: (N, N) bool the usable teammates' reports held.
+        rep_pose, rep_pose_cov, rep_time: (N, N, 3), (N, N, 3, 3), (N, N) those reports.
+        time, walk, max_var: s, m/s, m^2; names_reliable: bool.
+        owner, team, ident, mean, cov, age: the receivers' own robot estimates (M,) ...,
+            owner ascending.
+        ex_src, ex_mean, ex_cov, ex_age: the teammates' reported opponents each receiver
+            adds (:func:`extra_opponents`), ex_src ascending.
+
+    Returns:
+        (owner, team, ident, mean, cov, age) of the picture, owner ascending; per owner
+        its own estimates kept, then the reports by teammate, then the reported opponents.
+    """
+    N = reported.shape[0]
+    C = np.empty((N, N, 2, 2))
+    rage = np.empty((N, N))
+    rep = np.zeros((N, N), dtype=np.bool_)
+    for i in range(N):
+        for j in range(N):
+            a = time - rep_time[i, j]
+            v = walk * a
+            var = v * v
+            zero = var * 0.0
+            C[i, j, 0, 0], C[i, j, 0, 1] = rep_pose_cov[i, j, 0, 0] + var, rep_pose_cov[i, j, 0, 1] + zero
+            C[i, j, 1, 0], C[i, j, 1, 1] = rep_pose_cov[i, j, 1, 0] + zero, rep_pose_cov[i, j, 1, 1] + var
+            rage[i, j] = a
+            rep[i, j] = reported[i, j] and _max_nan(C[i, j, 0, 0], C[i, j, 1, 1]) <= max_var
+    M = len(owner)
+    if names_reliable:  # a named own track more precise than the report replaces it
+        tr_own = np.full((N, N), np.inf)
+        for t in range(M):
+            if team[t] > 0 and ident[t] >= 0:
+                tr_own[owner[t], ident[t]] = cov[t, 0, 0] + cov[t, 1, 1]
+        for i in range(N):
+            for j in range(N):
+                rep[i, j] = rep[i, j] and C[i, j, 0, 0] + C[i, j, 1, 1] < tr_own[i, j]
+    keep = np.empty(M, dtype=np.bool_)
+    total = len(ex_src)
+    for t in range(M):
+        keep[t] = team[t] <= 0 or not rep[owner[t], max(ident[t], 0)]
+        total += 1 if keep[t] else 0
+    for i in range(N):
+        for j in range(N):
+            total += 1 if rep[i, j] else 0
+    o_owner, o_team, o_ident = np.empty(total, dtype=np.int64), np.empty(total, dtype=np.int64), np.empty(total, dtype=np.int64)
+    o_mean, o_cov, o_age = np.empty((total, 2)), np.empty((total, 2, 2)), np.empty(total)
+    n, t, e = 0, 0, 0
+    for i in range(N):
+        while t < M and owner[t] == i:
+            if keep[t]:
+                o_owner[n], o_team[n], o_ident[n] = i, team[t], ident[t]
+                o_mean[n], o_cov[n], o_age[n] = mean[t], cov[t], age[t]
+                n += 1
+            t += 1
+        for j in range(N):
+            if rep[i, j]:
+                o_owner[n], o_team[n], o_ident[n] = i, 1, j
+                o_mean[n, 0], o_mean[n, 1] = rep_pose[i, j, 0], rep_pose[i, j, 1]
+                o_cov[n], o_age[n] = C[i, j], rage[i, j]
+                n += 1
+        while e < len(ex_src) and ex_src[e] == i:
+            o_owner[n], o_team[n], o_ident[n] = i, -1, -1
+            o_mean[n], o_cov[n], o_age[n] = ex_mean[e], ex_cov[e], ex_age[e]
+            n += 1
+            e += 1
+    return o_owner, o_team, o_ident, o_mean, o_cov, o_age
 
 
 # ---------------------------------------------------------------------- assignment

@@ -394,3 +394,25 @@ def extra_opponents(src, mean, cov, age, t_ref, time, walk, max_var, poses, rep_
             ok &= ~(mahalanobis2(rm[:, None, :] - track_mean[own][None], S) <= gate).any(axis=1)
         keep[rows] = ok
     return keep, C, ages
+
+
+def team_picture(reported, rep_pose, rep_pose_cov, rep_time, time, walk, max_var, names_reliable, owner, team, ident,
+                 mean, cov, age, ex_src, ex_mean, ex_cov, ex_age):
+    """The numpy form of ``estimators.kernels.team_picture`` (what ``FusedEKFBelief._picture`` computed)."""
+    from estimators.fusion import random_walk_position
+    r_age = time - rep_time
+    _, C = random_walk_position(rep_pose[..., :2], rep_pose_cov[..., :2, :2], r_age, walk)
+    rep = reported & (np.maximum(C[..., 0, 0], C[..., 1, 1]) <= max_var)
+    if names_reliable:
+        own = (team > 0) & (ident >= 0)
+        tr_own = np.full(rep.shape, np.inf)
+        tr_own[owner[own], ident[own]] = cov[own, 0, 0] + cov[own, 1, 1]
+        rep &= C[..., 0, 0] + C[..., 1, 1] < tr_own
+    ri, rj = np.nonzero(rep)
+    keep = (team <= 0) | ~rep[owner, np.maximum(ident, 0)]
+    parts = [(owner[keep], team[keep], ident[keep], mean[keep], cov[keep], age[keep]),
+             (ri, np.ones(len(ri), dtype=int), rj, rep_pose[ri, rj, :2], C[ri, rj], r_age[ri, rj]),
+             (ex_src, np.full(len(ex_src), -1), np.full(len(ex_src), -1), ex_mean, ex_cov, ex_age)]
+    out = [np.concatenate(z) for z in zip(*parts)]
+    order = np.argsort(out[0], kind="stable")
+    return tuple(a[order] for a in out)

@@ -265,6 +265,28 @@ def test_extra_opponents_equal_the_numpy_form():
     assert 0 < got[0].sum() < k - 2 and not got[0][0] and not got[0][-1]
 
 
+@pytest.mark.parametrize("names_reliable", [False, True])
+def test_team_picture_equals_the_numpy_form(names_reliable):
+    """``team_picture`` (a fused receiver's other robots: own tracks, teammates' reports,
+    reported opponents) against the numpy form it replaced, bit for bit and in order."""
+    gen = np.random.default_rng(11)
+    N, M, E = 6, 25, 7
+    reported = gen.uniform(size=(N, N)) < 0.6
+    rep_pose = gen.uniform(-3, 3, (N, N, 3))
+    rep_cov = _covariances(gen, N * N, 3, 0.15).reshape(N, N, 3, 3)
+    rep_time = gen.uniform(0, 4, (N, N))
+    owner, team, ident = np.sort(gen.integers(0, N, M)), gen.integers(-1, 2, M), gen.integers(-1, N, M)
+    mean, cov, age = gen.uniform(-3, 3, (M, 2)), _covariances(gen, M, 2, 0.2), gen.uniform(0, 1, M)
+    for a in (owner, team, ident, mean, cov, age):
+        a.setflags(write=False)  # as a picture's arrays are (one signature)
+    ex = (np.sort(gen.integers(0, N, E)), gen.uniform(-3, 3, (E, 2)), _covariances(gen, E, 2, 0.2), gen.uniform(0, 1, E))
+    args = (reported, rep_pose, rep_cov, rep_time, 4.5, 0.3, 0.6, names_reliable, owner, team, ident, mean, cov, age, *ex)
+    got, want = kernels.team_picture(*args), oracles.team_picture(*args)
+    for g, w in zip(got, want):
+        _same(g, w)
+    assert (got[1] == 1).sum() > 0 and len(got[0]) < M + E + reported.sum()
+
+
 def _signatures():
     return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, models, vector_kernels, env_kernels)
             for name, f in vars(mod).items() if hasattr(f, "signatures")}
@@ -310,8 +332,8 @@ def test_a_match_compiles_nothing_after_warm_up():
     before = _signatures()
     for public in ("localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_update",
                    "tracks_predict", "tracks_gate", "tracks_update", "tracks_visible",
-                   "ball_contact", "ball_expected", "mean_fusion", "ball_propagate", "extra_opponents", "fuse_ball", "report_misses",
-                   "ball_loo_nis"):
+                   "ball_contact", "ball_expected", "mean_fusion", "ball_propagate", "extra_opponents", "fuse_ball",
+                   "ball_loo_nis", "report_misses", "team_picture"):
         assert before[f"estimators.kernels.{public}"] == 1, public
     assert before["estimators.models.detections_to_field"] == 1
     for public in ("encode_vectors", "picture_slots"):
