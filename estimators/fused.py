@@ -55,8 +55,8 @@ from .ball import at_rest
 from .bank import mahalanobis2
 from .belief import BeliefArrays
 from .ekf import EKFBelief
-from .fusion import chi2_bound, chi2_isf, fuse_ball_sources, leave_one_out_nis, merge_track_sets, random_walk_position
-from .kernels import extra_opponents, report_misses, team_picture
+from .fusion import chi2_bound, chi2_isf, leave_one_out_nis, merge_track_sets, random_walk_position
+from .kernels import extra_opponents, report_misses, team_ball, team_picture
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
@@ -454,18 +454,12 @@ class FusedEKFBelief(EKFBelief):
     # ------------------------------------------------------------------ fusion
     def _fuse(self, now: float, pc: Percepts) -> dict:
         fp = self.fusion_params
-        n = len(self.possible_agents)
         usable, trust = self._usable(now)
         # ball sources: (i, i) the receiver's own estimate, (i, j) teammate j's report
-        eye = np.eye(n, dtype=bool)
-        src_ok = np.where(eye, self.balls.exists[:, None], self.rep_ball_ok & usable)
-        src_age = np.where(eye, self.balls.age[:, None], now - self.rep_ball_seen)
-        src_ok &= src_age <= np.where(eye, np.inf, fp.keep_report)
-        x = np.where(eye[..., None], self.balls.x[:, None], self.rep_ball)
-        scale = np.where(eye, 1.0, 1.0 / np.clip(np.where(np.isnan(trust), 1.0, trust), 0.05, 1.0))
-        P = np.where(eye[..., None, None], self.balls.P[:, None], self.rep_ball_P) * scale[..., None, None]
-        bx, bP, bage, bexists, _ = fuse_ball_sources(x, P, src_age, src_ok, fp.fresh_age, chi2_bound(2, fp.gate_prob),
-                                                     prefer=eye)
+        balls = self.balls
+        bx, bP, bage, bexists, _, x, src_age, src_ok = team_ball(
+            balls.exists, balls.age, balls.x, balls.P, self.rep_ball_ok & usable, self.rep_ball_seen, self.rep_ball,
+            self.rep_ball_P, trust, float(now), float(fp.keep_report), float(fp.fresh_age), chi2_bound(2, fp.gate_prob))
         self._usable_last = usable
         if self.assessment != "none" and self._new.any():
             self._assess_balls(now, x, src_age, src_ok)

@@ -31,7 +31,7 @@ from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearin
 __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents",
-           "fuse_ball", "ball_loo_nis", "report_misses", "team_picture"]
+           "fuse_ball", "ball_loo_nis", "report_misses", "team_picture", "team_ball"]
 
 
 @njit(cache=True)
@@ -1273,6 +1273,46 @@ def team_picture(reported, rep_pose, rep_pose_cov, rep_time, time, walk, max_var
             n += 1
             e += 1
     return o_owner, o_team, o_ident, o_mean, o_cov, o_age
+
+
+@njit(cache=True)
+def team_ball(own_exists, own_age, own_x, own_P, rep_ok, rep_seen, rep_x, rep_P, trust, now, keep_report, fresh_age,
+              gate):
+    """Every receiver's team ball from its own estimate and its usable teammates' reports
+    (``FusedEKFBelief._fuse``): source (i, i) is receiver i's own ball, (i, j) teammate
+    j's report, used while its sighting is at most ``keep_report`` s old, its covariance
+    divided by the trust (clipped to [0.05, 1]; NaN counts as 1); then :func:`fuse_ball`
+    (the receiver's own source preferred).
+
+    Args:
+        own_exists, own_age, own_x, own_P: (N,), (N,), (N, 4), (N, 4, 4) the receivers' balls.
+        rep_ok, rep_seen, rep_x, rep_P: (N, N) bool (held and usable), (N, N) s, (N, N, 4),
+            (N, N, 4, 4) the reported balls.
+        trust: (N, N) each receiver's trust in each teammate (NaN elsewhere).
+        now, keep_report, fresh_age, gate: s, s, s, chi-square bound (2 dof).
+
+    Returns:
+        :func:`fuse_ball`'s (x, P, age, exists, used), then the sources' x (N, N, 4), age
+        (N, N) and whether each is used (N, N) (before the fusion's own choice).
+    """
+    N = len(own_age)
+    x, P = np.empty((N, N, 4)), np.empty((N, N, 4, 4))
+    age, ok, prefer = np.empty((N, N)), np.empty((N, N), dtype=np.bool_), np.zeros((N, N), dtype=np.bool_)
+    for i in range(N):
+        for j in range(N):
+            if i == j:
+                age[i, j] = own_age[i]
+                ok[i, j] = own_exists[i] and age[i, j] <= np.inf
+                x[i, j], P[i, j] = own_x[i], own_P[i] * 1.0
+                prefer[i, j] = True
+            else:
+                age[i, j] = now - rep_seen[i, j]
+                ok[i, j] = rep_ok[i, j] and age[i, j] <= keep_report
+                t = 1.0 if trust[i, j] != trust[i, j] else trust[i, j]
+                scale = 1.0 / min(max(t, 0.05), 1.0)
+                x[i, j], P[i, j] = rep_x[i, j], rep_P[i, j] * scale
+    x_f, P_f, age_f, exists, used = fuse_ball(x, P, age, ok, prefer, fresh_age, gate)
+    return x_f, P_f, age_f, exists, used, x, age, ok
 
 
 # ---------------------------------------------------------------------- assignment

@@ -287,6 +287,31 @@ def test_team_picture_equals_the_numpy_form(names_reliable):
     assert (got[1] == 1).sum() > 0 and len(got[0]) < M + E + reported.sum()
 
 
+def test_team_ball_sources_equal_the_numpy_form():
+    """``team_ball`` (own ball and usable reports, covariances divided by the clipped
+    trust, then ``fuse_ball``) against the numpy code of ``FusedEKFBelief._fuse`` it replaced."""
+    gen = np.random.default_rng(3)
+    N = 8
+    own_exists, own_age = gen.uniform(size=N) < 0.8, gen.uniform(0, 3, N)
+    own_x, own_P = gen.normal(size=(N, 4)) * 0.5, _covariances(gen, N, 4, 0.3)
+    rep_ok, rep_seen = gen.uniform(size=(N, N)) < 0.6, gen.uniform(-1, 5, (N, N))
+    rep_x, rep_P = gen.normal(size=(N, N, 4)) * 0.5, _covariances(gen, N * N, 4, 0.3).reshape(N, N, 4, 4)
+    trust = np.where(gen.uniform(size=(N, N)) < 0.2, np.nan, gen.uniform(0, 1, (N, N)))
+    now, keep, fresh, gate = 5.0, 4.0, 2.0, 9.21
+    got = kernels.team_ball(own_exists, own_age, own_x, own_P, rep_ok, rep_seen, rep_x, rep_P, trust, now, keep, fresh, gate)
+    eye = np.eye(N, dtype=bool)
+    ok = np.where(eye, own_exists[:, None], rep_ok)
+    age = np.where(eye, own_age[:, None], now - rep_seen)
+    ok &= age <= np.where(eye, np.inf, keep)
+    x = np.where(eye[..., None], own_x[:, None], rep_x)
+    scale = np.where(eye, 1.0, 1.0 / np.clip(np.where(np.isnan(trust), 1.0, trust), 0.05, 1.0))
+    P = np.where(eye[..., None, None], own_P[:, None], rep_P) * scale[..., None, None]
+    want = (*oracles.fuse_ball_sources(x, P, age, ok, fresh, gate, prefer=eye), x, age, ok)
+    for g, w in zip(got, want):
+        _same(g, w)
+    assert got[3].any() and ok[~eye].any() and not ok[~eye].all()
+
+
 def _signatures():
     return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, models, vector_kernels, env_kernels)
             for name, f in vars(mod).items() if hasattr(f, "signatures")}
@@ -333,7 +358,7 @@ def test_a_match_compiles_nothing_after_warm_up():
     for public in ("localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_update",
                    "tracks_predict", "tracks_gate", "tracks_update", "tracks_visible",
                    "ball_contact", "ball_expected", "mean_fusion", "ball_propagate", "extra_opponents", "fuse_ball",
-                   "ball_loo_nis", "report_misses", "team_picture"):
+                   "ball_loo_nis", "report_misses", "team_picture", "team_ball"):
         assert before[f"estimators.kernels.{public}"] == 1, public
     assert before["estimators.models.detections_to_field"] == 1
     for public in ("encode_vectors", "picture_slots"):
