@@ -56,7 +56,7 @@ from .bank import mahalanobis2
 from .belief import BeliefArrays
 from .ekf import EKFBelief
 from .fusion import chi2_bound, chi2_isf, leave_one_out_nis, merge_track_sets, random_walk_position
-from .kernels import extra_opponents, report_misses, team_ball, team_picture
+from .kernels import extra_opponents, report_contact, report_misses, team_ball, team_picture
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
@@ -236,14 +236,8 @@ class FusedEKFBelief(EKFBelief):
         if not ok.any():
             return
         oi, oj = np.nonzero(ok)
-        ball = self.rep_ball[oi, oj, :2]  # (k, 2)
-        reach = self.ball_params.contact_distance
-        tb = self.tracks
-        near = np.hypot(*(self.localizer.x[oi, :2] - ball).T) < reach
-        d_mates = np.hypot(*(self.rep_pose[oi, :, :2] - ball[:, None]).transpose(2, 0, 1))  # (k, N)
-        near |= ((d_mates < reach) & self.rep_ok[oi]).any(axis=1)
-        d_tracks = np.hypot(*(tb.mean[oi] - ball[:, None]).transpose(2, 0, 1))  # (k, K)
-        near |= ((d_tracks < reach) & tb.alive[oi]).any(axis=1)
+        near = report_contact(oi, oj, self.rep_ball, self.localizer.x, self.rep_pose, self.rep_ok, self.tracks.mean,
+                              self.tracks.alive, float(self.ball_params.contact_distance))
         self.rep_ball[oi, oj], self.rep_ball_P[oi, oj] = self.balls.propagate(self.rep_ball[oi, oj], self.rep_ball_P[oi, oj],
                                                                               dt, contact=near)
 

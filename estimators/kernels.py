@@ -31,7 +31,7 @@ from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearin
 __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents",
-           "fuse_ball", "ball_loo_nis", "report_misses", "team_picture", "team_ball"]
+           "fuse_ball", "ball_loo_nis", "report_misses", "team_picture", "team_ball", "report_contact"]
 
 
 @njit(cache=True)
@@ -1313,6 +1313,28 @@ def team_ball(own_exists, own_age, own_x, own_P, rep_ok, rep_seen, rep_x, rep_P,
                 x[i, j], P[i, j] = rep_x[i, j], rep_P[i, j] * scale
     x_f, P_f, age_f, exists, used = fuse_ball(x, P, age, ok, prefer, fresh_age, gate)
     return x_f, P_f, age_f, exists, used, x, age, ok
+
+
+@njit(cache=True)
+def report_contact(oi, oj, rep_ball, poses, rep_pose, rep_ok, mean, alive, reach):
+    """(k,) whether a robot that receiver ``oi[m]`` knows of stands within ``reach`` of the
+    ball teammate ``oj[m]`` reported to it: the receiver itself, a teammate whose report it
+    holds, or one of its live tracks (``FusedEKFBelief._propagate_reports``)."""
+    k = len(oi)
+    N, K = rep_ok.shape[1], alive.shape[1]
+    near = np.zeros(k, dtype=np.bool_)
+    for m in range(k):
+        i = oi[m]
+        b0, b1 = rep_ball[i, oj[m], 0], rep_ball[i, oj[m], 1]
+        hit = math.hypot(poses[i, 0] - b0, poses[i, 1] - b1) < reach
+        for j in range(N):
+            if not hit and rep_ok[i, j]:
+                hit = math.hypot(rep_pose[i, j, 0] - b0, rep_pose[i, j, 1] - b1) < reach
+        for t in range(K):
+            if not hit and alive[i, t]:
+                hit = math.hypot(mean[i, t, 0] - b0, mean[i, t, 1] - b1) < reach
+        near[m] = hit
+    return near
 
 
 # ---------------------------------------------------------------------- assignment

@@ -312,6 +312,23 @@ def test_team_ball_sources_equal_the_numpy_form():
     assert got[3].any() and ok[~eye].any() and not ok[~eye].all()
 
 
+def test_report_contact_equals_the_numpy_form():
+    """``report_contact`` (a robot the receiver knows of within reach of a reported ball)
+    against the numpy code of ``FusedEKFBelief._propagate_reports`` it replaced."""
+    gen = np.random.default_rng(8)
+    N, K, reach = 8, 6, 0.6
+    ok, rep_ok = gen.uniform(size=(N, N)) < 0.5, gen.uniform(size=(N, N)) < 0.5
+    rep_ball, rep_pose = gen.uniform(-2, 2, (N, N, 4)), gen.uniform(-2, 2, (N, N, 3))
+    poses, mean, alive = gen.uniform(-2, 2, (N, 3)), gen.uniform(-2, 2, (N, K, 2)), gen.uniform(size=(N, K)) < 0.5
+    oi, oj = np.nonzero(ok)
+    ball = rep_ball[oi, oj, :2]
+    want = np.hypot(*(poses[oi, :2] - ball).T) < reach
+    want |= ((np.hypot(*(rep_pose[oi, :, :2] - ball[:, None]).transpose(2, 0, 1)) < reach) & rep_ok[oi]).any(axis=1)
+    want |= ((np.hypot(*(mean[oi] - ball[:, None]).transpose(2, 0, 1)) < reach) & alive[oi]).any(axis=1)
+    got = kernels.report_contact(oi, oj, rep_ball, poses, rep_pose, rep_ok, mean, alive, reach)
+    assert got.tolist() == want.tolist() and 0 < got.sum() < len(got)
+
+
 def _signatures():
     return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, models, vector_kernels, env_kernels)
             for name, f in vars(mod).items() if hasattr(f, "signatures")}
@@ -358,7 +375,8 @@ def test_a_match_compiles_nothing_after_warm_up():
     for public in ("localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_update",
                    "tracks_predict", "tracks_gate", "tracks_update", "tracks_visible",
                    "ball_contact", "ball_expected", "mean_fusion", "ball_propagate", "extra_opponents", "fuse_ball",
-                   "ball_loo_nis", "report_misses", "team_picture", "team_ball"):
+                   "ball_loo_nis", "report_misses", "team_picture", "team_ball",
+                   "report_contact"):
         assert before[f"estimators.kernels.{public}"] == 1, public
     assert before["estimators.models.detections_to_field"] == 1
     for public in ("encode_vectors", "picture_slots"):
