@@ -235,7 +235,7 @@ class FusedEKFBelief(EKFBelief):
         ok = self.rep_ball_ok
         if not ok.any():
             return
-        oi, oj = np.nonzero(ok)
+        oi, oj = (np.ascontiguousarray(a) for a in np.nonzero(ok))
         near = report_contact(oi, oj, self.rep_ball, self.localizer.x, self.rep_pose, self.rep_ok, self.tracks.mean,
                               self.tracks.alive, float(self.ball_params.contact_distance))
         self.rep_ball[oi, oj], self.rep_ball_P[oi, oj] = self.balls.propagate(self.rep_ball[oi, oj], self.rep_ball_P[oi, oj],

@@ -320,7 +320,7 @@ def test_report_contact_equals_the_numpy_form():
     ok, rep_ok = gen.uniform(size=(N, N)) < 0.5, gen.uniform(size=(N, N)) < 0.5
     rep_ball, rep_pose = gen.uniform(-2, 2, (N, N, 4)), gen.uniform(-2, 2, (N, N, 3))
     poses, mean, alive = gen.uniform(-2, 2, (N, 3)), gen.uniform(-2, 2, (N, K, 2)), gen.uniform(size=(N, K)) < 0.5
-    oi, oj = np.nonzero(ok)
+    oi, oj = (np.ascontiguousarray(a) for a in np.nonzero(ok))  # as the wrapper passes them (one signature)
     ball = rep_ball[oi, oj, :2]
     want = np.hypot(*(poses[oi, :2] - ball).T) < reach
     want |= ((np.hypot(*(rep_pose[oi, :, :2] - ball[:, None]).transpose(2, 0, 1)) < reach) & rep_ok[oi]).any(axis=1)
