@@ -19,7 +19,8 @@ only (its *local* estimates), and adds the exchange phase:
    chi-square baseline (``"chi2"``) turns the evidence into a trust per teammate;
    ``"none"`` trusts everyone. Reports of a flagged teammate (trust < 0.5) are not used;
    the others' covariances are divided by their trust.
-3. **Fuse** (:func:`~estimators.fusion.fuse_ball_sources`). Every report is propagated to
+3. **Fuse** (the rule of :func:`~estimators.fusion.fuse_ball_sources`, compiled for every
+   receiver at once in :func:`~estimators.kernels.team_ball`). Every report is propagated to
    the receiving time: balls with the friction model, process noise and the unseen
    spreading (so delayed messages, up to the receiver's ``max_age``, are used exactly
    as a late measurement of that time would be, propagated; a reported ball whose sighting
