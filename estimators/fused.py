@@ -19,7 +19,8 @@ only (its *local* estimates), and adds the exchange phase:
    chi-square baseline (``"chi2"``) turns the evidence into a trust per teammate;
    ``"none"`` trusts everyone. Reports of a flagged teammate (trust < 0.5) are not used;
    the others' covariances are divided by their trust.
-3. **Fuse** (:func:`~estimators.fusion.fuse_ball_sources`). Every report is propagated to
+3. **Fuse** (the rule of :func:`~estimators.fusion.fuse_ball_sources`, compiled for every
+   receiver at once in :func:`~estimators.kernels.team_ball`). Every report is propagated to
    the receiving time: balls with the friction model, process noise and the unseen
    spreading (so delayed messages, up to the receiver's ``max_age``, are used exactly
    as a late measurement of that time would be, propagated; a reported ball whose sighting
@@ -55,7 +56,8 @@ from .ball import at_rest
 from .bank import mahalanobis2
 from .belief import BeliefArrays
 from .ekf import EKFBelief
-from .fusion import chi2_bound, chi2_isf, fuse_ball_sources, leave_one_out_nis, merge_track_sets, random_walk_position
+from .fusion import chi2_bound, chi2_isf, leave_one_out_nis, merge_track_sets, random_walk_position
+from .kernels import extra_opponents, report_contact, report_misses, team_ball, team_picture
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
@@ -67,6 +69,8 @@ __all__ = ["FusedEKFBelief", "FusionParams", "SendPolicy"]  # the last two live 
 #: NIS given to "no own track where the teammate says it stands, though it lies well in
 #: view": chi-square p = 0.05 at 2 dof, mild evidence (the camera misses robots at times)
 _NO_TRACK_NIS = 6.0
+#: no reported opponents to add (the arrays of :func:`~estimators.kernels.team_picture`)
+_NO_EXTRA = (np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros((0, 2, 2)), np.zeros(0))
 #: NIS given to a teammate's fresh ball report that the receiver's camera should have seen
 #: for ``max_misses`` frames but did not (chi-square p = 1e-4 at 2 dof)
 _MISSED_NIS = 18.4
@@ -163,7 +167,12 @@ class FusedEKFBelief(EKFBelief):
         self.rep_ball_P = np.tile(np.eye(4), (n, n, 1, 1))
         self.rep_ball_seen = np.zeros((n, n))  # time of the sender's sighting
         self.rep_robots: dict[tuple[int, int], tuple] = {}
-        self._opp_cache: dict[int, tuple] = {}
+        # each receiver's merged reported opponents (None: none), for the usable teammates
+        # _opp_mates, valid until a report arrives; _opp_all: all of them concatenated
+        self._opp_sets: list[tuple | None] = [None] * n
+        self._opp_mates = np.zeros((n, n), dtype=bool)
+        self._opp_valid = np.zeros(n, dtype=bool)
+        self._opp_all = None
         self._new = np.zeros((n, n), dtype=bool)
         self._usable_last = self._mate.copy()
         self._miss = np.zeros((n, n), dtype=int)
@@ -227,15 +236,9 @@ class FusedEKFBelief(EKFBelief):
         ok = self.rep_ball_ok
         if not ok.any():
             return
-        oi, oj = np.nonzero(ok)
-        ball = self.rep_ball[oi, oj, :2]  # (k, 2)
-        reach = self.ball_params.contact_distance
-        tb = self.tracks
-        near = np.hypot(*(self.localizer.x[oi, :2] - ball).T) < reach
-        d_mates = np.hypot(*(self.rep_pose[oi, :, :2] - ball[:, None]).transpose(2, 0, 1))  # (k, N)
-        near |= ((d_mates < reach) & self.rep_ok[oi]).any(axis=1)
-        d_tracks = np.hypot(*(tb.mean[oi] - ball[:, None]).transpose(2, 0, 1))  # (k, K)
-        near |= ((d_tracks < reach) & tb.alive[oi]).any(axis=1)
+        oi, oj = (np.ascontiguousarray(a) for a in np.nonzero(ok))
+        near = report_contact(oi, oj, self.rep_ball, self.localizer.x, self.rep_pose, self.rep_ok, self.tracks.mean,
+                              self.tracks.alive, float(self.ball_params.contact_distance))
         self.rep_ball[oi, oj], self.rep_ball_P[oi, oj] = self.balls.propagate(self.rep_ball[oi, oj], self.rep_ball_P[oi, oj],
                                                                               dt, contact=near)
 
@@ -271,7 +274,7 @@ class FusedEKFBelief(EKFBelief):
             if msg.time < self._put_back_time - 1e-9:  # made before the referee put the ball back
                 self._put_back_reports(([i], [j]))
         self.rep_robots[i, j] = (msg.time, msg.robots)
-        self._opp_cache.pop(i, None)
+        self._opp_valid[i] = False
         self._new[i, j] = True
         if self.assessment != "none":
             self._assess_report(i, j, msg, now)
@@ -313,6 +316,9 @@ class FusedEKFBelief(EKFBelief):
         reports is compared with the nearest teammate position receiver ``i`` knows (its
         own pose and the other teammates' reports, predicted to now); one chi-square value
         with 2 dof per reported robot."""
+        mates = [r for r in msg.robots if r.team > 0]
+        if not mates:
+            return
         fp = self.fusion_params
         known = self._mate[i] & self.rep_ok[i] & self._usable_last[i]
         known[j] = False
@@ -320,9 +326,6 @@ class FusedEKFBelief(EKFBelief):
         _, mates_cov = random_walk_position(pos[1:], self.rep_pose_cov[i, known, :2, :2], now - self.rep_time[i, known],
                                             fp.walk_sigma)
         cov = np.concatenate([self.localizer.P[i, None, :2, :2], mates_cov])
-        mates = [r for r in msg.robots if r.team > 0]
-        if not mates:
-            return
         total = sum(float(mahalanobis2(pos - r.position, cov + r.cov + walk).min()) for r in mates)
         self._evidence(i, j, "tracks", nis=total, dof=2 * len(mates), now=now)
 
@@ -441,23 +444,17 @@ class FusedEKFBelief(EKFBelief):
                 trust[i, j] = self.assessor.trust(i, j, now)
             self._trust, self._trust_time, self._evidence_added = trust, now, False
         trust = self._trust
-        return self._mate & (np.nan_to_num(trust) >= self.trust_params.flag_threshold), trust.copy()
+        return self._mate & (trust >= self.trust_params.flag_threshold), trust.copy()  # NaN off the teammates
 
     # ------------------------------------------------------------------ fusion
     def _fuse(self, now: float, pc: Percepts) -> dict:
         fp = self.fusion_params
-        n = len(self.possible_agents)
         usable, trust = self._usable(now)
         # ball sources: (i, i) the receiver's own estimate, (i, j) teammate j's report
-        eye = np.eye(n, dtype=bool)
-        src_ok = np.where(eye, self.balls.exists[:, None], self.rep_ball_ok & usable)
-        src_age = np.where(eye, self.balls.age[:, None], now - self.rep_ball_seen)
-        src_ok &= src_age <= np.where(eye, np.inf, fp.keep_report)
-        x = np.where(eye[..., None], self.balls.x[:, None], self.rep_ball)
-        scale = np.where(eye, 1.0, 1.0 / np.clip(np.nan_to_num(trust, nan=1.0), 0.05, 1.0))
-        P = np.where(eye[..., None, None], self.balls.P[:, None], self.rep_ball_P) * scale[..., None, None]
-        bx, bP, bage, bexists, _ = fuse_ball_sources(x, P, src_age, src_ok, fp.fresh_age, chi2_bound(2, fp.gate_prob),
-                                                     prefer=eye)
+        balls = self.balls
+        bx, bP, bage, bexists, _, x, src_age, src_ok = team_ball(
+            balls.exists, balls.age, balls.x, balls.P, self.rep_ball_ok & usable, self.rep_ball_seen, self.rep_ball,
+            self.rep_ball_P, trust, float(now), float(fp.keep_report), float(fp.fresh_age), chi2_bound(2, fp.gate_prob))
         self._usable_last = usable
         if self.assessment != "none" and self._new.any():
             self._assess_balls(now, x, src_age, src_ok)
@@ -472,23 +469,14 @@ class FusedEKFBelief(EKFBelief):
         robot that is wrong about where it stands)."""
         if not self.config.camera_frame_at(pc.time) or pc.mode != "camera" or not self.rep_ball_ok.any():
             return
-        n = len(self.possible_agents)
-        rows = np.arange(n)
-        gate = chi2_bound(2, self.fusion_params.gate_prob)
-        own, balls = self.balls.x, self.balls
-        for k in range(self._mate_cols.shape[1]):  # the k-th teammate of every receiver at once
+        cam, balls = self.config.camera, self.balls
+        gone = report_misses(self.rep_ball_ok, self.rep_ball, self.rep_ball_P, self._mate_cols, balls.x, balls.P,
+                             balls.updated, balls.exists, self._miss, self.localizer.x, pc.head_yaw, self.tracks.mean,
+                             self.tracks.alive, 0.9 * cam.fov / 2, 0.8 * cam.ball_range, cam.min_ground_range + 0.2,
+                             chi2_bound(2, self.fusion_params.gate_prob), int(self.ball_params.max_misses))
+        for k in range(gone.shape[1]):  # the k-th teammate of every receiver
             j = self._mate_cols[:, k]
-            ok = self.rep_ball_ok[rows, j]
-            if not ok.any():
-                continue
-            x, P = self.rep_ball[rows, j], self.rep_ball_P[rows, j]
-            expected = ok & self._ball_expected(pc, x, P)
-            d = own[:, :2] - x[:, :2]
-            seen = balls.updated & balls.exists & (mahalanobis2(d, balls.P[:, :2, :2] + P[:, :2, :2]) <= gate)
-            miss = self._miss[rows, j]
-            self._miss[rows, j] = np.where(seen, 0, miss + expected)
-            gone = self._miss[rows, j] >= self.ball_params.max_misses
-            for i in np.flatnonzero(gone):
+            for i in np.flatnonzero(gone[:, k]):
                 if pc.time - self.rep_ball_seen[i, j[i]] <= self.fusion_params.evidence_age and self.assessment != "none":
                     self._evidence(int(i), int(j[i]), "ball", nis=_MISSED_NIS, now=pc.time)
                 self.rep_ball_ok[i, j[i]] = False
@@ -556,82 +544,70 @@ class FusedEKFBelief(EKFBelief):
         team = self._team
         if team is None:
             return local
-        fp = self.fusion_params
-        usable = team["usable"]
-        age = time - self.rep_time
-        _, C = random_walk_position(self.rep_pose[..., :2], self.rep_pose_cov[..., :2, :2], age, fp.walk_sigma)
-        rep = self._mate & self.rep_ok & usable & (np.maximum(C[..., 0, 0], C[..., 1, 1]) <= fp.track_sigma ** 2)
-        if self._names_reliable:  # a named own track more precise than the report replaces it
-            own = (local.team > 0) & (local.ident >= 0)
-            tr_own = np.full(rep.shape, np.inf)
-            tr_own[local.owner[own], local.ident[own]] = local.cov[own, 0, 0] + local.cov[own, 1, 1]
-            rep &= C[..., 0, 0] + C[..., 1, 1] < tr_own
-        ri, rj = np.nonzero(rep)
-        keep = (local.team <= 0) | ~rep[local.owner, np.maximum(local.ident, 0)]
-        parts = [(local.owner[keep], local.team[keep], local.ident[keep], local.mean[keep], local.cov[keep], local.age[keep]),
-                 (ri, np.ones(len(ri), dtype=int), rj, self.rep_pose[ri, rj, :2], C[ri, rj], age[ri, rj])]
-        for i in range(len(self.possible_agents)):
-            extra = self._extra_opponents(i, time, local, usable)
-            if extra is not None:
-                m_, c_, a_ = extra
-                parts.append((np.full(len(m_), i), np.full(len(m_), -1), np.full(len(m_), -1), m_, c_, a_))
-        owner, tm, ident, mean, cov, ages = (np.concatenate(z) for z in zip(*parts))
-        order = np.argsort(owner, kind="stable")
+        fp, usable = self.fusion_params, team["usable"]
+        extra = self._extra_opponents(time, local, usable)
+        ex = _NO_EXTRA if extra is None else extra
+        c = np.ascontiguousarray
+        owner, tm, ident, mean, cov, ages = team_picture(
+            self._mate & self.rep_ok & usable, self.rep_pose, self.rep_pose_cov, self.rep_time, float(time),
+            float(fp.walk_sigma), fp.track_sigma ** 2, bool(self._names_reliable), c(local.owner, dtype=np.int64),
+            c(local.team, dtype=np.int64), c(local.ident, dtype=np.int64), c(local.mean, dtype=float),
+            c(local.cov, dtype=float), c(local.age, dtype=float), *ex)
         bexists, bx, bP, bage = team["ball"]
-        return BeliefArrays(time, local.self_mean, local.self_cov, local.self_age, bexists, bx, bP, bage, owner[order],
-                            tm[order], ident[order], mean[order], cov[order], ages[order], team["trust"])
+        return BeliefArrays(time, local.self_mean, local.self_cov, local.self_age, bexists, bx, bP, bage, owner, tm, ident,
+                            mean, cov, ages, team["trust"])
 
-    def _extra_opponents(self, i: int, time: float, local: BeliefArrays, usable: np.ndarray):
+    def _extra_opponents(self, time: float, local: BeliefArrays, usable: np.ndarray):
         """The teammates' reported opponents (merged by covariance intersection) that no own
-        opponent track of receiver ``i`` explains, that are still precise and that do not
-        stand where the receiver or a teammate stands, or None."""
-        if not self.rep_ok[i].any():
+        opponent track of their receiver explains, that are still precise and that do not
+        stand where the receiver or a teammate stands (:func:`~estimators.kernels.extra_opponents`,
+        every receiver at once): (owner, mean, cov, age) or None."""
+        sets = self._reported_opponents(usable)
+        if sets is None:
             return None
-        rep = self._reported_opponents(i, time, usable)
-        if rep is None:
+        src, m_, c_, a_, t_ref = sets
+        keep, C, ages = extra_opponents(src, m_, c_, a_, t_ref, float(time), float(self.fusion_params.walk_sigma), 2.0,
+                                        self.fusion_params.track_sigma ** 2, self.localizer.x, self.rep_pose,
+                                        self._mate & self.rep_ok, np.ascontiguousarray(local.owner, dtype=np.int64),
+                                        np.ascontiguousarray(local.team, dtype=np.int64),
+                                        np.ascontiguousarray(local.mean, dtype=float),
+                                        np.ascontiguousarray(local.cov, dtype=float), chi2_bound(2, self.fusion_params.gate_prob))
+        if not keep.any():
             return None
-        rm, rc, ra = rep
-        ok = np.maximum(rc[:, 0, 0], rc[:, 1, 1]) <= self.fusion_params.track_sigma ** 2
-        if not ok.any():
-            return None
-        # a robot of unknown team reported where the receiver or a teammate stands is one of them
-        mates = np.vstack([self.localizer.x[i, :2], self.rep_pose[i, self._mate[i] & self.rep_ok[i], :2]])
-        ok &= (np.hypot(*(rm[:, None, :] - mates[None]).transpose(2, 0, 1)) >= 0.5).all(axis=1)
-        own = (local.owner == i) & (local.team <= 0)
-        if own.any() and ok.any():
-            d = rm[:, None, :] - local.mean[own][None]
-            S = rc[:, None] + local.cov[own][None]
-            ok &= ~(mahalanobis2(d, S) <= chi2_bound(2, self.fusion_params.gate_prob)).any(axis=1)
-        if not ok.any():
-            return None
-        return rm[ok], rc[ok], ra[ok]
+        return src[keep], m_[keep], C[keep], ages[keep]
 
-    def _reported_opponents(self, i: int, time: float, usable: np.ndarray):
-        """The opponents (and robots of unknown team) reported by receiver ``i``'s usable
-        teammates, merged into one set and propagated to ``time``, or None. Each
-        teammate's set is first predicted (random walk) to the newest report's time, so
-        that gating and covariance intersection compare estimates of one time; the merged
-        set is cached until a report arrives or the usable teammates change."""
-        mates = self._mate[i] & usable[i]
-        key = self._opp_cache.get(i)
-        if key is None or not np.array_equal(key[0], mates):
+    def _reported_opponents(self, usable: np.ndarray):
+        """The opponents (and robots of unknown team) reported by each receiver's usable
+        teammates, merged into one set per receiver at the newest report's time ``t_ref``:
+        (src (k,) receiver of each robot, ascending, means (k, 2), covs (k, 2, 2), ages (k,),
+        t_ref (N,)), or None when no receiver has any. Each teammate's set is first
+        predicted (random walk) to ``t_ref``, so that gating and covariance intersection
+        compare estimates of one time; a receiver's merged set is kept until a report
+        arrives or its usable teammates change."""
+        mates = self._mate & usable
+        stale = ~self._opp_valid | (self._opp_mates != mates).any(axis=1)
+        if stale.any():
             walk = self.fusion_params.walk_sigma
-            reports = [self.rep_robots.get((i, int(j)), (None, ())) for j in np.flatnonzero(mates)]
-            reports = [(t, [r for r in robots if r.team <= 0]) for t, robots in reports]
-            reports = [(t, opp) for t, opp in reports if opp]
-            merged = None
-            if reports:
-                t_ref = max(t for t, _ in reports)
-                sets = [(*random_walk_position(np.array([r.position for r in opp]), np.array([r.cov for r in opp]),
-                                               t_ref - t, walk), np.full(len(opp), t_ref - t)) for t, opp in reports]
-                m_, c_, a_, _ = merge_track_sets(sets, rule="ci") if len(sets) > 1 else (*sets[0], None)
-                merged = (m_, c_, a_, t_ref)
-            self._opp_cache[i] = key = (mates.copy(), merged)
-        if key[1] is None:
-            return None
-        m_, c_, a_, t_ref = key[1]
-        span = time - t_ref
-        return (*random_walk_position(m_, c_, span, self.fusion_params.walk_sigma), a_ + span)
+            for i in map(int, np.flatnonzero(stale)):
+                reports = [self.rep_robots.get((i, int(j)), (None, ())) for j in np.flatnonzero(mates[i])]
+                reports = [(t, [r for r in robots if r.team <= 0]) for t, robots in reports]
+                reports = [(t, opp) for t, opp in reports if opp]
+                merged = None
+                if reports:
+                    t_ref = max(t for t, _ in reports)
+                    sets = [(*random_walk_position(np.array([r.position for r in opp]), np.array([r.cov for r in opp]),
+                                                   t_ref - t, walk), np.full(len(opp), t_ref - t)) for t, opp in reports]
+                    m_, c_, a_, _ = merge_track_sets(sets, rule="ci") if len(sets) > 1 else (*sets[0], None)
+                    merged = (m_, c_, a_, t_ref)
+                self._opp_sets[i] = merged
+            self._opp_mates[stale] = mates[stale]
+            self._opp_valid[:] = True
+            have = [i for i, m in enumerate(self._opp_sets) if m is not None]
+            self._opp_all = None if not have else (
+                np.concatenate([np.full(len(self._opp_sets[i][0]), i, dtype=np.int64) for i in have]),
+                *(np.ascontiguousarray(np.concatenate([self._opp_sets[i][c] for i in have]), dtype=float) for c in range(3)),
+                np.array([0.0 if m is None else m[3] for m in self._opp_sets], dtype=float))
+        return self._opp_all
 
     # ------------------------------------------------------------------ statistics
     def comm_stats(self) -> dict[str, int]:

@@ -30,7 +30,8 @@ from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearin
 
 __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
-           "ball_contact", "ball_expected", "mean_fusion", "camera_percepts"]
+           "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents",
+           "fuse_ball", "ball_loo_nis", "report_misses", "team_picture", "team_ball", "report_contact"]
 
 
 @njit(cache=True)
@@ -767,6 +768,46 @@ def ball_expected(ball_x, ball_P, poses, heads, mean, alive, max_off, max_range,
     return out
 
 
+@njit(cache=True)
+def report_misses(rep_ok, rep_ball, rep_P, cols, own_x, own_P, updated, exists, miss, poses, heads, mean, alive, max_off,
+                  max_range, min_range, gate, max_misses):
+    """"Should have seen it" for the teammates' reported balls (``FusedEKFBelief._report_misses``),
+    one camera frame: for the k-th teammate ``cols[:, k]`` of every receiver at once (a
+    column none of whose reports holds a ball is skipped), a reported ball the receiver's
+    camera should show (:func:`ball_expected`) but that no own detection explained this
+    frame (its ball updated, existing and within ``gate`` of the report) adds a miss; one
+    explained resets them. ``miss`` (N, N) int64 is updated in place.
+
+    Args:
+        rep_ok, rep_ball, rep_P: (N, N), (N, N, 4), (N, N, 4, 4) the reported balls.
+        cols: (N, W) int64 each receiver's teammates (padded with itself).
+        own_x, own_P, updated, exists: the receivers' own balls.
+        poses, heads, mean, alive, max_off, max_range, min_range: see :func:`ball_expected`.
+
+    Returns:
+        (N, W) bool: the reports missed ``max_misses`` frames in a row.
+    """
+    N, W = cols.shape
+    gone = np.zeros((N, W), dtype=np.bool_)
+    x, P = np.empty((N, 4)), np.empty((N, 4, 4))
+    for k in range(W):
+        any_ok = False
+        for i in range(N):
+            any_ok = any_ok or rep_ok[i, cols[i, k]]
+            x[i], P[i] = rep_ball[i, cols[i, k]], rep_P[i, cols[i, k]]
+        if not any_ok:
+            continue
+        expected = ball_expected(x, P, poses, heads, mean, alive, max_off, max_range, min_range)
+        for i in range(N):
+            j = cols[i, k]
+            seen = updated[i] and exists[i] and mahalanobis2_2(
+                own_x[i, 0] - x[i, 0], own_x[i, 1] - x[i, 1], own_P[i, 0, 0] + P[i, 0, 0], own_P[i, 0, 1] + P[i, 0, 1],
+                own_P[i, 1, 1] + P[i, 1, 1]) <= gate
+            miss[i, j] = 0 if seen else miss[i, j] + (1 if rep_ok[i, j] and expected[i] else 0)
+            gone[i, k] = miss[i, j] >= max_misses
+    return gone
+
+
 # ---------------------------------------------------------------------- mean baseline
 @njit(cache=True)
 def mean_fusion(team_signs, own_xy, b_owner, b_pts, b_C, r_owner, r_pts, r_C, r_team, r_ident, radius):
@@ -917,6 +958,383 @@ def camera_percepts(obs, header, width, starts, counts, floor0, floor1):
     r = _section(obs, header, width, starts[1], counts[1], floor0, floor1)
     lm = _section(obs, header, width, starts[2], counts[2], floor0, floor1)
     return b, r, lm
+
+
+# ---------------------------------------------------------------------- fused estimator
+@njit(cache=True)
+def _max_nan(a, b):
+    """np.maximum of two floats (NaN propagates)."""
+    return a if (a >= b or a != a) else b
+
+
+@njit(cache=True)
+def extra_opponents(src, mean, cov, age, t_ref, time, walk, two, max_var, poses, rep_pose, known, owner, team,
+                    track_mean, track_cov, gate):
+    """The teammates' merged reported opponents that each receiver adds to its picture
+    (``FusedEKFBelief._extra_opponents``, every receiver at once).
+
+    Each receiver's merged set (made at ``t_ref``) is propagated to ``time`` as a random
+    walk (``estimators.fusion.random_walk_position``: variance ``(walk * span) ** 2``, a
+    scalar power, added to the diagonal); a robot is kept when it is still precise (both
+    position variances <= ``max_var``), stands at least 0.5 m from the receiver and from
+    every teammate it holds a report of, and no own opponent track (team <= 0) of the
+    receiver explains it (Mahalanobis distance on the summed covariances <= ``gate``).
+
+    Args:
+        src: (k,) int64 receiver of each merged robot, ascending.
+        mean, cov, age: (k, 2) m, (k, 2, 2) m^2, (k,) s: the merged sets at ``t_ref``.
+        t_ref: (N,) s, the time of each receiver's merged set.
+        time, walk, two, max_var: s, m/s, 2.0 as a run-time value (:func:`spow`), m^2.
+        poses: (N, 3) the receivers' own poses; rep_pose (N, N, 3) their teammates' reported
+            poses, ``known`` (N, N) where a teammate's report is held.
+        owner, team, track_mean, track_cov: (M,) int64, (M,) int64, (M, 2), (M, 2, 2) the
+            receivers' own robot estimates (their local picture).
+        gate: chi-square bound (2 dof).
+
+    Returns:
+        (keep (k,) bool, cov (k, 2, 2) at ``time``, age (k,) at ``time``).
+    """
+    k = len(src)
+    N = len(t_ref)
+    keep = np.zeros(k, dtype=np.bool_)
+    C = np.empty((k, 2, 2))
+    ages = np.empty(k)
+    for m in range(k):
+        i = src[m]
+        span = time - t_ref[i]
+        var = spow(walk * span, two)
+        zero = var * 0.0
+        c00, c01 = cov[m, 0, 0] + var, cov[m, 0, 1] + zero
+        c10, c11 = cov[m, 1, 0] + zero, cov[m, 1, 1] + var
+        C[m, 0, 0], C[m, 0, 1], C[m, 1, 0], C[m, 1, 1] = c00, c01, c10, c11
+        ages[m] = age[m] + span
+        if not _max_nan(c00, c11) <= max_var:
+            continue
+        x0, x1 = mean[m, 0], mean[m, 1]
+        ok = math.hypot(x0 - poses[i, 0], x1 - poses[i, 1]) >= 0.5
+        for j in range(N):
+            if ok and known[i, j]:
+                ok = math.hypot(x0 - rep_pose[i, j, 0], x1 - rep_pose[i, j, 1]) >= 0.5
+        for t in range(len(owner)):
+            if not ok:
+                break
+            if owner[t] == i and team[t] <= 0:
+                ok = not (mahalanobis2_2(x0 - track_mean[t, 0], x1 - track_mean[t, 1], c00 + track_cov[t, 0, 0],
+                                         c01 + track_cov[t, 0, 1], c11 + track_cov[t, 1, 1]) <= gate)
+        keep[m] = ok
+    return keep, C, ages
+
+
+@njit(cache=True)
+def _pairwise_sum(a):
+    """numpy's sum of a contiguous float row (its pairwise summation: 8 accumulators from
+    8 elements on, halves above 128), without the initial 0.0 numpy's reduction adds."""
+    n = len(a)
+    if n < 8:
+        res = 0.0
+        for v in a:
+            res += v
+        return res
+    if n <= 128:
+        r = a[:8].copy()
+        i = 8
+        while i < n - n % 8:
+            for j in range(8):
+                r[j] += a[i + j]
+            i += 8
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+        while i < n:
+            res += a[i]
+            i += 1
+        return res
+    h = n // 2
+    h -= h % 8
+    return _pairwise_sum(a[:h]) + _pairwise_sum(a[h:])
+
+
+@njit(cache=True)
+def _mv4(A, v, out):
+    """out = A @ v for (4, 4) A: numpy's order for stacked 4 x 4 by 4 x 1 products,
+    (a0 v0 + a2 v2) + (a1 v1 + a3 v3), no fma."""
+    for r in range(4):
+        out[r] = (A[r, 0] * v[0] + A[r, 2] * v[2]) + (A[r, 1] * v[1] + A[r, 3] * v[3])
+
+
+@njit(cache=True)
+def _ball_information(x, P, use, eye4):
+    """(N, S, 4, 4) inverses of the used sources' covariances (the identity elsewhere; an
+    inverse is ``np.linalg.solve(P, I)``, LAPACK's gesv as ``np.linalg.inv`` calls it) and
+    (N, S, 4) the information vectors P^-1 x."""
+    N, S = use.shape
+    Pinv = np.empty((N, S, 4, 4))
+    info = np.empty((N, S, 4))
+    for n in range(N):
+        for s in range(S):
+            Pinv[n, s] = np.linalg.solve(P[n, s], eye4) if use[n, s] else eye4
+            _mv4(Pinv[n, s], x[n, s], info[n, s])
+    return Pinv, info
+
+
+@njit(cache=True)
+def _leave_one_out_into(x, P, Pinv, info, fresh, eye4):
+    """(N, S) NIS of each source's position against the information sum of the other fresh
+    sources of its row, NaN where there is none (``estimators.fusion.leave_one_out_nis``)."""
+    N, S = fresh.shape
+    out = np.full((N, S), np.nan)
+    Yall, yall = np.empty((4, 4)), np.empty(4)
+    Y, yv, xo = np.empty((4, 4)), np.empty(4), np.empty(4)
+    for n in range(N):
+        Yall[:] = 0.0
+        yall[:] = 0.0
+        count = 0
+        for s in range(S):  # einsum's order: a sum over the sources from 0.0
+            f = 1.0 if fresh[n, s] else 0.0
+            count += 1 if fresh[n, s] else 0
+            for a in range(4):
+                for b in range(4):
+                    Yall[a, b] = Yall[a, b] + f * Pinv[n, s, a, b]
+                yall[a] = yall[a] + f * info[n, s, a]
+        for s in range(S):
+            if count - (1 if fresh[n, s] else 0) <= 0:
+                continue
+            for a in range(4):
+                for b in range(4):
+                    Y[a, b] = Yall[a, b] - (Pinv[n, s, a, b] if fresh[n, s] else 0.0)
+                yv[a] = yall[a] - (info[n, s, a] if fresh[n, s] else 0.0)
+            Po = np.linalg.solve(Y, eye4)
+            _mv4(Po, yv, xo)
+            out[n, s] = mahalanobis2_2(x[n, s, 0] - xo[0], x[n, s, 1] - xo[1], P[n, s, 0, 0] + Po[0, 0],
+                                       P[n, s, 0, 1] + Po[0, 1], P[n, s, 1, 1] + Po[1, 1])
+    return out
+
+
+@njit(cache=True)
+def ball_loo_nis(x, P, fresh):
+    """(N, S) NIS of each source's position against the information sum of the other
+    ``fresh`` sources of its row, NaN where there is none: x (N, S, 4), P (N, S, 4, 4),
+    fresh (N, S) bool (:func:`estimators.fusion.leave_one_out_nis`)."""
+    eye4 = np.eye(4)
+    Pinv, info = _ball_information(x, P, fresh, eye4)
+    return _leave_one_out_into(x, P, Pinv, info, fresh, eye4)
+
+
+@njit(cache=True)
+def fuse_ball(x, P, age, ok, prefer, fresh_age, gate):
+    """The team ball of N receivers from S sources each (:func:`estimators.fusion.fuse_ball_sources`,
+    which documents the rule), in numpy's order of operations.
+
+    Args:
+        x, P: (N, S, 4), (N, S, 4, 4) the sources' estimates at the receiving time.
+        age: (N, S) s since each source's sighting; ok, prefer: (N, S) bool.
+        fresh_age: s; gate: chi-square bound (2 dof).
+
+    Returns:
+        (x (N, 4), P (N, 4, 4), age (N,), exists (N,), used (N, S)).
+    """
+    N, S = ok.shape
+    eye4 = np.eye(4)
+    big = np.finfo(np.float64).max
+    Pinv, info = _ball_information(x, P, ok, eye4)
+    fresh = ok & (age <= fresh_age)
+    loo = _leave_one_out_into(x, P, Pinv, info, fresh, eye4)
+    x_f, P_f = np.empty((N, 4)), np.empty((N, 4, 4))
+    age_f, exists, used = np.empty(N), np.zeros(N, dtype=np.bool_), np.zeros((N, S), dtype=np.bool_)
+    tr, w = np.empty(S), np.empty(S)
+    Y, y = np.empty((4, 4)), np.empty(4)
+    for n in range(N):
+        # drop the most inconsistent fresh source where it fails the gate (of two equal ones, not the preferred)
+        best, worst = -np.inf, 0
+        for s in range(S):
+            v = -np.inf
+            if fresh[n, s]:
+                v = loo[n, s]
+                v = -np.inf if v != v else (big if v == np.inf else (-big if v == -np.inf else v))  # nan_to_num
+                v = v * (1.0 - 1e-6 * (1.0 if prefer[n, s] else 0.0))
+            if s == 0 or v > best:
+                best, worst = v, s
+        if best > gate:
+            fresh[n, worst] = False
+        # stale rows: covariance intersection of the sources consistent with the most precise one
+        anchor = 0
+        for s in range(S):
+            tr[s] = P[n, s, 0, 0] + P[n, s, 1, 1] if ok[n, s] else np.inf
+            if tr[s] < tr[anchor]:
+                anchor = s
+        for s in range(S):
+            consistent = ok[n, s] and mahalanobis2_2(
+                x[n, s, 0] - x[n, anchor, 0], x[n, s, 1] - x[n, anchor, 1], P[n, s, 0, 0] + P[n, anchor, 0, 0],
+                P[n, s, 0, 1] + P[n, anchor, 0, 1], P[n, s, 1, 1] + P[n, anchor, 1, 1]) <= gate
+            w[s] = 1.0 / tr[s] if consistent else 0.0
+        total = max(0.0 + _pairwise_sum(w), 1e-300)
+        has_fresh = False
+        for s in range(S):
+            has_fresh = has_fresh or fresh[n, s]
+        for s in range(S):
+            w[s] = (1.0 if fresh[n, s] else 0.0) if has_fresh else w[s] / total
+            used[n, s] = w[s] > 0
+            exists[n] = exists[n] or used[n, s]
+        Y[:] = 0.0
+        y[:] = 0.0
+        age_f[n] = np.inf
+        for s in range(S):  # P^-1 = sum w_s P_s^-1, y = sum w_s P_s^-1 x_s (einsum's order)
+            for a in range(4):
+                for b in range(4):
+                    Y[a, b] = Y[a, b] + w[s] * Pinv[n, s, a, b]
+                y[a] = y[a] + w[s] * info[n, s, a]
+            if used[n, s]:
+                age_f[n] = min(age_f[n], age[n, s])
+        pad = 0.0 if exists[n] else 1.0
+        for a in range(4):
+            for b in range(4):
+                Y[a, b] = Y[a, b] + (pad if a == b else 0.0)
+        Pi = np.linalg.solve(Y, eye4)
+        for a in range(4):
+            for b in range(4):
+                P_f[n, a, b] = 0.5 * (Pi[a, b] + Pi[b, a])
+        _mv4(P_f[n], y, x_f[n])
+        if not exists[n]:
+            age_f[n] = 0.0
+    return x_f, P_f, age_f, exists, used
+
+
+@njit(cache=True)
+def team_picture(reported, rep_pose, rep_pose_cov, rep_time, time, walk, max_var, names_reliable, owner, team, ident,
+                 mean, cov, age, ex_src, ex_mean, ex_cov, ex_age):
+    """The other robots of every receiver's team picture (``FusedEKFBelief._picture``).
+
+    Teammates' reported poses are propagated to ``time`` as a random walk (variance
+    ``(walk * age) ** 2`` added to the diagonal); a report replaces the receiver's own
+    named track of that teammate when it is still precise (both variances <= ``max_var``)
+    and, with ``names_reliable``, more precise (smaller trace) than that track.
+
+    Args:
+        reported: (N, N) bool the usable teammates' reports held.
+        rep_pose, rep_pose_cov, rep_time: (N, N, 3), (N, N, 3, 3), (N, N) those reports.
+        time, walk, max_var: s, m/s, m^2; names_reliable: bool.
+        owner, team, ident, mean, cov, age: the receivers' own robot estimates (M,) ...,
+            owner ascending.
+        ex_src, ex_mean, ex_cov, ex_age: the teammates' reported opponents each receiver
+            adds (:func:`extra_opponents`), ex_src ascending.
+
+    Returns:
+        (owner, team, ident, mean, cov, age) of the picture, owner ascending; per owner
+        its own estimates kept, then the reports by teammate, then the reported opponents.
+    """
+    N = reported.shape[0]
+    C = np.empty((N, N, 2, 2))
+    rage = np.empty((N, N))
+    rep = np.zeros((N, N), dtype=np.bool_)
+    for i in range(N):
+        for j in range(N):
+            a = time - rep_time[i, j]
+            v = walk * a
+            var = v * v
+            zero = var * 0.0
+            C[i, j, 0, 0], C[i, j, 0, 1] = rep_pose_cov[i, j, 0, 0] + var, rep_pose_cov[i, j, 0, 1] + zero
+            C[i, j, 1, 0], C[i, j, 1, 1] = rep_pose_cov[i, j, 1, 0] + zero, rep_pose_cov[i, j, 1, 1] + var
+            rage[i, j] = a
+            rep[i, j] = reported[i, j] and _max_nan(C[i, j, 0, 0], C[i, j, 1, 1]) <= max_var
+    M = len(owner)
+    if names_reliable:  # a named own track more precise than the report replaces it
+        tr_own = np.full((N, N), np.inf)
+        for t in range(M):
+            if team[t] > 0 and ident[t] >= 0:
+                tr_own[owner[t], ident[t]] = cov[t, 0, 0] + cov[t, 1, 1]
+        for i in range(N):
+            for j in range(N):
+                rep[i, j] = rep[i, j] and C[i, j, 0, 0] + C[i, j, 1, 1] < tr_own[i, j]
+    keep = np.empty(M, dtype=np.bool_)
+    total = len(ex_src)
+    for t in range(M):
+        keep[t] = team[t] <= 0 or not rep[owner[t], max(ident[t], 0)]
+        total += 1 if keep[t] else 0
+    for i in range(N):
+        for j in range(N):
+            total += 1 if rep[i, j] else 0
+    o_owner, o_team, o_ident = np.empty(total, dtype=np.int64), np.empty(total, dtype=np.int64), np.empty(total, dtype=np.int64)
+    o_mean, o_cov, o_age = np.empty((total, 2)), np.empty((total, 2, 2)), np.empty(total)
+    n, t, e = 0, 0, 0
+    for i in range(N):
+        while t < M and owner[t] == i:
+            if keep[t]:
+                o_owner[n], o_team[n], o_ident[n] = i, team[t], ident[t]
+                o_mean[n], o_cov[n], o_age[n] = mean[t], cov[t], age[t]
+                n += 1
+            t += 1
+        for j in range(N):
+            if rep[i, j]:
+                o_owner[n], o_team[n], o_ident[n] = i, 1, j
+                o_mean[n, 0], o_mean[n, 1] = rep_pose[i, j, 0], rep_pose[i, j, 1]
+                o_cov[n], o_age[n] = C[i, j], rage[i, j]
+                n += 1
+        while e < len(ex_src) and ex_src[e] == i:
+            o_owner[n], o_team[n], o_ident[n] = i, -1, -1
+            o_mean[n], o_cov[n], o_age[n] = ex_mean[e], ex_cov[e], ex_age[e]
+            n += 1
+            e += 1
+    return o_owner, o_team, o_ident, o_mean, o_cov, o_age
+
+
+@njit(cache=True)
+def team_ball(own_exists, own_age, own_x, own_P, rep_ok, rep_seen, rep_x, rep_P, trust, now, keep_report, fresh_age,
+              gate):
+    """Every receiver's team ball from its own estimate and its usable teammates' reports
+    (``FusedEKFBelief._fuse``): source (i, i) is receiver i's own ball, (i, j) teammate
+    j's report, used while its sighting is at most ``keep_report`` s old, its covariance
+    divided by the trust (clipped to [0.05, 1]; NaN counts as 1); then :func:`fuse_ball`
+    (the receiver's own source preferred).
+
+    Args:
+        own_exists, own_age, own_x, own_P: (N,), (N,), (N, 4), (N, 4, 4) the receivers' balls.
+        rep_ok, rep_seen, rep_x, rep_P: (N, N) bool (held and usable), (N, N) s, (N, N, 4),
+            (N, N, 4, 4) the reported balls.
+        trust: (N, N) each receiver's trust in each teammate (NaN elsewhere).
+        now, keep_report, fresh_age, gate: s, s, s, chi-square bound (2 dof).
+
+    Returns:
+        :func:`fuse_ball`'s (x, P, age, exists, used), then the sources' x (N, N, 4), age
+        (N, N) and whether each is used (N, N) (before the fusion's own choice).
+    """
+    N = len(own_age)
+    x, P = np.empty((N, N, 4)), np.empty((N, N, 4, 4))
+    age, ok, prefer = np.empty((N, N)), np.empty((N, N), dtype=np.bool_), np.zeros((N, N), dtype=np.bool_)
+    for i in range(N):
+        for j in range(N):
+            if i == j:
+                age[i, j] = own_age[i]
+                ok[i, j] = own_exists[i] and age[i, j] <= np.inf
+                x[i, j], P[i, j] = own_x[i], own_P[i] * 1.0
+                prefer[i, j] = True
+            else:
+                age[i, j] = now - rep_seen[i, j]
+                ok[i, j] = rep_ok[i, j] and age[i, j] <= keep_report
+                t = 1.0 if trust[i, j] != trust[i, j] else trust[i, j]
+                scale = 1.0 / min(max(t, 0.05), 1.0)
+                x[i, j], P[i, j] = rep_x[i, j], rep_P[i, j] * scale
+    x_f, P_f, age_f, exists, used = fuse_ball(x, P, age, ok, prefer, fresh_age, gate)
+    return x_f, P_f, age_f, exists, used, x, age, ok
+
+
+@njit(cache=True)
+def report_contact(oi, oj, rep_ball, poses, rep_pose, rep_ok, mean, alive, reach):
+    """(k,) whether a robot that receiver ``oi[m]`` knows of stands within ``reach`` of the
+    ball teammate ``oj[m]`` reported to it: the receiver itself, a teammate whose report it
+    holds, or one of its live tracks (``FusedEKFBelief._propagate_reports``)."""
+    k = len(oi)
+    N, K = rep_ok.shape[1], alive.shape[1]
+    near = np.zeros(k, dtype=np.bool_)
+    for m in range(k):
+        i = oi[m]
+        b0, b1 = rep_ball[i, oj[m], 0], rep_ball[i, oj[m], 1]
+        hit = math.hypot(poses[i, 0] - b0, poses[i, 1] - b1) < reach
+        for j in range(N):
+            if not hit and rep_ok[i, j]:
+                hit = math.hypot(rep_pose[i, j, 0] - b0, rep_pose[i, j, 1] - b1) < reach
+        for t in range(K):
+            if not hit and alive[i, t]:
+                hit = math.hypot(mean[i, t, 0] - b0, mean[i, t, 1] - b1) < reach
+        near[m] = hit
+    return near
 
 
 # ---------------------------------------------------------------------- assignment

@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import oracles
 import pytest
 from numba import config
 from oracles import associate, ball_propagate, batch_detection_to_field, encode_picture, walk_command
@@ -205,6 +206,129 @@ def test_belief_vectors_equal_the_numpy_encoding(frame):
                 assert (got[:, lay.index("opp0.present")] > 0).any()
 
 
+def _same(got, want):
+    np.testing.assert_array_equal(got, want)
+    assert np.array_equal(np.signbit(got), np.signbit(want))  # signed zeros too
+
+
+@pytest.mark.parametrize("sources", [4, 6, 9])
+def test_team_ball_fusion_equals_the_numpy_form(sources):
+    """``fuse_ball`` and ``ball_loo_nis`` (the fused estimator's team ball) against the
+    numpy code they replaced, bit for bit: fresh rows with an outlier dropped, stale rows
+    fused by covariance intersection, rows without a source; 9 sources take numpy's
+    pairwise summation."""
+    from estimators.fusion import fuse_ball_sources, leave_one_out_nis
+    gen = np.random.default_rng(sources)
+    N = 40
+    x = gen.normal(size=(N, sources, 4)) * [1.0, 1.0, 0.3, 0.3]
+    x[::5, 1, :2] += 3.0  # an outlier among fresh sources
+    P = _covariances(gen, N * sources, 4, 0.3).reshape(N, sources, 4, 4)
+    age = gen.uniform(0, 4, (N, sources))
+    age[1::3] += 5.0  # no fresh source: covariance intersection
+    ok = gen.uniform(size=(N, sources)) < 0.7
+    ok[7] = False
+    prefer = np.zeros((N, sources), dtype=bool)
+    prefer[:, 0] = True
+    got = fuse_ball_sources(x, P, age, ok, 2.0, 9.21, prefer=prefer)
+    want = oracles.fuse_ball_sources(x, P, age, ok, 2.0, 9.21, prefer=prefer)
+    for g, w in zip(got, want):
+        _same(g, w)
+    assert got[3][1::3].any() and got[3][::5].any() and not got[3][7]
+    fresh = ok & (age <= 2.0)
+    _same(leave_one_out_nis(x, P, fresh), oracles.leave_one_out_nis(x, P, fresh))
+
+
+def test_extra_opponents_equal_the_numpy_form():
+    """``extra_opponents`` (the teammates' reported robots a receiver adds) against the
+    numpy form it replaced, bit for bit, with robots dropped by each rule."""
+    gen = np.random.default_rng(5)
+    N, k, M = 6, 30, 20
+    src = np.sort(gen.integers(0, N, k))
+    mean = gen.uniform(-3, 3, (k, 2))
+    cov = _covariances(gen, k, 2, 0.2)
+    age, t_ref = gen.uniform(0, 2, k), gen.uniform(0, 3, N)
+    poses = np.concatenate([gen.uniform(-3, 3, (N, 2)), gen.uniform(-3, 3, (N, 1))], axis=1)
+    rep_pose = gen.uniform(-3, 3, (N, N, 3))
+    known = gen.uniform(size=(N, N)) < 0.5
+    poses[src[0], :2] = mean[0] + 0.1  # a robot where its receiver stands
+    owner, team = np.sort(gen.integers(0, N, M)), gen.integers(-1, 2, M)
+    track_mean, track_cov = gen.uniform(-3, 3, (M, 2)), _covariances(gen, M, 2, 0.2)
+    track_mean[0], owner[0], team[0] = mean[-1], src[-1], -1  # explained by an own track
+    for a in (owner, team, track_mean, track_cov):
+        a.setflags(write=False)  # as a picture's arrays are (one signature)
+    args = (src, mean, cov, age, t_ref, 3.5, 0.3)
+    rest = (poses, rep_pose, known, owner, team, track_mean, track_cov, 9.21)
+    got = kernels.extra_opponents(*args, 2.0, 0.5, *rest)
+    want = oracles.extra_opponents(*args, 0.5, *rest)
+    for g, w in zip(got, want):
+        _same(g, w)
+    assert 0 < got[0].sum() < k - 2 and not got[0][0] and not got[0][-1]
+
+
+@pytest.mark.parametrize("names_reliable", [False, True])
+def test_team_picture_equals_the_numpy_form(names_reliable):
+    """``team_picture`` (a fused receiver's other robots: own tracks, teammates' reports,
+    reported opponents) against the numpy form it replaced, bit for bit and in order."""
+    gen = np.random.default_rng(11)
+    N, M, E = 6, 25, 7
+    reported = gen.uniform(size=(N, N)) < 0.6
+    rep_pose = gen.uniform(-3, 3, (N, N, 3))
+    rep_cov = _covariances(gen, N * N, 3, 0.15).reshape(N, N, 3, 3)
+    rep_time = gen.uniform(0, 4, (N, N))
+    owner, team, ident = np.sort(gen.integers(0, N, M)), gen.integers(-1, 2, M), gen.integers(-1, N, M)
+    mean, cov, age = gen.uniform(-3, 3, (M, 2)), _covariances(gen, M, 2, 0.2), gen.uniform(0, 1, M)
+    for a in (owner, team, ident, mean, cov, age):
+        a.setflags(write=False)  # as a picture's arrays are (one signature)
+    ex = (np.sort(gen.integers(0, N, E)), gen.uniform(-3, 3, (E, 2)), _covariances(gen, E, 2, 0.2), gen.uniform(0, 1, E))
+    args = (reported, rep_pose, rep_cov, rep_time, 4.5, 0.3, 0.6, names_reliable, owner, team, ident, mean, cov, age, *ex)
+    got, want = kernels.team_picture(*args), oracles.team_picture(*args)
+    for g, w in zip(got, want):
+        _same(g, w)
+    assert (got[1] == 1).sum() > 0 and len(got[0]) < M + E + reported.sum()
+
+
+def test_team_ball_sources_equal_the_numpy_form():
+    """``team_ball`` (own ball and usable reports, covariances divided by the clipped
+    trust, then ``fuse_ball``) against the numpy code of ``FusedEKFBelief._fuse`` it replaced."""
+    gen = np.random.default_rng(3)
+    N = 8
+    own_exists, own_age = gen.uniform(size=N) < 0.8, gen.uniform(0, 3, N)
+    own_x, own_P = gen.normal(size=(N, 4)) * 0.5, _covariances(gen, N, 4, 0.3)
+    rep_ok, rep_seen = gen.uniform(size=(N, N)) < 0.6, gen.uniform(-1, 5, (N, N))
+    rep_x, rep_P = gen.normal(size=(N, N, 4)) * 0.5, _covariances(gen, N * N, 4, 0.3).reshape(N, N, 4, 4)
+    trust = np.where(gen.uniform(size=(N, N)) < 0.2, np.nan, gen.uniform(0, 1, (N, N)))
+    now, keep, fresh, gate = 5.0, 4.0, 2.0, 9.21
+    got = kernels.team_ball(own_exists, own_age, own_x, own_P, rep_ok, rep_seen, rep_x, rep_P, trust, now, keep, fresh, gate)
+    eye = np.eye(N, dtype=bool)
+    ok = np.where(eye, own_exists[:, None], rep_ok)
+    age = np.where(eye, own_age[:, None], now - rep_seen)
+    ok &= age <= np.where(eye, np.inf, keep)
+    x = np.where(eye[..., None], own_x[:, None], rep_x)
+    scale = np.where(eye, 1.0, 1.0 / np.clip(np.where(np.isnan(trust), 1.0, trust), 0.05, 1.0))
+    P = np.where(eye[..., None, None], own_P[:, None], rep_P) * scale[..., None, None]
+    want = (*oracles.fuse_ball_sources(x, P, age, ok, fresh, gate, prefer=eye), x, age, ok)
+    for g, w in zip(got, want):
+        _same(g, w)
+    assert got[3].any() and ok[~eye].any() and not ok[~eye].all()
+
+
+def test_report_contact_equals_the_numpy_form():
+    """``report_contact`` (a robot the receiver knows of within reach of a reported ball)
+    against the numpy code of ``FusedEKFBelief._propagate_reports`` it replaced."""
+    gen = np.random.default_rng(8)
+    N, K, reach = 8, 6, 0.6
+    ok, rep_ok = gen.uniform(size=(N, N)) < 0.5, gen.uniform(size=(N, N)) < 0.5
+    rep_ball, rep_pose = gen.uniform(-2, 2, (N, N, 4)), gen.uniform(-2, 2, (N, N, 3))
+    poses, mean, alive = gen.uniform(-2, 2, (N, 3)), gen.uniform(-2, 2, (N, K, 2)), gen.uniform(size=(N, K)) < 0.5
+    oi, oj = (np.ascontiguousarray(a) for a in np.nonzero(ok))  # as the wrapper passes them (one signature)
+    ball = rep_ball[oi, oj, :2]
+    want = np.hypot(*(poses[oi, :2] - ball).T) < reach
+    want |= ((np.hypot(*(rep_pose[oi, :, :2] - ball[:, None]).transpose(2, 0, 1)) < reach) & rep_ok[oi]).any(axis=1)
+    want |= ((np.hypot(*(mean[oi] - ball[:, None]).transpose(2, 0, 1)) < reach) & alive[oi]).any(axis=1)
+    got = kernels.report_contact(oi, oj, rep_ball, poses, rep_pose, rep_ok, mean, alive, reach)
+    assert got.tolist() == want.tolist() and 0 < got.sum() < len(got)
+
+
 def _signatures():
     return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, models, vector_kernels, env_kernels)
             for name, f in vars(mod).items() if hasattr(f, "signatures")}
@@ -250,7 +374,9 @@ def test_a_match_compiles_nothing_after_warm_up():
     before = _signatures()
     for public in ("localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_update",
                    "tracks_predict", "tracks_gate", "tracks_update", "tracks_visible",
-                   "ball_contact", "ball_expected", "mean_fusion", "ball_propagate"):
+                   "ball_contact", "ball_expected", "mean_fusion", "ball_propagate", "extra_opponents", "fuse_ball",
+                   "ball_loo_nis", "report_misses", "team_picture", "team_ball",
+                   "report_contact"):
         assert before[f"estimators.kernels.{public}"] == 1, public
     assert before["estimators.models.detections_to_field"] == 1
     for public in ("encode_vectors", "picture_slots"):
@@ -267,17 +393,18 @@ _SCRIPT = """
 import sys
 sys.path.insert(0, {tests!r})
 from replay import replay_hashes
-print(replay_hashes("ekf", seeds=(3,), steps=12)[1])
+print(replay_hashes("ekf", seeds=(3,), steps=12)[1], replay_hashes("fused", seeds=(3,), steps=60)[1])
 """
 
 
 def test_interpreted_kernels_give_the_same_beliefs():
     """``NUMBA_DISABLE_JIT=1`` (debugging, coverage) runs the same kernels as Python, with
-    an exact fused multiply-add: the same beliefs bit for bit."""
+    an exact fused multiply-add: the same beliefs bit for bit (the EKF, and the fused
+    estimator over its first messages)."""
     script = _SCRIPT.format(tests=os.path.dirname(os.path.dirname(__file__)))
     runs = []
     for disable in ("1", "0"):
         env = dict(os.environ, NUMBA_DISABLE_JIT=disable)
         runs.append(subprocess.run([sys.executable, "-c", script], env=env, check=True, capture_output=True,
-                                   text=True).stdout.split()[-1])
+                                   text=True).stdout.split()[-2:])
     assert runs[0] == runs[1]
