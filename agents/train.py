@@ -175,11 +175,11 @@ class _Progress:
             sys.stderr.write("\n")
 
 
-#: match copies a run steps by default (in 2 workers). Per step of the vec env the trainer's
-#: own work (the policy's forward pass, VecNormalize, the rollout buffer, the pipes) costs
-#: the same for 16 copies as for 32 while the workers wait, so 32 copies (with n_steps 128,
-#: the same 4096-step rollouts as 16 x 256) train 1.5 x faster per wall-clock second; see
-#: the README, "Learning curves"
+#: match copies a run steps by default (in 2 workers). Part of the cost of a vec-env step
+#: does not grow with the copies (presumably the trainer's forward pass, VecNormalize, the
+#: rollout buffer and the pipes, while the workers wait; not profiled further), so 32
+#: copies (with n_steps 128, the same 4096-step rollouts as 16 x 256) trained 1.5 x more
+#: timesteps per wall-clock second; see the README, "Learning curves"
 N_ENVS = 32
 
 #: PPO's settings unless ``--ppo`` overrides them (a curriculum keeps its model's)

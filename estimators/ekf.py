@@ -210,17 +210,18 @@ class EKFBelief(BeliefWrapper):
         tb = self.tracks
         return ball_contact(self.balls.x, self.localizer.x, tb.mean, tb.cov, tb.alive, self.ball_params.contact_distance)
 
-    def _ball_expected(self, pc: Percepts, ball_x: np.ndarray | None = None,
-                       ball_P: np.ndarray | None = None) -> np.ndarray:
-        """(N,) whether each robot's ball estimate (default its own; else ``ball_x`` (N, 4)
-        with ``ball_P`` (N, 4, 4)) lies well inside its current view and no robot it tracks
-        stands in front of it ("should have seen it")."""
+    def _expected_view(self) -> tuple[float, float, float]:
+        """The part of the camera's view in which a ball "should have been seen": largest
+        bearing off the camera axis (rad), largest and smallest range (m)."""
         cam = self.config.camera
-        c = np.ascontiguousarray
-        b = self.balls.x if ball_x is None else c(ball_x, dtype=float)
-        ball_P = self.balls.P if ball_P is None else c(ball_P, dtype=float)
-        return ball_expected(b, ball_P, self.localizer.x, pc.head_yaw, self.tracks.mean, self.tracks.alive, 0.9 * cam.fov / 2,
-                             0.8 * cam.ball_range, cam.min_ground_range + 0.2)
+        return 0.9 * cam.fov / 2, 0.8 * cam.ball_range, cam.min_ground_range + 0.2
+
+    def _ball_expected(self, pc: Percepts) -> np.ndarray:
+        """(N,) whether each robot's own ball estimate lies well inside its current view
+        (:meth:`_expected_view`) and no robot it tracks stands in front of it ("should
+        have seen it")."""
+        return ball_expected(self.balls.x, self.balls.P, self.localizer.x, pc.head_yaw, self.tracks.mean,
+                             self.tracks.alive, *self._expected_view())
 
     def _update_tracks_camera(self, pc: Percepts) -> None:
         cam = self.config.camera

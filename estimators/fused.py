@@ -469,10 +469,10 @@ class FusedEKFBelief(EKFBelief):
         robot that is wrong about where it stands)."""
         if not self.config.camera_frame_at(pc.time) or pc.mode != "camera" or not self.rep_ball_ok.any():
             return
-        cam, balls = self.config.camera, self.balls
+        balls = self.balls
         gone = report_misses(self.rep_ball_ok, self.rep_ball, self.rep_ball_P, self._mate_cols, balls.x, balls.P,
                              balls.updated, balls.exists, self._miss, self.localizer.x, pc.head_yaw, self.tracks.mean,
-                             self.tracks.alive, 0.9 * cam.fov / 2, 0.8 * cam.ball_range, cam.min_ground_range + 0.2,
+                             self.tracks.alive, *self._expected_view(),
                              chi2_bound(2, self.fusion_params.gate_prob), int(self.ball_params.max_misses))
         for k in range(gone.shape[1]):  # the k-th teammate of every receiver
             j = self._mate_cols[:, k]
