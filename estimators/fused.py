@@ -135,6 +135,7 @@ class FusedEKFBelief(EKFBelief):
         self.fusion_params = fusion or FusionParams()
         self.assessment = assessment
         self.channel = base.channel
+        self._radio_teams = [self.channel.team_of(a) for a in self.possible_agents]
         self.receivers = [MessageReceiver(i, 0 if self.team_signs[i] > 0 else 1) for i in range(n)]
         self.trust_params = trust or TrustParams(window=self.TRUST_WINDOW)
         self.assessor = (TrustAssessor(n, self.trust_params) if assessment == "ds"
@@ -143,7 +144,8 @@ class FusedEKFBelief(EKFBelief):
         self.sender = SendPolicy(n, self.fusion_params, cfg.message_budget, cfg.max_cycles * cfg.dt)
         self._mate = (self.team_signs[:, None] == self.team_signs[None, :]) & ~np.eye(n, dtype=bool)
         self._seq = np.zeros(n, dtype=int)
-        self._mate_pairs = [(int(i), int(j)) for i, j in zip(*np.nonzero(self._mate))]
+        self._mate_index = np.nonzero(self._mate)
+        self._mate_pairs = [(int(i), int(j)) for i, j in zip(*self._mate_index)]
         #: whether the receiver's own tracks of teammates carry the right names (identities
         #: from the sensor); with anonymous detections they are often misnamed
         self._names_reliable = cfg.sensor_mode == "global_eye" or cfg.camera.robot_identity == "full"
@@ -440,8 +442,7 @@ class FusedEKFBelief(EKFBelief):
             return self._mate.copy(), trust
         if self._trust is None or self._evidence_added or now - self._trust_time >= self.TRUST_REFRESH - 1e-9:
             trust = np.full(self._mate.shape, np.nan)
-            for i, j in self._mate_pairs:
-                trust[i, j] = self.assessor.trust(i, j, now)
+            trust[self._mate_index] = self.assessor.trusts(self._mate_pairs, now)
             self._trust, self._trust_time, self._evidence_added = trust, now, False
         trust = self._trust
         return self._mate & (trust >= self.trust_params.flag_threshold), trust.copy()  # NaN off the teammates
@@ -502,8 +503,9 @@ class FusedEKFBelief(EKFBelief):
     # ------------------------------------------------------------------ send
     def _send(self, now: float) -> None:
         loc, balls, ch = self.localizer, self.balls, self.channel
-        teams = [ch.team_of(a) for a in self.possible_agents]
-        remaining = np.array([ch.budget_left(t) for t in teams])
+        teams = self._radio_teams
+        budget = {t: ch.budget_left(t) for t in set(teams)}
+        remaining = np.array([budget[t] for t in teams], dtype=np.int64)
         prio = self.sender.due(now, loc.x, balls.exists, balls.x, balls.P, remaining)
         if not prio.any():
             return

@@ -31,7 +31,8 @@ from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearin
 __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents",
-           "fuse_ball", "ball_loo_nis", "report_misses", "team_picture", "team_ball", "report_contact"]
+           "fuse_ball", "ball_loo_nis", "report_misses", "team_picture", "team_ball", "report_contact",
+           "send_due"]
 
 
 @njit(cache=True)
@@ -1397,3 +1398,41 @@ def linear_assignment(cost) -> tuple[np.ndarray, np.ndarray]:
     rows = _assignment_search(np.ascontiguousarray(cost.T))
     order = np.argsort(rows, kind="stable")
     return rows[order], np.arange(c)[order]
+
+
+# ---------------------------------------------------------------------- the fused wrapper's radio (send rule)
+@njit(cache=True)
+def send_due(now, last_time, told_pose, told_ok, told_ball, pose, ball_ok, ball, ball_P, remaining, n_team,
+             match_seconds, min_interval, max_interval, pose_threshold, ball_threshold):
+    """(N,) priority of a message of each robot now (:meth:`estimators.sending.SendPolicy.due`,
+    which documents the rule: 3 ball event, 2 pose event, 1 heartbeat, 0 none).
+
+    Args:
+        now: s; last_time: (N,) s of each robot's last message (NaN: none yet, set to
+            ``now - min_interval`` in place).
+        told_pose, told_ok, told_ball: (N, 2), (N,) bool, (N, 4) what its teammates know.
+        pose, ball_ok, ball, ball_P: (N, 3), (N,) bool, (N, 4), (N, 4, 4) its estimates.
+        remaining: (N,) int64 messages left to its team; n_team: robots per team.
+        match_seconds, min_interval, max_interval, pose_threshold, ball_threshold: s, s, s, m, m.
+    """
+    N = len(last_time)
+    prio = np.zeros(N, dtype=np.int64)
+    spread = n_team * max(match_seconds - now, 0.0)
+    for i in range(N):
+        if last_time[i] != last_time[i]:
+            last_time[i] = now - min_interval
+        since = now - last_time[i]
+        if not since >= min_interval - 1e-9:
+            continue
+        if ball_ok[i] != told_ok[i]:
+            prio[i] = 3
+            continue
+        sig = math.sqrt(_max_nan(ball_P[i, 0, 0], ball_P[i, 1, 1]))
+        off = math.hypot(ball[i, 0] - told_ball[i, 0], ball[i, 1] - told_ball[i, 1]) > ball_threshold + 2 * sig
+        if ball_ok[i] and told_ok[i] and off:
+            prio[i] = 3
+        elif math.hypot(pose[i, 0] - told_pose[i, 0], pose[i, 1] - told_pose[i, 1]) > pose_threshold:
+            prio[i] = 2
+        elif since >= min(max(spread / max(remaining[i], 1), min_interval), max_interval) - 1e-9:
+            prio[i] = 1
+    return prio

@@ -63,6 +63,7 @@ exactly those of that formulation.
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 import zlib
@@ -643,7 +644,13 @@ def decode_message(data: bytes) -> TeamMessage:
     """
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise TypeError(f"decode_message needs bytes, got {type(data).__name__}")
-    data = bytes(data)
+    return _decode(bytes(data))
+
+
+@functools.lru_cache(maxsize=64)
+def _decode(data: bytes) -> TeamMessage:
+    """:func:`decode_message` of ``bytes``, cached: a payload reaches every teammate of its
+    sender, and the message (frozen, read-only arrays) is the same for all of them."""
     has_ball, n_robots = _check_frame(data)
     nbits = 8 * (len(data) - _CRC_BYTES)
     value = int.from_bytes(data[:-_CRC_BYTES], "big")

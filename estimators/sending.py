@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .kernels import send_due
 from .params import check_params
 
 __all__ = ["FusionParams", "SendPolicy"]
@@ -68,18 +69,18 @@ class SendPolicy:
     def due(self, now: float, pose: np.ndarray, ball_ok: np.ndarray, ball: np.ndarray, ball_P: np.ndarray,
             remaining: np.ndarray) -> np.ndarray:
         """(N,) priority of a message now (0: none; 3 ball event, 2 pose event, 1 heartbeat);
-        ``remaining`` (N,) is the budget left to each robot's team."""
+        ``remaining`` (N,) is the budget left to each robot's team. A robot is due at most
+        every ``min_interval``: then on a ball event (it saw or lost the ball, or its ball
+        is more than ``ball_threshold`` plus twice its position sigma off what its teammates
+        predict), else a pose event (moved more than ``pose_threshold``), else a heartbeat
+        (:meth:`heartbeat_interval` since its last message); compiled
+        (:func:`~estimators.kernels.send_due`)."""
         p = self.params
-        self.last_time = np.where(np.isnan(self.last_time), now - p.min_interval, self.last_time)
-        since = now - self.last_time
-        moved = np.hypot(*(pose[:, :2] - self.pose).T) > p.pose_threshold
-        seen_lost = ball_ok != self.ball_ok
-        sig = np.sqrt(np.maximum(ball_P[:, 0, 0], ball_P[:, 1, 1]))
-        off = np.hypot(*(ball[:, :2] - self.ball[:, :2]).T) > p.ball_threshold + 2 * sig
-        ball_off = ball_ok & self.ball_ok & off
-        heartbeat = since >= self.heartbeat_interval(now, remaining) - 1e-9
-        prio = np.where(seen_lost | ball_off, 3, np.where(moved, 2, np.where(heartbeat, 1, 0)))
-        return np.where(since >= p.min_interval - 1e-9, prio, 0)
+        c = np.ascontiguousarray
+        return send_due(float(now), self.last_time, self.pose, self.ball_ok, self.ball, c(pose, dtype=float),
+                        c(ball_ok, dtype=bool), c(ball, dtype=float), c(ball_P, dtype=float), c(remaining, dtype=np.int64),
+                        int(self.n_team), float(self.match_seconds), float(p.min_interval), float(p.max_interval),
+                        float(p.pose_threshold), float(p.ball_threshold))
 
     def heartbeat_interval(self, now: float, remaining: np.ndarray) -> np.ndarray:
         """Seconds between heartbeats: what spreads the team's ``remaining`` messages evenly

@@ -320,6 +320,15 @@ class _PairWindows:
         self._cache[key] = (value, min((it[0] for it in items), default=math.inf) + self.window)
         return value
 
+    def summaries(self, pairs, time: float, compute) -> list:
+        """:meth:`summary` of every (observer, teammate) pair of ``pairs`` (validated by :meth:`pair`)."""
+        cache, out = self._cache, []
+        for pair in pairs:
+            key = self.pair(*pair)
+            cached = cache.get(key)
+            out.append(cached[0] if cached is not None and time <= cached[1] else self.summary(key, time, compute))
+        return out
+
 
 def _combine_or_vacuous(masses) -> Mass:
     """Dempster's combination, or VACUOUS when the evidence totally conflicts (it cancels out)."""
@@ -327,6 +336,29 @@ def _combine_or_vacuous(masses) -> Mass:
         return combine_all(masses)
     except ValueError:
         return Mass.VACUOUS
+
+
+def _clipped(r: float, u: float) -> tuple[float, float, float] | None:
+    """:func:`_mass` as plain floats: (r, u, unknown), or None where ``Mass`` would refuse them."""
+    r, u = min(max(r, 0.0), 1.0), min(max(u, 0.0), 1.0)
+    k = max(0.0, 1.0 - r - u)
+    return (r, u, k) if 0.0 <= r and 0.0 <= u and abs(r + u + k - 1.0) <= _SUM_TOL else None
+
+
+def _combine_floats(masses) -> tuple[float, float, float] | None:
+    """:func:`_combine_or_vacuous` of (r, u, unknown) triples in plain floats, the same
+    operations in the same order as :func:`combine_all` (so the same numbers, bit for bit,
+    without a ``Mass`` per step); None where that raises (total conflict)."""
+    r, u, k = 0.0, 0.0, 1.0  # VACUOUS
+    for br, bu, bk in masses:
+        norm = 1.0 - (r * bu + u * br)
+        if norm <= _TOTAL_CONFLICT:
+            return None
+        out = _clipped((r * br + r * bk + k * br) / norm, (u * bu + u * bk + k * bu) / norm)
+        if out is None:
+            return None
+        r, u, k = out
+    return r, u, k
 
 
 class TrustAssessor:
@@ -345,6 +377,7 @@ class TrustAssessor:
             raise TypeError(f"TrustAssessor: params must be a TrustParams, got {type(self.params).__name__}")
         self.prior = Mass(self.params.prior_reliable, 0.0, 1.0 - self.params.prior_reliable)
         self._windows = _PairWindows(n_agents, self.params.window)
+        self._weights = tuple(self.params.weight(kind) for kind in EVIDENCE_KINDS)
         self.n_agents = self._windows.n_agents
 
     def reset(self) -> None:
@@ -358,14 +391,23 @@ class TrustAssessor:
         self._windows.add(self._windows.pair(observer, teammate), time, (_check_kind(kind), mass))
 
     def _combine(self, items: list[tuple[str, Mass]]) -> Mass:
-        kinds = []
-        for kind in EVIDENCE_KINDS:
-            ms = [m for k, m in items if k == kind]
-            if kind in SUMMARY_KINDS:
-                ms = ms[-1:]
-            if ms:
-                kinds.append(discount(_combine_or_vacuous(ms), self.params.weight(kind)))
-        return _combine_or_vacuous([self.prior, *kinds])
+        """Each kind's evidence combined (:func:`_combine_or_vacuous`; only the newest of a
+        summary kind) and discounted by its weight (:func:`discount`), then combined with
+        the prior: in plain floats (:func:`_combine_floats`), the same numbers."""
+        by_kind: dict[str, list] = {}
+        for kind, m in items:
+            by_kind.setdefault(kind, []).append((m.reliable, m.unreliable, m.unknown))
+        p = self.prior
+        kinds = [(p.reliable, p.unreliable, p.unknown)]
+        for kind, weight in zip(EVIDENCE_KINDS, self._weights):
+            ms = by_kind.get(kind)
+            if ms is None:
+                continue
+            r, u, _ = _combine_floats(ms[-1:] if kind in SUMMARY_KINDS else ms) or (0.0, 0.0, 1.0)
+            out = _clipped(weight * r, weight * u)  # discount(m, weight)
+            kinds.append(out if out is not None else _mass(weight * r, weight * u))  # (_mass raises there)
+        out = _combine_floats(kinds)
+        return Mass.VACUOUS if out is None else Mass(*out)
 
     def mass(self, observer: int, teammate: int, time: float) -> Mass:
         """The combined mass (prior included) of the evidence of the last ``window`` seconds before ``time``."""
@@ -374,6 +416,10 @@ class TrustAssessor:
     def trust(self, observer: int, teammate: int, time: float) -> float:
         """BetP(reliable) of :meth:`mass`; the prior trust (1 + prior_reliable) / 2 without evidence."""
         return pignistic(self.mass(observer, teammate, time))
+
+    def trusts(self, pairs, time: float) -> list[float]:
+        """:meth:`trust` of every (observer, teammate) pair of ``pairs``, in order."""
+        return [m.reliable + 0.5 * m.unknown for m in self._windows.summaries(pairs, time, self._combine)]  # pignistic
 
     def flagged(self, observer: int, teammate: int, time: float) -> bool:
         """True when the trust is below ``params.flag_threshold``."""
@@ -429,3 +475,7 @@ class ChiSquareTrust:
     def trust(self, observer: int, teammate: int, time: float) -> float:
         """1.0 when consistent (or too few reports), 0.0 when flagged."""
         return 0.0 if self.flagged(observer, teammate, time) else 1.0
+
+    def trusts(self, pairs, time: float) -> list[float]:
+        """:meth:`trust` of every (observer, teammate) pair of ``pairs``, in order."""
+        return [0.0 if f else 1.0 for f in self._windows.summaries(pairs, time, self._test)]

@@ -416,3 +416,21 @@ def team_picture(reported, rep_pose, rep_pose_cov, rep_time, time, walk, max_var
     out = [np.concatenate(z) for z in zip(*parts)]
     order = np.argsort(out[0], kind="stable")
     return tuple(a[order] for a in out)
+
+
+# ---------------------------------------------------------------------- the fused wrapper's radio and trust (fused4)
+def send_due(now, last_time, told_pose, told_ok, told_ball, pose, ball_ok, ball, ball_P, remaining, n_team,
+             match_seconds, min_interval, max_interval, pose_threshold, ball_threshold):
+    """The numpy form of ``estimators.kernels.send_due`` (what ``SendPolicy.due`` computed):
+    (priorities (N,), the updated last_time (N,))."""
+    last_time = np.where(np.isnan(last_time), now - min_interval, last_time)
+    since = now - last_time
+    moved = np.hypot(*(pose[:, :2] - told_pose).T) > pose_threshold
+    seen_lost = ball_ok != told_ok
+    sig = np.sqrt(np.maximum(ball_P[:, 0, 0], ball_P[:, 1, 1]))
+    off = np.hypot(*(ball[:, :2] - told_ball[:, :2]).T) > ball_threshold + 2 * sig
+    ball_off = ball_ok & told_ok & off
+    even = n_team * max(match_seconds - now, 0.0) / np.maximum(remaining, 1)
+    heartbeat = since >= np.minimum(np.maximum(even, min_interval), max_interval) - 1e-9
+    prio = np.where(seen_lost | ball_off, 3, np.where(moved, 2, np.where(heartbeat, 1, 0)))
+    return np.where(since >= min_interval - 1e-9, prio, 0), last_time

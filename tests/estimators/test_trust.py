@@ -362,3 +362,33 @@ def test_shift_evidence_counts_only_its_newest_summary():
 
 def _as_tuple(m: Mass) -> tuple[float, float, float]:
     return m.reliable, m.unreliable, m.unknown
+
+
+def test_assessor_combination_equals_the_mass_functions_bit_for_bit():
+    """The assessor combines in plain floats; the result equals, bit for bit, the
+    documented rule written with ``combine_all``, ``discount`` and ``Mass`` (each kind's
+    evidence in time order, the newest only of a summary kind, a totally conflicting kind
+    cancelled to ignorance), on random streams of every kind."""
+    from estimators.trust import SUMMARY_KINDS, _combine_or_vacuous
+    rng = np.random.default_rng(5)
+    for trial in range(300):
+        a = TrustAssessor(3)
+        items = []
+        for t in np.sort(rng.uniform(0, 3, rng.integers(1, 25))):
+            kind = EVIDENCE_KINDS[rng.integers(len(EVIDENCE_KINDS))]
+            r, u = rng.uniform(0, 1, 2) * (rng.uniform(size=2) < 0.7)
+            if trial % 10 == 0 and rng.uniform() < 0.3:
+                r, u = (1.0, 0.0) if rng.uniform() < 0.5 else (0.0, 1.0)  # certain evidence: total conflicts
+            m = Mass(float(r), float(u) * (1 - r), 1.0 - float(r) - float(u) * (1 - r))
+            a.add(0, 2, kind, m, float(t))
+            items.append((kind, m))
+        kinds = []
+        for kind in EVIDENCE_KINDS:
+            ms = [m for k, m in items if k == kind]
+            ms = ms[-1:] if kind in SUMMARY_KINDS else ms
+            if ms:
+                kinds.append(discount(_combine_or_vacuous(ms), a.params.weight(kind)))
+        want = _combine_or_vacuous([a.prior, *kinds])
+        got = a.mass(0, 2, 3.0)
+        assert (got.reliable, got.unreliable, got.unknown) == (want.reliable, want.unreliable, want.unknown), trial
+        assert a.trusts([(0, 2), (1, 2)], 3.0) == [pignistic(want), a.trust(1, 2, 3.0)]
