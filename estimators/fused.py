@@ -50,14 +50,12 @@ from __future__ import annotations
 import numpy as np
 
 from robocup_env import RoboCupEnv
-from robocup_env.geometry import wrap_angle
 
 from .ball import at_rest
-from .bank import mahalanobis2
 from .belief import BeliefArrays
 from .ekf import EKFBelief
 from .fusion import chi2_bound, chi2_isf, leave_one_out_nis, merge_track_sets, random_walk_position
-from .kernels import extra_opponents, report_contact, report_misses, team_ball, team_picture
+from .kernels import extra_opponents, report_contact, report_evidence, report_misses, team_ball, team_picture
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
@@ -179,6 +177,7 @@ class FusedEKFBelief(EKFBelief):
         self._usable_last = self._mate.copy()
         self._miss = np.zeros((n, n), dtype=int)
         self._prev_pose: dict[tuple[int, int], tuple[float, np.ndarray]] = {}
+        self._msg_arrays: dict[int, tuple] = {}  # per received message, this step (_message_arrays)
 
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
         super()._reset_estimators(seed, options)
@@ -220,7 +219,8 @@ class FusedEKFBelief(EKFBelief):
     # ------------------------------------------------------------------ exchange
     def _exchange(self, pc: Percepts, infos: dict) -> None:
         now = pc.time
-        self._heads = pc.head_yaw if pc.mode == "camera" else np.zeros(len(self.possible_agents))
+        self._heads = np.ascontiguousarray(pc.head_yaw if pc.mode == "camera" else np.zeros(len(self.possible_agents)),
+                                           dtype=float)
         self._report_misses(pc)
         if now > 0:
             self._propagate_reports(self.config.dt)
@@ -246,6 +246,7 @@ class FusedEKFBelief(EKFBelief):
 
     def _receive(self, now: float) -> None:
         self._new[:] = False
+        self._msg_arrays = {}
         for i, agent in enumerate(self.possible_agents):
             for d in self.channel.receive(agent):
                 msg = self.receivers[i].accept(d.payload, now)
@@ -294,12 +295,46 @@ class FusedEKFBelief(EKFBelief):
         self.assessor.add(i, j, kind, mass, now)
 
     def _assess_report(self, i: int, j: int, msg: TeamMessage, now: float) -> None:
-        """Evidence about sender ``j`` from its new report at receiver ``i``."""
-        tp, fp = self.trust_params, self.fusion_params
-        age = now - msg.time
-        walk = (fp.walk_sigma * age) ** 2 * np.eye(2)
-        sigma = float(np.sqrt(np.linalg.eigvalsh(msg.pose_cov[:2, :2])[-1]))
-        loc_mass = evidence_from_localisation(sigma, strength=tp.localisation_strength)
+        """Evidence about sender ``j`` from its new report at receiver ``i``:
+
+        - ``"localisation"``: its own position sigma (when it says the sender is unsure);
+        - ``"jump"``: how far its pose moved since its previous message;
+        - ``"seen"``: does receiver ``i``'s camera see ``j`` where ``j`` says it is? Only
+          asked when that spot lies well inside ``i``'s view (bearing within 0.35 x the
+          field of view, 0.5 m to 0.7 x the robot range): then the nearest confirmed, fresh
+          own-team track of ``i`` (by position, not by name: anonymous tracks are often
+          named wrongly) should explain it; no track at all counts as mild evidence against;
+        - ``"tracks"``: does ``j`` see its teammates where they are? Each own-team robot it
+          reports is compared with the nearest teammate position ``i`` knows (its own pose
+          and the usable teammates' reports, predicted to now); one chi-square value with
+          2 dof per reported robot;
+        - ``"shift"`` (``assessment="ds"``): one joint test of everything in the report that
+          ``i`` can check, pooled with ``j``'s earlier reports of the trust window
+          (:class:`~estimators.shift.ShiftWindows`): a robot misled about where it stands
+          reports its pose, its ball and the robots it sees all shifted by the same
+          transform. The items (reported - the receiver's own estimate of the same object):
+          its pose, against the nearest fresh own-team track of ``i``, asked only when that
+          spot lies well inside ``i``'s view; an own-team robot it reports nearer ``i`` than
+          every other teammate's claimed position (and within ``SHIFT_RADIUS``), against
+          ``i``'s own pose (the others' claims are not references: one of them may be the
+          faulty robot, and the blame would go astray); each other robot it reports inside
+          ``i``'s view, against ``i``'s nearest fresh track of a matching team within
+          ``SHIFT_RADIUS``; its ball, seen within ``evidence_age`` and slow, against ``i``'s
+          own ball estimate (not the team ball: it may hold a faulty teammate's report).
+          The claimed covariances are scaled by ``SHIFT_COV_SCALE`` and each item's gets
+          ``SHIFT_ITEM_SIGMA`` on top; the sender's pose covariance is the error common to
+          all. The test's p-value is "shift" evidence (counting against the sender below
+          ``SHIFT_EVIDENCE_P``); the per-report "seen" and "tracks" evidence of the same
+          items stays (the shift test adds the coherence of a constant shift over the
+          window, which they miss), so the kinds are not independent: the shift kind is
+          made to flag on its own only on a very strong test. Nothing is compared in the
+          first ``SHIFT_GRACE`` seconds after a kick-off (nor balls after a put-back). The
+          chi-square baseline stays the plain windowed test of the per-report NIS.
+
+        The checks of one report are one compiled call (:func:`~estimators.kernels.report_evidence`).
+        """
+        tp, fp, tb, balls, loc = self.trust_params, self.fusion_params, self.tracks, self.balls, self.localizer
+        sigma, loc_mass, pose, pose_cov, rob_pos, rob_cov, rob_team = self._message_arrays(msg)
         if loc_mass.unreliable > 0:  # a small sigma says little: a mislocalised robot is often confident
             self._evidence(i, j, "localisation", mass=loc_mass, now=now)
         prev = self._prev_pose.get((i, j))
@@ -308,130 +343,41 @@ class FusedEKFBelief(EKFBelief):
             allowed = self.config.robot.max_forward * span + 3 * sigma + 0.3
             self._evidence(i, j, "jump", mass=evidence_from_jump(float(np.hypot(*(msg.pose[:2] - prev[1]))), allowed,
                                                                    tp.jump_strength), now=now)
-        self._assess_seen(i, j, msg.pose[:2], msg.pose_cov[:2, :2] + walk, now)
-        self._assess_mates_seen(i, j, msg, walk, now)
-        if self.assessment == "ds":
-            self._assess_shift(i, j, msg, walk, now)
-
-    def _assess_mates_seen(self, i: int, j: int, msg: TeamMessage, walk: np.ndarray, now: float) -> None:
-        """Does teammate ``j`` see its teammates where they are? Each own-team robot it
-        reports is compared with the nearest teammate position receiver ``i`` knows (its
-        own pose and the other teammates' reports, predicted to now); one chi-square value
-        with 2 dof per reported robot."""
-        mates = [r for r in msg.robots if r.team > 0]
-        if not mates:
-            return
-        fp = self.fusion_params
-        known = self._mate[i] & self.rep_ok[i] & self._usable_last[i]
-        known[j] = False
-        pos = np.vstack([self.localizer.x[i, :2], self.rep_pose[i, known, :2]])
-        _, mates_cov = random_walk_position(pos[1:], self.rep_pose_cov[i, known, :2, :2], now - self.rep_time[i, known],
-                                            fp.walk_sigma)
-        cov = np.concatenate([self.localizer.P[i, None, :2, :2], mates_cov])
-        total = sum(float(mahalanobis2(pos - r.position, cov + r.cov + walk).min()) for r in mates)
-        self._evidence(i, j, "tracks", nis=total, dof=2 * len(mates), now=now)
-
-    def _assess_seen(self, i: int, j: int, pos: np.ndarray, cov: np.ndarray, now: float) -> None:
-        """Does receiver ``i``'s camera see teammate ``j`` where ``j`` says it is? Only asked
-        when that spot lies well inside ``i``'s view: then the nearest confirmed, fresh
-        own-team track of ``i`` (by position, not by name: anonymous tracks are often
-        named wrongly) should explain it; no track at all counts as mild evidence against."""
-        if not self._in_view(i, pos):
-            return
-        tb = self.tracks
-        mine = tb.alive[i] & tb.confirmed[i] & (tb.team[i] >= 0) & (tb.age[i] <= self.fusion_params.evidence_age)
-        k = np.flatnonzero(mine)
-        if len(k) == 0:
-            self._evidence(i, j, "seen", nis=_NO_TRACK_NIS, now=now)
-            return
-        e = tb.mean[i, k] - pos
-        S = tb.cov[i, k] + cov + self.localizer.P[i, :2, :2]
-        self._evidence(i, j, "seen", nis=float(mahalanobis2(e, S).min()), now=now)
-
-    def _assess_shift(self, i: int, j: int, msg: TeamMessage, walk: np.ndarray, now: float) -> None:
-        """One joint test of everything in teammate ``j``'s new report that receiver ``i``
-        can check, pooled with its earlier reports of the trust window
-        (:class:`~estimators.shift.ShiftWindows`): a robot misled about where it stands
-        reports its pose, its ball and the robots it sees all shifted by the same transform.
-        The items (reported - the receiver's own estimate of the same object):
-
-        - its pose, against the nearest fresh own-team track of the receiver, asked only
-          when that spot lies well inside the receiver's view;
-        - an own-team robot it reports nearer the receiver than every other teammate's
-          claimed position (and within ``SHIFT_RADIUS``), against the receiver's own pose
-          (the others' claims are not references: one of them may be the faulty robot, and
-          the blame would go astray);
-        - each other robot it reports inside the receiver's view, against the receiver's
-          nearest fresh track of a matching team within ``SHIFT_RADIUS``;
-        - its ball, seen within ``evidence_age`` and slow, against the receiver's own ball
-          estimate (not the team ball: it may hold a faulty teammate's report).
-
-        The claimed covariances are scaled by ``SHIFT_COV_SCALE`` and each item's gets
-        ``SHIFT_ITEM_SIGMA`` on top; the sender's pose
-        covariance is the error common to all. The test's p-value is "shift" evidence
-        (counting against the sender below ``SHIFT_EVIDENCE_P``); the per-report "seen" and
-        "tracks" evidence of the same items stays (the shift test adds the coherence of a
-        constant shift over the window, which they miss), so the kinds are not independent:
-        the shift kind is made to flag on its own only on a very strong test. Nothing is
-        compared in the first ``SHIFT_GRACE`` seconds after a kick-off (nor balls after a
-        put-back). Only the Dempster-Shafer assessment asks it (the chi-square baseline
-        stays the plain windowed test of the per-report NIS)."""
-        fp, tb = self.fusion_params, self.tracks
-        if now - max(self._discard_before, 0.0) < self.SHIFT_GRACE:
-            return
-        own_cov = self.localizer.P[i, :2, :2]
-        fresh = tb.alive[i] & tb.confirmed[i] & (tb.age[i] <= fp.evidence_age)
-        d, S = [], []
-
-        def nearest(pos, cov, ref, ref_cov, radius=np.inf):
-            if len(ref) == 0:
-                return False
-            e = pos - ref
-            m = mahalanobis2(e, ref_cov + cov)
-            k = int(np.argmin(m))
-            if np.hypot(*e[k]) > radius:
-                return False
-            d.append(e[k])
-            S.append(ref_cov[k] + cov)
-            return True
-
-        if self._in_view(i, msg.pose[:2]):
-            k = np.flatnonzero(fresh & (tb.team[i] > 0))
-            nearest(msg.pose[:2], walk + own_cov, tb.mean[i, k], tb.cov[i, k])
-        known = self._mate[i] & self.rep_ok[i]
-        known[j] = False
-        claims = self.rep_pose[i, known, :2]  # where the other teammates say they stand
-        me = self.localizer.x[i, :2]
-        for r in msg.robots:
-            if r.team > 0:
-                # only a robot nearer the receiver than every other teammate's claim is compared
-                # (with the receiver's own pose): other claims may be the faulty ones
-                if len(claims) == 0 or np.hypot(*(r.position - me)) < np.hypot(*(claims - r.position).T).min():
-                    nearest(r.position, r.cov + walk, me[None], own_cov[None], self.SHIFT_RADIUS)
-            elif self._in_view(i, r.position):
-                k = np.flatnonzero(fresh & ((tb.team[i] < 0) if r.team < 0 else (tb.team[i] <= 0)))
-                nearest(r.position, r.cov + walk + own_cov, tb.mean[i, k], tb.cov[i, k], self.SHIFT_RADIUS)
-        if (self.rep_ball_ok[i, j] and self.balls.exists[i] and now - self.rep_ball_seen[i, j] <= fp.evidence_age
-                and np.hypot(*self.rep_ball[i, j, 2:]) < 0.5 and now - self._put_back_time >= self.SHIFT_GRACE):
-            nearest(self.rep_ball[i, j, :2], self.rep_ball_P[i, j, :2, :2] + own_cov, self.balls.x[i, None, :2],
-                    self.balls.P[i, None, :2, :2])
-        if not d:
-            return
-        k = self.SHIFT_COV_SCALE
-        d, S, C = np.array(d), k * np.array(S) + self.SHIFT_ITEM_SIGMA ** 2 * np.eye(2), k * msg.pose_cov[:2, :2]
-        test = self.shifts.add(i, j, now, d, S, C)
-        self._evidence_added = True
-        self.assessor.add(i, j, "shift", evidence_from_nis(chi2_isf(max(test.p, 1e-300), 2), 2,
-                                                           self.trust_params.strength("shift"), low=self.SHIFT_EVIDENCE_P), now)
-
-    def _in_view(self, i: int, pos: np.ndarray) -> bool:
-        """Whether field point ``pos`` lies well inside receiver ``i``'s camera cone and robot range."""
         cam = self.config.camera
-        pose = self.localizer.x[i]
-        d = pos - pose[:2]
-        r = float(np.hypot(*d))
-        off = abs(float(wrap_angle(np.arctan2(d[1], d[0]) - pose[2] - self._heads[i])))
-        return off < 0.35 * cam.fov and 0.5 < r < 0.7 * cam.robot_range
+        shift = self.assessment == "ds" and now - max(self._discard_before, 0.0) >= self.SHIFT_GRACE
+        seen, seen_nis, mates, mates_nis, d, S, C = report_evidence(
+            i, j, float(now), float(msg.time), pose, pose_cov, rob_pos, rob_cov, rob_team, loc.x, loc.P, self._heads,
+            self._mate, self.rep_ok, self._usable_last, self.rep_pose, self.rep_pose_cov, self.rep_time, tb.alive,
+            tb.confirmed, tb.team, tb.age, tb.mean, tb.cov, bool(self.rep_ball_ok[i, j]), float(self.rep_ball_seen[i, j]),
+            self.rep_ball[i, j], self.rep_ball_P[i, j], bool(balls.exists[i]), balls.x[i], balls.P[i],
+            float(fp.walk_sigma), float(fp.evidence_age), 0.35 * cam.fov, 0.7 * cam.robot_range, float(self.SHIFT_RADIUS),
+            shift, now - self._put_back_time >= self.SHIFT_GRACE, float(self.SHIFT_COV_SCALE),
+            self.SHIFT_ITEM_SIGMA ** 2, 2.0)
+        if seen >= 0:
+            self._evidence(i, j, "seen", nis=_NO_TRACK_NIS if seen == 0 else seen_nis, now=now)
+        if mates:
+            self._evidence(i, j, "tracks", nis=mates_nis, dof=2 * mates, now=now)
+        if len(d):
+            test = self.shifts.add(i, j, now, d, S, C)
+            self._evidence_added = True
+            self.assessor.add(i, j, "shift", evidence_from_nis(chi2_isf(max(test.p, 1e-300), 2), 2, tp.strength("shift"),
+                                                               low=self.SHIFT_EVIDENCE_P), now)
+
+    def _message_arrays(self, msg: TeamMessage) -> tuple:
+        """(sigma, localisation evidence, pose (3,), pose_cov (3, 3), robots' positions (m, 2),
+        covariances (m, 2, 2) and teams (m,) int64) of a received message, computed once for
+        all its receivers (writable arrays: one signature of the compiled checks)."""
+        key = id(msg)
+        out = self._msg_arrays.get(key)
+        if out is None or out[0] is not msg:
+            sigma = float(np.sqrt(np.linalg.eigvalsh(msg.pose_cov[:2, :2])[-1]))
+            robots = msg.robots
+            out = (msg, sigma, evidence_from_localisation(sigma, strength=self.trust_params.localisation_strength),
+                   np.array(msg.pose), np.array(msg.pose_cov),
+                   np.array([r.position for r in robots]).reshape(-1, 2), np.array([r.cov for r in robots]).reshape(-1, 2, 2),
+                   np.array([r.team for r in robots], dtype=np.int64))
+            self._msg_arrays[key] = out
+        return out[1:]
 
     def _usable(self, now: float) -> tuple[np.ndarray, np.ndarray]:
         """(N, N) whether each teammate's reports are used by each receiver, and (N, N)

@@ -32,7 +32,7 @@ __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents",
            "fuse_ball", "ball_loo_nis", "report_misses", "team_picture", "team_ball", "report_contact",
-           "send_due"]
+           "send_due", "shift_test", "report_evidence"]
 
 
 @njit(cache=True)
@@ -1436,3 +1436,288 @@ def send_due(now, last_time, told_pose, told_ok, told_ball, pose, ball_ok, ball,
         elif since >= min(max(spread / max(remaining[i], 1), min_interval), max_interval) - 1e-9:
             prio[i] = 1
     return prio
+
+
+# ---------------------------------------------------------------------- the fused wrapper's trust evidence
+@njit(cache=True)
+def _sum_items(X):
+    """X.sum(axis=0) of a (k, ...) stack as numpy reduces it: from 0.0, item by item."""
+    out = np.zeros(X.shape[1:])
+    for m in range(X.shape[0]):
+        out += X[m]
+    return out
+
+
+@njit(cache=True)
+def _shift_stats_into(d, W, Wc, keep, n, C, eye2, drop, t, cov):
+    """``estimators.shift._shift_stats`` of the items ``keep[:n]`` in numpy's order: with
+    ``drop`` < 0 for all of them, else leaving item ``drop`` (a position in ``keep``) out.
+    Writes the shift t (2,) and its covariance cov (2, 2); returns (t' cov^-1 t, sum of the
+    items' NIS)."""
+    A, b, q = np.zeros((2, 2)), np.zeros(2), np.empty(n)
+    Wd = np.empty(2)
+    for m in range(n):
+        k = keep[m]
+        for a in range(2):
+            A[a, 0] = A[a, 0] + W[k, a, 0]
+            A[a, 1] = A[a, 1] + W[k, a, 1]
+        s = 0.0
+        for a in range(2):  # einsum "ki,kij,kj->k": a flat sum over (i, j), nested when k = 1
+            if n == 1:
+                s = s + ((0.0 + (d[k, a] * Wc[k, a, 0]) * d[k, 0]) + (d[k, a] * Wc[k, a, 1]) * d[k, 1])
+            else:
+                s = s + (d[k, a] * Wc[k, a, 0]) * d[k, 0]
+                s = s + (d[k, a] * Wc[k, a, 1]) * d[k, 1]
+        q[m] = s
+    total = 0.0 + _pairwise_sum(q)
+    for m in range(n):
+        k = keep[m]
+        for a in range(2):
+            b[a] = b[a] + ((0.0 + W[k, a, 0] * d[k, 0]) + W[k, a, 1] * d[k, 1])  # einsum "kij,kj->ki"
+    if drop >= 0:
+        k = keep[drop]
+        for a in range(2):
+            A[a, 0], A[a, 1] = A[a, 0] - W[k, a, 0], A[a, 1] - W[k, a, 1]
+            Wd[a] = (0.0 + W[k, a, 0] * d[k, 0]) + W[k, a, 1] * d[k, 1]
+        b[0], b[1] = b[0] - Wd[0], b[1] - Wd[1]
+        total = total - q[drop]
+    t[:] = np.linalg.solve(A, b)
+    X = np.linalg.solve(A, eye2)
+    for a in range(2):
+        for c in range(2):
+            X[a, c] = X[a, c] + C[a, c]
+    for a in range(2):
+        for c in range(2):
+            cov[a, c] = 0.5 * (X[a, c] + X[c, a])
+    s = np.linalg.solve(cov, t)
+    return (0.0 + t[0] * s[0]) + t[1] * s[1], total
+
+
+@njit(cache=True)
+def shift_test(d, S, C, gate):
+    """The statistics of :func:`estimators.shift.common_shift_test` (which documents the
+    test and its robust drop of outliers beyond ``gate``), in numpy's order: the inverses
+    are LAPACK's ``gesv`` as ``np.linalg.inv`` calls it, einsum's and the reductions' sums
+    as numpy adds them.
+
+    Args:
+        d: (k, 2) differences, S: (k, 2, 2) their covariances, C: (2, 2) the common part.
+
+    Returns:
+        (t (2,), cov (2, 2), t' cov^-1 t, sum of the items' NIS, items kept).
+    """
+    n = len(d)
+    eye2 = np.eye(2)
+    W, Wc, SC = np.empty((n, 2, 2)), np.empty((n, 2, 2)), np.empty((2, 2))
+    for m in range(n):
+        W[m] = np.linalg.solve(S[m], eye2)
+        for a in range(2):
+            for c in range(2):
+                SC[a, c] = S[m, a, c] + C[a, c]
+        Wc[m] = np.linalg.solve(SC, eye2)
+    keep = np.arange(n)
+    kept = n
+    t, cov = np.empty(2), np.empty((2, 2))
+    for _ in range(0 if n < 3 else max(1, (n - 1) // 3)):
+        worst, r_worst = 0, -np.inf
+        for m in range(kept):
+            _shift_stats_into(d, W, Wc, keep, kept, C, eye2, m, t, cov)
+            k = keep[m]
+            r = mahalanobis2_2(d[k, 0] - t[0], d[k, 1] - t[1], S[k, 0, 0] + cov[0, 0], S[k, 0, 1] + cov[0, 1],
+                               S[k, 1, 1] + cov[1, 1])
+            if r != r:  # np.argmax: the first NaN
+                worst, r_worst = m, r
+                break
+            if r > r_worst:
+                worst, r_worst = m, r
+        if r_worst <= gate:
+            break
+        for m in range(worst, kept - 1):
+            keep[m] = keep[m + 1]
+        kept -= 1
+    nis_t, total = _shift_stats_into(d, W, Wc, keep, kept, C, eye2, -1, t, cov)
+    return t, cov, nis_t, total, kept
+
+
+@njit(cache=True)
+def _in_view(pose, head, p0, p1, max_off, max_range):
+    """Whether field point (p0, p1) lies well inside the camera cone (bearing off its axis
+    below ``max_off``) and robot range (0.5 m to ``max_range``) of a robot at ``pose`` (3,)."""
+    d0, d1 = p0 - pose[0], p1 - pose[1]
+    r = math.hypot(d0, d1)
+    return abs(wrap(math.atan2(d1, d0) - pose[2] - head)) < max_off and 0.5 < r < max_range
+
+
+@njit(cache=True)
+def _nearest_item(p0, p1, c, ref, ref_cov, radius, d, S, n):
+    """The common-shift item of point (p0, p1) with covariance c (2, 2) against the nearest
+    (by Mahalanobis distance, the first of equals) of the references ``ref`` (k, 2) with
+    covariances ``ref_cov`` (k, 2, 2), kept when within ``radius``: written to d[n], S[n]
+    (difference point - reference, covariance reference + c); returns the new count."""
+    best, arg = np.inf, -1
+    for k in range(len(ref)):
+        m = mahalanobis2_2(p0 - ref[k, 0], p1 - ref[k, 1], ref_cov[k, 0, 0] + c[0, 0], ref_cov[k, 0, 1] + c[0, 1],
+                           ref_cov[k, 1, 1] + c[1, 1])
+        if m != m:  # np.argmin: the first NaN
+            arg = k
+            break
+        if arg < 0 or m < best:
+            best, arg = m, k
+    if arg < 0:
+        return n
+    e0, e1 = p0 - ref[arg, 0], p1 - ref[arg, 1]
+    if math.hypot(e0, e1) > radius:
+        return n
+    d[n, 0], d[n, 1] = e0, e1
+    for a in range(2):
+        for b in range(2):
+            S[n, a, b] = ref_cov[arg, a, b] + c[a, b]
+    return n + 1
+
+
+@njit(cache=True)
+def _min_mahalanobis(p0, p1, ref, S):
+    """min over the references ref (k, 2) of the Mahalanobis distance of ref - (p0, p1)
+    with covariance S (k, 2, 2) (NaN propagates, as numpy's min)."""
+    out = np.inf
+    for k in range(len(ref)):
+        m = mahalanobis2_2(ref[k, 0] - p0, ref[k, 1] - p1, S[k, 0, 0], S[k, 0, 1], S[k, 1, 1])
+        if m != m:
+            return m
+        out = min(out, m)
+    return out
+
+
+@njit(cache=True)
+def report_evidence(i, j, now, msg_time, pose, pose_cov, rob_pos, rob_cov, rob_team, loc_x, loc_P, heads, mate, rep_ok,
+                    usable_last, rep_pose, rep_pose_cov, rep_time, alive, confirmed, team, age, mean, cov, ball_ok,
+                    ball_seen, ball_x, ball_P, own_exists, own_x, own_P, walk_sigma, evidence_age, max_off, max_range,
+                    radius, with_shift, with_ball, cov_scale, item_var, two):
+    """What receiver ``i`` can check of teammate ``j``'s new report (``FusedEKFBelief._assess_seen``,
+    ``_assess_mates_seen`` and ``_assess_shift``, which document the checks), in numpy's order.
+
+    Args:
+        i, j, now, msg_time: the receiver, the sender, s now and s of the message.
+        pose, pose_cov, rob_pos, rob_cov, rob_team: the report: (3,), (3, 3) the sender's pose,
+            (m, 2), (m, 2, 2), (m,) int64 the robots it tracks.
+        loc_x, loc_P, heads: (N, 3), (N, 3, 3), (N,) the receivers' poses and head yaws.
+        mate, rep_ok, usable_last: (N, N) bool teammates, reports held, usable last step.
+        rep_pose, rep_pose_cov, rep_time: (N, N, 3), (N, N, 3, 3), (N, N) the reports held.
+        alive, confirmed, team, age, mean, cov: (N, K) ... the receivers' robot tracks.
+        ball_ok, ball_seen, ball_x, ball_P: the sender's reported ball at the receiver (bool,
+            s of its sighting, (4,), (4, 4)); own_exists, own_x, own_P: the receiver's own ball.
+        walk_sigma, evidence_age, max_off, max_range, radius: m/s, s, rad, m, m.
+        with_shift: whether to gather the common-shift items; with_ball: whether the ball
+            may be one (the put-back grace is over).
+        cov_scale, item_var: factor on the items' covariances and variance added to them.
+        two: 2.0 as a run-time value (:func:`spow`).
+
+    Returns:
+        (seen, seen_nis, mates, mates_nis, d, S, C): ``seen`` -1 (not in view), 0 (no own
+        track) or 1 (``seen_nis`` the NIS against the nearest); ``mates`` the reported
+        teammates and ``mates_nis`` their summed NIS; the common-shift items d (k, 2),
+        S (k, 2, 2) (scaled) and the common covariance C (2, 2).
+    """
+    N, K = alive.shape
+    M = len(rob_team)
+    var = spow(walk_sigma * (now - msg_time), two)
+    zero = var * 0.0
+    walk = np.empty((2, 2))
+    walk[0, 0], walk[0, 1], walk[1, 0], walk[1, 1] = var, zero, zero, var
+    own = loc_P[i, :2, :2]
+    c = np.empty((2, 2))
+    # does the receiver's camera see the sender where it says it stands?
+    viewed = _in_view(loc_x[i], heads[i], pose[0], pose[1], max_off, max_range)
+    seen, seen_nis = -1, 0.0
+    if viewed:
+        idx = np.array([k for k in range(K) if alive[i, k] and confirmed[i, k] and team[i, k] >= 0
+                        and age[i, k] <= evidence_age], dtype=np.int64)
+        seen = 0 if len(idx) == 0 else 1
+        R = np.empty((len(idx), 2, 2))
+        for n in range(len(idx)):
+            for a in range(2):
+                for b in range(2):  # (track + (pose_cov + walk)) + own, as numpy adds them
+                    R[n, a, b] = (cov[i, idx[n], a, b] + (pose_cov[a, b] + walk[a, b])) + own[a, b]
+        seen_nis = _min_mahalanobis(pose[0], pose[1], mean[i, idx], R) if seen else 0.0
+    # does the sender see its teammates where they are?
+    mates, mates_nis = 0, 0.0
+    for r in range(M):
+        mates += 1 if rob_team[r] > 0 else 0
+    if mates > 0:
+        known = [q for q in range(N) if mate[i, q] and rep_ok[i, q] and usable_last[i, q] and q != j]
+        ref = np.empty((len(known) + 1, 2))
+        ref_cov = np.empty((len(known) + 1, 2, 2))
+        ref[0], ref_cov[0] = loc_x[i, :2], loc_P[i, :2, :2]
+        for n in range(len(known)):
+            q = known[n]
+            v = walk_sigma * (now - rep_time[i, q])
+            v = v * v
+            z = v * 0.0
+            ref[n + 1] = rep_pose[i, q, :2]
+            ref_cov[n + 1, 0, 0], ref_cov[n + 1, 0, 1] = rep_pose_cov[i, q, 0, 0] + v, rep_pose_cov[i, q, 0, 1] + z
+            ref_cov[n + 1, 1, 0], ref_cov[n + 1, 1, 1] = rep_pose_cov[i, q, 1, 0] + z, rep_pose_cov[i, q, 1, 1] + v
+        R = np.empty_like(ref_cov)
+        for r in range(M):
+            if rob_team[r] <= 0:
+                continue
+            for n in range(len(ref)):
+                for a in range(2):
+                    for b in range(2):
+                        R[n, a, b] = (ref_cov[n, a, b] + rob_cov[r, a, b]) + walk[a, b]
+            mates_nis = mates_nis + _min_mahalanobis(rob_pos[r, 0], rob_pos[r, 1], ref, R)
+    # the common-shift items
+    d, S = np.empty((M + 2, 2)), np.empty((M + 2, 2, 2))
+    n = 0
+    if with_shift:
+        fresh = np.zeros(K, dtype=np.bool_)
+        for k in range(K):
+            fresh[k] = alive[i, k] and confirmed[i, k] and age[i, k] <= evidence_age
+        if viewed:
+            idx = np.array([k for k in range(K) if fresh[k] and team[i, k] > 0], dtype=np.int64)
+            for a in range(2):
+                for b in range(2):
+                    c[a, b] = walk[a, b] + own[a, b]
+            n = _nearest_item(pose[0], pose[1], c, mean[i, idx], cov[i, idx], np.inf, d, S, n)
+        me = loc_x[i, :2]
+        me_ref, own_ref = np.empty((1, 2)), np.empty((1, 2, 2))
+        me_ref[0], own_ref[0] = me, own
+        claims = [q for q in range(N) if mate[i, q] and rep_ok[i, q] and q != j]
+        for r in range(M):
+            p0, p1 = rob_pos[r, 0], rob_pos[r, 1]
+            if rob_team[r] > 0:
+                closest = np.inf
+                for q in claims:
+                    h = math.hypot(rep_pose[i, q, 0] - p0, rep_pose[i, q, 1] - p1)
+                    if h != h:
+                        closest = h
+                        break
+                    closest = min(closest, h)
+                if len(claims) == 0 or math.hypot(p0 - me[0], p1 - me[1]) < closest:
+                    for a in range(2):
+                        for b in range(2):
+                            c[a, b] = rob_cov[r, a, b] + walk[a, b]
+                    n = _nearest_item(p0, p1, c, me_ref, own_ref, radius, d, S, n)
+            elif _in_view(loc_x[i], heads[i], p0, p1, max_off, max_range):
+                idx = np.array([k for k in range(K) if fresh[k] and ((team[i, k] < 0) if rob_team[r] < 0
+                                                                    else (team[i, k] <= 0))], dtype=np.int64)
+                for a in range(2):
+                    for b in range(2):
+                        c[a, b] = (rob_cov[r, a, b] + walk[a, b]) + own[a, b]
+                n = _nearest_item(p0, p1, c, mean[i, idx], cov[i, idx], radius, d, S, n)
+        if (with_ball and ball_ok and own_exists and now - ball_seen <= evidence_age
+                and math.hypot(ball_x[2], ball_x[3]) < 0.5):
+            for a in range(2):
+                for b in range(2):
+                    c[a, b] = ball_P[a, b] + own[a, b]
+            me_ref[0], own_ref[0] = own_x[:2], own_P[:2, :2]
+            n = _nearest_item(ball_x[0], ball_x[1], c, me_ref, own_ref, np.inf, d, S, n)
+    d, S = d[:n].copy(), S[:n].copy()
+    for m in range(n):
+        for a in range(2):
+            for b in range(2):
+                S[m, a, b] = cov_scale * S[m, a, b] + (item_var if a == b else item_var * 0.0)
+    C = np.empty((2, 2))
+    for a in range(2):
+        for b in range(2):
+            C[a, b] = cov_scale * pose_cov[a, b]
+    return seen, seen_nis, mates, mates_nis, d, S, C

@@ -21,8 +21,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy.stats import chi2
 
-from .bank import mahalanobis2, symmetrize
 from .fusion import chi2_sf
+from .kernels import shift_test
 
 __all__ = ["ShiftTest", "common_shift_test", "ShiftWindows", "OUTLIER_GATE"]
 
@@ -51,22 +51,6 @@ class ShiftTest(NamedTuple):
     p: float
 
 
-def _shift_stats(d: np.ndarray, W: np.ndarray, Wc: np.ndarray, common: np.ndarray, drop: np.ndarray | None
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Shift estimates of items d (k, 2) with information W = S^-1 and Wc = (S + C)^-1
-    (k, 2, 2): for all items (``drop`` None) or, batched, for all but item m for each m in
-    ``drop`` (m,). Returns (t (m, 2), cov (m, 2, 2), t' cov^-1 t (m,), sum d' (S + C)^-1 d (m,))."""
-    Wd = np.einsum("kij,kj->ki", W, d)
-    q = np.einsum("ki,kij,kj->k", d, Wc, d)  # each item's own NIS
-    A, b, total = W.sum(axis=0)[None], Wd.sum(axis=0)[None], q.sum()[None]  # A = sum S_k^-1, b = sum S_k^-1 d_k
-    if drop is not None:
-        A, b, total = A - W[drop], b - Wd[drop], total - q[drop]
-    t = np.linalg.solve(A, b[..., None])[..., 0]  # t = A^-1 b
-    cov = symmetrize(np.linalg.inv(A) + common)  # cov(t) = A^-1 + C
-    nis_t = np.einsum("mi,mi->m", t, np.linalg.solve(cov, t[..., None])[..., 0])
-    return t, cov, nis_t, total
-
-
 def common_shift_test(d: np.ndarray, S: np.ndarray, common: np.ndarray | None = None) -> ShiftTest:
     """Are k position differences explained by one common shift? (a misled self-localisation)
 
@@ -85,6 +69,7 @@ def common_shift_test(d: np.ndarray, S: np.ndarray, common: np.ndarray | None = 
     to the others (residual NIS on S_k plus that shift's covariance) is left out when the
     residual exceeds :data:`OUTLIER_GATE`, and so on, at most (k - 1) // 3 of them (at
     least one). A real shift moves every item alike, so it leaves no such outlier.
+    Compiled (:func:`~estimators.kernels.shift_test`, numpy's order of operations).
 
     Args:
         d: (k, 2) differences reported - own (m), k >= 1.
@@ -100,23 +85,9 @@ def common_shift_test(d: np.ndarray, S: np.ndarray, common: np.ndarray | None = 
     C = np.zeros((2, 2)) if common is None else np.asarray(common, dtype=float)
     if C.shape != (2, 2):
         raise ValueError(f"common_shift_test: common must be (2, 2); got {C.shape}")
-    W, Wc = np.linalg.inv(S), np.linalg.inv(S + C)  # S_k^-1, (S_k + C)^-1
-    keep = np.arange(len(d))
-    for _ in range(_drops(len(d))):  # leave out the worst outlier of the shift fitted to the others
-        loo, loo_cov = _shift_stats(d[keep], W[keep], Wc[keep], C, np.arange(len(keep)))[:2]
-        e = d[keep] - loo  # (m, 2) residual of each item against the others' shift
-        r = mahalanobis2(e, S[keep] + loo_cov)
-        worst = int(np.argmax(r))
-        if r[worst] <= OUTLIER_GATE:
-            break
-        keep = np.delete(keep, worst)
-    t, cov, nis_t, total = _shift_stats(d[keep], W[keep], Wc[keep], C, None)
-    return ShiftTest(t[0], cov[0], float(nis_t[0]), float(total[0]), len(keep), _shift_p(nis_t[0], total[0], len(keep)))
-
-
-def _drops(k: int) -> int:
-    """Most items :func:`common_shift_test` may leave out of k: one of 3 to 6, two of 7 to 9, ... ((k - 1) // 3, at least 1 from 3)."""
-    return 0 if k < 3 else max(1, (k - 1) // 3)
+    c = np.require  # C-contiguous, writable float64: one signature of the compiled test
+    t, cov, nis_t, total, kept = shift_test(c(d, float, "CW"), c(S, float, "CW"), c(C, float, "CW"), OUTLIER_GATE)
+    return ShiftTest(t, cov, float(nis_t), float(total), int(kept), _shift_p(nis_t, total, int(kept)))
 
 
 def _shift_p(nis_t: float, total: float, k: int) -> float:

@@ -434,3 +434,105 @@ def send_due(now, last_time, told_pose, told_ok, told_ball, pose, ball_ok, ball,
     heartbeat = since >= np.minimum(np.maximum(even, min_interval), max_interval) - 1e-9
     prio = np.where(seen_lost | ball_off, 3, np.where(moved, 2, np.where(heartbeat, 1, 0)))
     return np.where(since >= min_interval - 1e-9, prio, 0), last_time
+
+
+def _in_view(loc_x, heads, i, pos, max_off, max_range):
+    from robocup_env.geometry import wrap_angle
+    pose = loc_x[i]
+    d = pos - pose[:2]
+    r = float(np.hypot(*d))
+    off = abs(float(wrap_angle(np.arctan2(d[1], d[0]) - pose[2] - heads[i])))
+    return off < max_off and 0.5 < r < max_range
+
+
+def report_evidence(i, j, now, msg_time, pose, pose_cov, rob_pos, rob_cov, rob_team, loc_x, loc_P, heads, mate, rep_ok,
+                    usable_last, rep_pose, rep_pose_cov, rep_time, alive, confirmed, team, age, mean, cov, ball_ok,
+                    ball_seen, ball_x, ball_P, own_exists, own_x, own_P, walk_sigma, evidence_age, max_off, max_range,
+                    radius, with_shift, with_ball, cov_scale, item_var, two):
+    """The numpy form of ``estimators.kernels.report_evidence`` (what ``FusedEKFBelief._assess_seen``,
+    ``_assess_mates_seen`` and ``_assess_shift`` computed)."""
+    from estimators.fusion import random_walk_position
+    walk = (walk_sigma * (now - msg_time)) ** 2 * np.eye(2)
+    # _assess_seen
+    seen, seen_nis = -1, 0.0
+    pos, pcov = pose[:2], pose_cov[:2, :2] + walk
+    viewed = _in_view(loc_x, heads, i, pos, max_off, max_range)
+    if viewed:
+        k = np.flatnonzero(alive[i] & confirmed[i] & (team[i] >= 0) & (age[i] <= evidence_age))
+        seen = 0 if len(k) == 0 else 1
+        if seen:
+            seen_nis = float(mahalanobis2(mean[i, k] - pos, cov[i, k] + pcov + loc_P[i, :2, :2]).min())
+    # _assess_mates_seen
+    mates_idx = np.flatnonzero(rob_team > 0)
+    mates, mates_nis = len(mates_idx), 0.0
+    if mates:
+        known = mate[i] & rep_ok[i] & usable_last[i]
+        known[j] = False
+        ref = np.vstack([loc_x[i, :2], rep_pose[i, known, :2]])
+        _, mates_cov = random_walk_position(ref[1:], rep_pose_cov[i, known, :2, :2], now - rep_time[i, known], walk_sigma)
+        ref_cov = np.concatenate([loc_P[i, None, :2, :2], mates_cov])
+        mates_nis = sum(float(mahalanobis2(ref - rob_pos[r], ref_cov + rob_cov[r] + walk).min()) for r in mates_idx)
+    # _assess_shift
+    own_cov = loc_P[i, :2, :2]
+    d, S = [], []
+
+    def nearest(p, c, ref, ref_cov, radius=np.inf):
+        if len(ref) == 0:
+            return
+        e = p - ref
+        k = int(np.argmin(mahalanobis2(e, ref_cov + c)))
+        if np.hypot(*e[k]) > radius:
+            return
+        d.append(e[k])
+        S.append(ref_cov[k] + c)
+
+    if with_shift:
+        fresh = alive[i] & confirmed[i] & (age[i] <= evidence_age)
+        if viewed:
+            k = np.flatnonzero(fresh & (team[i] > 0))
+            nearest(pos, walk + own_cov, mean[i, k], cov[i, k])
+        known = mate[i] & rep_ok[i]
+        known[j] = False
+        claims = rep_pose[i, known, :2]
+        me = loc_x[i, :2]
+        for r in range(len(rob_team)):
+            p, c = rob_pos[r], rob_cov[r]
+            if rob_team[r] > 0:
+                if len(claims) == 0 or np.hypot(*(p - me)) < np.hypot(*(claims - p).T).min():
+                    nearest(p, c + walk, me[None], own_cov[None], radius)
+            elif _in_view(loc_x, heads, i, p, max_off, max_range):
+                k = np.flatnonzero(fresh & ((team[i] < 0) if rob_team[r] < 0 else (team[i] <= 0)))
+                nearest(p, c + walk + own_cov, mean[i, k], cov[i, k], radius)
+        if with_ball and ball_ok and own_exists and now - ball_seen <= evidence_age and np.hypot(*ball_x[2:]) < 0.5:
+            nearest(ball_x[:2], ball_P[:2, :2] + own_cov, own_x[None, :2], own_P[None, :2, :2])
+    d = np.array(d).reshape(-1, 2)
+    S = cov_scale * np.array(S).reshape(-1, 2, 2) + item_var * np.eye(2)
+    return seen, seen_nis, mates, mates_nis, d, S, cov_scale * pose_cov[:2, :2]
+
+
+def _shift_stats(d, W, Wc, common, drop):
+    Wd = np.einsum("kij,kj->ki", W, d)
+    q = np.einsum("ki,kij,kj->k", d, Wc, d)
+    A, b, total = W.sum(axis=0)[None], Wd.sum(axis=0)[None], q.sum()[None]
+    if drop is not None:
+        A, b, total = A - W[drop], b - Wd[drop], total - q[drop]
+    t = np.linalg.solve(A, b[..., None])[..., 0]
+    cov = symmetrize(np.linalg.inv(A) + common)
+    nis_t = np.einsum("mi,mi->m", t, np.linalg.solve(cov, t[..., None])[..., 0])
+    return t, cov, nis_t, total
+
+
+def shift_test(d, S, C, gate):
+    """The numpy form of ``estimators.kernels.shift_test`` (what ``estimators.shift.common_shift_test``
+    computed): (t (2,), cov (2, 2), t' cov^-1 t, sum of the items' NIS, items kept)."""
+    W, Wc = np.linalg.inv(S), np.linalg.inv(S + C)
+    keep = np.arange(len(d))
+    for _ in range(0 if len(d) < 3 else max(1, (len(d) - 1) // 3)):
+        loo, loo_cov = _shift_stats(d[keep], W[keep], Wc[keep], C, np.arange(len(keep)))[:2]
+        r = mahalanobis2(d[keep] - loo, S[keep] + loo_cov)
+        worst = int(np.argmax(r))
+        if r[worst] <= gate:
+            break
+        keep = np.delete(keep, worst)
+    t, cov, nis_t, total = _shift_stats(d[keep], W[keep], Wc[keep], C, None)
+    return t[0], cov[0], nis_t[0], total[0], len(keep)

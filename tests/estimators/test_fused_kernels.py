@@ -30,3 +30,73 @@ def test_send_due_equals_the_numpy_form():
         assert got.tolist() == want.tolist() and np.array_equal(got_last, want_last), trial
         seen.update(got.tolist())
     assert seen == {0, 1, 2, 3}
+
+
+def _covariances(gen, shape, d, scale=1.0):
+    A = gen.normal(size=(*shape, d, d)) * scale
+    return A @ np.swapaxes(A, -1, -2) + 1e-3 * np.eye(d)
+
+
+def _same(got, want):
+    np.testing.assert_array_equal(got, want)
+    assert np.array_equal(np.signbit(got), np.signbit(want))  # signed zeros too
+
+
+def test_shift_test_equals_the_numpy_form():
+    """``shift_test`` (the common-shift test's statistics, with the robust drop of
+    outliers) against the numpy code of ``common_shift_test`` it replaced, bit for bit,
+    from 1 to 40 items (numpy's einsum and pairwise sums change order at 2 and 8 items),
+    with outliers dropped, diagonal covariances (exact zeros) and scaled items."""
+    from estimators.shift import OUTLIER_GATE
+    gen = np.random.default_rng(4)
+    drops = 0
+    for trial in range(600):
+        k = int(gen.integers(1, 41))
+        S = _covariances(gen, (k,), 2, 10.0 ** gen.uniform(-2, 0))
+        if trial % 5 == 0:
+            S[:, 0, 1] = S[:, 1, 0] = 0.0
+        d = gen.normal(size=(k, 2)) * np.sqrt(S[:, [0, 1], [0, 1]]) + gen.normal(size=2) * (trial % 3)
+        d[gen.uniform(size=k) < 0.15] += gen.normal(0, 3, 2)  # wrong associations
+        C = _covariances(gen, (), 2, 0.1)
+        got = kernels.shift_test(d, S, C, OUTLIER_GATE)
+        want = oracles.shift_test(d, S, C, OUTLIER_GATE)
+        for g, w in zip(got, want):
+            _same(g, w)
+        drops += got[4] < k
+    assert drops > 50
+
+
+def test_report_evidence_equals_the_numpy_form():
+    """``report_evidence`` (the checks of one report: "seen", "tracks" and the common-shift
+    items) against the numpy code of ``FusedEKFBelief._assess_seen``, ``_assess_mates_seen``
+    and ``_assess_shift`` it replaced, bit for bit, on random scenes where every check and
+    every kind of item occurs."""
+    gen = np.random.default_rng(6)
+    N, K = 8, 7
+    counts = np.zeros(4, dtype=int)  # seen asked, mates compared, items, ball items
+    for trial in range(400):
+        i, j = (int(v) for v in gen.choice(N, 2, replace=False))
+        M = int(gen.integers(0, 7))
+        loc_x = np.concatenate([gen.uniform(-2, 2, (N, 2)), gen.uniform(-np.pi, np.pi, (N, 1))], axis=1)
+        near = lambda n: loc_x[i, :2] + gen.uniform(-2.5, 2.5, (n, 2))  # noqa: E731
+        pose = np.concatenate([near(1)[0], gen.uniform(-np.pi, np.pi, 1)])
+        args = (i, j, 10.0, float(gen.uniform(8, 10)), pose, _covariances(gen, (), 3, 0.2), near(M),
+                _covariances(gen, (M,), 2, 0.2), gen.integers(-1, 2, M).astype(np.int64), loc_x,
+                _covariances(gen, (N,), 3, 0.1), gen.uniform(-1, 1, N), gen.uniform(size=(N, N)) < 0.7,
+                gen.uniform(size=(N, N)) < 0.7, gen.uniform(size=(N, N)) < 0.8,
+                np.concatenate([near(N * N).reshape(N, N, 2), np.zeros((N, N, 1))], axis=2),
+                _covariances(gen, (N, N), 3, 0.2), gen.uniform(7, 10, (N, N)),
+                gen.uniform(size=(N, K)) < 0.8, gen.uniform(size=(N, K)) < 0.8, gen.integers(-1, 2, (N, K)),
+                gen.uniform(0, 1.5, (N, K)), near(N * K).reshape(N, K, 2), _covariances(gen, (N, K), 2, 0.2),
+                bool(gen.uniform() < 0.7), float(gen.uniform(8.5, 10)),
+                np.concatenate([near(1)[0], gen.normal(0, 0.3, 2)]), _covariances(gen, (), 4, 0.2),
+                bool(gen.uniform() < 0.8), np.concatenate([near(1)[0], gen.normal(0, 0.3, 2)]),
+                _covariances(gen, (), 4, 0.2), 0.25, 1.0, 0.35 * 1.04, 0.7 * 5.0, 1.5, bool(gen.uniform() < 0.9),
+                bool(gen.uniform() < 0.9), 2.0, 0.15 ** 2, 2.0)
+        got = kernels.report_evidence(*args)
+        want = oracles.report_evidence(*args)
+        assert got[:4] == want[:4], trial
+        for g, w in zip(got[4:], want[4:]):
+            _same(g, w)
+        counts += [got[0] >= 0, got[2] > 0, len(got[4]) > 0, len(got[4]) > 0 and args[24]]
+    assert (counts > 40).all(), counts
