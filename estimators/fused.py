@@ -177,7 +177,7 @@ class FusedEKFBelief(EKFBelief):
         self._usable_last = self._mate.copy()
         self._miss = np.zeros((n, n), dtype=int)
         self._prev_pose: dict[tuple[int, int], tuple[float, np.ndarray]] = {}
-        self._msg_arrays: dict[int, tuple] = {}  # per received message, this step (_message_arrays)
+        self._msg_arrays: dict[int, tuple] = {}  # per received message (_message_arrays)
 
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
         super()._reset_estimators(seed, options)
@@ -246,7 +246,8 @@ class FusedEKFBelief(EKFBelief):
 
     def _receive(self, now: float) -> None:
         self._new[:] = False
-        self._msg_arrays = {}
+        if len(self._msg_arrays) > 64:  # messages in flight: a few per robot
+            self._msg_arrays = {}
         for i, agent in enumerate(self.possible_agents):
             for d in self.channel.receive(agent):
                 msg = self.receivers[i].accept(d.payload, now)
@@ -421,6 +422,8 @@ class FusedEKFBelief(EKFBelief):
                              balls.updated, balls.exists, self._miss, self.localizer.x, pc.head_yaw, self.tracks.mean,
                              self.tracks.alive, *self._expected_view(),
                              chi2_bound(2, self.fusion_params.gate_prob), int(self.ball_params.max_misses))
+        if not gone.any():
+            return
         for k in range(gone.shape[1]):  # the k-th teammate of every receiver
             j = self._mate_cols[:, k]
             for i in np.flatnonzero(gone[:, k]):

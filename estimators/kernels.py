@@ -32,7 +32,7 @@ __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents",
            "fuse_ball", "ball_loo_nis", "report_misses", "team_picture", "team_ball", "report_contact",
-           "send_due", "shift_test", "report_evidence"]
+           "send_due", "shift_test", "report_evidence", "combine_evidence"]
 
 
 @njit(cache=True)
@@ -1721,3 +1721,69 @@ def report_evidence(i, j, now, msg_time, pose, pose_cov, rob_pos, rob_cov, rob_t
         for b in range(2):
             C[a, b] = cov_scale * pose_cov[a, b]
     return seen, seen_nis, mates, mates_nis, d, S, C
+
+
+@njit(cache=True)
+def _clip_mass(r, u):
+    """``estimators.trust._mass`` in plain floats (Python's min and max, literally):
+    (r, u, unknown, valid), valid False where a ``Mass`` would refuse them."""
+    r = 0.0 if 0.0 > r else r
+    r = 1.0 if 1.0 < r else r
+    u = 0.0 if 0.0 > u else u
+    u = 1.0 if 1.0 < u else u
+    k = 1.0 - r - u
+    k = k if k > 0.0 else 0.0
+    return r, u, k, 0.0 <= r and 0.0 <= u and abs(r + u + k - 1.0) <= 1e-9
+
+
+@njit(cache=True)
+def _dempster(r, u, k, br, bu, bk):
+    """``estimators.trust.combine`` of (r, u, k) with (br, bu, bk): (r, u, k, valid), valid
+    False on total conflict (1 - K <= 1e-12) or where ``combine`` would raise."""
+    norm = 1.0 - (r * bu + u * br)
+    if norm <= 1e-12:
+        return 0.0, 0.0, 1.0, False
+    return _clip_mass((r * br + r * bk + k * br) / norm, (u * bu + u * bk + k * bu) / norm)
+
+
+@njit(cache=True)
+def combine_evidence(kinds, masses, weights, summary, prior):
+    """The trust's combination of one pair's evidence (``estimators.trust.TrustAssessor._combine``,
+    which documents it): each kind's masses combined by Dempster's rule in time order (only
+    the newest of a summary kind; a total conflict cancels the kind to ignorance), discounted
+    by the kind's weight, then combined with the prior (a total conflict: ignorance); the
+    operations of :func:`estimators.trust.combine_all` and :func:`estimators.trust.discount`
+    in plain floats, in their order.
+
+    Args:
+        kinds: (n,) int64 index of each item's kind; masses: (n, 3) its (reliable,
+            unreliable, unknown), in time order.
+        weights: (n_kinds,) discount per kind; summary: (n_kinds,) bool kinds whose newest
+            item alone counts; prior: (3,) the prior mass.
+
+    Returns:
+        (reliable, unreliable, unknown, ok): ok False where a discount would make an
+        invalid mass (the Python form raises there).
+    """
+    fr, fu, fk, ok = _dempster(0.0, 0.0, 1.0, prior[0], prior[1], prior[2])
+    fine = True
+    for c in range(len(weights)):
+        last = -1
+        for m in range(len(kinds)):
+            if kinds[m] == c:
+                last = m
+        if last < 0:
+            continue
+        r, u, k, valid = 0.0, 0.0, 1.0, True
+        for m in range(last if summary[c] else 0, last + 1):
+            if kinds[m] == c and valid:
+                r, u, k, valid = _dempster(r, u, k, masses[m, 0], masses[m, 1], masses[m, 2])
+        if not valid:
+            r, u, k = 0.0, 0.0, 1.0
+        r, u, k, valid = _clip_mass(weights[c] * r, weights[c] * u)
+        fine = fine and valid
+        if ok:
+            fr, fu, fk, ok = _dempster(fr, fu, fk, r, u, k)
+    if not ok:
+        fr, fu, fk = 0.0, 0.0, 1.0
+    return fr, fu, fk, fine

@@ -50,7 +50,10 @@ import numbers
 from dataclasses import dataclass
 from typing import ClassVar, Iterable
 
+import numpy as np
+
 from .fusion import chi2_bound, chi2_sf
+from .kernels import combine_evidence
 from .params import check_params
 
 __all__ = ["Mass", "combine", "combine_all", "discount", "pignistic", "evidence_from_nis", "evidence_from_localisation",
@@ -60,7 +63,9 @@ EVIDENCE_KINDS = ("ball", "seen", "localisation", "jump", "tracks", "shift")
 #: kinds whose every item already summarises the window (:class:`~estimators.shift.ShiftWindows`):
 #: only the newest counts
 SUMMARY_KINDS = ("shift",)
-_SUM_TOL = 1e-9  # a Mass may miss 1 by rounding this much
+_KIND_INDEX = {kind: c for c, kind in enumerate(EVIDENCE_KINDS)}
+_SUMMARY_MASK = np.array([kind in SUMMARY_KINDS for kind in EVIDENCE_KINDS])
+_SUM_TOL = 1e-9  # a Mass may miss 1 by rounding this much (estimators.kernels.combine_evidence uses the same)
 _TOTAL_CONFLICT = 1e-12  # 1 - K below this counts as total conflict
 
 
@@ -338,28 +343,6 @@ def _combine_or_vacuous(masses) -> Mass:
         return Mass.VACUOUS
 
 
-def _clipped(r: float, u: float) -> tuple[float, float, float] | None:
-    """:func:`_mass` as plain floats: (r, u, unknown), or None where ``Mass`` would refuse them."""
-    r, u = min(max(r, 0.0), 1.0), min(max(u, 0.0), 1.0)
-    k = max(0.0, 1.0 - r - u)
-    return (r, u, k) if 0.0 <= r and 0.0 <= u and abs(r + u + k - 1.0) <= _SUM_TOL else None
-
-
-def _combine_floats(masses) -> tuple[float, float, float] | None:
-    """:func:`_combine_or_vacuous` of (r, u, unknown) triples in plain floats, the same
-    operations in the same order as :func:`combine_all` (so the same numbers, bit for bit,
-    without a ``Mass`` per step); None where that raises (total conflict)."""
-    r, u, k = 0.0, 0.0, 1.0  # VACUOUS
-    for br, bu, bk in masses:
-        norm = 1.0 - (r * bu + u * br)
-        if norm <= _TOTAL_CONFLICT:
-            return None
-        out = _clipped((r * br + r * bk + k * br) / norm, (u * bu + u * bk + k * bu) / norm)
-        if out is None:
-            return None
-        r, u, k = out
-    return r, u, k
-
 
 class TrustAssessor:
     """Dempster-Shafer trust of every observer in each of its teammates (all observers of both teams at once).
@@ -377,7 +360,8 @@ class TrustAssessor:
             raise TypeError(f"TrustAssessor: params must be a TrustParams, got {type(self.params).__name__}")
         self.prior = Mass(self.params.prior_reliable, 0.0, 1.0 - self.params.prior_reliable)
         self._windows = _PairWindows(n_agents, self.params.window)
-        self._weights = tuple(self.params.weight(kind) for kind in EVIDENCE_KINDS)
+        self._weights = np.array([self.params.weight(kind) for kind in EVIDENCE_KINDS], dtype=float)
+        self._prior = np.array([self.prior.reliable, self.prior.unreliable, self.prior.unknown], dtype=float)
         self.n_agents = self._windows.n_agents
 
     def reset(self) -> None:
@@ -391,23 +375,17 @@ class TrustAssessor:
         self._windows.add(self._windows.pair(observer, teammate), time, (_check_kind(kind), mass))
 
     def _combine(self, items: list[tuple[str, Mass]]) -> Mass:
-        """Each kind's evidence combined (:func:`_combine_or_vacuous`; only the newest of a
-        summary kind) and discounted by its weight (:func:`discount`), then combined with
-        the prior: in plain floats (:func:`_combine_floats`), the same numbers."""
-        by_kind: dict[str, list] = {}
-        for kind, m in items:
-            by_kind.setdefault(kind, []).append((m.reliable, m.unreliable, m.unknown))
-        p = self.prior
-        kinds = [(p.reliable, p.unreliable, p.unknown)]
-        for kind, weight in zip(EVIDENCE_KINDS, self._weights):
-            ms = by_kind.get(kind)
-            if ms is None:
-                continue
-            r, u, _ = _combine_floats(ms[-1:] if kind in SUMMARY_KINDS else ms) or (0.0, 0.0, 1.0)
-            out = _clipped(weight * r, weight * u)  # discount(m, weight)
-            kinds.append(out if out is not None else _mass(weight * r, weight * u))  # (_mass raises there)
-        out = _combine_floats(kinds)
-        return Mass.VACUOUS if out is None else Mass(*out)
+        """Each kind's evidence combined by Dempster's rule in time order (only the newest of
+        a summary kind; a totally conflicting kind cancels to ignorance), discounted by its
+        weight (:func:`discount`), then combined with the prior: the operations of
+        :func:`combine_all` and :func:`discount` in their order, compiled
+        (:func:`~estimators.kernels.combine_evidence`), so the same numbers bit for bit."""
+        kinds = np.array([_KIND_INDEX[kind] for kind, _ in items], dtype=np.int64)
+        masses = np.array([(m.reliable, m.unreliable, m.unknown) for _, m in items], dtype=float).reshape(-1, 3)
+        r, u, k, fine = combine_evidence(kinds, masses, self._weights, _SUMMARY_MASK, self._prior)
+        if not fine:  # a discount left a mass that does not sum to 1 (cannot happen for valid masses)
+            raise ValueError(f"TrustAssessor: a discounted combination of {items!r} is not a valid Mass")
+        return Mass(r, u, k)
 
     def mass(self, observer: int, teammate: int, time: float) -> Mass:
         """The combined mass (prior included) of the evidence of the last ``window`` seconds before ``time``."""
