@@ -142,8 +142,6 @@ class FusedEKFBelief(EKFBelief):
         self.sender = SendPolicy(n, self.fusion_params, cfg.message_budget, cfg.max_cycles * cfg.dt)
         self._mate = (self.team_signs[:, None] == self.team_signs[None, :]) & ~np.eye(n, dtype=bool)
         self._seq = np.zeros(n, dtype=int)
-        self._mate_index = np.nonzero(self._mate)
-        self._mate_pairs = [(int(i), int(j)) for i, j in zip(*self._mate_index)]
         #: whether the receiver's own tracks of teammates carry the right names (identities
         #: from the sensor); with anonymous detections they are often misnamed
         self._names_reliable = cfg.sensor_mode == "global_eye" or cfg.camera.robot_identity == "full"
@@ -388,8 +386,7 @@ class FusedEKFBelief(EKFBelief):
             trust = np.where(self._mate, 1.0, np.nan)
             return self._mate.copy(), trust
         if self._trust is None or self._evidence_added or now - self._trust_time >= self.TRUST_REFRESH - 1e-9:
-            trust = np.full(self._mate.shape, np.nan)
-            trust[self._mate_index] = self.assessor.trusts(self._mate_pairs, now)
+            trust = np.where(self._mate, self.assessor.trust_matrix(now), np.nan)
             self._trust, self._trust_time, self._evidence_added = trust, now, False
         trust = self._trust
         return self._mate & (trust >= self.trust_params.flag_threshold), trust.copy()  # NaN off the teammates

@@ -295,6 +295,10 @@ class _PairWindows:
     def reset(self) -> None:
         self._items: dict[tuple[int, int], list] = {}
         self._cache: dict[tuple[int, int], tuple[object, float]] = {}  # pair -> (summary, valid until)
+        n = self.n_agents
+        self._values = None  # (n, n) the pairs' values of the last matrix(), valid until _until, unless _stale
+        self._until = np.full((n, n), np.inf)
+        self._stale = np.zeros((n, n), dtype=bool)
 
     def pair(self, observer: int, teammate: int) -> tuple[int, int]:
         if type(observer) is int and type(teammate) is int and 0 <= observer < self.n_agents and 0 <= teammate < self.n_agents:
@@ -311,6 +315,7 @@ class _PairWindows:
             raise ValueError(f"time={time!r} (must be finite)")
         self._items.setdefault(key, []).append((float(time), item))
         self._cache.pop(key, None)
+        self._stale[key] = True
 
     def summary(self, key: tuple[int, int], time: float, compute):
         """compute(items in the window) for the pair, cached until an item expires or is added."""
@@ -325,14 +330,19 @@ class _PairWindows:
         self._cache[key] = (value, min((it[0] for it in items), default=math.inf) + self.window)
         return value
 
-    def summaries(self, pairs, time: float, compute) -> list:
-        """:meth:`summary` of every (observer, teammate) pair of ``pairs`` (validated by :meth:`pair`)."""
-        cache, out = self._cache, []
-        for pair in pairs:
-            key = self.pair(*pair)
-            cached = cache.get(key)
-            out.append(cached[0] if cached is not None and time <= cached[1] else self.summary(key, time, compute))
-        return out
+    def matrix(self, time: float, compute, value) -> np.ndarray:
+        """(n, n) ``value(summary)`` of every pair (:meth:`summary`), recomputing only the
+        pairs that gained an item or lost one to expiry since the last call."""
+        if self._values is None:
+            self._values = np.full(self._until.shape, float(value(compute([]))))  # no evidence yet
+        stale = self._stale | (self._until < time)
+        if stale.any():
+            for i, j in zip(*np.nonzero(stale)):
+                key = (int(i), int(j))
+                self._values[key] = value(self.summary(key, time, compute))
+                self._until[key] = self._cache[key][1]
+            self._stale[:] = False
+        return self._values.copy()
 
 
 def _combine_or_vacuous(masses) -> Mass:
@@ -395,9 +405,11 @@ class TrustAssessor:
         """BetP(reliable) of :meth:`mass`; the prior trust (1 + prior_reliable) / 2 without evidence."""
         return pignistic(self.mass(observer, teammate, time))
 
-    def trusts(self, pairs, time: float) -> list[float]:
-        """:meth:`trust` of every (observer, teammate) pair of ``pairs``, in order."""
-        return [m.reliable + 0.5 * m.unknown for m in self._windows.summaries(pairs, time, self._combine)]  # pignistic
+    def trust_matrix(self, time: float) -> np.ndarray:
+        """(n, n) :meth:`trust` of every (observer, teammate) pair (the prior trust where no
+        evidence was added, the diagonal included), recomputing only the pairs whose
+        evidence changed since the last call."""
+        return self._windows.matrix(time, self._combine, pignistic)
 
     def flagged(self, observer: int, teammate: int, time: float) -> bool:
         """True when the trust is below ``params.flag_threshold``."""
@@ -454,6 +466,7 @@ class ChiSquareTrust:
         """1.0 when consistent (or too few reports), 0.0 when flagged."""
         return 0.0 if self.flagged(observer, teammate, time) else 1.0
 
-    def trusts(self, pairs, time: float) -> list[float]:
-        """:meth:`trust` of every (observer, teammate) pair of ``pairs``, in order."""
-        return [0.0 if f else 1.0 for f in self._windows.summaries(pairs, time, self._test)]
+    def trust_matrix(self, time: float) -> np.ndarray:
+        """(n, n) :meth:`trust` of every (observer, teammate) pair (1.0 where no report was
+        added), recomputing only the pairs whose reports changed since the last call."""
+        return self._windows.matrix(time, self._test, lambda flagged: 0.0 if flagged else 1.0)

@@ -78,7 +78,11 @@ def test_report_evidence_equals_the_numpy_form():
         i, j = (int(v) for v in gen.choice(N, 2, replace=False))
         M = int(gen.integers(0, 7))
         loc_x = np.concatenate([gen.uniform(-2, 2, (N, 2)), gen.uniform(-np.pi, np.pi, (N, 1))], axis=1)
-        near = lambda n: loc_x[i, :2] + gen.uniform(-2.5, 2.5, (n, 2))  # noqa: E731
+        centre = loc_x[i, :2].copy()
+
+        def near(n, centre=centre):
+            return centre + gen.uniform(-2.5, 2.5, (n, 2))
+
         pose = np.concatenate([near(1)[0], gen.uniform(-np.pi, np.pi, 1)])
         args = (i, j, 10.0, float(gen.uniform(8, 10)), pose, _covariances(gen, (), 3, 0.2), near(M),
                 _covariances(gen, (M,), 2, 0.2), gen.integers(-1, 2, M).astype(np.int64), loc_x,

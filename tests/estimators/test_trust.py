@@ -391,4 +391,24 @@ def test_assessor_combination_equals_the_mass_functions_bit_for_bit():
         want = _combine_or_vacuous([a.prior, *kinds])
         got = a.mass(0, 2, 3.0)
         assert (got.reliable, got.unreliable, got.unknown) == (want.reliable, want.unreliable, want.unknown), trial
-        assert a.trusts([(0, 2), (1, 2)], 3.0) == [pignistic(want), a.trust(1, 2, 3.0)]
+        matrix = a.trust_matrix(3.0)
+        assert matrix[0, 2] == pignistic(want) and matrix[1, 2] == a.trust(1, 2, 3.0) == 0.8
+
+
+def test_trust_matrix_follows_every_pair_through_added_and_expiring_evidence():
+    """``trust_matrix`` recomputes only the pairs whose evidence changed, and equals
+    :meth:`trust` of every pair at every query (both assessors), as evidence arrives and
+    leaves the window."""
+    rng = np.random.default_rng(12)
+    ds, cs = TrustAssessor(4, TrustParams(window=2.0)), ChiSquareTrust(4, window=2.0, min_samples=1)
+    for step in range(300):
+        now = 0.1 * step
+        if rng.uniform() < 0.3:
+            i, j = (int(v) for v in rng.choice(4, 2, replace=False))
+            nis = float(rng.chisquare(2) * (10 if rng.uniform() < 0.3 else 1))
+            ds.add(i, j, "ball", evidence_from_nis(nis, 2, 0.65), now)
+            cs.add(i, j, nis, 2, now)
+        for a in (ds, cs):
+            m = a.trust_matrix(now)
+            assert m.tolist() == [[a.trust(i, j, now) for j in range(4)] for i in range(4)], step
+    assert (ds.trust_matrix(now) < 0.8).any() and (cs.trust_matrix(29.9) == 0.0).any()
