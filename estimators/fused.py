@@ -55,7 +55,7 @@ from .ball import at_rest
 from .belief import BeliefArrays
 from .ekf import EKFBelief
 from .fusion import chi2_bound, chi2_isf, leave_one_out_nis, merge_track_sets, random_walk_position
-from .kernels import extra_opponents, report_contact, report_evidence, report_misses, team_ball, team_picture
+from .kernels import extra_opponents, merge_reports, report_contact, report_evidence, report_misses, team_ball, team_picture
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
@@ -164,7 +164,9 @@ class FusedEKFBelief(EKFBelief):
         self.rep_ball = np.zeros((n, n, 4))
         self.rep_ball_P = np.tile(np.eye(4), (n, n, 1, 1))
         self.rep_ball_seen = np.zeros((n, n))  # time of the sender's sighting
-        self.rep_robots: dict[tuple[int, int], tuple] = {}
+        #: (i, j) -> (message time, positions (k, 2), covariances (k, 2, 2)) of the opponents
+        #: and robots of unknown team in teammate j's newest report at receiver i
+        self.rep_opponents: dict[tuple[int, int], tuple] = {}
         # each receiver's merged reported opponents (None: none), for the usable teammates
         # _opp_mates, valid until a report arrives; _opp_all: all of them concatenated
         self._opp_sets: list[tuple | None] = [None] * n
@@ -275,7 +277,7 @@ class FusedEKFBelief(EKFBelief):
             self.rep_ball_seen[i, j] = msg.time - msg.ball_age
             if msg.time < self._put_back_time - 1e-9:  # made before the referee put the ball back
                 self._put_back_reports(([i], [j]))
-        self.rep_robots[i, j] = (msg.time, msg.robots)
+        self.rep_opponents[i, j] = (msg.time, *self._message_arrays(msg)[-2:])
         self._opp_valid[i] = False
         self._new[i, j] = True
         if self.assessment != "none":
@@ -333,7 +335,7 @@ class FusedEKFBelief(EKFBelief):
         The checks of one report are one compiled call (:func:`~estimators.kernels.report_evidence`).
         """
         tp, fp, tb, balls, loc = self.trust_params, self.fusion_params, self.tracks, self.balls, self.localizer
-        sigma, loc_mass, pose, pose_cov, rob_pos, rob_cov, rob_team = self._message_arrays(msg)
+        sigma, loc_mass, pose, pose_cov, rob_pos, rob_cov, rob_team = self._message_arrays(msg)[:7]
         if loc_mass.unreliable > 0:  # a small sigma says little: a mislocalised robot is often confident
             self._evidence(i, j, "localisation", mass=loc_mass, now=now)
         prev = self._prev_pose.get((i, j))
@@ -364,17 +366,20 @@ class FusedEKFBelief(EKFBelief):
 
     def _message_arrays(self, msg: TeamMessage) -> tuple:
         """(sigma, localisation evidence, pose (3,), pose_cov (3, 3), robots' positions (m, 2),
-        covariances (m, 2, 2) and teams (m,) int64) of a received message, computed once for
-        all its receivers (writable arrays: one signature of the compiled checks)."""
+        covariances (m, 2, 2) and teams (m,) int64, then the positions and covariances of
+        its robots of team <= 0) of a received message, computed once for all its receivers
+        (writable arrays: one signature of the compiled checks)."""
         key = id(msg)
         out = self._msg_arrays.get(key)
         if out is None or out[0] is not msg:
             sigma = float(np.sqrt(np.linalg.eigvalsh(msg.pose_cov[:2, :2])[-1]))
             robots = msg.robots
+            pos = np.array([r.position for r in robots]).reshape(-1, 2)
+            cov = np.array([r.cov for r in robots]).reshape(-1, 2, 2)
+            team = np.array([r.team for r in robots], dtype=np.int64)
+            opp = team <= 0
             out = (msg, sigma, evidence_from_localisation(sigma, strength=self.trust_params.localisation_strength),
-                   np.array(msg.pose), np.array(msg.pose_cov),
-                   np.array([r.position for r in robots]).reshape(-1, 2), np.array([r.cov for r in robots]).reshape(-1, 2, 2),
-                   np.array([r.team for r in robots], dtype=np.int64))
+                   np.array(msg.pose), np.array(msg.pose_cov), pos, cov, team, pos[opp], cov[opp])
             self._msg_arrays[key] = out
         return out[1:]
 
@@ -537,15 +542,19 @@ class FusedEKFBelief(EKFBelief):
         if stale.any():
             walk = self.fusion_params.walk_sigma
             for i in map(int, np.flatnonzero(stale)):
-                reports = [self.rep_robots.get((i, int(j)), (None, ())) for j in np.flatnonzero(mates[i])]
-                reports = [(t, [r for r in robots if r.team <= 0]) for t, robots in reports]
-                reports = [(t, opp) for t, opp in reports if opp]
+                reports = [self.rep_opponents.get((i, int(j))) for j in np.flatnonzero(mates[i])]
+                reports = [r for r in reports if r is not None and len(r[1])]
                 merged = None
                 if reports:
-                    t_ref = max(t for t, _ in reports)
-                    sets = [(*random_walk_position(np.array([r.position for r in opp]), np.array([r.cov for r in opp]),
-                                                   t_ref - t, walk), np.full(len(opp), t_ref - t)) for t, opp in reports]
-                    m_, c_, a_, _ = merge_track_sets(sets, rule="ci") if len(sets) > 1 else (*sets[0], None)
+                    t_ref = max(t for t, _, _ in reports)
+                    start = np.cumsum([0] + [len(p) for _, p, _ in reports]).astype(np.int64)
+                    m_, c_, a_, ok = merge_reports(np.concatenate([p for _, p, _ in reports]),
+                                                   np.concatenate([c for _, _, c in reports]), start,
+                                                   np.array([t_ref - t for t, _, _ in reports]), float(walk), 9.21)
+                    if not ok:  # more robots than the compiled assignment takes: scipy's
+                        sets = [(*random_walk_position(p, c, t_ref - t, walk), np.full(len(p), t_ref - t))
+                                for t, p, c in reports]
+                        m_, c_, a_, _ = merge_track_sets(sets, rule="ci")
                     merged = (m_, c_, a_, t_ref)
                 self._opp_sets[i] = merged
             self._opp_mates[stale] = mates[stale]

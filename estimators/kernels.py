@@ -32,7 +32,7 @@ __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents",
            "fuse_ball", "ball_loo_nis", "report_misses", "team_picture", "team_ball", "report_contact",
-           "send_due", "shift_test", "report_evidence", "combine_evidence"]
+           "send_due", "shift_test", "report_evidence", "combine_evidence", "merge_reports"]
 
 
 @njit(cache=True)
@@ -1787,3 +1787,113 @@ def combine_evidence(kinds, masses, weights, summary, prior):
     if not ok:
         fr, fu, fk = 0.0, 0.0, 1.0
     return fr, fu, fk, fine
+
+
+# ---------------------------------------------------------------------- the fused wrapper's reported opponents
+@njit(cache=True)
+def _assign(cost):
+    """:func:`linear_assignment` of a cost matrix of at most :data:`SMALL_ASSIGNMENT` rows
+    and columns: (rows, cols), rows ascending."""
+    r, c = cost.shape
+    if r <= c:
+        return np.arange(r), _assignment_search(cost)
+    rows = _assignment_search(np.ascontiguousarray(cost.T))
+    order = np.argsort(rows, kind="mergesort")  # stable
+    return rows[order], np.arange(c)[order]
+
+
+@njit(cache=True)
+def _ci_cluster(x, P, members, eye2, out_x, out_P):
+    """:func:`estimators.fusion.covariance_intersection` (fast weights w ~ 1 / trace) of the
+    tracks ``members`` (ascending) of x (n, 2), P (n, 2, 2), in numpy's order."""
+    k = len(members)
+    inv_tr, infos = np.empty(k), np.empty((k, 2, 2))
+    for m in range(k):
+        t = members[m]
+        inv_tr[m] = 1.0 / ((0.0 + P[t, 0, 0]) + P[t, 1, 1])
+        infos[m] = np.linalg.solve(P[t], eye2)
+    total = 0.0 + _pairwise_sum(inv_tr)
+    Y, y = np.zeros((2, 2)), np.zeros(2)
+    for m in range(k):
+        w = inv_tr[m] / total
+        t = members[m]
+        for a in range(2):
+            for b in range(2):
+                Y[a, b] = Y[a, b] + w * infos[m, a, b]
+            y[a] = y[a] + ((0.0 + (w * infos[m, a, 0]) * x[t, 0]) + (w * infos[m, a, 1]) * x[t, 1])
+    Pi = np.linalg.solve(Y, eye2)
+    for a in range(2):
+        for b in range(2):
+            out_P[a, b] = 0.5 * (Pi[a, b] + Pi[b, a])
+    mv2(out_P, y, out_x)
+
+
+@njit(cache=True)
+def merge_reports(x, P, start, dt, walk, gate):
+    """The reported robots of S sources merged into one set (``FusedEKFBelief._reported_opponents``:
+    each source's set predicted as a random walk by its ``dt``, then
+    :func:`estimators.fusion.merge_track_sets` with covariance intersection), in numpy's order.
+
+    Args:
+        x, P: (n, 2), (n, 2, 2) the sources' robots, source by source.
+        start: (S + 1,) int64 where each source's robots begin (and the end).
+        dt: (S,) s each source is predicted by (its age at the newest report).
+        walk: m/s of the random walk; gate: association gate on d' (Pa + Pb)^-1 d.
+
+    Returns:
+        (means (m, 2), covs (m, 2, 2), ages (m,), ok): the clusters in order of creation,
+        age the youngest member's; ok False (nothing merged) when an assignment would be
+        larger than :data:`SMALL_ASSIGNMENT` (the caller then merges with scipy's).
+    """
+    n, S = len(x), len(dt)
+    Pw, age = np.empty((n, 2, 2)), np.empty(n)
+    for s in range(S):
+        v = walk * dt[s]
+        var = v * v
+        zero = var * 0.0
+        for t in range(start[s], start[s + 1]):
+            Pw[t, 0, 0], Pw[t, 0, 1] = P[t, 0, 0] + var, P[t, 0, 1] + zero
+            Pw[t, 1, 0], Pw[t, 1, 1] = P[t, 1, 0] + zero, P[t, 1, 1] + var
+            age[t] = dt[s]
+    cluster = np.full(n, -1, dtype=np.int64)
+    means, covs, ages = np.empty((n, 2)), np.empty((n, 2, 2)), np.empty(n)
+    m = 0  # clusters so far
+    eye2 = np.eye(2)
+    dv = np.empty(2)
+    for s in range(S):
+        a0, a1 = start[s], start[s + 1]
+        nb = a1 - a0
+        matched = np.zeros(nb, dtype=np.bool_)
+        grown = np.zeros(m, dtype=np.bool_)
+        if m > 0 and nb > 0:
+            if max(m, nb) > SMALL_ASSIGNMENT:
+                return means[:0], covs[:0], ages[:0], False
+            cost = np.empty((m, nb))
+            for c in range(m):
+                for b in range(nb):
+                    dv[0], dv[1] = means[c, 0] - x[a0 + b, 0], means[c, 1] - x[a0 + b, 1]
+                    Sab = covs[c] + Pw[a0 + b]
+                    sol = np.linalg.solve(Sab, dv)
+                    cost[c, b] = (0.0 + dv[0] * sol[0]) + dv[1] * sol[1]
+            gated = np.where(cost <= gate, cost, 1e12)
+            rows, cols = _assign(gated)
+            for q in range(len(rows)):
+                if cost[rows[q], cols[q]] <= gate:
+                    cluster[a0 + cols[q]] = rows[q]
+                    matched[cols[q]] = True
+                    grown[rows[q]] = True
+        for b in range(nb):
+            if not matched[b]:
+                t = a0 + b
+                cluster[t] = m
+                means[m], covs[m], ages[m] = x[t], Pw[t], age[t]
+                m += 1
+        for c in range(len(grown)):
+            if grown[c]:
+                members = np.array([t for t in range(a1) if cluster[t] == c], dtype=np.int64)
+                _ci_cluster(x, Pw, members, eye2, means[c], covs[c])
+    for t in range(n):
+        c = cluster[t]
+        if age[t] < ages[c]:
+            ages[c] = age[t]
+    return means[:m].copy(), covs[:m].copy(), ages[:m].copy(), True

@@ -104,3 +104,34 @@ def test_report_evidence_equals_the_numpy_form():
             _same(g, w)
         counts += [got[0] >= 0, got[2] > 0, len(got[4]) > 0, len(got[4]) > 0 and args[24]]
     assert (counts > 40).all(), counts
+
+
+def test_merge_reports_equals_the_numpy_form():
+    """``merge_reports`` (each teammate's reported robots predicted as a random walk, then
+    merged by gated assignment and covariance intersection) against the numpy code of
+    ``FusedEKFBelief._reported_opponents`` (``random_walk_position``, ``merge_track_sets``),
+    bit for bit, with clusters of one to four sources; a set beyond the compiled
+    assignment's size is refused (the wrapper then uses scipy's)."""
+    from estimators.fusion import merge_track_sets, random_walk_position
+    gen = np.random.default_rng(9)
+    merged = 0
+    for trial in range(300):
+        S = int(gen.integers(1, 5))
+        truth = gen.uniform(-3, 3, (int(gen.integers(1, 6)), 2))
+        sizes = gen.integers(0, len(truth) + 2, S)
+        sizes[0] = max(sizes[0], 1)
+        x = np.concatenate([truth[gen.integers(0, len(truth), k)] + gen.normal(0, 0.3, (k, 2)) for k in sizes])
+        P = _covariances(gen, (len(x),), 2, 0.25)
+        start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        dt = gen.uniform(0, 2, S)
+        got = kernels.merge_reports(x, P, start, dt, 0.25, 9.21)
+        sets = [(*random_walk_position(x[a:b], P[a:b], float(t), 0.25), np.full(b - a, float(t)))
+                for a, b, t in zip(start[:-1], start[1:], dt)]
+        want = merge_track_sets(sets, rule="ci")[:3] if S > 1 else sets[0]
+        assert got[3]
+        for g, w in zip(got[:3], want):
+            _same(g, w)
+        merged += len(got[0]) < len(x)
+    assert merged > 100
+    big = np.tile(np.arange(9.0)[:, None], (2, 2))
+    assert not kernels.merge_reports(big, np.tile(np.eye(2), (18, 1, 1)), np.array([0, 9, 18]), np.zeros(2), 0.25, 9.21)[3]
