@@ -1,4 +1,6 @@
-"""Compiled kernels of the camera model and the odometry (numba, ``@njit(cache=True)``).
+"""Compiled kernels of the env's step: the camera model, the walk commands, the kicks,
+the odometry, the body records and the clips of actions and observations (numba,
+``@njit(cache=True)``).
 
 The camera of every robot in two calls per frame, around the generator draws that stay
 in :class:`~robocup_env.camera.Sensors` (so the random stream is the one of the numpy
@@ -20,7 +22,8 @@ from numba import njit
 from .spaces import SLOT_WIDTH
 from .spaces import CameraSlot as C
 
-__all__ = ["camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state"]
+__all__ = ["camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state", "kick_impulse",
+           "clip_cast", "clip_actions"]
 
 _TWO_PI = 2 * np.pi
 
@@ -67,16 +70,25 @@ def camera_candidates(poses, targets, heads, max_range, min_range, not_self, occ
     visible = np.empty(cap, dtype=np.bool_)
     p_det = np.empty(cap)
     m = 0
+    # a cheap test before the exact one: a target whose direction is more than the half
+    # cone (plus a margin far above rounding) off the camera axis cannot pass it
+    cos_cone = math.cos(half_fov) - 1e-9 if half_fov < math.pi else -2.0
     for i in range(n):
+        axis = poses[i, 2] + heads[i]
+        ax, ay = math.cos(axis), math.sin(axis)
         for j in range(T):
             if 1 <= j <= n and not not_self[i, j - 1]:
                 continue
             if biased == i and j >= 1 + n:
                 ox, oy, oth = biased_pose[0], biased_pose[1], biased_pose[2]
+                cx, cy = math.cos(oth + heads[i]), math.sin(oth + heads[i])
             else:
                 ox, oy, oth = poses[i, 0], poses[i, 1], poses[i, 2]
+                cx, cy = ax, ay
             r0, r1 = targets[j, 0] - ox, targets[j, 1] - oy
             d = math.hypot(r0, r1)
+            if d > max_range[j] or d < min_range[j] or r0 * cx + r1 * cy < cos_cone * d:
+                continue  # outside the range or clearly outside the cone (the exact test below agrees)
             b = math.atan2(r1, r0) - oth
             if not (abs(_wrap(b - heads[i])) <= half_fov and d <= max_range[j] and d >= min_range[j]):
                 continue
@@ -268,3 +280,73 @@ def body_state(rows, robot_rows, ball_row):
     for j in range(4):
         ball[j] = rows[ball_row, 1 + j]
     return poses, vel, ball
+
+
+@njit(cache=True)
+def kick_impulse(poses, ball, act, z, reach, robot_radius, ball_radius, half_angle, direction_sigma, speed):
+    """This step's kicks (:meth:`robocup_env.RoboCupEnv.step`): which robots with a
+    positive kick command ``act[:, 3]`` ((n, >= 4) clipped actions) reach the ball
+    (:func:`robocup_env.rules.ball_at_feet`: within ``reach`` of the footprint and
+    ``half_angle`` of the heading), and the sum of their velocity changes ``kick * speed``
+    along the heading noised by ``direction_sigma * z[:, 3]`` ((n, >= 4) normal draws).
+    Whole arrays rather than column views, so that one signature serves every team size.
+    The distance is C's ``hypot`` (``ball_at_feet`` uses Python's ``math.hypot``, which may
+    differ in the last bit: a decision within 1e-16 m of the reach could differ).
+
+    Returns:
+        (the (2,) velocity change, the indices (k,) of the robots whose kick reached it).
+    """
+    n = poses.shape[0]
+    total = np.zeros(2)
+    hit = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        if not act[i, 3] > 0:
+            continue
+        dx, dy = ball[0] - poses[i, 0], ball[1] - poses[i, 1]
+        gap = math.hypot(dx, dy) - robot_radius - ball_radius
+        if not (gap <= reach and abs(_wrap(math.atan2(dy, dx) - poses[i, 2])) <= half_angle):
+            continue
+        direction = poses[i, 2] + direction_sigma * z[i, 3]
+        k = act[i, 3] * speed
+        total[0] += k * math.cos(direction)
+        total[1] += k * math.sin(direction)
+        hit[m] = i
+        m += 1
+    return total, hit[:m].copy()
+
+
+@njit(cache=True)
+def clip_cast(obs, low, high):
+    """Clip ``obs`` (n, size) to ``low`` .. ``high`` (size,) in place, bit for bit as
+    ``np.clip`` does (NaN stays NaN, a value equal to a bound becomes the bound, so -0.0
+    clipped at 0.0 is 0.0), and return it as float32 (n, size)."""
+    n, size = obs.shape
+    out = np.empty((n, size), dtype=np.float32)
+    for i in range(n):
+        for j in range(size):
+            v = obs[i, j]
+            if not math.isnan(v):  # numpy's clip: max(v, low) then min(., high), ties to the bound
+                v = v if v > low[j] else low[j]
+                v = v if v < high[j] else high[j]
+            obs[i, j] = v
+            out[i, j] = v
+    return out
+
+
+@njit(cache=True)
+def clip_actions(act):
+    """Clip the actions ``act`` (n, k) to [-1, 1] in place if every entry is finite.
+
+    Returns:
+        -1, or the first row with a NaN or an infinite entry (then nothing is clipped).
+    """
+    n, k = act.shape
+    for i in range(n):
+        for j in range(k):
+            if not math.isfinite(act[i, j]):
+                return i
+    for i in range(n):
+        for j in range(k):
+            act[i, j] = min(max(act[i, j], -1.0), 1.0)
+    return -1

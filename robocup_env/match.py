@@ -88,7 +88,7 @@ benchmarks what a faulty robot is misled to.
 
 from __future__ import annotations
 
-import math
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -102,10 +102,10 @@ from .config import RoboCupConfig, make_config
 from .faults import FaultInjector
 from .field import Field
 from .geometry import wrap_angle
-from .kernels import walk_commands
+from .kernels import clip_actions, clip_cast, kick_impulse, walk_commands
 from .physics import World, WorldState
 from .rewards import Scorekeeper
-from .rules import Referee, ball_at_feet
+from .rules import Referee
 from .scenarios import SCENARIOS
 from .spaces import ObservationLayout
 from .types import CameraFrame
@@ -318,7 +318,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         walk, walking = self._walk_command(act, z)  # the first three columns of z
         if self._commanded_head:
             self._turn_heads(act[:, 4])
-        kick, kickers = self._kick_velocity(act[:, 3], z[:, 3])
+        kick, kickers = self._kick_velocity(act, z)
         prev_poses = self._poses
         prev_ball = self._state.ball.copy()
         self.world.step(walk, kick)
@@ -340,7 +340,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
             self.world.place_ball(*decision.ball)
         # read the world again only if the referee moved something
         self._snapshot(None if kickoff or decision.out else snap)
-        self.scorekeeper.settle(self._poses, self._state.ball[:2], kickoff)
+        self.scorekeeper.settle(self._poses, self._state.ball[:2], kickoff, moved=kickoff or decision.out)
         obs = self._sense(odom, walking)
         rewards = {a: (blue_r if blue else red_r) for a, blue in zip(self.possible_agents, self._blue)}
         done = cfg.rules.end_on_goal and decision.goal is not None
@@ -355,28 +355,29 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         return obs, rewards, terminations, truncations, infos
 
     def _infos(self, goal: str | None, kickoff: bool, ball_out: bool) -> dict[str, dict[str, Any]]:
-        ch, frames, keeper = self.channel, self._frames, self.scorekeeper
+        ch, frames = self.channel, self._frames
         budget = ch.budget
         left = {t: ch.budget_left(t) for t in ch.teams}
         infos = {}
-        for i, (a, team) in enumerate(zip(self.possible_agents, self._teams)):
+        for a, team, keeper in zip(self.possible_agents, self._teams, self.scorekeeper.infos()):
             comm = ch.counts(a)
             comm["team_used"] = budget - left[team]
             comm["team_remaining"] = left[team]
             info = {"camera": frames[a], "goal": goal, "kickoff": kickoff, "ball_out": ball_out, "comm": comm}
-            info.update(keeper.info(a, i))
+            info.update(keeper)
             infos[a] = info
         return infos
 
     def _validate_actions(self, actions: dict[str, Any]) -> np.ndarray:
         if not isinstance(actions, dict):
             raise TypeError(f"actions must be a dict agent -> action, got {type(actions).__name__}")
-        missing = [a for a in self.agents if a not in actions]
-        if missing:
-            raise ValueError(f"actions missing for agent(s) {missing}")
-        extra = [a for a in actions if a not in self._index or a not in self.agents]
-        if extra:
-            raise ValueError(f"actions given for unknown or inactive agent(s) {extra}; active: {self.agents}")
+        if actions.keys() != self._index.keys() or len(self.agents) != len(self._index):  # else: all there, none extra
+            missing = [a for a in self.agents if a not in actions]
+            if missing:
+                raise ValueError(f"actions missing for agent(s) {missing}")
+            extra = [a for a in actions if a not in self._index or a not in self.agents]
+            if extra:
+                raise ValueError(f"actions given for unknown or inactive agent(s) {extra}; active: {self.agents}")
         try:
             out = np.array([actions[a] for a in self.possible_agents], dtype=np.float64)
         except (ValueError, TypeError):
@@ -391,11 +392,10 @@ class RoboCupEnv(ParallelEnv, EzPickle):
                 if shape != (width,):
                     raise ValueError(f"action of {a!r} has shape {shape}, expected ({width},) = "
                                      + ", ".join(self._act_fields))
-        if not np.isfinite(out).all():
-            i = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
+        i = clip_actions(out)  # documented: out-of-range components are clipped
+        if i >= 0:
             bad = [f for f, v in zip(self._act_fields, out[i]) if not np.isfinite(v)]
             raise ValueError(f"action of {self.possible_agents[i]!r} is not finite: {', '.join(bad)} in {out[i].tolist()}")
-        np.minimum(np.maximum(out, -1.0, out=out), 1.0, out=out)  # documented: out-of-range components are clipped
         return out
 
     def _turn_heads(self, command: np.ndarray) -> None:
@@ -410,23 +410,14 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         whether each robot walks (N,)."""
         return walk_commands(act, z, self._walk_scale, self._walk_sigma, self._walk_low, self._walk_high)
 
-    def _kick_velocity(self, kick: np.ndarray, z: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
+    def _kick_velocity(self, act: np.ndarray, z: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
         """The (2,) ball velocity change of this step's kicks (None without one) and the
-        indices of the robots whose kick reached the ball."""
-        kickers = np.nonzero(kick > 0)[0]
-        if len(kickers) == 0:
-            return None, kickers
+        indices of the robots whose kick reached the ball (:func:`robocup_env.rules.ball_at_feet`),
+        from the clipped actions (N, >= 4) and the step's normal draws (N, 7), column 3 of each."""
         rc, bc = self.config.robot, self.config.ball
-        ball = self._state.ball
-        total = np.zeros(2)
-        hit = []
-        for i in kickers:
-            if not ball_at_feet(self._poses[i], ball, rc, bc):
-                continue
-            direction = self._poses[i, 2] + rc.kick_direction_sigma * z[i]
-            total += kick[i] * rc.kick_speed * np.array([math.cos(direction), math.sin(direction)])
-            hit.append(i)
-        return (total if hit else None), np.array(hit, dtype=int)
+        total, hit = kick_impulse(self._poses, self._state.ball, act, z, rc.kick_reach, rc.radius, bc.radius,
+                                  rc.kick_half_angle, rc.kick_direction_sigma, rc.kick_speed)
+        return (total if len(hit) else None), hit
 
     # ------------------------------------------------------------------ sensing
     def _sense(self, odom: np.ndarray, walking: np.ndarray) -> dict[str, np.ndarray]:
@@ -438,12 +429,14 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         obs64 = self.sensors.observe(self._poses, self._state.ball, heads, walking, self._time, odom,
                                      self._rng_sensor, camera_on, faults)
         layout = self.layout
-        np.clip(obs64, layout.low, layout.high, out=obs64)  # the documented bounds (see robocup_env.spaces)
-        obs32 = (obs64 if layout.frame == "field" else layout.to_frame(obs64)).astype(np.float32)
+        obs32 = clip_cast(obs64, layout.low, layout.high)  # the documented bounds (see robocup_env.spaces)
+        if layout.frame != "field":
+            obs32 = layout.to_frame(obs64).astype(np.float32)
         odometry = obs64[:, 1:4].copy()  # each frame's (3,) row of it, apart from the observation
         t = self._time
-        self._frames = {a: CameraFrame(a, t, odometry[i], yaw, build=_Decoder(layout, obs64[i], a))
-                        for i, (a, yaw) in enumerate(zip(self.possible_agents, heads.tolist()))}
+        decode = layout.detections
+        self._frames = {a: CameraFrame(a, t, odo, yaw, build=partial(decode, row, a))  # decoded on first use
+                        for a, odo, yaw, row in zip(self.possible_agents, odometry, heads.tolist(), obs64)}
         return dict(zip(self.possible_agents, obs32))
 
     def _snapshot(self, snap: tuple | None = None) -> None:
@@ -525,15 +518,3 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-class _Decoder:
-    """Deferred decoding of one agent's float64 observation row into detections."""
-
-    __slots__ = ("layout", "row", "agent")
-
-    def __init__(self, layout: ObservationLayout, row: np.ndarray, agent: str) -> None:
-        self.layout, self.row, self.agent = layout, row, agent
-
-    def __call__(self):
-        return self.layout.detections(self.row, self.agent)

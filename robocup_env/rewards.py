@@ -98,7 +98,7 @@ class Scorekeeper:
     Per episode: :meth:`reset`; per step: :meth:`step` with the world after physics,
     then :meth:`settle` once the referee has acted (it records the approach potential
     of the next step's start and forgets the last touch after a kick-off), then
-    :meth:`info` for each agent. Robot-ball distances are computed once per call, so
+    :meth:`infos` for the agents. Robot-ball distances are computed once per call, so
     scoring costs a few numpy operations per step whatever the team sizes.
 
     Args:
@@ -115,6 +115,7 @@ class Scorekeeper:
         self._goals = ((hl, 0.0), (-hl, 0.0))  # the goal each team attacks (blue: red's at +x)
         self._phi = (0.0, 0.0)
         self._prog = (0.0, 0.0)
+        self._after = None
         self.reset(np.zeros((len(agents), 3)), np.zeros(2))
 
     def reset(self, poses: np.ndarray, ball_xy) -> None:
@@ -185,8 +186,9 @@ class Scorekeeper:
             blue, red = g, -g
         else:
             terminal = goal is not None and rc.end_on_goal
-            phi = (0.0, 0.0) if terminal else self._potentials(d)  # a goal that ends the episode is terminal
-            prog = self._progress(ball)
+            pot, prog = self._potentials(d), self._progress(ball)
+            self._after = (pot, prog)  # what settle() records if the referee moves nothing
+            phi = (0.0, 0.0) if terminal else pot  # a goal that ends the episode is terminal
             owner = 0 if gap > self.config.robot.kick_reach else (1 if nearest < self._nb else -1)
             zero_sum = rc.goal_weight * g + rc.possession_weight * owner
             gamma, w, wp = rc.shaping_gamma, rc.approach_weight, rc.progress_weight
@@ -201,21 +203,32 @@ class Scorekeeper:
         self.length += 1
         return blue, red
 
-    def settle(self, poses: np.ndarray, ball_xy, kickoff: bool = False) -> None:
+    def settle(self, poses: np.ndarray, ball_xy, kickoff: bool = False, moved: bool = True) -> None:
         """Record the potentials of the state the next step starts from (after the
-        referee acted); at a kick-off the ball counts as untouched again."""
-        self._phi = self._potentials(self._distances(poses, ball_xy))
-        self._prog = self._progress(ball_xy)
+        referee acted); at a kick-off the ball counts as untouched again. ``moved=False``
+        says that ``poses`` and ``ball_xy`` are the ones the last :meth:`step` scored, whose
+        potentials it kept. Sparse rewards need no potentials."""
+        if self.config.rules.reward_mode == "sparse":
+            pass  # the potentials only shape rewards
+        elif moved or self._after is None:
+            self._phi = self._potentials(self._distances(poses, ball_xy))
+            self._prog = self._progress(ball_xy)
+        else:
+            self._phi, self._prog = self._after
+        self._after = None
         if kickoff:
             self.last_touch = None
 
-    def info(self, agent: str, index: int) -> dict:
-        """Per-agent entries of ``infos``: ``kicked``, ``kick_on_target``, ``last_touch``
-        (of this step: a goal's scorer stays named in the goal's step) and
-        ``team_episode`` (the agent's team, a fresh dict)."""
-        t = 0 if index < self._nb else 1
-        gf, ga = self.goals[t], self.goals[1 - t]
-        return {"kicked": bool(self.kicked[index]), "kick_on_target": bool(self.on_target[index]),
-                "last_touch": self._touch_of_step,
-                "team_episode": {"return": self.returns[t], "goals_for": gf, "goals_against": ga,
-                                 "goal_difference": gf - ga, "length": self.length}}
+    def infos(self) -> list[dict]:
+        """Per-agent entries of ``infos``, one dict per agent in ``agents`` order:
+        ``kicked``, ``kick_on_target``, ``last_touch`` (of this step: a goal's scorer stays
+        named in the goal's step) and ``team_episode`` (the agent's team, a fresh dict)."""
+        touch, nb = self._touch_of_step, self._nb
+        team = []
+        for t in (0, 1):
+            gf, ga = self.goals[t], self.goals[1 - t]
+            team.append({"return": self.returns[t], "goals_for": gf, "goals_against": ga, "goal_difference": gf - ga,
+                         "length": self.length})
+        return [{"kicked": kicked, "kick_on_target": on_target, "last_touch": touch,
+                 "team_episode": dict(team[0 if i < nb else 1])}
+                for i, (kicked, on_target) in enumerate(zip(self.kicked.tolist(), self.on_target.tolist()))]

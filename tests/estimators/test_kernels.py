@@ -381,7 +381,8 @@ def test_a_match_compiles_nothing_after_warm_up():
     assert before["estimators.models.detections_to_field"] == 1
     for public in ("encode_vectors", "picture_slots"):
         assert before[f"estimators.vector_kernels.{public}"] == 1, public
-    for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state"):
+    for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state",
+                   "kick_impulse", "clip_cast", "clip_actions"):
         assert before[f"robocup_env.kernels.{public}"] == 1, public
     for wrapper in (EKFBelief, MeanFusionBelief, FusedEKFBelief):
         _run(wrapper, 7, 60)

@@ -1,0 +1,117 @@
+"""The env's step kernels against plain Python/numpy references: the camera candidates
+(with the cone pre-test), the kicks, the observation clip-and-cast and the action clip."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from robocup_env import kernels, make_config
+from robocup_env.geometry import wrap_angle
+from robocup_env.rules import ball_at_feet
+
+
+def _candidates_reference(poses, targets, heads, max_range, min_range, not_self, occ_ok, half_fov, radius,
+                          p_near, p_far_minus_near, biased, biased_pose):
+    """The loop of camera_candidates without its pre-test (the code it replaced)."""
+    n, out = len(poses), []
+    for i in range(n):
+        for j in range(len(targets)):
+            if 1 <= j <= n and not not_self[i, j - 1]:
+                continue
+            ox, oy, oth = biased_pose if (biased == i and j >= 1 + n) else poses[i]
+            r0, r1 = targets[j, 0] - ox, targets[j, 1] - oy
+            d = float(np.hypot(r0, r1))  # C's hypot, as the kernel (Python's math.hypot may differ in the last bit)
+            b = math.atan2(r1, r0) - oth
+            if not (abs(wrap_angle(b - heads[i])) <= half_fov and min_range[j] <= d <= max_range[j]):
+                continue
+            dd = max(d, 1e-9)
+            u0, u1 = r0 / dd, r1 / dd
+            hidden = False
+            for k in range(n):
+                if occ_ok[j, k] and not_self[i, k]:
+                    v0, v1 = poses[k, 0] - ox, poses[k, 1] - oy
+                    along, perp = u0 * v0 + u1 * v1, abs(u0 * v1 - u1 * v0)
+                    hidden = hidden or (0 < along < d and perp < radius)
+            out.append((i, j, d, b, not hidden, p_near + p_far_minus_near * (d / max_range[j])))
+    return [np.array(c) for c in zip(*out)]
+
+
+@pytest.mark.parametrize("biased", [-1, 2])
+def test_camera_candidates_equal_the_loop_without_the_pre_test(biased):
+    """Random robots and targets, half of them placed exactly on or within 1e-12 rad of the
+    cone's edge: the same pairs, distances, bearings and flags, bit for bit."""
+    rng = np.random.default_rng(7)
+    n, half_fov = 6, 0.5
+    poses = np.column_stack([rng.uniform(-4, 4, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
+    heads = rng.uniform(-1, 1, n)
+    targets = [rng.uniform(-5, 5, 2)] + [p[:2] for p in poses]
+    for i in range(n):  # on the edge of robot i's cone, and just inside and outside it
+        for edge in (half_fov, -half_fov):
+            for eps in (0.0, 1e-12, -1e-12):
+                a = poses[i, 2] + heads[i] + edge + eps
+                r = rng.uniform(0.5, 3)
+                targets.append(poses[i, :2] + r * np.array([math.cos(a), math.sin(a)]))
+    targets += list(rng.uniform(-5, 5, (30, 2)))
+    targets = np.ascontiguousarray(targets, dtype=float)
+    T = len(targets)
+    max_range, min_range = rng.uniform(3, 8, T), rng.uniform(0, 0.4, T)
+    not_self = ~np.eye(n, dtype=bool)
+    occ_ok = rng.random((T, n)) < 0.7
+    args = (poses, targets, heads, max_range, min_range, not_self, occ_ok, half_fov, 0.15, 0.9, -0.3, biased,
+            np.array([1.0, -0.5, 0.3]))
+    got, want = kernels.camera_candidates(*args), _candidates_reference(*args)
+    assert len(want[0]) > 40 and (~want[4]).any()  # the case has pairs, occluded ones among them
+    for g, w in zip(got, want):
+        np.testing.assert_array_equal(g, w)
+
+
+def test_kick_impulse_equals_the_loop_over_ball_at_feet():
+    """Which kicks reach the ball and their summed velocity change: the same robots and
+    bits as a Python loop over :func:`ball_at_feet`."""
+    cfg = make_config(team_size=4)
+    rc, bc = cfg.robot, cfg.ball
+    rng = np.random.default_rng(3)
+    reached = 0
+    for _ in range(200):
+        ball = np.array([*rng.uniform(-0.3, 0.3, 2), 0.1, -0.2])
+        poses = np.column_stack([rng.uniform(-0.35, 0.35, (8, 2)), rng.uniform(-np.pi, np.pi, 8)])
+        act = rng.uniform(-1, 1, (8, 4))
+        z = rng.standard_normal((8, 7))
+        total, hit = kernels.kick_impulse(poses, ball, act, z, rc.kick_reach, rc.radius, bc.radius, rc.kick_half_angle,
+                                          rc.kick_direction_sigma, rc.kick_speed)
+        want_total, want_hit = np.zeros(2), []
+        for i in np.nonzero(act[:, 3] > 0)[0]:
+            if ball_at_feet(poses[i], ball, rc, bc):
+                d = poses[i, 2] + rc.kick_direction_sigma * z[i, 3]
+                want_total += act[i, 3] * rc.kick_speed * np.array([math.cos(d), math.sin(d)])
+                want_hit.append(i)
+        assert hit.tolist() == want_hit
+        np.testing.assert_array_equal(total, want_total)
+        reached += len(hit)
+    assert reached > 20  # the case reaches the ball often
+
+
+def test_clip_cast_is_numpy_clip_then_float32():
+    """NaN stays NaN, infinities go to the bounds, -0.0 clipped at 0.0 becomes 0.0 as in
+    ``np.clip``; the float32 copy is ``astype``'s."""
+    low = np.array([0.0, -1.0, -np.inf, 0.0])
+    high = np.array([1.0, 1.0, np.inf, 0.0])
+    obs = np.array([[-0.0, np.nan, 1e40, 0.0], [2.0, -3.0, -np.inf, -0.0], [0.5, 1.0 + 1e-9, 3.25, 5.0]])
+    want = np.clip(obs, low, high)
+    got32 = kernels.clip_cast(obs, low, high)
+    np.testing.assert_array_equal(obs, want)
+    assert np.signbit(obs).tolist() == np.signbit(want).tolist()
+    assert got32.dtype == np.float32
+    np.testing.assert_array_equal(got32, want.astype(np.float32))
+
+
+def test_clip_actions_names_the_first_bad_row_and_clips_only_finite_actions():
+    act = np.array([[0.5, 2.0, -3.0, 1.0], [0.1, -0.2, 0.3, 0.4]])
+    assert kernels.clip_actions(act) == -1
+    np.testing.assert_array_equal(act, [[0.5, 1.0, -1.0, 1.0], [0.1, -0.2, 0.3, 0.4]])
+    bad = np.array([[5.0, 0, 0, 0], [0, np.inf, 0, 0], [np.nan, 0, 0, 0]])
+    assert kernels.clip_actions(bad) == 1
+    assert bad[0, 0] == 5.0  # nothing clipped when any entry is not finite
