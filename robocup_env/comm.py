@@ -37,6 +37,7 @@ import numpy as np
 
 from .config import RoboCupConfig
 from .faults import in_periods
+from .kernels import gilbert_elliott
 
 __all__ = ["Delivery", "Channel"]
 
@@ -122,9 +123,7 @@ class Channel:
             if d.arrival_time - d.sent_time > late_after:
                 c["late"] += 1
         cc = self.config.comm
-        u = self._rng.random(len(self.agents))
-        flip = np.where(self._bad, u < cc.p_bad_to_good, u < cc.p_good_to_bad)
-        self._bad ^= flip
+        gilbert_elliott(self._bad, self._rng.random(len(self.agents)), float(cc.p_bad_to_good), float(cc.p_good_to_bad))
 
     def send(self, sender: str, payload: bytes) -> bool:
         """Broadcast ``payload`` from ``sender`` to its teammates at the current time.

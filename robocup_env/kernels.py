@@ -23,7 +23,8 @@ from .spaces import SLOT_WIDTH
 from .spaces import CameraSlot as C
 
 __all__ = ["camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state", "kick_impulse",
-           "clip_cast", "clip_actions"]
+           "clip_cast", "clip_actions",
+           "gilbert_elliott"]
 
 _TWO_PI = 2 * np.pi
 
@@ -350,3 +351,13 @@ def clip_actions(act):
         for j in range(k):
             act[i, j] = min(max(act[i, j], -1.0), 1.0)
     return -1
+
+
+@njit(cache=True)
+def gilbert_elliott(bad, u, p_bad_to_good, p_good_to_bad):
+    """One period of every receiver's Gilbert-Elliott chain, in place: a receiver in the
+    bad state (``bad`` (n,) bool) turns good when its uniform ``u`` (n,) is below
+    ``p_bad_to_good``, a good one turns bad when it is below ``p_good_to_bad``."""
+    for i in range(bad.shape[0]):
+        if u[i] < (p_bad_to_good if bad[i] else p_good_to_bad):
+            bad[i] = not bad[i]

@@ -363,9 +363,7 @@ class RoboCupEnv(ParallelEnv, EzPickle):
             comm = ch.counts(a)
             comm["team_used"] = budget - left[team]
             comm["team_remaining"] = left[team]
-            info = {"camera": frames[a], "goal": goal, "kickoff": kickoff, "ball_out": ball_out, "comm": comm}
-            info.update(keeper)
-            infos[a] = info
+            infos[a] = {"camera": frames[a], "goal": goal, "kickoff": kickoff, "ball_out": ball_out, "comm": comm, **keeper}
         return infos
 
     def _validate_actions(self, actions: dict[str, Any]) -> np.ndarray:

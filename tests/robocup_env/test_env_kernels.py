@@ -115,3 +115,13 @@ def test_clip_actions_names_the_first_bad_row_and_clips_only_finite_actions():
     bad = np.array([[5.0, 0, 0, 0], [0, np.inf, 0, 0], [np.nan, 0, 0, 0]])
     assert kernels.clip_actions(bad) == 1
     assert bad[0, 0] == 5.0  # nothing clipped when any entry is not finite
+
+
+def test_gilbert_elliott_flips_each_chain_by_its_state():
+    """The numpy form it replaced: flip where (bad and u < p_bg) or (good and u < p_gb)."""
+    rng = np.random.default_rng(1)
+    bad = rng.random(500) < 0.5
+    u = rng.random(500)
+    want = bad ^ np.where(bad, u < 0.3, u < 0.05)
+    kernels.gilbert_elliott(bad, u, 0.3, 0.05)
+    np.testing.assert_array_equal(bad, want)
