@@ -24,7 +24,7 @@ from .spaces import CameraSlot as C
 
 __all__ = ["camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state", "kick_impulse",
            "clip_cast", "clip_actions",
-           "gilbert_elliott"]
+           "gilbert_elliott", "ball_distances"]
 
 _TWO_PI = 2 * np.pi
 
@@ -361,3 +361,19 @@ def gilbert_elliott(bad, u, p_bad_to_good, p_good_to_bad):
     for i in range(bad.shape[0]):
         if u[i] < (p_bad_to_good if bad[i] else p_good_to_bad):
             bad[i] = not bad[i]
+
+
+@njit(cache=True)
+def ball_distances(poses, ball):
+    """Centre distances (n,) (m) of the robots at ``poses`` (n, 3) to the ball at
+    ``ball[:2]``, as ``np.sqrt(dx * dx + dy * dy)``, and the index of the nearest (the
+    first of equals, as ``np.argmin``; -1 when n is 0)."""
+    n = poses.shape[0]
+    d = np.empty(n)
+    nearest = -1
+    for i in range(n):
+        dx, dy = poses[i, 0] - ball[0], poses[i, 1] - ball[1]
+        d[i] = math.sqrt(dx * dx + dy * dy)
+        if nearest < 0 or d[i] < d[nearest] or (math.isnan(d[i]) and not math.isnan(d[nearest])):
+            nearest = i
+    return d, nearest

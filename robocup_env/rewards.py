@@ -67,6 +67,7 @@ from typing import Optional
 import numpy as np
 
 from .config import RoboCupConfig
+from .kernels import ball_distances
 
 __all__ = ["Scorekeeper", "kick_on_target", "TOUCH_GAP"]
 
@@ -132,8 +133,7 @@ class Scorekeeper:
 
     def _distances(self, poses: np.ndarray, ball_xy) -> np.ndarray:
         """(N,) centre distances (m) of the robots to the ball."""
-        dx, dy = poses[:, 0] - ball_xy[0], poses[:, 1] - ball_xy[1]
-        return np.sqrt(dx * dx + dy * dy)
+        return ball_distances(poses, np.ascontiguousarray(ball_xy, dtype=float))[0]
 
     def _potentials(self, d: np.ndarray) -> tuple[float, float]:
         """phi of blue and red from the distances ``d``: minus the distance (m) from the
@@ -160,13 +160,11 @@ class Scorekeeper:
             poses: (N, 3) robot poses after physics (before any restart).
             ball: (4,) the ball after physics (before any restart).
         """
-        d = self._distances(poses, ball)
-        nearest = int(d.argmin())
+        d, nearest = ball_distances(poses, ball)
         gap = float(d[nearest]) - self._contact  # footprint to ball surface of the nearest robot
         on_target = [0, 0]
-        if self.kicked.any() or self.on_target.any():
-            self.kicked[:] = False
-            self.on_target[:] = False
+        self.kicked[:] = False
+        self.on_target[:] = False
         if len(kickers):
             self.kicked[kickers] = True
             v = ball_before[2:4] + kick

@@ -125,3 +125,14 @@ def test_gilbert_elliott_flips_each_chain_by_its_state():
     want = bad ^ np.where(bad, u < 0.3, u < 0.05)
     kernels.gilbert_elliott(bad, u, 0.3, 0.05)
     np.testing.assert_array_equal(bad, want)
+
+
+def test_ball_distances_are_numpys_and_the_nearest_is_argmins():
+    rng = np.random.default_rng(2)
+    poses = rng.uniform(-4, 4, (9, 3))
+    poses[5] = poses[2]  # a tie: the first of equals is the nearest
+    ball = np.array([*poses[2, :2] + 0.1, 0.0, 0.0])
+    d, nearest = kernels.ball_distances(poses, ball)
+    dx, dy = poses[:, 0] - ball[0], poses[:, 1] - ball[1]
+    np.testing.assert_array_equal(d, np.sqrt(dx * dx + dy * dy))
+    assert nearest == int(np.argmin(d)) == 2
