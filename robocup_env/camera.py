@@ -106,6 +106,8 @@ class Sensors:
         occ_ok[1 + np.arange(n), np.arange(n)] = False
         self._occ_ok = occ_ok
         self._landmarks = field.landmark_xy
+        #: the camera's targets (1 + n + L, 2): ball, robots (rewritten every frame), landmarks
+        self._targets = np.ascontiguousarray(np.concatenate([np.zeros((1 + self.n, 2)), self._landmarks]), dtype=float)
         self._lm_ident = np.arange(L) + 1.0 if cam.landmark_identity == "id" else np.zeros(L)
         self._lm_type = field.landmark_type_codes + 1.0
         self._robot_ident = (np.arange(n) + 1.0) if cam.robot_identity == "full" else np.zeros(n)
@@ -165,14 +167,17 @@ class Sensors:
         c = np.ascontiguousarray
         poses, heads = c(poses, dtype=float), c(heads, dtype=float)
         sb = np.where(walking, cam.bearing_sigma_walking, cam.bearing_sigma_standing)
-        targets = np.concatenate([ball[None, :2], poses[:, :2], self._landmarks])  # (T, 2)
+        targets = self._targets  # (T, 2)
+        targets[0] = ball[:2]
+        targets[1:1 + n] = poses[:, :2]
         biased = faults is not None and faults.biased >= 0
         oi, tj, d, b, visible, p_det = camera_candidates(
             poses, targets, heads, self._max_range, self._min_range, self._not_self, self._occ_ok, cam.fov / 2,
             cfg.robot.radius, cam.detection_prob_near, cam.detection_prob_far - cam.detection_prob_near,
             faults.biased if biased else -1, c(faults.biased_pose, dtype=float) if biased else np.zeros(3))
-        keep = visible & (rng.random(len(d)) < p_det)
-        z = rng.standard_normal((int(keep.sum()), 2))
+        keep = rng.random(len(d)) < p_det
+        keep &= visible
+        z = rng.standard_normal((np.count_nonzero(keep), 2))
         g = rng.random((n, 2 * _GHOSTS, 4))  # drawn every frame: the stream does not depend on what was seen
         if faults is not None and faults.ghost >= 0:  # the ghost-seeing camera's false ball
             fi, f_r, f_b = self._fault_ghost(poses, heads, sb, faults)
