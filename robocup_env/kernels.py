@@ -24,7 +24,8 @@ from .spaces import CameraSlot as C
 
 __all__ = ["camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state", "kick_impulse",
            "clip_cast", "clip_actions",
-           "gilbert_elliott", "ball_distances"]
+           "gilbert_elliott", "ball_distances",
+           "camera_frame_idents"]
 
 _TWO_PI = 2 * np.pi
 
@@ -377,3 +378,42 @@ def ball_distances(poses, ball):
         if nearest < 0 or d[i] < d[nearest] or (math.isnan(d[i]) and not math.isnan(d[nearest])):
             nearest = i
     return d, nearest
+
+
+@njit(cache=True)
+def camera_frame_idents(out, idx, flip, table, landmark_mirror, robot_col, n_robot, landmark_col, n_landmark, width):
+    """Camera observations (k, size) from one frame to another, in place
+    (:meth:`robocup_env.spaces.ObservationLayout.to_frame` / ``to_field``): each named robot
+    slot's identity ``a + 1`` (``a`` >= 0) becomes ``table[idx[row], a] + 1`` (0 stays 0),
+    and, in the rows whose observer is ``flip``-ped (red in a team-relative frame), each
+    identified landmark ``l + 1`` becomes ``landmark_mirror[l] + 1``. Identities are read
+    rounded half to even, as ``np.rint``.
+
+    Args:
+        out: (k, size) float64 rows, changed in place.
+        idx: (k,) observer agent index of each row; flip: (N,) bool per agent.
+        table: (N, N) int rank (to the frame) or order (back to the field).
+        landmark_mirror: (L,) int.
+        robot_col, landmark_col: first column of each section's slots; n_robot,
+            n_landmark: slot counts; width: slot width (identity in column
+            ``CameraSlot.IDENT`` of a slot).
+
+    Raises:
+        ValueError: for an identity beyond the robots (or the landmarks of a flipped row).
+    """
+    for k in range(out.shape[0]):
+        a = idx[k]
+        for s in range(n_robot):
+            c = robot_col + s * width + C.IDENT
+            ident = np.int64(np.rint(out[k, c])) - 1
+            if ident >= table.shape[1]:
+                raise ValueError("a robot slot's identity is larger than the number of robots")
+            out[k, c] = float(table[a, ident] + 1) if ident >= 0 else 0.0
+        if flip[a]:
+            for s in range(n_landmark):
+                c = landmark_col + s * width + C.IDENT
+                lid = np.int64(np.rint(out[k, c])) - 1
+                if lid >= landmark_mirror.shape[0]:
+                    raise ValueError("a landmark slot's identity is larger than the number of landmarks")
+                if lid >= 0:
+                    out[k, c] = float(landmark_mirror[lid] + 1)

@@ -213,6 +213,7 @@ class ObservationLayout:
                 self.order[i] = [j for j in range(n) if teams[j] == t] + [j for j in range(n) if teams[j] != t]
         #: (N, N) position of agent j in observer i's order (the inverse permutation)
         self.rank = np.argsort(self.order, axis=1)
+        self._all = np.arange(n)  # the observers of a whole (N, size) observation
         self.landmark_mirror = mirrored_landmarks(field) if self.mode == "camera" else np.zeros(0, dtype=int)
 
     def set_time_limit(self, seconds: float) -> None:
@@ -269,21 +270,16 @@ class ObservationLayout:
         out = np.array(rows, dtype=np.float64)
         if self.frame == "field":
             return out
-        idx = np.arange(len(self.agents)) if observers is None else np.asarray(observers, dtype=np.int64)
-        flip = self.flipped[idx]
-        if self.mode == "camera":
-            C = CameraSlot
-            r = self.slots(out, "robot")
-            ident = np.rint(r[..., C.IDENT]).astype(np.int64) - 1  # agent index (field) or order position (frame)
-            named = ident >= 0
-            table = self.rank if forward else self.order
-            r[..., C.IDENT] = np.where(named, table[idx[:, None], np.maximum(ident, 0)] + 1, 0.0)
-            lm = self.slots(out, "landmark")
-            lid = np.rint(lm[..., C.IDENT]).astype(np.int64) - 1
-            swap = flip[:, None] & (lid >= 0)
-            lm[..., C.IDENT] = np.where(swap, self.landmark_mirror[np.maximum(lid, 0)] + 1, lm[..., C.IDENT])
+        idx = self._all if observers is None else np.ascontiguousarray(observers, dtype=np.int64)
+        if self.mode == "camera":  # robot identities (agent index <-> order position), mirrored landmark ids
+            from .kernels import camera_frame_idents  # (kernels imports this module's constants)
+            h = len(HEADER)
+            camera_frame_idents(out, idx, self.flipped, self.rank if forward else self.order, self.landmark_mirror,
+                                h + SLOT_WIDTH * self.section_start["robot"], self.section_slots["robot"],
+                                h + SLOT_WIDTH * self.section_start["landmark"], self.section_slots["landmark"], SLOT_WIDTH)
             return out
         G, xy = GlobalSlot, slice(GlobalSlot.X, GlobalSlot.Y + 1)
+        flip = self.flipped[idx]
         sign = np.where(flip, -1.0, 1.0)[:, None]
         b = self.slots(out, "ball")[:, 0]
         b[:, xy] *= sign

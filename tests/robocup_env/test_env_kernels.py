@@ -136,3 +136,48 @@ def test_ball_distances_are_numpys_and_the_nearest_is_argmins():
     dx, dy = poses[:, 0] - ball[0], poses[:, 1] - ball[1]
     np.testing.assert_array_equal(d, np.sqrt(dx * dx + dy * dy))
     assert nearest == int(np.argmin(d)) == 2
+
+
+def _convert_reference(layout, rows, observers, forward):
+    """The numpy form of the camera-mode frame conversion (ObservationLayout._convert)."""
+    from robocup_env.spaces import CameraSlot as C
+    out = np.array(rows, dtype=np.float64)
+    idx = np.arange(len(layout.agents)) if observers is None else np.asarray(observers, dtype=np.int64)
+    flip = layout.flipped[idx]
+    r = layout.slots(out, "robot")
+    ident = np.rint(r[..., C.IDENT]).astype(np.int64) - 1
+    table = layout.rank if forward else layout.order
+    r[..., C.IDENT] = np.where(ident >= 0, table[idx[:, None], np.maximum(ident, 0)] + 1, 0.0)
+    lm = layout.slots(out, "landmark")
+    lid = np.rint(lm[..., C.IDENT]).astype(np.int64) - 1
+    swap = flip[:, None] & (lid >= 0)
+    lm[..., C.IDENT] = np.where(swap, layout.landmark_mirror[np.maximum(lid, 0)] + 1, lm[..., C.IDENT])
+    return out
+
+
+@pytest.mark.parametrize("frame", ["team", "robot"])
+def test_camera_frame_conversion_equals_the_numpy_form(frame):
+    """to_field and to_frame of real camera observations (4 v 4, robots and landmarks by id) give the
+    numpy form's arrays, whole observations and chosen observers; an identity beyond the
+    robots is refused."""
+    import robocup_env
+    env = robocup_env.parallel_env(team_size=4, observation_frame=frame, camera={"landmark_identity": "id", "robot_identity": "full"})
+    env.reset(seed=4)
+    layout = env.unwrapped.layout
+    rng = np.random.default_rng(4)
+    named = swapped = 0
+    for _ in range(30):
+        obs = env.step({a: rng.uniform(-1, 1, 4).astype(np.float32) for a in env.agents})[0]
+        rows = np.stack([obs[a] for a in env.possible_agents]).astype(np.float64)
+        field = layout.to_field(rows)
+        np.testing.assert_array_equal(field, _convert_reference(layout, rows, None, False))
+        np.testing.assert_array_equal(layout.to_frame(field), _convert_reference(layout, field, None, True))
+        np.testing.assert_array_equal(layout.to_frame(field), rows)
+        np.testing.assert_array_equal(layout.to_field(rows[[5, 1]], [5, 1]), _convert_reference(layout, rows[[5, 1]], [5, 1], False))
+        named += int((layout.slots(rows, "robot")[..., 6] > 0).sum())
+        swapped += int((layout.slots(rows[4:], "landmark")[..., 6] > 0).sum())
+    assert named > 10 and swapped > 10  # robots and red's landmarks were seen
+    bad = rows[:1].copy()
+    layout.slots(bad, "robot")[0, 0, 6] = 9.0  # robot 9 of 8
+    with pytest.raises(ValueError, match="identity is larger than the number of robots"):
+        layout.to_field(bad, [0])
