@@ -48,6 +48,8 @@ class EnvCopies:
         others = [a for a in self.envs[0].possible_agents if a not in self.learners]
         self.drivers = [Drivers(e, others, opponent, "opponent") for e in self.envs]
         self.k = len(self.learners)
+        space = self.envs[0].observation_space(self.learners[0])
+        self._obs_shape, self._obs_dtype = space.shape, space.dtype
         self.obs: list[dict] = [{} for _ in range(n)]
         self.rngs = [np.random.default_rng() for _ in range(n)]
         self.returns = np.zeros(n)
@@ -76,25 +78,29 @@ class EnvCopies:
         return np.concatenate([self._stack(c) for c in range(len(self.envs))])
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
-        k = self.k
+        k, learners, n = self.k, self.learners, len(self.envs)
         actions = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
-        out_obs, out_rew, out_done, out_info = [], [], [], []
+        out_obs = np.empty((n * k, *self._obs_shape), dtype=self._obs_dtype)
+        out_rew = np.empty(n * k, dtype=np.float32)
+        out_done = np.zeros(n * k, dtype=bool)
+        out_info: list[dict] = []
+        a0 = learners[0]
         for c, env in enumerate(self.envs):
+            lo = c * k
             act = self.drivers[c].act(self.obs[c])
-            act.update(zip(self.learners, actions[c * k:(c + 1) * k]))
+            act.update(zip(learners, actions[lo:lo + k]))
             obs, rewards, terms, truncs, infos = env.step(act)
-            a0 = self.learners[0]
             self.obs[c] = obs
-            r = np.array([rewards[a] for a in self.learners], dtype=np.float32)
-            self.returns[c] += float(r[0])
+            for j, a in enumerate(learners):
+                out_rew[lo + j] = rewards[a]
+            self.returns[c] += float(out_rew[lo])
             self.lengths[c] += 1
             goal = infos[a0].get("goal")
             if goal is not None:
                 self.goals[c, 0 if goal == a0.split("_")[0] else 1] += 1
-            infos_c = [{key: infos[a][key] for key in INFO_KEYS if key in infos[a]} for a in self.learners]
-            done = not env.agents
-            if done:
-                ended = any(terms[a] for a in self.learners)
+            infos_c = [{key: infos[a][key] for key in INFO_KEYS if key in infos[a]} for a in learners]
+            if not env.agents:  # the episode ended: report it, reset the copy
+                ended = any(terms[a] for a in learners)
                 last = self._stack(c)
                 episode = {"r": float(self.returns[c]), "l": int(self.lengths[c]),
                            "t": round(time.perf_counter() - self.t0, 6),
@@ -104,11 +110,11 @@ class EnvCopies:
                     info["TimeLimit.truncated"] = not ended
                     info["episode"] = dict(episode)
                 self._reset_one(c, None, None)
-            out_obs.append(self._stack(c))
-            out_rew.append(r)
-            out_done.append(np.full(k, done))
+                out_done[lo:lo + k] = True
+            for j, a in enumerate(learners):
+                out_obs[lo + j] = self.obs[c][a]
             out_info.extend(infos_c)
-        return np.concatenate(out_obs), np.concatenate(out_rew), np.concatenate(out_done), out_info
+        return out_obs, out_rew, out_done, out_info
 
     def get_attr(self, name: str) -> list[Any]:
         return [getattr(e, name) for e in self.envs]
