@@ -2,11 +2,12 @@
 
 Run::
 
-    python -m benchmarks.vec_throughput [--scenario 4v4] [--n-envs 8] [--steps 200] [--ppo-steps 4096]
+    python -m benchmarks.vec_throughput [--scenario 4v4] [--n-envs 32] [--steps 200] [--ppo-steps 4096]
 
 For each estimator (raw observations, ``oracle``, ``ekf``, ``fused``) and each worker
 count it measures two rates of a :class:`agents.TeamVecEnv` of ``--n-envs`` copies of the
-scenario (blue learns, red plays uniformly random actions): stepping with random
+scenario (blue learns, red plays uniformly random actions; ``--n-envs`` defaults to
+``robocup-train``'s 32 copies, ``agents.train.N_ENVS``): stepping with random
 actions (``--steps`` vector steps, drawn in advance) and PPO training
 (``PPO.learn(--ppo-steps)``, n_steps 128 per slot, one epoch; timed from the second
 rollout on, so worker start-up and the first reset are not counted). An agent-step is
@@ -22,7 +23,7 @@ import time
 
 import numpy as np
 
-from agents.train import ESTIMATORS
+from agents.train import ESTIMATORS, N_ENVS
 
 
 def step_rate(venv, steps: int) -> float:
@@ -78,7 +79,7 @@ def measure(scenario: str, n_envs: int, steps: int, ppo_steps: int, estimators: 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.vec_throughput", description=__doc__.split("\n\n")[0])
     p.add_argument("--scenario", default="4v4")
-    p.add_argument("--n-envs", type=int, default=8)
+    p.add_argument("--n-envs", type=int, default=N_ENVS)
     p.add_argument("--steps", type=int, default=200, help="vector steps of the random-action rate")
     p.add_argument("--ppo-steps", type=int, default=4096, help="timed PPO timesteps")
     p.add_argument("--estimators", default="raw,oracle,ekf,fused")
