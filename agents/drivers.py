@@ -6,7 +6,7 @@ when ``estimator`` is None) and drive every robot outside the learner's slots wi
 :class:`Drivers`. What a driven robot acts on:
 
 * a scripted :class:`~agents.policy.Policy` acts on its :class:`~estimators.belief.Belief`:
-  the wrapper's belief when there is an estimator, else the truth (``truth_beliefs``: a
+  the wrapper's belief when there is an estimator, else the truth (``truth_arrays``: a
   raw env has no beliefs, so scripted robots see the truth there);
 * an :class:`~agents.sb3_policy.SB3Policy` (self-play) acts on the env's own observation
   vectors of its robots, batched (so it needs the same observation space as the env);
@@ -15,14 +15,14 @@ when ``estimator`` is None) and drive every robot outside the learner's slots wi
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 import robocup_env
-from estimators.belief import Belief
-from estimators.wrappers import BeliefWrapper, truth_beliefs
+from estimators.belief import ArrayBeliefs, Belief
+from estimators.wrappers import BeliefWrapper, truth_arrays
 
 from .policy import Policy
 
@@ -118,11 +118,12 @@ class Drivers:
         elif self.batched:
             next(iter(self.policies.values())).reset(int(rng.integers(0, 2**63 - 1)))
 
-    def beliefs(self) -> dict[str, Belief]:
+    def beliefs(self) -> Mapping[str, Belief]:
         """Every robot's current belief (the wrapper's, or the truth for a raw env)."""
         if isinstance(self.env, BeliefWrapper):
             return {a: self.env.belief(a) for a in self.agents}
-        return truth_beliefs(self.base.truth(), self.base.possible_agents)
+        agents = self.base.possible_agents
+        return ArrayBeliefs(truth_arrays(self.base.truth(), agents), agents)  # each built when asked for
 
     def act(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Actions (float32, in [-1, 1]) of every driven robot from the latest step's

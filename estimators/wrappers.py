@@ -265,12 +265,41 @@ class OracleBelief(BeliefWrapper):
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
         pass
 
-    def _estimate(self, obs: dict, infos: dict, actions: dict | None) -> dict[str, Belief]:
-        return truth_beliefs(self.env.unwrapped.truth(), self.possible_agents)
+    def _estimate(self, obs: dict, infos: dict, actions: dict | None) -> BeliefArrays:
+        return truth_arrays(self.env.unwrapped.truth(), self.possible_agents)
 
 
 def _rebuild(cls, env, kwargs):
     return cls(env, **kwargs)
+
+
+_TRUTH_ROWS: dict[tuple[str, ...], tuple[np.ndarray, ...]] = {}
+
+
+def truth_arrays(truth, agents: list[str]) -> BeliefArrays:
+    """:func:`truth_beliefs` as one :class:`BeliefArrays` snapshot: each observer's rows
+    are the other robots in ``agents`` order (teammates named, opponents not), so its
+    :meth:`BeliefArrays.belief` equals the dict's entry.
+
+    Args:
+        truth: the env's ``truth()``.
+        agents: ``possible_agents`` (each robot's team read from its name).
+    """
+    key = tuple(agents)
+    rows = _TRUTH_ROWS.get(key)
+    if rows is None:  # owner, team, ident of the other-robot rows and the zeros: fixed by the agents
+        teams = [a.rsplit("_", 1)[0] for a in agents]
+        n = len(agents)
+        pairs = [(i, j) for i in range(n) for j in range(n) if j != i]
+        m = len(pairs)
+        rows = _TRUTH_ROWS[key] = (np.array([i for i, _ in pairs], dtype=np.int64),
+                                   np.array([1 if teams[i] == teams[j] else -1 for i, j in pairs], dtype=np.int64),
+                                   np.array([j for _, j in pairs], dtype=np.int64),
+                                   np.zeros((n, 3, 3)), np.zeros(n), np.ones(n, dtype=bool), np.zeros((n, 4, 4)),
+                                   np.zeros((m, 2, 2)), np.zeros(m))
+    owner, team, ident, z33, zn, yes, z44, z22, zm = rows  # BeliefArrays copies what it is given
+    return BeliefArrays(truth.time, truth.poses, z33, zn, yes, np.broadcast_to(truth.ball, (len(agents), 4)), z44, zn,
+                        owner, team, ident, truth.poses[ident, :2], z22, zm)
 
 
 def truth_beliefs(truth, agents: list[str]) -> dict[str, Belief]:

@@ -46,3 +46,23 @@ def test_every_wrapper_on_unequal_sides(wrapper, sizes):
     if sizes == (2, 1):
         assert set(env.belief("blue_1").teammates) == {"blue_0"}
         assert set(env.belief("blue_0").teammates) == {"blue_1"}
+
+
+@pytest.mark.parametrize("sides", [(2, 3), (1, 0), (4, 4)])
+def test_oracle_arrays_give_the_truth_beliefs(sides):
+    """OracleBelief's array snapshot reads back as truth_beliefs' dict: the same pose, ball,
+    named teammates and opponents, in the same order, zero covariance and age."""
+    from estimators.wrappers import truth_beliefs
+    env = OracleBelief(robocup_env.parallel_env(team_size=sides))
+    _walk(env, 5)
+    want = truth_beliefs(env.unwrapped.truth(), env.possible_agents)
+    for a in env.possible_agents:
+        got, w = env.belief(a), want[a]
+        assert (got.agent, got.time, list(got.teammates), len(got.opponents)) == (w.agent, w.time, list(w.teammates),
+                                                                                   len(w.opponents))
+        for e, f in [(got.self_pose, w.self_pose), (got.ball, w.ball), *zip(got.teammates.values(), w.teammates.values()),
+                     *zip(got.opponents, w.opponents)]:
+            np.testing.assert_array_equal(e.mean, f.mean)
+            np.testing.assert_array_equal(e.cov, f.cov)
+            assert e.age == f.age == 0.0
+    assert len(env.belief(env.possible_agents[0]).opponents) == sides[1]
