@@ -115,7 +115,7 @@ def test_merge_reports_equals_the_numpy_form():
     from estimators.fusion import merge_track_sets, random_walk_position
     gen = np.random.default_rng(9)
     merged = 0
-    for trial in range(300):
+    for _ in range(300):
         S = int(gen.integers(1, 5))
         truth = gen.uniform(-3, 3, (int(gen.integers(1, 6)), 2))
         sizes = gen.integers(0, len(truth) + 2, S)
