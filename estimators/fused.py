@@ -55,7 +55,7 @@ from .ball import at_rest
 from .belief import BeliefArrays
 from .ekf import EKFBelief
 from .fusion import chi2_bound, chi2_isf, leave_one_out_nis, merge_track_sets, random_walk_position
-from .kernels import extra_opponents, merge_reports, report_contact, report_evidence, report_misses, team_ball, team_picture
+from .kernels import fused_picture, merge_stale, report_contact, report_evidence, report_misses, team_ball
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
@@ -67,8 +67,8 @@ __all__ = ["FusedEKFBelief", "FusionParams", "SendPolicy"]  # the last two live 
 #: NIS given to "no own track where the teammate says it stands, though it lies well in
 #: view": chi-square p = 0.05 at 2 dof, mild evidence (the camera misses robots at times)
 _NO_TRACK_NIS = 6.0
-#: no reported opponents to add (the arrays of :func:`~estimators.kernels.team_picture`)
-_NO_EXTRA = (np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros((0, 2, 2)), np.zeros(0))
+#: most robots one message reports (its count is 4 bits)
+_MAX_REPORTED = 15
 #: NIS given to a teammate's fresh ball report that the receiver's camera should have seen
 #: for ``max_misses`` frames but did not (chi-square p = 1e-4 at 2 dof)
 _MISSED_NIS = 18.4
@@ -164,15 +164,17 @@ class FusedEKFBelief(EKFBelief):
         self.rep_ball = np.zeros((n, n, 4))
         self.rep_ball_P = np.tile(np.eye(4), (n, n, 1, 1))
         self.rep_ball_seen = np.zeros((n, n))  # time of the sender's sighting
-        #: (i, j) -> (message time, positions (k, 2), covariances (k, 2, 2)) of the opponents
-        #: and robots of unknown team in teammate j's newest report at receiver i
-        self.rep_opponents: dict[tuple[int, int], tuple] = {}
-        # each receiver's merged reported opponents (None: none), for the usable teammates
-        # _opp_mates, valid until a report arrives; _opp_all: all of them concatenated
-        self._opp_sets: list[tuple | None] = [None] * n
+        # the opponents and robots of unknown team in each report (rep_opp_n of them), and each
+        # receiver's merged set of those of its usable teammates _opp_mates (merge_stale),
+        # valid until a report arrives
+        self.rep_opp_n = np.zeros((n, n), dtype=np.int64)
+        self.rep_opp_x = np.zeros((n, n, _MAX_REPORTED, 2))
+        self.rep_opp_P = np.zeros((n, n, _MAX_REPORTED, 2, 2))
+        self._set_n, self._set_t = np.zeros(n, dtype=np.int64), np.zeros(n)
+        self._set_x, self._set_P = np.zeros((n, _MAX_REPORTED * n, 2)), np.zeros((n, _MAX_REPORTED * n, 2, 2))
+        self._set_age = np.zeros((n, _MAX_REPORTED * n))
         self._opp_mates = np.zeros((n, n), dtype=bool)
         self._opp_valid = np.zeros(n, dtype=bool)
-        self._opp_all = None
         self._new = np.zeros((n, n), dtype=bool)
         self._usable_last = self._mate.copy()
         self._miss = np.zeros((n, n), dtype=int)
@@ -277,7 +279,9 @@ class FusedEKFBelief(EKFBelief):
             self.rep_ball_seen[i, j] = msg.time - msg.ball_age
             if msg.time < self._put_back_time - 1e-9:  # made before the referee put the ball back
                 self._put_back_reports(([i], [j]))
-        self.rep_opponents[i, j] = (msg.time, *self._message_arrays(msg)[-2:])
+        opp_x, opp_P = self._message_arrays(msg)[-2:]
+        self.rep_opp_n[i, j] = len(opp_x)
+        self.rep_opp_x[i, j, :len(opp_x)], self.rep_opp_P[i, j, :len(opp_x)] = opp_x, opp_P
         self._opp_valid[i] = False
         self._new[i, j] = True
         if self.assessment != "none":
@@ -491,80 +495,53 @@ class FusedEKFBelief(EKFBelief):
         """The team picture: own pose; the fused ball; teammates from their own reports (a
         receiver's anonymous tracks of teammates are often misnamed, so a report replaces
         the named track, unless the sensor names robots and the track is more precise) or
-        else the named track; opponents from the receiver's own tracks plus reported ones no
-        own track explains."""
+        else the named track; opponents from the receiver's own tracks plus the teammates'
+        reported opponents (merged by covariance intersection, :meth:`_merge_reported`) that
+        no own opponent track of the receiver explains, that are still precise and that do
+        not stand where the receiver or a teammate stands; every receiver in one compiled
+        call (:func:`~estimators.kernels.fused_picture`)."""
         local = super()._picture(time)
         team = self._team
         if team is None:
             return local
         fp, usable = self.fusion_params, team["usable"]
-        extra = self._extra_opponents(time, local, usable)
-        ex = _NO_EXTRA if extra is None else extra
+        self._merge_reported(usable)
         c = np.ascontiguousarray
-        owner, tm, ident, mean, cov, ages = team_picture(
-            self._mate & self.rep_ok & usable, self.rep_pose, self.rep_pose_cov, self.rep_time, float(time),
-            float(fp.walk_sigma), fp.track_sigma ** 2, bool(self._names_reliable), c(local.owner, dtype=np.int64),
-            c(local.team, dtype=np.int64), c(local.ident, dtype=np.int64), c(local.mean, dtype=float),
-            c(local.cov, dtype=float), c(local.age, dtype=float), *ex)
+        known = self._mate & self.rep_ok
+        owner, tm, ident, mean, cov, ages = fused_picture(
+            known & usable, self.rep_pose, self.rep_pose_cov, self.rep_time, float(time), float(fp.walk_sigma),
+            fp.track_sigma ** 2, bool(self._names_reliable), c(local.owner, dtype=np.int64), c(local.team, dtype=np.int64),
+            c(local.ident, dtype=np.int64), c(local.mean, dtype=float), c(local.cov, dtype=float), c(local.age, dtype=float),
+            self._set_n, self._set_x, self._set_P, self._set_age, self._set_t, self.localizer.x, known, 2.0,
+            chi2_bound(2, fp.gate_prob))
         bexists, bx, bP, bage = team["ball"]
         return BeliefArrays(time, local.self_mean, local.self_cov, local.self_age, bexists, bx, bP, bage, owner, tm, ident,
                             mean, cov, ages, team["trust"])
 
-    def _extra_opponents(self, time: float, local: BeliefArrays, usable: np.ndarray):
-        """The teammates' reported opponents (merged by covariance intersection) that no own
-        opponent track of their receiver explains, that are still precise and that do not
-        stand where the receiver or a teammate stands (:func:`~estimators.kernels.extra_opponents`,
-        every receiver at once): (owner, mean, cov, age) or None."""
-        sets = self._reported_opponents(usable)
-        if sets is None:
-            return None
-        src, m_, c_, a_, t_ref = sets
-        keep, C, ages = extra_opponents(src, m_, c_, a_, t_ref, float(time), float(self.fusion_params.walk_sigma), 2.0,
-                                        self.fusion_params.track_sigma ** 2, self.localizer.x, self.rep_pose,
-                                        self._mate & self.rep_ok, np.ascontiguousarray(local.owner, dtype=np.int64),
-                                        np.ascontiguousarray(local.team, dtype=np.int64),
-                                        np.ascontiguousarray(local.mean, dtype=float),
-                                        np.ascontiguousarray(local.cov, dtype=float), chi2_bound(2, self.fusion_params.gate_prob))
-        if not keep.any():
-            return None
-        return src[keep], m_[keep], C[keep], ages[keep]
-
-    def _reported_opponents(self, usable: np.ndarray):
+    def _merge_reported(self, usable: np.ndarray) -> None:
         """The opponents (and robots of unknown team) reported by each receiver's usable
-        teammates, merged into one set per receiver at the newest report's time ``t_ref``:
-        (src (k,) receiver of each robot, ascending, means (k, 2), covs (k, 2, 2), ages (k,),
-        t_ref (N,)), or None when no receiver has any. Each teammate's set is first
-        predicted (random walk) to ``t_ref``, so that gating and covariance intersection
-        compare estimates of one time; a receiver's merged set is kept until a report
-        arrives or its usable teammates change."""
+        teammates, merged into one set per receiver at the newest report's time (the
+        ``_set_*`` arrays): each teammate's set is first predicted (random walk) to that
+        time, so that gating and covariance intersection compare estimates of one time
+        (:func:`~estimators.kernels.merge_stale`); a receiver's merged set is kept until a
+        report arrives or its usable teammates change."""
         mates = self._mate & usable
         stale = ~self._opp_valid | (self._opp_mates != mates).any(axis=1)
-        if stale.any():
-            walk = self.fusion_params.walk_sigma
-            for i in map(int, np.flatnonzero(stale)):
-                reports = [self.rep_opponents.get((i, int(j))) for j in np.flatnonzero(mates[i])]
-                reports = [r for r in reports if r is not None and len(r[1])]
-                merged = None
-                if reports:
-                    t_ref = max(t for t, _, _ in reports)
-                    start = np.cumsum([0] + [len(p) for _, p, _ in reports]).astype(np.int64)
-                    m_, c_, a_, ok = merge_reports(np.concatenate([p for _, p, _ in reports]),
-                                                   np.concatenate([c for _, _, c in reports]), start,
-                                                   np.array([t_ref - t for t, _, _ in reports]), float(walk), 9.21)
-                    if not ok:  # more robots than the compiled assignment takes: scipy's
-                        sets = [(*random_walk_position(p, c, t_ref - t, walk), np.full(len(p), t_ref - t))
-                                for t, p, c in reports]
-                        m_, c_, a_, _ = merge_track_sets(sets, rule="ci")
-                    merged = (m_, c_, a_, t_ref)
-                self._opp_sets[i] = merged
-            self._opp_mates[stale] = mates[stale]
-            self._opp_valid[:] = True
-            have = [i for i, m in enumerate(self._opp_sets) if m is not None]
-            self._opp_all = None if not have else (
-                np.concatenate([np.full(len(self._opp_sets[i][0]), i, dtype=np.int64) for i in have]),
-                *(np.ascontiguousarray(np.concatenate([self._opp_sets[i][c] for i in have]), dtype=float) for c in range(3)),
-                np.array([0.0 if m is None else m[3] for m in self._opp_sets], dtype=float))
-        return self._opp_all
+        if not stale.any():
+            return
+        walk = self.fusion_params.walk_sigma
+        left = merge_stale(stale, mates, self.rep_opp_n, self.rep_opp_x, self.rep_opp_P, self.rep_time, float(walk), 9.21,
+                           self._set_n, self._set_x, self._set_P, self._set_age, self._set_t)
+        for i in np.flatnonzero(left):  # more robots than the compiled assignment takes: scipy's
+            reports = [(self.rep_time[i, j], self.rep_opp_x[i, j, :k], self.rep_opp_P[i, j, :k])
+                       for j in np.flatnonzero(mates[i]) for k in [self.rep_opp_n[i, j]] if k > 0]
+            t_ref = max(t for t, _, _ in reports)
+            sets = [(*random_walk_position(p, c, t_ref - t, walk), np.full(len(p), t_ref - t)) for t, p, c in reports]
+            m_, c_, a_, _ = merge_track_sets(sets, rule="ci")
+            self._set_n[i], self._set_t[i] = len(m_), t_ref
+            self._set_x[i, :len(m_)], self._set_P[i, :len(m_)], self._set_age[i, :len(m_)] = m_, c_, a_
+        self._opp_mates[stale] = mates[stale]
+        self._opp_valid[:] = True
 
     # ------------------------------------------------------------------ statistics
     def comm_stats(self) -> dict[str, int]:

@@ -32,7 +32,8 @@ __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents",
            "fuse_ball", "ball_loo_nis", "report_misses", "team_picture", "team_ball", "report_contact",
-           "send_due", "shift_test", "report_evidence", "combine_evidence", "merge_reports"]
+           "send_due", "shift_test", "report_evidence", "combine_evidence", "merge_reports",
+           "merge_stale", "fused_picture"]
 
 
 @njit(cache=True)
@@ -1897,3 +1898,93 @@ def merge_reports(x, P, start, dt, walk, gate):
         if age[t] < ages[c]:
             ages[c] = age[t]
     return means[:m].copy(), covs[:m].copy(), ages[:m].copy(), True
+
+
+@njit(cache=True)
+def merge_stale(stale, mates, rep_n, rep_x, rep_P, rep_time, walk, gate, set_n, set_x, set_P, set_age, t_ref):
+    """Each ``stale`` receiver's reported robots merged anew (``FusedEKFBelief._reported_opponents``):
+    the sets of its teammates ``mates[i]`` that reported any, in teammate order, predicted to
+    the newest report's time and merged by :func:`merge_reports`; written in place.
+
+    Args:
+        stale: (N,) bool the receivers to merge; mates: (N, N) bool their usable teammates.
+        rep_n, rep_x, rep_P, rep_time: (N, N) int64 count, (N, N, R, 2), (N, N, R, 2, 2)
+            the robots of each report, and (N, N) its time.
+        walk, gate: m/s of the random walk, association gate.
+        set_n, set_x, set_P, set_age, t_ref: (N,) int64, (N, C, 2), (N, C, 2, 2), (N, C),
+            (N,) each receiver's merged set (0 rows and t_ref 0 for none).
+
+    Returns:
+        (N,) bool: the receivers left to the caller (an assignment beyond
+        :data:`SMALL_ASSIGNMENT`); their sets are emptied.
+    """
+    N = rep_n.shape[0]
+    left = np.zeros(N, dtype=np.bool_)
+    for i in range(N):
+        if not stale[i]:
+            continue
+        set_n[i], t_ref[i] = 0, 0.0
+        S, n, newest = 0, 0, -np.inf
+        for j in range(N):
+            if mates[i, j] and rep_n[i, j] > 0:
+                S += 1
+                n += rep_n[i, j]
+                newest = rep_time[i, j] if S == 1 else max(newest, rep_time[i, j])
+        if S == 0:
+            continue
+        x, P = np.empty((n, 2)), np.empty((n, 2, 2))
+        start, dt = np.zeros(S + 1, dtype=np.int64), np.empty(S)
+        s = 0
+        for j in range(N):
+            if mates[i, j] and rep_n[i, j] > 0:
+                k = rep_n[i, j]
+                x[start[s]:start[s] + k], P[start[s]:start[s] + k] = rep_x[i, j, :k], rep_P[i, j, :k]
+                start[s + 1] = start[s] + k
+                dt[s] = newest - rep_time[i, j]
+                s += 1
+        means, covs, ages, ok = merge_reports(x, P, start, dt, walk, gate)
+        if not ok:
+            left[i] = True
+            continue
+        m = len(means)
+        set_n[i], t_ref[i] = m, newest
+        set_x[i, :m], set_P[i, :m], set_age[i, :m] = means, covs, ages
+    return left
+
+
+@njit(cache=True)
+def fused_picture(reported, rep_pose, rep_pose_cov, rep_time, time, walk, max_var, names_reliable, owner, team, ident,
+                  mean, cov, age, set_n, set_x, set_P, set_age, t_ref, poses, known, two, gate):
+    """The other robots of every receiver's team picture (``FusedEKFBelief._picture``) in
+    one call: the receivers' merged reported robots (:func:`merge_stale`) that
+    :func:`extra_opponents` keeps, then :func:`team_picture`.
+
+    Args:
+        reported .. age: as :func:`team_picture` (the receivers' own estimates ``owner`` ..
+            ``age``).
+        set_n, set_x, set_P, set_age, t_ref: the merged reported robots (:func:`merge_stale`).
+        poses, known, two, gate: as :func:`extra_opponents` (``known`` the teammates whose
+            report each receiver holds).
+
+    Returns:
+        :func:`team_picture`'s (owner, team, ident, mean, cov, age).
+    """
+    N = len(set_n)
+    k = 0
+    for i in range(N):
+        k += set_n[i]
+    src, m_, c_, a_ = np.empty(k, dtype=np.int64), np.empty((k, 2)), np.empty((k, 2, 2)), np.empty(k)
+    r = 0
+    for i in range(N):
+        for q in range(set_n[i]):
+            src[r], m_[r], c_[r], a_[r] = i, set_x[i, q], set_P[i, q], set_age[i, q]
+            r += 1
+    keep, C, ages = extra_opponents(src, m_, c_, a_, t_ref, time, walk, two, max_var, poses, rep_pose, known, owner, team,
+                                    mean, cov, gate)
+    e = 0
+    for r in range(k):
+        if keep[r]:
+            src[e], m_[e], C[e], ages[e] = src[r], m_[r], C[r], ages[r]
+            e += 1
+    return team_picture(reported, rep_pose, rep_pose_cov, rep_time, time, walk, max_var, names_reliable, owner, team,
+                        ident, mean, cov, age, src[:e], m_[:e], C[:e], ages[:e])

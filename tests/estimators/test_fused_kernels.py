@@ -135,3 +135,28 @@ def test_merge_reports_equals_the_numpy_form():
     assert merged > 100
     big = np.tile(np.arange(9.0)[:, None], (2, 2))
     assert not kernels.merge_reports(big, np.tile(np.eye(2), (18, 1, 1)), np.array([0, 9, 18]), np.zeros(2), 0.25, 9.21)[3]
+
+
+def test_large_reported_sets_are_merged_by_scipys_assignment():
+    """A receiver whose teammates report more robots than the compiled assignment takes
+    (two sets of 10) gets the merge of ``merge_track_sets`` (scipy's assignment)."""
+    import robocup_env
+    from estimators import FusedEKFBelief
+    from estimators.fusion import merge_track_sets, random_walk_position
+    w = FusedEKFBelief(robocup_env.parallel_env(team_size=4))
+    w.reset(seed=0)
+    gen = np.random.default_rng(2)
+    truth = gen.uniform(-4, 4, (10, 2))
+    sets = []
+    for j, t in ((1, 3.0), (2, 3.4)):
+        x, P = truth + gen.normal(0, 0.1, (10, 2)), _covariances(gen, (10,), 2, 0.1)
+        w.rep_ok[0, j], w.rep_time[0, j], w.rep_opp_n[0, j] = True, t, 10
+        w.rep_opp_x[0, j, :10], w.rep_opp_P[0, j, :10] = x, P
+        sets.append((*random_walk_position(x, P, 3.4 - t, w.fusion_params.walk_sigma), np.full(10, 3.4 - t)))
+    w._opp_valid[:] = False
+    w._merge_reported(w._mate)
+    want = merge_track_sets(sets, rule="ci")
+    k = w._set_n[0]
+    assert k == len(want[0]) and 10 <= k < 20 and w._set_t[0] == 3.4
+    for got, ref in zip((w._set_x[0, :k], w._set_P[0, :k], w._set_age[0, :k]), want):
+        _same(got, ref)
