@@ -372,12 +372,14 @@ def test_a_match_compiles_nothing_after_warm_up():
         _run(wrapper, 0, 40)
         _run(wrapper, 0, 10, sensor_mode="global_eye")
     before = _signatures()
+    # the kernels a match calls from Python (merge_reports, extra_opponents and team_picture run inside
+    # merge_stale and fused_picture, fuse_ball inside team_ball)
     for public in ("localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_update",
                    "tracks_predict", "tracks_gate", "tracks_update", "tracks_visible",
-                   "ball_contact", "ball_expected", "mean_fusion", "ball_propagate", "extra_opponents", "fuse_ball",
-                   "ball_loo_nis", "report_misses", "team_picture", "team_ball",
+                   "ball_contact", "ball_expected", "mean_fusion", "ball_propagate", "fuse_ball",
+                   "ball_loo_nis", "report_misses", "team_ball",
                    "report_contact", "send_due", "shift_test", "report_evidence",
-                   "combine_evidence", "merge_reports", "merge_stale", "fused_picture"):
+                   "combine_evidence", "merge_stale", "fused_picture"):
         assert before[f"estimators.kernels.{public}"] == 1, public
     assert before["estimators.models.detections_to_field"] == 1
     for public in ("encode_vectors", "picture_slots"):
