@@ -376,7 +376,7 @@ def test_a_match_compiles_nothing_after_warm_up():
     # merge_stale and fused_picture, fuse_ball inside team_ball)
     for public in ("localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_update",
                    "tracks_predict", "tracks_gate", "tracks_update", "tracks_visible",
-                   "ball_contact", "ball_expected", "mean_fusion", "ball_propagate", "fuse_ball",
+                   "ball_contact", "ball_expected", "mean_fusion", "ball_propagate",
                    "ball_loo_nis", "report_misses", "team_ball",
                    "report_contact", "send_due", "shift_test", "report_evidence",
                    "combine_evidence", "merge_stale", "fused_picture"):
