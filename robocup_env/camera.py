@@ -53,6 +53,11 @@ def range_sigma(distance: np.ndarray | float, height: float, angle_sigma: float)
     return height / np.tan(np.arctan(height / d) - angle_sigma) - d
 
 
+#: no false ball of a ghost-seeing camera: (observer, range, bearing), empty (writable, as
+#: the fault's arrays, so that camera_fill keeps one signature)
+_NO_FALSE_BALL = tuple(np.zeros(0, dtype=t) for t in (np.int64, np.float64, np.float64))
+
+
 def head_yaws(config: RoboCupConfig, time: float, n: int) -> np.ndarray:
     """(n,) head yaw of every robot at ``time``: 0, or a sine scan with staggered phases."""
     cam = config.camera
@@ -182,7 +187,7 @@ class Sensors:
         if faults is not None and faults.ghost >= 0:  # the ghost-seeing camera's false ball
             fi, f_r, f_b = self._fault_ghost(poses, heads, sb, faults)
         else:
-            fi, f_r, f_b = np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0)
+            fi, f_r, f_b = _NO_FALSE_BALL
         camera_fill(obs, len(HEADER), SLOT_WIDTH, oi, tj, d, b, keep, z, sb, self._section, self._team_rel_t,
                     self._ident_t, self._type_t, g, self._ghost_rate, self._ghost_min, self._ghost_max, heads, cam.fov,
                     self._team_factor, _GHOSTS, fi, f_r, f_b, self._section_start, self._section_slots, cam.height,
