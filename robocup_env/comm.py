@@ -188,6 +188,17 @@ class Channel:
         (a subset of delivered) to ``agent`` as receiver."""
         return dict(self._counts[self._check(agent)])
 
+    def all_counts(self) -> list[dict[str, int]]:
+        """:meth:`counts` of every agent (``agents`` order, fresh dicts), each with its
+        team's ``team_used`` and ``team_remaining`` messages of the budget (the env's
+        ``infos[agent]["comm"]``)."""
+        budget = self.budget
+        out = []
+        for a in self.agents:
+            used = self._used[self._team_of[a]]
+            out.append({**self._counts[a], "team_used": used, "team_remaining": budget - used})
+        return out
+
     def team_counts(self, team: str) -> dict[str, int]:
         """:meth:`counts` summed over ``team`` (``"blue"`` or ``"red"``), plus ``budget``,
         ``used`` and ``remaining`` (messages of the team's budget)."""

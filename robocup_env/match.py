@@ -355,16 +355,9 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         return obs, rewards, terminations, truncations, infos
 
     def _infos(self, goal: str | None, kickoff: bool, ball_out: bool) -> dict[str, dict[str, Any]]:
-        ch, frames = self.channel, self._frames
-        budget = ch.budget
-        left = {t: ch.budget_left(t) for t in ch.teams}
-        infos = {}
-        for a, team, keeper in zip(self.possible_agents, self._teams, self.scorekeeper.infos()):
-            comm = ch.counts(a)
-            comm["team_used"] = budget - left[team]
-            comm["team_remaining"] = left[team]
-            infos[a] = {"camera": frames[a], "goal": goal, "kickoff": kickoff, "ball_out": ball_out, "comm": comm, **keeper}
-        return infos
+        frames = self._frames
+        return {a: {"camera": frames[a], "goal": goal, "kickoff": kickoff, "ball_out": ball_out, "comm": comm, **keeper}
+                for a, comm, keeper in zip(self.possible_agents, self.channel.all_counts(), self.scorekeeper.infos())}
 
     def _validate_actions(self, actions: dict[str, Any]) -> np.ndarray:
         if not isinstance(actions, dict):

@@ -118,6 +118,11 @@ def test_budget_is_exact_per_team_and_a_refused_send_is_counted():
     ch.advance(10.0)
     tc = ch.team_counts("blue")
     assert tc["delivered"] + tc["lost"] == 60  # 30 accepted sends x 2 teammates each
+    every = ch.all_counts()  # the env's infos[agent]["comm"]: each agent's counts and its team's budget use
+    assert [{k: v for k, v in c.items() if not k.startswith("team_")} for c in every] == [ch.counts(a) for a in ch.agents]
+    assert [(c["team_used"], c["team_remaining"]) for c in every] == [(30, 0)] * 3 + [(1, 29)] * 3
+    every[0]["sent"] = -1
+    assert ch.counts("blue_0")["sent"] == 10  # fresh dicts
     with pytest.raises(ValueError, match="unknown team 'green'"):
         ch.budget_left("green")
 
