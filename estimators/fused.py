@@ -43,6 +43,14 @@ only (its *local* estimates), and adds the exchange phase:
    pace over the match (the budget lasts the whole game).
 
 Beliefs carry the trust of each teammate (``Belief.trust``), drawn by ``render()``.
+
+The numbers of each phase come from compiled kernels (:mod:`estimators.kernels`, bit for
+bit the numpy code they replaced): the reported balls' contact check and the "should
+have seen it" check (``report_contact``, ``report_misses``), a report's checks and the
+common-shift test (``report_evidence``, ``shift_test``), the trust's combination
+(``combine_evidence``), the team ball (``team_ball``), the send rule (``send_due``), the
+merged reported robots and the team picture (``merge_stale``, ``fused_picture``). The
+message codec, the receivers' checks and the bookkeeping stay Python.
 """
 
 from __future__ import annotations

@@ -4,7 +4,9 @@ One kernel per filter stage, called once per step for every robot at once: the
 self-localisation prediction, landmark association and grouped update; the ball
 filter's prediction, detection gating, update and confirmation; the robot tracks'
 prediction, gating and update; the EKF wrapper's contact / expected-visibility / own-kick
-helpers. Inputs are C-contiguous float64 / int64 / bool arrays and Python floats, so a
+helpers; the fused wrapper's exchange (the team ball, the checks of a report and the
+common-shift test, the trust's combination of evidence, the send rule, the merged reported
+robots and the team picture). Inputs are C-contiguous float64 / int64 / bool arrays and Python floats, so a
 kernel compiles once per signature and never again after warm-up (compiled code is
 cached in ``__pycache__`` next to this file; ``NUMBA_CACHE_DIR`` moves it).
 
