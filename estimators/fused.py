@@ -62,8 +62,8 @@ from robocup_env import RoboCupEnv
 from .ball import at_rest
 from .belief import BeliefArrays
 from .ekf import EKFBelief
-from .fusion import chi2_bound, chi2_isf, leave_one_out_nis, merge_track_sets, random_walk_position
-from .kernels import fused_picture, merge_stale, report_contact, report_evidence, report_misses, team_ball
+from .fusion import chi2_bound, chi2_isf, merge_track_sets, random_walk_position
+from .kernels import ball_evidence, fused_picture, merge_stale, report_contact, report_evidence, report_misses, team_ball
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
@@ -403,10 +403,10 @@ class FusedEKFBelief(EKFBelief):
             trust = np.where(self._mate, 1.0, np.nan)
             return self._mate.copy(), trust
         if self._trust is None or self._evidence_added or now - self._trust_time >= self.TRUST_REFRESH - 1e-9:
-            trust = np.where(self._mate, self.assessor.trust_matrix(now), np.nan)
+            trust = np.where(self._mate, self.assessor.trust_matrix(now), np.nan)  # NaN off the teammates
             self._trust, self._trust_time, self._evidence_added = trust, now, False
-        trust = self._trust
-        return self._mate & (trust >= self.trust_params.flag_threshold), trust.copy()  # NaN off the teammates
+            self._trusted = self._mate & (trust >= self.trust_params.flag_threshold)
+        return self._trusted, self._trust  # (read only by the fusion and copied into the beliefs)
 
     # ------------------------------------------------------------------ fusion
     def _fuse(self, now: float, pc: Percepts) -> dict:
@@ -452,15 +452,11 @@ class FusedEKFBelief(EKFBelief):
         covariances as claimed (not divided by the trust: the evidence would then excuse
         the distrusted). Stale estimates are not compared (an unseen kick makes the
         receiver's side wrong as often as the sender's), nor rolling balls (velocity errors
-        dominate)."""
-        n = len(self.possible_agents)
-        eye = np.eye(n, dtype=bool)
-        P = np.where(eye[..., None, None], self.balls.P[:, None], self.rep_ball_P)
-        fresh = (ok | (self._new & self.rep_ball_ok)) & (age <= self.fusion_params.fresh_age)
-        loo = leave_one_out_nis(x, P, fresh)
-        slow = np.hypot(x[..., 2], x[..., 3]) < 0.5
-        new = self._new & self.rep_ball_ok & (age <= self.fusion_params.evidence_age) & np.isfinite(loo) & slow
-        for i, j in zip(*np.nonzero(new)):
+        dominate). One compiled call (:func:`~estimators.kernels.ball_evidence`)."""
+        fp = self.fusion_params
+        loo, use = ball_evidence(x, age, ok, self.balls.P, self.rep_ball_P, self._new, self.rep_ball_ok,
+                                 float(fp.fresh_age), float(fp.evidence_age))
+        for i, j in zip(*np.nonzero(use)):
             self._evidence(int(i), int(j), "ball", nis=float(loo[i, j]), now=now)
 
     # ------------------------------------------------------------------ send

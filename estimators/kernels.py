@@ -35,7 +35,7 @@ __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents",
            "fuse_ball", "ball_loo_nis", "report_misses", "team_picture", "team_ball", "report_contact",
            "send_due", "shift_test", "report_evidence", "combine_evidence", "merge_reports",
-           "merge_stale", "fused_picture"]
+           "merge_stale", "fused_picture", "ball_evidence"]
 
 
 @njit(cache=True)
@@ -1990,3 +1990,36 @@ def fused_picture(reported, rep_pose, rep_pose_cov, rep_time, time, walk, max_va
             e += 1
     return team_picture(reported, rep_pose, rep_pose_cov, rep_time, time, walk, max_var, names_reliable, owner, team,
                         ident, mean, cov, age, src[:e], m_[:e], C[:e], ages[:e])
+
+
+@njit(cache=True)
+def ball_evidence(x, age, ok, own_P, rep_P, new, rep_ok, fresh_age, evidence_age):
+    """The ball evidence about the teammates whose new report holds a recent sighting of a
+    slow ball (``FusedEKFBelief._assess_balls``, which documents it): each such report's NIS
+    against the information sum of the other fresh sources of its receiver, with the
+    covariances as claimed (:func:`ball_loo_nis`).
+
+    Args:
+        x, age, ok: (N, N, 4), (N, N), (N, N) bool the team ball's sources (:func:`team_ball`).
+        own_P, rep_P: (N, 4, 4), (N, N, 4, 4) the receivers' own and the reported covariances.
+        new, rep_ok: (N, N) bool reports that arrived this step, reports holding a ball.
+        fresh_age, evidence_age: s.
+
+    Returns:
+        (loo (N, N) NIS, NaN where no other source is fresh; use (N, N) bool the reports
+        that are evidence).
+    """
+    N = len(age)
+    P = np.empty((N, N, 4, 4))
+    fresh = np.empty((N, N), dtype=np.bool_)
+    for i in range(N):
+        for j in range(N):
+            P[i, j] = own_P[i] if i == j else rep_P[i, j]
+            fresh[i, j] = (ok[i, j] or (new[i, j] and rep_ok[i, j])) and age[i, j] <= fresh_age
+    loo = ball_loo_nis(x, P, fresh)
+    use = np.zeros((N, N), dtype=np.bool_)
+    for i in range(N):
+        for j in range(N):
+            use[i, j] = (new[i, j] and rep_ok[i, j] and age[i, j] <= evidence_age and math.isfinite(loo[i, j])
+                         and math.hypot(x[i, j, 2], x[i, j, 3]) < 0.5)
+    return loo, use

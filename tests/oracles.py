@@ -536,3 +536,14 @@ def shift_test(d, S, C, gate):
         keep = np.delete(keep, worst)
     t, cov, nis_t, total = _shift_stats(d[keep], W[keep], Wc[keep], C, None)
     return t[0], cov[0], nis_t[0], total[0], len(keep)
+
+
+def ball_evidence(x, age, ok, own_P, rep_P, new, rep_ok, fresh_age, evidence_age):
+    """The numpy form of ``estimators.kernels.ball_evidence`` (what ``FusedEKFBelief._assess_balls``
+    computed): (loo (N, N), use (N, N))."""
+    eye = np.eye(len(age), dtype=bool)
+    P = np.where(eye[..., None, None], own_P[:, None], rep_P)
+    fresh = (ok | (new & rep_ok)) & (age <= fresh_age)
+    loo = leave_one_out_nis(x, P, fresh)
+    slow = np.hypot(x[..., 2], x[..., 3]) < 0.5
+    return loo, new & rep_ok & (age <= evidence_age) & np.isfinite(loo) & slow

@@ -160,3 +160,21 @@ def test_large_reported_sets_are_merged_by_scipys_assignment():
     assert k == len(want[0]) and 10 <= k < 20 and w._set_t[0] == 3.4
     for got, ref in zip((w._set_x[0, :k], w._set_P[0, :k], w._set_age[0, :k]), want):
         _same(got, ref)
+
+
+def test_ball_evidence_equals_the_numpy_form():
+    """``ball_evidence`` (the leave-one-out NIS of the new reports of a slow, recently seen
+    ball) against the numpy code of ``FusedEKFBelief._assess_balls`` it replaced, bit for bit."""
+    gen = np.random.default_rng(13)
+    N, used = 8, 0
+    for _ in range(100):
+        x = np.concatenate([gen.normal(0, 0.5, (N, N, 2)), gen.normal(0, 0.4, (N, N, 2))], axis=2)
+        age, ok = gen.uniform(0, 1.5, (N, N)), gen.uniform(size=(N, N)) < 0.6
+        own_P, rep_P = _covariances(gen, (N,), 4, 0.3), _covariances(gen, (N, N), 4, 0.3)
+        new, rep_ok = gen.uniform(size=(N, N)) < 0.3, gen.uniform(size=(N, N)) < 0.7
+        args = (x, age, ok, own_P, rep_P, new, rep_ok, 0.5, 1.0)
+        got, want = kernels.ball_evidence(*args), oracles.ball_evidence(*args)
+        _same(got[0], want[0])
+        assert got[1].tolist() == want[1].tolist()
+        used += got[1].sum()
+    assert used > 50

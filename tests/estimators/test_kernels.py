@@ -379,7 +379,7 @@ def test_a_match_compiles_nothing_after_warm_up():
                    "ball_contact", "ball_expected", "mean_fusion", "ball_propagate",
                    "ball_loo_nis", "report_misses", "team_ball",
                    "report_contact", "send_due", "shift_test", "report_evidence",
-                   "combine_evidence", "merge_stale", "fused_picture"):
+                   "combine_evidence", "merge_stale", "fused_picture", "ball_evidence"):
         assert before[f"estimators.kernels.{public}"] == 1, public
     assert before["estimators.models.detections_to_field"] == 1
     for public in ("encode_vectors", "picture_slots"):
