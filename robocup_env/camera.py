@@ -35,8 +35,8 @@ from .config import RoboCupConfig
 from .faults import SensorFaults
 from .field import Field
 from .geometry import wrap_angle
-from .kernels import camera_candidates, camera_fill, odometry
-from .spaces import HEADER, SLOT_WIDTH, GlobalSlot, ObservationLayout
+from .kernels import camera_candidates, camera_fill, global_eye_fill, odometry
+from .spaces import HEADER, SLOT_WIDTH, ObservationLayout
 
 __all__ = ["Sensors", "range_sigma", "measure_odometry", "head_yaws"]
 
@@ -56,6 +56,7 @@ def range_sigma(distance: np.ndarray | float, height: float, angle_sigma: float)
 #: no false ball of a ghost-seeing camera: (observer, range, bearing), empty (writable, as
 #: the fault's arrays, so that camera_fill keeps one signature)
 _NO_FALSE_BALL = tuple(np.zeros(0, dtype=t) for t in (np.int64, np.float64, np.float64))
+_ORIGIN = np.zeros(3)  # a placeholder pose or spot when no fault is on
 
 
 def head_yaws(config: RoboCupConfig, time: float, n: int) -> np.ndarray:
@@ -219,32 +220,20 @@ class Sensors:
 
     # ------------------------------------------------------------------ global eye
     def _global_eye(self, obs, poses, ball, rng, faults=None) -> None:
+        """Every robot's global-eye slots (one kernel call after the generator draws: the
+        dropout uniforms and the noise normals; the ghost-seeing fault's one uniform per
+        frame from its own generator)."""
         ge, n = self.config.global_eye, self.n
         keep = rng.random((n, 1 + n)) >= ge.dropout
         z = rng.standard_normal((n, 1 + n, 3))
-        ps, hs = ge.position_sigma, ge.heading_sigma
-        G = GlobalSlot
-        xy, var_xy = slice(G.X, G.Y + 1), slice(G.VAR_X, G.VAR_Y + 1)
-        b = self.layout.slots(obs, "ball")[:, 0]
-        b[:, G.SEEN] = keep[:, 0]
-        b[:, xy] = ball[None, :2] + ps * z[:, 0, :2]
-        b[:, var_xy] = ps ** 2
-        r = self.layout.slots(obs, "robot")
-        r[..., G.SEEN] = keep[:, 1:]
-        r[..., xy] = poses[None, :, :2] + ps * z[:, 1:, :2]
-        r[..., G.THETA] = wrap_angle(poses[None, :, 2] + hs * z[:, 1:, 2])
-        r[..., var_xy] = ps ** 2
-        r[..., G.VAR_THETA] = hs ** 2
-        r[..., G.IDENT] = np.arange(n) + 1.0
+        biased, ghost = -1, -1
+        biased_pose, spot = _ORIGIN, _ORIGIN
         if faults is not None:
             if faults.biased >= 0:  # the misled robot measures itself at T(pose)
-                k = faults.biased
-                r[k, k, xy] = faults.biased_pose[:2] + ps * z[k, 1 + k, :2]
-                r[k, k, G.THETA] = wrap_angle(float(faults.biased_pose[2] + hs * z[k, 1 + k, 2]))
+                biased, biased_pose = faults.biased, np.ascontiguousarray(faults.biased_pose, dtype=float)
             if faults.ghost >= 0 and faults.rng.random() < faults.ghost_prob:  # one variate per frame
-                k = faults.ghost  # its ball measurement is the ghost spot, present
-                b[k, G.SEEN] = 1.0
-                b[k, xy] = faults.ghost_spot + ps * z[k, 0, :2]
-        h = len(HEADER)
-        slots = obs[:, h:].reshape(n, -1, SLOT_WIDTH)
-        slots *= slots[..., G.SEEN, None]  # unseen slots all zero
+                ghost, spot = faults.ghost, np.ascontiguousarray(faults.ghost_spot, dtype=float)
+        layout = self.layout
+        global_eye_fill(obs, len(HEADER), layout.section_start["ball"], layout.section_start["robot"], keep, z,
+                        np.ascontiguousarray(ball, dtype=float), np.ascontiguousarray(poses, dtype=float),
+                        float(ge.position_sigma), float(ge.heading_sigma), biased, biased_pose, ghost, spot)

@@ -21,11 +21,12 @@ from numba import njit
 
 from .spaces import SLOT_WIDTH
 from .spaces import CameraSlot as C
+from .spaces import GlobalSlot as G
 
 __all__ = ["camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state", "kick_impulse",
            "clip_cast", "clip_actions",
            "gilbert_elliott", "ball_distances",
-           "camera_frame_idents"]
+           "camera_frame_idents", "global_eye_fill"]
 
 _TWO_PI = 2 * np.pi
 
@@ -417,3 +418,59 @@ def camera_frame_idents(out, idx, flip, table, landmark_mirror, robot_col, n_rob
                     raise ValueError("a landmark slot's identity is larger than the number of landmarks")
                 if lid >= 0:
                     out[k, c] = float(landmark_mirror[lid] + 1)
+
+
+@njit(cache=True)
+def global_eye_fill(obs, header, ball_slot, robot_slot, keep, z, ball, poses, ps, hs, biased, biased_pose, ghost,
+                    ghost_spot):
+    """Every robot's ``global_eye`` slots, in place (:class:`robocup_env.camera.Sensors`):
+    the ball and every robot (itself included) in the field frame with Gaussian noise
+    ``ps`` (m) and ``hs`` (rad), each present with its ``keep`` flag; then the faults (the
+    misled robot ``biased`` measures itself at ``biased_pose``, the ghost-seeing robot
+    ``ghost`` sees the ball at ``ghost_spot``; -1 for none); then every slot times its
+    ``seen`` flag (unseen slots all zero, as a product: -0.0 stays -0.0).
+
+    Args:
+        obs: (n, size) observations (header written, slots zero).
+        header: header length; ball_slot, robot_slot: first slot of each section.
+        keep: (n, 1 + n) bool; z: (n, 1 + n, 3) standard normal draws (ball, then robots).
+        ball: (>= 2,) true ball; poses: (n, 3) true poses.
+    """
+    n = obs.shape[0]
+    n_slots = (obs.shape[1] - header) // SLOT_WIDTH
+    ps2, hs2 = ps ** 2, hs ** 2
+    for i in range(n):
+        c = header + ball_slot * SLOT_WIDTH
+        obs[i, c + G.SEEN] = 1.0 if keep[i, 0] else 0.0
+        obs[i, c + G.X] = ball[0] + ps * z[i, 0, 0]
+        obs[i, c + G.Y] = ball[1] + ps * z[i, 0, 1]
+        obs[i, c + G.VAR_X] = ps2
+        obs[i, c + G.VAR_Y] = ps2
+        for j in range(n):
+            c = header + (robot_slot + j) * SLOT_WIDTH
+            obs[i, c + G.SEEN] = 1.0 if keep[i, 1 + j] else 0.0
+            obs[i, c + G.X] = poses[j, 0] + ps * z[i, 1 + j, 0]
+            obs[i, c + G.Y] = poses[j, 1] + ps * z[i, 1 + j, 1]
+            obs[i, c + G.THETA] = _wrap(poses[j, 2] + hs * z[i, 1 + j, 2])
+            obs[i, c + G.VAR_X] = ps2
+            obs[i, c + G.VAR_Y] = ps2
+            obs[i, c + G.VAR_THETA] = hs2
+            obs[i, c + G.IDENT] = j + 1.0
+    if biased >= 0:
+        k = biased
+        c = header + (robot_slot + k) * SLOT_WIDTH
+        obs[k, c + G.X] = biased_pose[0] + ps * z[k, 1 + k, 0]
+        obs[k, c + G.Y] = biased_pose[1] + ps * z[k, 1 + k, 1]
+        obs[k, c + G.THETA] = _wrap(biased_pose[2] + hs * z[k, 1 + k, 2])
+    if ghost >= 0:
+        k = ghost
+        c = header + ball_slot * SLOT_WIDTH
+        obs[k, c + G.SEEN] = 1.0
+        obs[k, c + G.X] = ghost_spot[0] + ps * z[k, 0, 0]
+        obs[k, c + G.Y] = ghost_spot[1] + ps * z[k, 0, 1]
+    for i in range(n):
+        for s in range(n_slots):
+            c = header + s * SLOT_WIDTH
+            seen = obs[i, c + G.SEEN]
+            for f in range(SLOT_WIDTH):
+                obs[i, c + f] = obs[i, c + f] * seen

@@ -383,7 +383,7 @@ def test_a_match_compiles_nothing_after_warm_up():
     for public in ("encode_vectors", "picture_slots"):
         assert before[f"estimators.vector_kernels.{public}"] == 1, public
     for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state",
-                   "kick_impulse", "clip_cast", "clip_actions", "gilbert_elliott", "ball_distances"):
+                   "kick_impulse", "clip_cast", "clip_actions", "gilbert_elliott", "ball_distances", "global_eye_fill"):
         assert before[f"robocup_env.kernels.{public}"] == 1, public
     for wrapper in (EKFBelief, MeanFusionBelief, FusedEKFBelief):
         _run(wrapper, 7, 60)

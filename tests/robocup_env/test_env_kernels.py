@@ -181,3 +181,56 @@ def test_camera_frame_conversion_equals_the_numpy_form(frame):
     layout.slots(bad, "robot")[0, 0, 6] = 9.0  # robot 9 of 8
     with pytest.raises(ValueError, match="identity is larger than the number of robots"):
         layout.to_field(bad, [0])
+
+
+def _global_eye_reference(layout, obs, poses, ball, keep, z, ps, hs, biased, biased_pose, ghost, spot):
+    """The numpy form of the global-eye slots (Sensors._global_eye before its kernel)."""
+    from robocup_env.spaces import HEADER, SLOT_WIDTH
+    from robocup_env.spaces import GlobalSlot as G
+    n = len(poses)
+    xy, var_xy = slice(G.X, G.Y + 1), slice(G.VAR_X, G.VAR_Y + 1)
+    b = layout.slots(obs, "ball")[:, 0]
+    b[:, G.SEEN] = keep[:, 0]
+    b[:, xy] = ball[None, :2] + ps * z[:, 0, :2]
+    b[:, var_xy] = ps ** 2
+    r = layout.slots(obs, "robot")
+    r[..., G.SEEN] = keep[:, 1:]
+    r[..., xy] = poses[None, :, :2] + ps * z[:, 1:, :2]
+    r[..., G.THETA] = wrap_angle(poses[None, :, 2] + hs * z[:, 1:, 2])
+    r[..., var_xy] = ps ** 2
+    r[..., G.VAR_THETA] = hs ** 2
+    r[..., G.IDENT] = np.arange(n) + 1.0
+    if biased >= 0:
+        r[biased, biased, xy] = biased_pose[:2] + ps * z[biased, 1 + biased, :2]
+        r[biased, biased, G.THETA] = wrap_angle(float(biased_pose[2] + hs * z[biased, 1 + biased, 2]))
+    if ghost >= 0:
+        b[ghost, G.SEEN] = 1.0
+        b[ghost, xy] = spot + ps * z[ghost, 0, :2]
+    slots = obs[:, len(HEADER):].reshape(n, -1, SLOT_WIDTH)
+    slots *= slots[..., G.SEEN, None]
+    return obs
+
+
+@pytest.mark.parametrize("faults", [(-1, -1), (2, -1), (-1, 4), (1, 1)])
+def test_global_eye_fill_equals_the_numpy_form(faults):
+    """The slots, the misled robot's own pose and the ghost ball, bit for bit (signs of
+    zero included: unseen slots are products with 0.0)."""
+    import robocup_env
+    from robocup_env.spaces import HEADER, ObservationLayout
+    env = robocup_env.parallel_env(team_size=3, sensor_mode="global_eye")
+    layout: ObservationLayout = env.unwrapped.layout
+    rng = np.random.default_rng(9)
+    n = 6
+    poses = np.column_stack([rng.uniform(-4, 4, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
+    ball = np.array([0.3, -1.2, 0.5, 0.0])
+    keep, z = rng.random((n, 1 + n)) >= 0.3, rng.standard_normal((n, 1 + n, 3))
+    biased, ghost = faults
+    bp, spot = np.array([1.0, 2.0, 3.1]), np.array([-2.0, 0.5])
+    want = _global_eye_reference(layout, np.zeros((n, layout.size)), poses, ball, keep, z, 0.05, 0.02, biased, bp,
+                                 ghost, spot)
+    got = np.zeros((n, layout.size))
+    kernels.global_eye_fill(got, len(HEADER), layout.section_start["ball"], layout.section_start["robot"], keep, z,
+                            ball, poses, 0.05, 0.02, biased, bp if biased >= 0 else np.zeros(3), ghost,
+                            spot if ghost >= 0 else np.zeros(3))
+    np.testing.assert_array_equal(got, want)
+    assert np.signbit(got).tolist() == np.signbit(want).tolist() and np.signbit(want).any()
