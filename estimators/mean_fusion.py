@@ -24,7 +24,7 @@ from .belief import BeliefArrays
 from .kernels import mean_fusion
 from .localization import SelfLocalizer
 from .models import batch_detection_to_field
-from .tracks import assign_identities
+from .naming import mean_rows, mean_rows_python
 from .wrappers import BeliefWrapper
 
 __all__ = ["MeanFusionBelief"]
@@ -47,8 +47,7 @@ class MeanFusionBelief(BeliefWrapper):
         self.cluster_radius = cluster_radius
         n = len(self.possible_agents)
         self.localizer = SelfLocalizer.for_config(cfg, env.unwrapped.field)
-        self._mates: list[dict[str, np.ndarray]] = [{} for _ in range(n)]
-        self._agent_index = {a: i for i, a in enumerate(self.possible_agents)}
+        self._remember_formation(np.zeros((n, 3)))
 
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
         poses = self._initial_poses(options)
@@ -56,9 +55,17 @@ class MeanFusionBelief(BeliefWrapper):
         self._remember_formation(poses)
 
     def _remember_formation(self, poses: np.ndarray) -> None:
-        for i in range(len(self.possible_agents)):
-            self._mates[i] = {a: poses[j, :2].copy() for j, a in enumerate(self.possible_agents)
-                              if self.team_signs[j] == self.team_signs[i] and j != i}
+        """Every robot knows where its teammates stand (in agent order): its memory of them
+        (:mod:`estimators.naming`) starts from ``poses`` (N, 3)."""
+        n = len(self.possible_agents)
+        self._last = np.zeros((n, n, 2))
+        self._order = np.zeros((n, n), dtype=np.int64)
+        self._count = np.zeros(n, dtype=np.int64)
+        for i in range(n):
+            mates = [j for j in range(n) if self.team_signs[j] == self.team_signs[i] and j != i]
+            self._last[i, mates] = poses[mates, :2]
+            self._order[i, :len(mates)] = mates
+            self._count[i] = len(mates)
 
     def _estimate(self, obs: dict, infos: dict, actions: dict | None) -> BeliefArrays:
         agents = self.possible_agents
@@ -70,35 +77,17 @@ class MeanFusionBelief(BeliefWrapper):
             self._remember_formation(kickoff)
         elif pc.time > 0:
             loc.predict(pc.odometry, self.config.dt)
-        (ball_ok, ball_mean, ball_cov, g_mean, g_cov, row_owner, row_group, row_kind,
-         row_ident) = mean_fusion(self.team_signs, np.ascontiguousarray(loc.x[:, :2]),
-                                   *map(np.ascontiguousarray, self._pool(pc)), self.cluster_radius)
-        n = len(agents)
-        per: list[list[tuple[int, int, int]]] = [[] for _ in range(n)]  # (cluster, kind, ident) per robot
-        for o, g, k, j in zip(row_owner.tolist(), row_group.tolist(), row_kind.tolist(), row_ident.tolist()):
-            per[o].append((g, k, j))
-        owner, ident, rows = [], [], []
-        for me in range(n):
-            opp = [g for g, k, _ in per[me] if k == 1]
-            mates = {agents[j]: g for g, k, j in per[me] if k == 2}
-            anon = [g for g, k, _ in per[me] if k == 3]
-            if anon:
-                prev = {k: v for k, v in self._mates[me].items() if k not in mates}
-                for name, c in assign_identities(prev, g_mean[anon]).items():
-                    mates[name] = anon[c]
-            mates.pop(agents[me], None)
-            for name, g in mates.items():
-                self._mates[me][name] = g_mean[g].copy()
-            owner += [me] * (len(opp) + len(mates))
-            ident += [-1] * len(opp) + [self._agent_index[name] for name in mates]
-            rows += opp + list(mates.values())
-        team = np.where(np.array(ident, dtype=int) >= 0, 1, -1)
-        rows = np.array(rows, dtype=int)
+        ball_ok, ball_mean, ball_cov, g_mean, g_cov, *rows = mean_fusion(
+            self.team_signs, np.ascontiguousarray(loc.x[:, :2]), *map(np.ascontiguousarray, self._pool(pc)),
+            self.cluster_radius)
+        args = (*rows, g_mean, g_cov, self._last, self._order, self._count, 1.5)
+        done, owner, team, ident, mean, cov = mean_rows(*args)
+        if not done:  # an assignment larger than the compiled one takes
+            done, owner, team, ident, mean, cov = mean_rows_python(*args)
         self_mean = loc.x.copy()
         self_mean[:, 2] = wrap_angle(self_mean[:, 2])
         return BeliefArrays(pc.time, self_mean, loc.P, loc.age, ball_ok, ball_mean, ball_cov, np.zeros(len(agents)),
-                            np.array(owner, dtype=int), team, np.array(ident, dtype=int), g_mean[rows].reshape(-1, 2),
-                            g_cov[rows].reshape(-1, 2, 2), np.zeros(len(rows)))
+                            owner, team, ident, mean, cov, np.zeros(len(owner)))
 
     def _pool(self, pc):
         """This step's detections of every robot in the field frame, as flat arrays in

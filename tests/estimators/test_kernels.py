@@ -11,6 +11,7 @@ import pytest
 from numba import config
 from oracles import associate, ball_propagate, batch_detection_to_field, encode_picture, walk_command
 
+import estimators.naming as naming
 import robocup_env
 from estimators import BeliefArrays, BeliefLayout, EKFBelief, FusedEKFBelief, MeanFusionBelief, kernels, linalg, models, vector_kernels
 from estimators.ball import BallParams, BallTracker
@@ -330,7 +331,7 @@ def test_report_contact_equals_the_numpy_form():
 
 
 def _signatures():
-    return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, models, vector_kernels, env_kernels)
+    return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, models, vector_kernels, naming, env_kernels)
             for name, f in vars(mod).items() if hasattr(f, "signatures")}
 
 
@@ -381,6 +382,7 @@ def test_a_match_compiles_nothing_after_warm_up():
     assert before["estimators.models.detections_to_field"] == 1
     for public in ("encode_vectors", "picture_slots"):
         assert before[f"estimators.vector_kernels.{public}"] == 1, public
+    assert before["estimators.naming.mean_rows"] == 1
     for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state"):
         assert before[f"robocup_env.kernels.{public}"] == 1, public
     for wrapper in (EKFBelief, MeanFusionBelief, FusedEKFBelief):
