@@ -28,6 +28,7 @@ import numpy as np
 from .kernels import ball_predict, ball_propagate, ball_update
 from .models import ball_process_noise, batch_detection_to_field
 from .params import check_params
+from .stages import ball_camera
 
 __all__ = ["BallTracker", "BallParams", "at_rest"]
 
@@ -95,6 +96,10 @@ class BallTracker:
         self._Q_dt = None
         self._no_kick = np.zeros((n, 2))
         self._no_contact = np.zeros(n, dtype=bool)
+        # the constants of ball_camera; entries 1, 2 and 9 to 11 are set per frame
+        self._camera_floats = np.array([p.gate, 0.0, 0.0, p.confirm_time + 1e-9, p.confirm_speed, p.confirm_gate,
+                                        p.confirm_max_sigma ** 2, p.init_speed_sigma ** 2, p.max_speed, 0.0, 0.0, 0.0, 2.0])
+        self._camera_ints = np.array([p.max_misses, p.confirm_hits], dtype=np.int64)
         self.reset()
 
     def reset(self) -> None:
@@ -171,6 +176,33 @@ class BallTracker:
                                          p.stopped_sigma)
             self._Q_dt = dt
         return self._Q
+
+    def update_camera(self, seen: np.ndarray, z: np.ndarray, var: np.ndarray, poses: np.ndarray, pose_P: np.ndarray,
+                      time: float, heads: np.ndarray, mean: np.ndarray, alive: np.ndarray,
+                      view: tuple[float, float, float]) -> None:
+        """:meth:`update` with one camera frame's range/bearing detections, and (when a ball
+        exists) misses counted for the balls the camera should have seen: inside ``view``
+        (max bearing off the camera axis, max and min range) and not behind a tracked robot
+        (:func:`~estimators.kernels.ball_expected`). One compiled call
+        (:func:`~estimators.stages.ball_camera`).
+
+        Args:
+            seen, z, var: (N, K) detections, (N, K, 2) range/bearing and their variances.
+            poses, pose_P: (N, 3), (N, 3, 3) the robots' pose estimates.
+            time: frame time (s).
+            heads: (N,) head yaws (rad); mean, alive: (N, T, 2), (N, T) the robot tracks.
+        """
+        p = self.params
+        span = 0.0 if self._frame_time is None else max(time - self._frame_time, 0.0)
+        self._frame_time = time
+        rate = p.unseen_move_rate
+        f = self._camera_floats
+        f[1] = rate * span if rate > 0 and span > 0 else 0.0
+        f[2] = time
+        f[9], f[10], f[11] = view
+        ball_camera(self.x, self.P, self.exists, self.age, self.updated, self.misses, self._cand, self._cand_C,
+                    self._cand_t, self._cand_hits, self.nis, poses, pose_P, seen, z, var, heads, mean, alive,
+                    self._half_extent, f, self._camera_ints)
 
     def update(self, seen: np.ndarray, z: np.ndarray, R: np.ndarray, poses: np.ndarray, pose_P: np.ndarray,
                time: float, field_frame: bool = False, expected: np.ndarray | None = None) -> None:

@@ -41,7 +41,6 @@ from .ball import BallParams, BallTracker
 from .belief import BeliefArrays
 from .kernels import ball_contact, ball_expected
 from .localization import LocalizerParams, SelfLocalizer
-from .models import batch_detection_to_field
 from .percepts import Percepts
 from .tracks import TrackBank, TrackerParams
 from .wrappers import BeliefWrapper
@@ -150,8 +149,9 @@ class EKFBelief(BeliefWrapper):
             return
         self.localizer.update(pc)
         lap("self")
-        self.balls.update(pc.ball_seen, pc.ball_z, pc.ball_var, self.localizer.x, self.localizer.P, pc.time,
-                          expected=self._ball_expected(pc) if self.balls.exists.any() else None)
+        loc, tb = self.localizer, self.tracks
+        self.balls.update_camera(pc.ball_seen, pc.ball_z, pc.ball_var, loc.x, loc.P, pc.time, pc.head_yaw, tb.mean,
+                                 tb.alive, self._expected_view())
         lap("ball")
         self._update_tracks_camera(pc)
         lap("robots")
@@ -224,10 +224,9 @@ class EKFBelief(BeliefWrapper):
                              self.tracks.alive, *self._expected_view())
 
     def _update_tracks_camera(self, pc: Percepts) -> None:
-        cam = self.config.camera
-        pts, C = batch_detection_to_field(self.localizer.x, self.localizer.P, pc.rb_z, pc.rb_var)
-        vis = self.tracks.visible(self.localizer.x, pc.head_yaw, cam.fov, cam.robot_range)
-        self.tracks.update(pc.rb_seen, pts, C, pc.rb_team, pc.rb_ident, vis)
+        cam, loc = self.config.camera, self.localizer
+        self.tracks.update_camera(loc.x, loc.P, pc.rb_seen, pc.rb_z, pc.rb_var, pc.rb_team, pc.rb_ident, pc.head_yaw, cam.fov,
+                                  cam.robot_range)
 
     def _update_global(self, pc: Percepts) -> None:
         n = len(self.possible_agents)

@@ -28,6 +28,7 @@ from .bank import bank_update, symmetrize
 from .kernels import localizer_associate, localizer_predict, localizer_update
 from .params import check_params
 from .percepts import Percepts, diagonal_covariance
+from .stages import localize
 
 __all__ = ["SelfLocalizer", "LocalizerParams", "pose_from_landmarks"]
 
@@ -104,6 +105,8 @@ class SelfLocalizer:
         self._sum_bad = np.zeros(n, dtype=int)
         self._k = -1  # column of the newest frame in the history ring
         self.reinitialised = np.zeros(n, dtype=bool)
+        height, angle_sigma = camera_range if camera_range is not None else (0.0, -1.0)
+        self._floats = np.array([height, angle_sigma, self.params.gate, self.params.lost_fraction], dtype=float)
 
     @classmethod
     def for_config(cls, config, field: Field, params: LocalizerParams | None = None) -> "SelfLocalizer":
@@ -169,18 +172,17 @@ class SelfLocalizer:
                                    self.lm_type, height, angle_sigma, self.params.gate)
 
     def update(self, pc: Percepts) -> None:
-        """Joint update with the gated landmark detections of this frame; kidnap check."""
+        """Joint update with the gated landmark detections of this frame; kidnap check
+        (one compiled call, :func:`~estimators.stages.localize`, unless a robot is lost)."""
         p = self.params
-        self.reinitialised[:] = False
-        if pc.lm_seen.shape[1] == 0:
+        if pc.lm_seen.shape[1]:
+            self._k = (self._k + 1) % p.lost_window  # the history rings' column of this frame
+        if localize(self.x, self.P, self.age, self.nis, self.used, self.reinitialised, self._hist_seen, self._hist_bad,
+                    self._sum_seen, self._sum_bad, self._k, pc.lm_seen, pc.lm_z, pc.lm_var, pc.lm_id, pc.lm_type,
+                    self.lm_xy, self.lm_type, self._floats, p.lost_min_seen):
             return
-        if not pc.lm_seen.any():  # a frame without landmarks (or without a camera frame): nothing to fuse
-            self._track_consistency(np.zeros(self.n, dtype=int), np.zeros(self.n, dtype=int))
-            self.used = np.zeros(self.n, dtype=int)
-            self.nis = np.zeros(self.n)
-            return
+        # a robot is lost: re-localise it from the landmarks in view (the history is recorded)
         oi, ids, y, H, r, d2, ok, seen_n, bad_n = self.associate(pc)
-        self._track_consistency(seen_n, bad_n)
         for i in (self._lost() & (seen_n >= 2)).nonzero()[0]:
             s = pc.lm_seen[i]
             pose = pose_from_landmarks(pc.lm_z[i][s], diagonal_covariance(pc.lm_var[i][s]), pc.lm_id[i][s], pc.lm_type[i][s], self.field,
@@ -196,14 +198,6 @@ class SelfLocalizer:
             oi, ids, y, H, r, d2, ok, _, _ = self.associate(pc)
         self.x, self.P, self.nis, self.used = localizer_update(self.x, self.P, oi, y, H, r, ok)
         self.age[self.used > 0] = 0.0
-
-    def _track_consistency(self, seen: np.ndarray, bad: np.ndarray) -> None:
-        """Record this frame's (N,) counts of landmark detections and of gated-out ones."""
-        k = self._k = (self._k + 1) % self.params.lost_window
-        self._sum_seen += seen - self._hist_seen[:, k]
-        self._sum_bad += bad - self._hist_bad[:, k]
-        self._hist_seen[:, k] = seen
-        self._hist_bad[:, k] = bad
 
     def _lost(self) -> np.ndarray:
         """(N,) robots whose recent landmark detections mostly failed the gate."""

@@ -23,7 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .kernels import linear_assignment, record_last_known, tracks_gate, tracks_predict, tracks_update, tracks_visible
+from .models import batch_detection_to_field
 from .params import check_params
+from .stages import tracks_camera
 
 __all__ = ["TrackBank", "TrackerParams", "assign_identities"]
 
@@ -91,6 +93,9 @@ class TrackBank:
         self.n_agents = n if n_agents is None else n_agents
         self.params = params or TrackerParams()
         self.team_of = np.asarray(team_of)
+        p = self.params
+        self._camera_floats = np.array([0.0, 0.0, p.gate])  # view half angle and range set per frame
+        self._camera_ints = np.array([p.confirm_window, p.max_misses, p.confirm_hits, p.confirm_hits <= 1], dtype=np.int64)
         self.reset()
 
     def reset(self, poses: np.ndarray | None = None) -> None:
@@ -142,6 +147,32 @@ class TrackBank:
             self._frame_updated, self._frame_visible, self.last_known, oi, sj, tk, seen, pts, C, teams, idents,
             c(visible), frame_end, p.confirm_window, p.max_misses, p.confirm_hits, p.confirm_hits <= 1)
         if anonymous_mates:
+            self._name_teammates(newly)
+            record_last_known(self.alive, self.confirmed, self.ident, self.mean, self.last_known)
+
+    def update_camera(self, poses: np.ndarray, pose_P: np.ndarray, seen: np.ndarray, z: np.ndarray, var: np.ndarray,
+                      teams: np.ndarray, idents: np.ndarray, heads: np.ndarray, fov: float, max_range: float) -> None:
+        """One camera frame's detections (:meth:`update`): range/bearing detections moved
+        into the field frame with the observers' pose estimates, tracks in view by
+        :meth:`visible`; one compiled call (:func:`~estimators.stages.tracks_camera`) but
+        where a conflict needs scipy's assignment.
+
+        Args:
+            poses, pose_P: (N, 3), (N, 3, 3) the observers' pose estimates.
+            seen, z, var, teams, idents: (N, S) detections: range/bearing (N, S, 2), their
+                variances (N, S, 2), team and identity codes (int64).
+            heads: (N,) head yaws; fov, max_range: the camera's field of view (rad) and range (m).
+        """
+        f = self._camera_floats
+        f[0], f[1] = 0.45 * fov, 0.9 * max_range
+        done, newly, anonymous_mates = tracks_camera(
+            self.alive, self.mean, self.cov, self.team, self.ident, self.age, self.hits, self.misses, self.confirmed,
+            self._frame_updated, self._frame_visible, self.last_known, poses, pose_P, seen, z, var, teams, idents, heads,
+            f, self._camera_ints)
+        if not done:
+            pts, C = batch_detection_to_field(poses, pose_P, z, var)
+            self.update(seen, pts, C, teams, idents, self.visible(poses, heads, fov, max_range))
+        elif anonymous_mates:
             self._name_teammates(newly)
             record_last_known(self.alive, self.confirmed, self.ident, self.mean, self.last_known)
 

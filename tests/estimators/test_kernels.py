@@ -12,6 +12,7 @@ from numba import config
 from oracles import associate, ball_propagate, batch_detection_to_field, encode_picture, walk_command
 
 import estimators.naming as naming
+import estimators.stages as stages
 import robocup_env
 from estimators import BeliefArrays, BeliefLayout, EKFBelief, FusedEKFBelief, MeanFusionBelief, kernels, linalg, models, vector_kernels
 from estimators.ball import BallParams, BallTracker
@@ -331,7 +332,7 @@ def test_report_contact_equals_the_numpy_form():
 
 
 def _signatures():
-    return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, models, vector_kernels, naming, env_kernels)
+    return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, models, vector_kernels, naming, stages, env_kernels)
             for name, f in vars(mod).items() if hasattr(f, "signatures")}
 
 
@@ -373,16 +374,21 @@ def test_a_match_compiles_nothing_after_warm_up():
         _run(wrapper, 0, 40)
         _run(wrapper, 0, 10, sensor_mode="global_eye")
     before = _signatures()
-    for public in ("localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_update",
-                   "tracks_predict", "tracks_gate", "tracks_update", "tracks_visible",
-                   "ball_contact", "ball_expected", "mean_fusion", "ball_propagate", "extra_opponents", "fuse_ball",
+    # called by the EKF's stage kernels (estimators.stages), from Python only by other paths
+    for public in ("localizer_associate", "localizer_update", "ball_update", "tracks_gate", "tracks_update",
+                   "tracks_visible", "ball_expected"):
+        assert before[f"estimators.kernels.{public}"] <= 1, public
+    for public in ("localizer_predict", "ball_predict",
+                   "tracks_predict",
+                   "ball_contact", "mean_fusion", "ball_propagate", "extra_opponents", "fuse_ball",
                    "ball_loo_nis", "report_misses", "team_picture", "team_ball",
                    "report_contact"):
         assert before[f"estimators.kernels.{public}"] == 1, public
     assert before["estimators.models.detections_to_field"] == 1
     for public in ("encode_vectors", "picture_slots"):
         assert before[f"estimators.vector_kernels.{public}"] == 1, public
-    assert before["estimators.naming.mean_rows"] == 1
+    for public in ("naming.mean_rows", "stages.localize", "stages.ball_camera", "stages.tracks_camera"):
+        assert before[f"estimators.{public}"] == 1, public
     for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state"):
         assert before[f"robocup_env.kernels.{public}"] == 1, public
     for wrapper in (EKFBelief, MeanFusionBelief, FusedEKFBelief):

@@ -1,0 +1,254 @@
+"""The EKF's per-step stages, each one compiled call for every robot (numba, ``@njit(cache=True)``).
+
+:class:`~estimators.ekf.EKFBelief` spends most of a step in the Python around its
+kernels: a call per filter operation, the arrays each returns, the checks between them.
+These kernels chain the kernels of :mod:`estimators.kernels` and :mod:`estimators.models`
+of one stage into one call that works on the filter banks' arrays in place:
+
+- :func:`localize`: the landmark association, the kidnap bookkeeping and the grouped
+  update of every robot's self-localisation (:meth:`SelfLocalizer.update`);
+- :func:`ball_camera`: a camera frame of every ball filter, detections into the field
+  frame and the "should have seen it" check included (:meth:`BallTracker.update`);
+- :func:`tracks_camera`: a camera frame of every robot-track bank, the Hungarian
+  assignment of competing pairs included (:meth:`TrackBank.update`).
+
+Each declines (returns False, having changed nothing) where the Python path must take
+over: a robot that is lost and re-localises by RANSAC, an assignment larger than the
+compiled one (:data:`~estimators.kernels.SMALL_ASSIGNMENT`). The numbers are those of
+the Python stages bit for bit (the same kernels in the same order).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .kernels import (
+    SMALL_ASSIGNMENT,
+    ball_expected,
+    ball_update,
+    localizer_associate,
+    localizer_update,
+    tracks_gate,
+    tracks_update,
+    tracks_visible,
+)
+from .models import detections_to_field
+from .naming import _assign_pairs
+
+__all__ = ["localize", "ball_camera", "tracks_camera"]
+
+
+# ---------------------------------------------------------------------- self-localisation
+@njit(cache=True)
+def localize(x, P, age, nis, used, reinitialised, hist_seen, hist_bad, sum_seen, sum_bad, k, seen, z, var, lm_id,
+             lm_type, map_xy, map_type, floats, lost_min_seen):
+    """One camera frame of every robot's self-localisation, in place (``x``, ``P``, ``age``,
+    ``nis``, ``used``, ``reinitialised`` and the kidnap history rings).
+
+    Args:
+        k: the history rings' column of this frame.
+        seen, z, var, lm_id, lm_type: (N, S) landmark percepts.
+        map_xy, map_type: the landmark map.
+        floats: (4,) camera height (m), radial angle sigma (rad; < 0: the percepts'
+            range variances), gate, lost fraction.
+        lost_min_seen: detections of the window below which a robot is never lost.
+
+    Returns:
+        False when a robot is lost (more than the lost fraction of its recent detections
+        gated out) with two detections or more in view: the history is recorded, and the
+        caller re-localises and updates (nothing else changed). Else True, all done.
+    """
+    N, S = seen.shape
+    reinitialised[:] = False
+    if S == 0:
+        return True
+    any_seen = False
+    for i in range(N):
+        for j in range(S):
+            any_seen = any_seen or seen[i, j]
+    if any_seen:
+        owner, _, y, H, r, _, ok, seen_n, bad_n = localizer_associate(x, P, seen, z, var, lm_id, lm_type, map_xy,
+                                                                      map_type, floats[0], floats[1], floats[2])
+    else:
+        seen_n, bad_n = np.zeros(N, dtype=np.int64), np.zeros(N, dtype=np.int64)
+    lost = False
+    for i in range(N):
+        sum_seen[i] += seen_n[i] - hist_seen[i, k]
+        sum_bad[i] += bad_n[i] - hist_bad[i, k]
+        hist_seen[i, k] = seen_n[i]
+        hist_bad[i, k] = bad_n[i]
+        ns, nb = sum_seen[i], sum_bad[i]
+        lost = lost or ((ns >= lost_min_seen) and (nb > floats[3] * max(ns, 1)) and seen_n[i] >= 2)
+    if not any_seen:
+        used[:] = 0
+        nis[:] = 0.0
+        return True
+    if lost:
+        return False
+    xn, Pn, nis_n, used_n = localizer_update(x, P, owner, y, H, r, ok)
+    x[:] = xn
+    P[:] = Pn
+    nis[:] = nis_n
+    used[:] = used_n
+    for i in range(N):
+        if used[i] > 0:
+            age[i] = 0.0
+    return True
+
+
+# ---------------------------------------------------------------------- ball
+@njit(cache=True)
+def ball_camera(x, P, exists, age, updated, misses, cand, cand_C, cand_t, cand_hits, nis, poses, pose_P, seen, z, var,
+                heads, mean, alive, half, floats, ints):
+    """One camera frame of every ball filter (:meth:`BallTracker.update` with range/bearing
+    detections and, when a ball exists, the expected view of ``EKFBelief._ball_expected``),
+    in place; ``nis`` is replaced when any detection was made.
+
+    Args:
+        x ... cand_hits: the filters and candidate chains (see :func:`~estimators.kernels.ball_update`).
+        poses, pose_P: (N, 3), (N, 3, 3) the robots' pose estimates.
+        seen, z, var: (N, K) ball detections (range/bearing and their variances).
+        heads, mean, alive: the head yaws and the robot tracks (for the expected view).
+        half: (2,) the carpet's half extent (m).
+        floats: (13,) gate, unseen spread of this frame, frame time, confirm time (+1e-9),
+            confirm speed, confirm gate, confirm variance cap, initial speed variance, max
+            speed, the expected view's max bearing, max range and min range, and 2.0.
+        ints: (2,) max misses, confirm hits.
+    """
+    pts, C = detections_to_field(poses, pose_P, z, var)
+    use_expected = False
+    for i in range(exists.shape[0]):
+        use_expected = use_expected or exists[i]
+    if use_expected:
+        expected = ball_expected(x, P, poses, heads, mean, alive, floats[9], floats[10], floats[11])
+    else:
+        expected = np.zeros(exists.shape[0], dtype=np.bool_)
+    rng_key = np.ascontiguousarray(z[:, :, 0])
+    nis_n = ball_update(x, P, exists, age, updated, misses, cand, cand_C, cand_t, cand_hits, seen, pts, C, rng_key, half,
+                        floats[0], floats[1], use_expected, expected, ints[0], floats[2], floats[3], floats[4], floats[5],
+                        floats[6], ints[1], floats[7], floats[8], floats[12])
+    any_seen = False
+    for i in range(seen.shape[0]):
+        for j in range(seen.shape[1]):
+            any_seen = any_seen or seen[i, j]
+    if any_seen:
+        nis[:] = nis_n
+
+
+# ---------------------------------------------------------------------- robot tracks
+@njit(cache=True)
+def _sorted_unique(values, count, out):
+    """The distinct values of ``values[:count]`` ascending into ``out``; returns how many."""
+    n = 0
+    for q in range(count):
+        v = values[q]
+        p = 0
+        while p < n and out[p] < v:
+            p += 1
+        if p < n and out[p] == v:
+            continue
+        for t in range(n, p, -1):
+            out[t] = out[t - 1]
+        out[p] = v
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def _find(values, n, v):
+    for q in range(n):
+        if values[q] == v:
+            return q
+    return -1
+
+
+@njit(cache=True)
+def assign_tracks(oi, ki, sj, d2, shared):
+    """The assignment of :meth:`TrackBank._associate` from :func:`~estimators.kernels.tracks_gate`'s
+    gated pairs: the pairs without conflicts as they are, and per observer with a conflict
+    the minimum-cost assignment of its gated tracks and detections (gated-out pairs cost
+    1e9 and are never kept).
+
+    Returns:
+        (ok, observer, detection slot, track slot): ``ok`` False (and no pairs) when an
+        observer's conflict needs an assignment larger than the compiled one.
+    """
+    n = oi.shape[0]
+    N = 0
+    for p in range(n):
+        N = max(N, oi[p] + 1)
+    competing = np.zeros(N, dtype=np.bool_)
+    for p in range(n):
+        if shared[p]:
+            competing[oi[p]] = True
+    o_out = np.empty(n, dtype=np.int64)
+    s_out = np.empty(n, dtype=np.int64)
+    k_out = np.empty(n, dtype=np.int64)
+    m = 0
+    for p in range(n):
+        if not competing[oi[p]]:
+            o_out[m], s_out[m], k_out[m] = oi[p], sj[p], ki[p]
+            m += 1
+    tk = np.empty(n, dtype=np.int64)
+    dj = np.empty(n, dtype=np.int64)
+    rows = np.empty(n, dtype=np.int64)
+    cols = np.empty(n, dtype=np.int64)
+    pr = np.empty(n, dtype=np.int64)
+    pc = np.empty(n, dtype=np.int64)
+    for i in range(N):
+        if not competing[i]:
+            continue
+        c = 0
+        for p in range(n):
+            if oi[p] == i:
+                tk[c], dj[c] = ki[p], sj[p]
+                c += 1
+        nr = _sorted_unique(tk, c, rows)
+        nc = _sorted_unique(dj, c, cols)
+        if nr > SMALL_ASSIGNMENT or nc > SMALL_ASSIGNMENT:
+            e = np.zeros(0, dtype=np.int64)
+            return False, e, e, e
+        sub = np.full((nr, nc), np.inf)
+        for p in range(n):
+            if oi[p] == i:
+                sub[_find(rows, nr, ki[p]), _find(cols, nc, sj[p])] = d2[p]
+        cost = np.where(np.isfinite(sub), sub, 1e9)
+        npairs = _assign_pairs(cost, pr, pc)
+        for q in range(npairs):
+            if np.isfinite(sub[pr[q], pc[q]]):
+                o_out[m], s_out[m], k_out[m] = i, cols[pc[q]], rows[pr[q]]
+                m += 1
+    return True, o_out[:m].copy(), s_out[:m].copy(), k_out[:m].copy()
+
+
+@njit(cache=True)
+def tracks_camera(alive, mean, cov, team, ident, age, hits, misses, confirmed, frame_updated, frame_visible, last_known,
+                  poses, pose_P, seen, z, var, teams, idents, heads, floats, ints):
+    """One camera frame of every observer's robot tracks (``EKFBelief._update_tracks_camera``:
+    detections into the field frame, the tracks in view, :meth:`TrackBank.update`), in
+    place, but the naming of anonymous teammates.
+
+    Args:
+        alive ... last_known: the track bank's arrays.
+        poses, pose_P: the observers' pose estimates.
+        seen, z, var, teams, idents: (N, S) robot detections.
+        heads: (N,) head yaws.
+        floats: (3,) the view's half angle and range (rad, m) of "should be seen", gate.
+        ints: (4,) confirm window, max misses, confirm hits, named at birth (0 / 1).
+
+    Returns:
+        (ok, newly, anonymous_mates): ``ok`` False (nothing changed) when a conflict needs
+        an assignment larger than the compiled one; else the (N, K) newly confirmed tracks
+        and whether one of them is an anonymous own-team track (to be named).
+    """
+    pts, C = detections_to_field(poses, pose_P, z, var)
+    vis = tracks_visible(mean, poses, heads, floats[0], floats[1])
+    oi, ki, sj, d2, shared = tracks_gate(alive, mean, cov, team, ident, seen, pts, C, teams, idents, floats[2])
+    ok, oa, sa, ka = assign_tracks(oi, ki, sj, d2, shared)
+    if not ok:
+        return False, np.zeros(alive.shape, dtype=np.bool_), False
+    newly, anonymous_mates = tracks_update(alive, mean, cov, team, ident, age, hits, misses, confirmed, frame_updated,
+                                           frame_visible, last_known, oa, sa, ka, seen, pts, C, teams, idents, vis,
+                                           ints[0] > 0, ints[0], ints[1], ints[2], ints[3] != 0)
+    return True, newly, anonymous_mates
