@@ -416,3 +416,60 @@ def team_picture(reported, rep_pose, rep_pose_cov, rep_time, time, walk, max_var
     out = [np.concatenate(z) for z in zip(*parts)]
     order = np.argsort(out[0], kind="stable")
     return tuple(a[order] for a in out)
+
+
+def localizer_update(loc, pc) -> None:
+    """:meth:`SelfLocalizer.update` as numpy code (association, kidnap history, RANSAC
+    re-localisation of lost robots, grouped update), on ``loc`` in place."""
+    from estimators.kernels import localizer_update as grouped_update
+    from estimators.localization import pose_from_landmarks
+    from estimators.percepts import diagonal_covariance
+    p = loc.params
+    loc.reinitialised[:] = False
+    if pc.lm_seen.shape[1] == 0:
+        return
+
+    def record(seen, bad):
+        k = loc._k = (loc._k + 1) % p.lost_window
+        loc._sum_seen += seen - loc._hist_seen[:, k]
+        loc._sum_bad += bad - loc._hist_bad[:, k]
+        loc._hist_seen[:, k] = seen
+        loc._hist_bad[:, k] = bad
+
+    if not pc.lm_seen.any():
+        record(np.zeros(loc.n, dtype=int), np.zeros(loc.n, dtype=int))
+        loc.used, loc.nis = np.zeros(loc.n, dtype=int), np.zeros(loc.n)
+        return
+    oi, ids, y, H, r, d2, ok, seen_n, bad_n = loc.associate(pc)
+    record(seen_n, bad_n)
+    lost = (loc._sum_seen >= p.lost_min_seen) & (loc._sum_bad > p.lost_fraction * np.maximum(loc._sum_seen, 1))
+    for i in (lost & (seen_n >= 2)).nonzero()[0]:
+        s = pc.lm_seen[i]
+        pose = pose_from_landmarks(pc.lm_z[i][s], diagonal_covariance(pc.lm_var[i][s]), pc.lm_id[i][s], pc.lm_type[i][s],
+                                   loc.field, loc.x[i])
+        if pose is not None:
+            loc.x[i], loc.P[i] = pose, np.diag(np.square(p.reinit_sigma))
+            loc._hist_seen[i] = loc._hist_bad[i] = 0
+            loc._sum_seen[i] = loc._sum_bad[i] = 0
+            loc.reinitialised[i] = True
+    if loc.reinitialised.any():
+        oi, ids, y, H, r, d2, ok, _, _ = loc.associate(pc)
+    loc.x, loc.P, loc.nis, loc.used = grouped_update(loc.x, loc.P, oi, y, H, r, ok)
+    loc.age[loc.used > 0] = 0.0
+
+
+def ball_update_camera(tracker, pc, poses, pose_P, heads, mean, alive, view) -> None:
+    """:meth:`BallTracker.update_camera` as the calls it replaced: the expected view
+    (:func:`estimators.kernels.ball_expected`) when a ball exists, then :meth:`BallTracker.update`."""
+    from estimators.kernels import ball_expected
+    expected = ball_expected(tracker.x, tracker.P, poses, heads, mean, alive, *view) if tracker.exists.any() else None
+    tracker.update(pc.ball_seen, pc.ball_z, pc.ball_var, poses, pose_P, pc.time, expected=expected)
+
+
+def tracks_update_camera(bank, poses, pose_P, pc, fov, max_range) -> None:
+    """:meth:`TrackBank.update_camera` as the calls it replaced: detections into the field
+    frame, the tracks in view, :meth:`TrackBank.update`."""
+    from estimators.models import batch_detection_to_field
+    pts, C = batch_detection_to_field(poses, pose_P, pc.rb_z, pc.rb_var)
+    vis = bank.visible(poses, pc.head_yaw, fov, max_range)
+    bank.update(pc.rb_seen, pts, C, pc.rb_team, pc.rb_ident, vis)

@@ -1,9 +1,15 @@
 """The EKF's and the mean baseline's per-step kernels against their Python forms, bit for bit."""
 
+import copy
+
 import numpy as np
+import oracles
 import pytest
 
-from estimators import naming
+import robocup_env
+from estimators import EKFBelief, kernels, naming, stages
+from estimators.percepts import Percepts
+from estimators.tracks import TrackBank
 
 
 def _mean_rows_inputs(gen, n, clusters, anonymous):
@@ -63,3 +69,78 @@ def test_mean_rows_equal_the_python_form(n, clusters, anonymous):
         assert not (got[3] == got[1]).any()  # a robot never names itself
     assert (named > 0 and unnamed > 0) or n == 2
     assert (declined > 0) == (clusters > 8) and declined < 30
+
+
+def _state(obj):
+    """The filter arrays of ``obj`` (not the stage kernels' per-frame arguments)."""
+    return {k: v.copy() for k, v in vars(obj).items() if isinstance(v, np.ndarray) and not k.startswith("_camera")}
+
+
+def _assert_same(a, b):
+    sa, sb = _state(a), _state(b)
+    assert sa.keys() == sb.keys()
+    for k in sa:
+        np.testing.assert_array_equal(sa[k], sb[k], err_msg=k)
+
+
+@pytest.mark.parametrize("overrides, kidnap", [({}, False), ({"landmark_identity": "type", "robot_identity": "full"}, True)])
+def test_stage_kernels_equal_the_python_stages(overrides, kidnap):
+    """In a 4 v 4 match (random walks; with landmarks by type, a kidnapped robot that
+    re-localises), each camera frame's stages through the kernels of estimators.stages and
+    through the Python calls they replaced (tests/oracles.py) leave the same filters."""
+    env = EKFBelief(robocup_env.parallel_env(team_size=4, **overrides))
+    env.reset(seed=9)
+    gen = np.random.default_rng(9)
+    relocalised = confirmed = 0
+    for step in range(120):
+        acts = {a: gen.uniform(-1, 1, 4).astype(np.float32) for a in env.agents}
+        obs, _, _, _, infos = env.env.step(acts)
+        if kidnap and step == 40:  # the robot is carried away: its odometry does not know
+            env.unwrapped.teleport(env.possible_agents[0], (-2.0, 1.5, 2.5))
+        pc = env._percepts(obs)
+        env._predict(pc, infos[env.possible_agents[0]], acts)
+        loc, cam = env.localizer, env.config.camera
+        twin = copy.deepcopy(loc)
+        loc.update(pc)
+        oracles.localizer_update(twin, pc)
+        _assert_same(loc, twin)
+        relocalised += int(loc.reinitialised.sum())
+        balls, twin = env.balls, copy.deepcopy(env.balls)
+        args = (loc.x, loc.P, pc.head_yaw, env.tracks.mean, env.tracks.alive, env._expected_view())
+        balls.update_camera(pc.ball_seen, pc.ball_z, pc.ball_var, loc.x, loc.P, pc.time, *args[2:])
+        oracles.ball_update_camera(twin, pc, loc.x, loc.P, *args[2:])
+        _assert_same(balls, twin)
+        tracks, twin = env.tracks, copy.deepcopy(env.tracks)
+        tracks.update_camera(loc.x, loc.P, pc.rb_seen, pc.rb_z, pc.rb_var, pc.rb_team, pc.rb_ident, pc.head_yaw, cam.fov,
+                             cam.robot_range)
+        oracles.tracks_update_camera(twin, loc.x, loc.P, pc, cam.fov, cam.robot_range)
+        _assert_same(tracks, twin)
+        confirmed += int(tracks.confirmed.sum())
+    assert confirmed > 0 and (relocalised > 0) == kidnap
+
+
+def test_track_conflicts_beyond_the_compiled_assignment_take_scipys_path():
+    """Nine live tracks and nine detections of one observer, all gated against each other:
+    assign_tracks declines and the track bank's update takes the Python path."""
+    bank = TrackBank(2, 12, np.array([1, -1]))
+    gen = np.random.default_rng(4)
+    poses, pose_P = np.zeros((2, 3)), np.tile(np.eye(3) * 1e-4, (2, 1, 1))
+    z = np.zeros((2, 10, 2))
+    z[0, :9, 0], z[0, :9, 1] = 2.0 + gen.uniform(0, 0.05, 9), gen.uniform(-0.02, 0.02, 9)
+    var = np.full((2, 10, 2), 1e-3)
+    seen = np.zeros((2, 10), dtype=bool)
+    seen[0, :9] = True
+    teams, idents = np.zeros((2, 10), dtype=np.int64), np.full((2, 10), -1, dtype=np.int64)
+    for _ in range(2):  # the first frame makes the nine tracks, the second competes for them
+        twin = copy.deepcopy(bank)
+        pc = Percepts(0.0, np.zeros((2, 3)), np.zeros(2), "camera", rb_seen=seen, rb_z=z, rb_var=var, rb_team=teams,
+                      rb_ident=idents)
+        bank.update_camera(poses, pose_P, seen, z, var, teams, idents, pc.head_yaw, 1.0, 5.0)
+        oracles.tracks_update_camera(twin, poses, pose_P, pc, 1.0, 5.0)
+        _assert_same(bank, twin)
+    from estimators.models import batch_detection_to_field
+    pts, C = batch_detection_to_field(poses, pose_P, z, var)
+    oi, ki, sj, d2, shared = kernels.tracks_gate(bank.alive, bank.mean, bank.cov * 0 + 1.0, bank.team, bank.ident, seen,
+                                                 pts, C, teams, idents, 13.8)
+    assert shared.all() and len(oi) == 81
+    assert not stages.assign_tracks(oi, ki, sj, d2, shared)[0]
