@@ -15,7 +15,7 @@ from typing import Optional
 import numpy as np
 from gymnasium import spaces
 
-from .vector_kernels import FRAME_CODES, encode_vectors, picture_slots
+from .vector_kernels import FRAME_CODES, encode_snapshot, encode_vectors
 
 __all__ = ["Estimate", "Belief", "BeliefLayout", "BeliefArrays", "ArrayBeliefs", "MAX_AGE"]
 
@@ -156,6 +156,7 @@ class BeliefLayout:
         self._frame_code = FRAME_CODES[self.frame]
         self._scales = np.array([self.position_scale, self.speed_scale, self.max_age])
         self._offsets = np.array([self.size, self.SELF, self._ball0, self._other0], dtype=np.int64)
+        self._slot_counts = np.array([self.mate_slots, self.opponent_slots], dtype=np.int64)
         n = len(self.agents)
         #: (N, N) slot of agent j among observer i's teammates (agent order), -1 otherwise
         self._mate_slots = np.full((n, n), -1, dtype=np.int64)
@@ -262,14 +263,13 @@ class BeliefLayout:
     def encode_picture(self, pic: "BeliefArrays") -> np.ndarray:
         """Belief vectors (N, size) of every robot from a :class:`BeliefArrays` snapshot:
         teammates go to their agent-order slot, opponents to the opponent slots nearest
-        first (ties in row order)."""
-        i = _ints
-        owner = i(pic.owner)
-        slot = picture_slots(owner, i(pic.team), i(pic.ident), _floats(pic.mean).reshape(-1, 2), _floats(pic.self_mean),
-                             self._mate_slots, self.mate_slots, self.opponent_slots)
-        return self.encode_arrays(np.arange(len(pic.self_mean)), pic.self_mean, pic.self_cov, pic.self_age,
-                                  pic.ball_exists, pic.ball_mean, pic.ball_cov, pic.ball_age, owner, slot, pic.mean,
-                                  pic.cov, pic.age)
+        first (ties in row order). One compiled call
+        (:func:`~estimators.vector_kernels.encode_snapshot`; the snapshot's arrays are
+        C-contiguous and of fixed dtypes)."""
+        return encode_snapshot(self._frame_code, self.sign, self._scales, self.goal_points, self.low, self.high,
+                               self._offsets, self._mate_slots, self._slot_counts, pic.self_mean, pic.self_cov,
+                               pic.self_age, pic.ball_exists, pic.ball_mean, pic.ball_cov, pic.ball_age, pic.owner,
+                               pic.team, pic.ident, pic.mean.reshape(-1, 2), pic.cov.reshape(-1, 2, 2), pic.age)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -290,10 +290,19 @@ def _ints(a) -> np.ndarray:
     return _readonly(np.ascontiguousarray(a, dtype=np.int64))
 
 
+_F, _I = np.float64, np.int64
+#: the array fields of a BeliefArrays and their dtypes
+_SNAPSHOT_DTYPES = (("self_mean", _F), ("self_cov", _F), ("self_age", _F), ("ball_exists", np.bool_), ("ball_mean", _F),
+                    ("ball_cov", _F), ("ball_age", _F), ("owner", _I), ("team", _I), ("ident", _I), ("mean", _F),
+                    ("cov", _F), ("age", _F), ("trust", _F))
+
+
 @dataclass(frozen=True)
 class BeliefArrays:
     """Every robot's belief at one step as arrays: a snapshot that owns its arrays (the
-    filters that produced it may change afterwards; this does not).
+    filters that produced it may change afterwards; this does not). The arrays are
+    read-only C-contiguous copies, float64 but ``ball_exists`` (bool) and ``owner``,
+    ``team``, ``ident`` (int64).
 
     Attributes:
         time: seconds since reset.
@@ -325,13 +334,13 @@ class BeliefArrays:
     trust: Optional[np.ndarray] = None
 
     def __post_init__(self) -> None:
-        for f in ("self_mean", "self_cov", "self_age", "ball_exists", "ball_mean", "ball_cov", "ball_age",
-                  "owner", "team", "ident", "mean", "cov", "age", "trust"):
-            a = getattr(self, f)
+        d = self.__dict__  # frozen: fields are set through the instance dict, as object.__setattr__ would
+        for f, dtype in _SNAPSHOT_DTYPES:
+            a = d[f]
             if a is not None:
-                a = np.array(a)  # a copy: the snapshot owns its data
-                a.setflags(write=False)
-                object.__setattr__(self, f, a)
+                a = np.array(a, dtype=dtype)  # a C-contiguous copy: the snapshot owns its data
+                a.flags.writeable = False
+                d[f] = a
 
     def belief(self, agents: list[str], i: int) -> Belief:
         """The :class:`Belief` of row ``i`` (``agents``: ``possible_agents``)."""

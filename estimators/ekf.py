@@ -42,6 +42,7 @@ from .belief import BeliefArrays
 from .kernels import ball_contact, ball_expected
 from .localization import LocalizerParams, SelfLocalizer
 from .percepts import Percepts
+from .stages import picture_rows
 from .tracks import TrackBank, TrackerParams
 from .wrappers import BeliefWrapper
 
@@ -163,10 +164,8 @@ class EKFBelief(BeliefWrapper):
         """The beliefs of this step from the filters (a snapshot): own pose, ball, and the
         confirmed tracks (named teammates and everything else as opponents)."""
         loc, balls, tb = self.localizer, self.balls, self.tracks
-        keep = tb.alive & tb.confirmed & (((tb.team > 0) & (tb.ident >= 0)) | (tb.team <= 0))
-        owner, k = np.nonzero(keep)
-        return BeliefArrays(time, loc.x, loc.P, loc.age, balls.exists, balls.x, balls.P, balls.age, owner,
-                            tb.team[owner, k], tb.ident[owner, k], tb.mean[owner, k], tb.cov[owner, k], tb.age[owner, k])
+        return BeliefArrays(time, loc.x, loc.P, loc.age, balls.exists, balls.x, balls.P, balls.age,
+                            *picture_rows(tb.alive, tb.confirmed, tb.team, tb.ident, tb.mean, tb.cov, tb.age))
 
     # ------------------------------------------------------------------ updates
     def _ball_put_back(self, b: BallTracker) -> None:

@@ -952,12 +952,30 @@ def _section(obs, header, width, start, count, floor0, floor1):
 @njit(cache=True)
 def camera_percepts(obs, header, width, starts, counts, floor0, floor1):
     """Every section of the camera observations ``obs`` (N, size) decoded at once
-    (:func:`estimators.percepts.read_percepts`): (seen, z, var, codes) of the ball,
-    robot and landmark sections, in that order."""
+    (:func:`estimators.percepts.read_percepts`), each array a new C-contiguous one:
+    odometry (N, 3) and head yaw (N,) (header columns 1 to 4); the ball's seen, z, var;
+    the robots' seen, z, var, team code and agent index (ident code - 1); the landmarks'
+    seen, z, var, id and type (codes - 1)."""
+    N = obs.shape[0]
+    odo = np.empty((N, 3))
+    head = np.empty(N)
+    for i in range(N):
+        odo[i, 0], odo[i, 1], odo[i, 2], head[i] = obs[i, 1], obs[i, 2], obs[i, 3], obs[i, 4]
     b = _section(obs, header, width, starts[0], counts[0], floor0, floor1)
     r = _section(obs, header, width, starts[1], counts[1], floor0, floor1)
     lm = _section(obs, header, width, starts[2], counts[2], floor0, floor1)
-    return b, r, lm
+    rc, lc = r[3], lm[3]
+    team = np.empty(rc.shape[:2], dtype=np.int64)
+    ident = np.empty(rc.shape[:2], dtype=np.int64)
+    for i in range(N):
+        for k in range(rc.shape[1]):
+            team[i, k], ident[i, k] = rc[i, k, 0], rc[i, k, 1] - 1
+    lm_id = np.empty(lc.shape[:2], dtype=np.int64)
+    lm_type = np.empty(lc.shape[:2], dtype=np.int64)
+    for i in range(N):
+        for k in range(lc.shape[1]):
+            lm_id[i, k], lm_type[i, k] = lc[i, k, 1] - 1, lc[i, k, 2] - 1
+    return (odo, head, b[0], b[1], b[2], r[0], r[1], r[2], team, ident, lm[0], lm[1], lm[2], lm_id, lm_type)
 
 
 # ---------------------------------------------------------------------- fused estimator

@@ -7,6 +7,7 @@ estimation for every robot is a handful of array operations.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,6 +64,25 @@ def diagonal_covariance(var: np.ndarray | None) -> np.ndarray | None:
 
 
 _VAR_FLOOR = (1e-8, 1e-10)  # range, bearing variance floors
+_SECTIONS = ("ball", "robot", "landmark")
+
+
+_SECTION_SLOTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # layout -> (starts, counts)
+
+
+def _sections(layout: ObservationLayout) -> tuple[np.ndarray, np.ndarray]:
+    """First slot and slot count of the ball, robot and landmark sections of ``layout``
+    (computed once per layout)."""
+    got = _SECTION_SLOTS.get(layout)
+    if got is None:
+        got = _SECTION_SLOTS[layout] = (np.array([layout.section_start[k] for k in _SECTIONS]),
+                                        np.array([layout.section_slots[k] for k in _SECTIONS]))
+    return got
+
+
+def _camera_head(arrays: tuple) -> tuple:
+    """``camera_percepts``' arrays in :class:`Percepts`' field order (the mode after the head yaw)."""
+    return arrays[:2] + ("camera",) + arrays[2:]
 
 
 def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None = None) -> Percepts:
@@ -78,17 +98,13 @@ def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None =
     time = float(obs[0, 0])
     if dt:
         time = round(time / dt) * dt
+    if layout.mode == "camera":
+        # robot codes: team, ident + 1; landmark codes: -, id + 1, type + 1
+        starts, counts = _sections(layout)
+        return Percepts(time, *_camera_head(camera_percepts(np.ascontiguousarray(obs), len(HEADER), SLOT_WIDTH, starts,
+                                                            counts, *_VAR_FLOOR)))
     odo = obs[:, 1:4]
     head = obs[:, 4]
-    if layout.mode == "camera":
-        names = ("ball", "robot", "landmark")
-        starts = np.array([layout.section_start[k] for k in names])
-        counts = np.array([layout.section_slots[k] for k in names])
-        # robot codes: team, ident + 1; landmark codes: -, id + 1, type + 1
-        b, r, lm = camera_percepts(np.ascontiguousarray(obs), len(HEADER), SLOT_WIDTH, starts, counts, *_VAR_FLOOR)
-        c = np.ascontiguousarray  # the kernels take contiguous arrays
-        return Percepts(time, c(odo), c(head), "camera", b[0], b[1], b[2], r[0], r[1], r[2], c(r[3][..., 0]), c(r[3][..., 1] - 1),
-                        lm[0], lm[1], lm[2], c(lm[3][..., 1] - 1), c(lm[3][..., 2] - 1))
     G = GlobalSlot  # seen, x, y(, theta) then their variances
     b = layout.slots(obs, "ball")[:, 0]
     r = layout.slots(obs, "robot")

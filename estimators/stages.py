@@ -10,7 +10,8 @@ of one stage into one call that works on the filter banks' arrays in place:
 - :func:`ball_camera`: a camera frame of every ball filter, detections into the field
   frame and the "should have seen it" check included (:meth:`BallTracker.update`);
 - :func:`tracks_camera`: a camera frame of every robot-track bank, the Hungarian
-  assignment of competing pairs included (:meth:`TrackBank.update`).
+  assignment of competing pairs included (:meth:`TrackBank.update`, :func:`assign_tracks`);
+- :func:`picture_rows`: the tracks that go into the beliefs' snapshot.
 
 Each declines (returns False, having changed nothing) where the Python path must take
 over: a robot that is lost and re-localises by RANSAC, an assignment larger than the
@@ -36,7 +37,7 @@ from .kernels import (
 from .models import detections_to_field
 from .naming import _assign_pairs
 
-__all__ = ["localize", "ball_camera", "tracks_camera"]
+__all__ = ["localize", "ball_camera", "tracks_camera", "assign_tracks", "picture_rows"]
 
 
 # ---------------------------------------------------------------------- self-localisation
@@ -252,3 +253,35 @@ def tracks_camera(alive, mean, cov, team, ident, age, hits, misses, confirmed, f
                                            frame_visible, last_known, oa, sa, ka, seen, pts, C, teams, idents, vis,
                                            ints[0] > 0, ints[0], ints[1], ints[2], ints[3] != 0)
     return True, newly, anonymous_mates
+
+
+# ---------------------------------------------------------------------- the snapshot
+@njit(cache=True)
+def picture_rows(alive, confirmed, team, ident, mean, cov, age):
+    """The confirmed live tracks of every observer that go into its beliefs (named
+    teammates and every robot not of its team), in (observer, slot) order
+    (``EKFBelief._picture``).
+
+    Returns:
+        owner, team, ident (M,) int64; mean (M, 2), cov (M, 2, 2), age (M,) new arrays.
+    """
+    N, K = alive.shape
+    m = 0
+    for i in range(N):
+        for k in range(K):
+            m += alive[i, k] and confirmed[i, k] and ((team[i, k] > 0 and ident[i, k] >= 0) or team[i, k] <= 0)
+    owner = np.empty(m, dtype=np.int64)
+    t_out = np.empty(m, dtype=np.int64)
+    i_out = np.empty(m, dtype=np.int64)
+    mean_out = np.empty((m, 2))
+    cov_out = np.empty((m, 2, 2))
+    age_out = np.empty(m)
+    q = 0
+    for i in range(N):
+        for k in range(K):
+            if alive[i, k] and confirmed[i, k] and ((team[i, k] > 0 and ident[i, k] >= 0) or team[i, k] <= 0):
+                owner[q], t_out[q], i_out[q], age_out[q] = i, team[i, k], ident[i, k], age[i, k]
+                mean_out[q] = mean[i, k]
+                cov_out[q] = cov[i, k]
+                q += 1
+    return owner, t_out, i_out, mean_out, cov_out, age_out

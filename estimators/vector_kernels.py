@@ -3,7 +3,8 @@
 :func:`encode_vectors` writes the flat vectors of :class:`~estimators.belief.BeliefLayout`
 for every robot in one call, from field-frame arrays; :func:`picture_slots` assigns the
 other-robot estimates of a :class:`~estimators.belief.BeliefArrays` snapshot to their
-vector slots (teammates by name, opponents nearest first). Bit for bit the numpy code
+vector slots (teammates by name, opponents nearest first); :func:`encode_snapshot` does
+both for a snapshot in one call. Bit for bit the numpy code
 they replaced (kept beside the tests as the oracle, ``tests/oracles.py``): the same
 element-wise operations in the same order, the covariance rotations as OpenBLAS's
 products (:func:`~estimators.linalg.mm`), numpy's NaN rules of ``minimum``, ``maximum``
@@ -21,7 +22,7 @@ from numba import njit
 
 from .linalg import mm, mm_bt
 
-__all__ = ["FRAME_CODES", "encode_vectors", "picture_slots"]
+__all__ = ["FRAME_CODES", "encode_vectors", "picture_slots", "encode_snapshot"]
 
 #: ``observation_frame`` -> the frame code the kernels take
 FRAME_CODES = {"field": 0, "team": 1, "robot": 2}
@@ -250,3 +251,14 @@ def picture_slots(owner, team, ident, mean, self_mean, mate_slot, mate_slots, op
         for q in range(min(count, opponent_slots)):
             slot[order[q]] = mate_slots + q
     return slot
+
+
+@njit(cache=True)
+def encode_snapshot(frame, sign, scales, goal, low, high, offsets, mate_slot, counts, self_mean, self_cov, self_age,
+                    ball_present, ball_mean, ball_cov, ball_age, owner, team, ident, mean, cov, age):
+    """Belief vectors (N, size) float32 of every robot of a snapshot in one call: the
+    slots of :func:`picture_slots` (``counts`` (2,) int64: teammate and opponent slots),
+    then :func:`encode_vectors` with robot i in row i (the other arguments as theirs)."""
+    slot = picture_slots(owner, team, ident, mean, self_mean, mate_slot, counts[0], counts[1])
+    return encode_vectors(frame, np.arange(self_mean.shape[0]), sign, scales, goal, low, high, self_mean, self_cov,
+                          self_age, ball_present, ball_mean, ball_cov, ball_age, owner, slot, mean, cov, age, offsets)

@@ -385,9 +385,11 @@ def test_a_match_compiles_nothing_after_warm_up():
                    "report_contact"):
         assert before[f"estimators.kernels.{public}"] == 1, public
     assert before["estimators.models.detections_to_field"] == 1
-    for public in ("encode_vectors", "picture_slots"):
-        assert before[f"estimators.vector_kernels.{public}"] == 1, public
-    for public in ("naming.mean_rows", "stages.localize", "stages.ball_camera", "stages.tracks_camera"):
+    for public in ("encode_vectors", "picture_slots"):  # called by encode_snapshot; from Python by encode_many
+        assert before[f"estimators.vector_kernels.{public}"] <= 1, public
+    assert before["estimators.vector_kernels.encode_snapshot"] == 1
+    for public in ("naming.mean_rows", "stages.localize", "stages.ball_camera", "stages.tracks_camera",
+                   "stages.picture_rows"):
         assert before[f"estimators.{public}"] == 1, public
     for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state"):
         assert before[f"robocup_env.kernels.{public}"] == 1, public

@@ -87,7 +87,8 @@ def _assert_same(a, b):
 def test_stage_kernels_equal_the_python_stages(overrides, kidnap):
     """In a 4 v 4 match (random walks; with landmarks by type, a kidnapped robot that
     re-localises), each camera frame's stages through the kernels of estimators.stages and
-    through the Python calls they replaced (tests/oracles.py) leave the same filters."""
+    through the Python calls they replaced (tests/oracles.py) leave the same filters; the
+    snapshot's track rows equal their numpy form."""
     env = EKFBelief(robocup_env.parallel_env(team_size=4, **overrides))
     env.reset(seed=9)
     gen = np.random.default_rng(9)
@@ -116,6 +117,12 @@ def test_stage_kernels_equal_the_python_stages(overrides, kidnap):
         oracles.tracks_update_camera(twin, loc.x, loc.P, pc, cam.fov, cam.robot_range)
         _assert_same(tracks, twin)
         confirmed += int(tracks.confirmed.sum())
+        tb = tracks  # the snapshot's rows against the numpy form they replaced
+        keep = tb.alive & tb.confirmed & (((tb.team > 0) & (tb.ident >= 0)) | (tb.team <= 0))
+        owner, k = np.nonzero(keep)
+        want = (owner, tb.team[owner, k], tb.ident[owner, k], tb.mean[owner, k], tb.cov[owner, k], tb.age[owner, k])
+        for x, y in zip(stages.picture_rows(tb.alive, tb.confirmed, tb.team, tb.ident, tb.mean, tb.cov, tb.age), want):
+            np.testing.assert_array_equal(x, y)
     assert confirmed > 0 and (relocalised > 0) == kidnap
 
 
