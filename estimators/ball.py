@@ -28,7 +28,7 @@ import numpy as np
 from .kernels import ball_predict, ball_propagate, ball_update
 from .models import ball_process_noise, batch_detection_to_field
 from .params import check_params
-from .stages import ball_camera
+from .stages import ball_camera, ball_motion
 
 __all__ = ["BallTracker", "BallParams", "at_rest"]
 
@@ -100,6 +100,9 @@ class BallTracker:
         self._camera_floats = np.array([p.gate, 0.0, 0.0, p.confirm_time + 1e-9, p.confirm_speed, p.confirm_gate,
                                         p.confirm_max_sigma ** 2, p.init_speed_sigma ** 2, p.max_speed, 0.0, 0.0, 0.0, 2.0])
         self._camera_ints = np.array([p.max_misses, p.confirm_hits], dtype=np.int64)
+        # the constants of ball_motion; entry 0 (dt) and 8 to 12 (the kick model) are set per step
+        self._motion_floats = np.array([0.0, p.deceleration, p.stop_speed, p.stop_speed ** 2, p.kick_speed_sigma ** 2,
+                                        p.max_age, p.max_sigma ** 2, p.contact_distance, 0.0, 0.0, 0.0, 0.0, 0.0])
         self.reset()
 
     def reset(self) -> None:
@@ -144,6 +147,23 @@ class BallTracker:
                                       float(dt), p.deceleration, p.stop_speed, p.stop_speed ** 2, p.kick_speed_sigma ** 2,
                                       Q_free, Q_contact, Q_stopped, self._cap, self._half_extent, p.max_age,
                                       p.max_sigma ** 2)
+
+    def predict_among(self, dt: float, poses: np.ndarray, mean: np.ndarray, cov: np.ndarray, alive: np.ndarray,
+                      cmd: np.ndarray, kick_model: np.ndarray) -> None:
+        """:meth:`predict` among robots, in one compiled call (:func:`~estimators.stages.ball_motion`):
+        contact where the observer (at ``poses`` (N, 3)) or a robot it tracks (``mean``,
+        ``cov``, ``alive`` (N, T, ...), within ``contact_distance`` plus two sigma) reaches
+        the ball, and each observer's own kick: command ``cmd`` (N,) (0 without one) with
+        ``kick_model`` (5,) robot radius, ball radius, kick reach (m), kick half angle (rad)
+        and kick speed (m/s) (:func:`~estimators.stages.own_kicks`)."""
+        if not self.exists.any():
+            return  # only estimates that exist are predicted
+        f = self._motion_floats
+        f[0] = dt
+        f[8:] = kick_model
+        Q_free, Q_contact, Q_stopped = self._process_noise(dt)
+        ball_motion(self.x, self.P, self.exists, self.age, poses, mean, cov, alive, cmd, Q_free, Q_contact, Q_stopped,
+                    self._cap, self._half_extent, f)
 
     def propagate(self, x: np.ndarray, P: np.ndarray, dt: float,
                   contact: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:

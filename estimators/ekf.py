@@ -35,14 +35,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from robocup_env.rules import ball_at_feet
-
 from .ball import BallParams, BallTracker
 from .belief import BeliefArrays
 from .kernels import ball_contact, ball_expected
 from .localization import LocalizerParams, SelfLocalizer
 from .percepts import Percepts
-from .stages import picture_rows
+from .stages import own_kicks, picture_rows
 from .tracks import TrackBank, TrackerParams
 from .wrappers import BeliefWrapper
 
@@ -94,6 +92,8 @@ class EKFBelief(BeliefWrapper):
         self.localizer_params = self.localizer.params
         self.balls = BallTracker(n, self.ball_params)
         self.tracks = TrackBank(n, cfg.max_robot_detections + 4, self.team_signs, self.tracker_params)
+        rc = cfg.robot  # the kick model of robocup_env.rules.ball_at_feet
+        self._kick_model = np.array([rc.radius, cfg.ball.radius, rc.kick_reach, rc.kick_half_angle, rc.kick_speed])
 
     # ------------------------------------------------------------------ lifecycle
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
@@ -134,7 +134,9 @@ class EKFBelief(BeliefWrapper):
             self.localizer.predict(pc.odometry, self.config.dt)
             lap("self")
             if self.balls.exists.any():  # nothing to predict (or to touch or kick) without a ball estimate
-                self.balls.predict(self.config.dt, contact=self._ball_contact(), kick=self._own_kicks(actions))
+                tb = self.tracks
+                self.balls.predict_among(self.config.dt, self.localizer.x, tb.mean, tb.cov, tb.alive,
+                                         self._kick_commands(actions), self._kick_model)
             lap("ball")
             self.tracks.predict(self.config.dt)
             lap("robots")
@@ -186,23 +188,21 @@ class EKFBelief(BeliefWrapper):
                            np.column_stack([np.sign(x[:, 0]) * hl, np.clip(x[:, 1], -hw, hw)]))
         return on_line, np.column_stack([P[:, 0, 0] + 0.01, P[:, 1, 1] + 0.01])
 
+    def _kick_commands(self, actions: dict | None) -> np.ndarray:
+        """(N,) each robot's kick command this step (0 without one)."""
+        acts = actions or {}
+        return np.array([0.0 if (act := acts.get(a)) is None else float(act[3]) for a in self.possible_agents])
+
     def _own_kicks(self, actions: dict | None, ball_xy: np.ndarray | None = None,
                    known: np.ndarray | None = None) -> np.ndarray:
         """(N, 2) ball velocity change each robot expects from its own kick this step, for
-        the ball at ``ball_xy`` (N, 2) where ``known`` (N,) (default: its own estimate)."""
-        out = np.zeros((len(self.possible_agents), 2))
-        acts = actions or {}
+        the ball at ``ball_xy`` (N, 2) where ``known`` (N,) (default: its own estimate)
+        (:func:`~estimators.stages.own_kicks`)."""
         ball_xy = self.balls.x[:, :2] if ball_xy is None else ball_xy
         known = self.balls.exists if known is None else known
-        rc, bc = self.config.robot, self.config.ball
-        for i, a in enumerate(self.possible_agents):
-            act = acts.get(a)
-            if act is None or not known[i] or float(act[3]) <= 0:
-                continue
-            pose = self.localizer.x[i]
-            if ball_at_feet(pose, ball_xy[i], rc, bc):
-                out[i] = min(float(act[3]), 1.0) * rc.kick_speed * np.array([np.cos(pose[2]), np.sin(pose[2])])
-        return out
+        c = np.ascontiguousarray
+        return own_kicks(self._kick_commands(actions), c(ball_xy, dtype=float), c(known, dtype=bool), self.localizer.x,
+                         self._kick_model)
 
     def _ball_contact(self) -> np.ndarray:
         """(N,) whether a robot (the observer or a tracked one) is within reach of the ball."""

@@ -5,6 +5,8 @@ kernels: a call per filter operation, the arrays each returns, the checks betwee
 These kernels chain the kernels of :mod:`estimators.kernels` and :mod:`estimators.models`
 of one stage into one call that works on the filter banks' arrays in place:
 
+- :func:`ball_motion`: the prediction of every ball filter over a step, the contact
+  check and the robots' own kicks (:func:`own_kicks`) included (:meth:`BallTracker.predict`);
 - :func:`localize`: the landmark association, the kidnap bookkeeping and the grouped
   update of every robot's self-localisation (:meth:`SelfLocalizer.update`);
 - :func:`ball_camera`: a camera frame of every ball filter, detections into the field
@@ -21,12 +23,16 @@ the Python stages bit for bit (the same kernels in the same order).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
 from .kernels import (
     SMALL_ASSIGNMENT,
+    ball_contact,
     ball_expected,
+    ball_predict,
     ball_update,
     localizer_associate,
     localizer_update,
@@ -34,10 +40,11 @@ from .kernels import (
     tracks_update,
     tracks_visible,
 )
+from .linalg import wrap
 from .models import detections_to_field
 from .naming import _assign_pairs
 
-__all__ = ["localize", "ball_camera", "tracks_camera", "assign_tracks", "picture_rows"]
+__all__ = ["localize", "ball_camera", "tracks_camera", "assign_tracks", "picture_rows", "own_kicks", "ball_motion"]
 
 
 # ---------------------------------------------------------------------- self-localisation
@@ -251,7 +258,7 @@ def tracks_camera(alive, mean, cov, team, ident, age, hits, misses, confirmed, f
         return False, np.zeros(alive.shape, dtype=np.bool_), False
     newly, anonymous_mates = tracks_update(alive, mean, cov, team, ident, age, hits, misses, confirmed, frame_updated,
                                            frame_visible, last_known, oa, sa, ka, seen, pts, C, teams, idents, vis,
-                                           ints[0] > 0, ints[0], ints[1], ints[2], ints[3] != 0)
+                                           True, ints[0], ints[1], ints[2], ints[3] != 0)
     return True, newly, anonymous_mates
 
 
@@ -285,3 +292,53 @@ def picture_rows(alive, confirmed, team, ident, mean, cov, age):
                 cov_out[q] = cov[i, k]
                 q += 1
     return owner, t_out, i_out, mean_out, cov_out, age_out
+
+
+# ---------------------------------------------------------------------- ball motion
+@njit(cache=True)
+def own_kicks(cmd, ball_x, known, poses, floats):
+    """(N, 2) ball velocity change each robot expects from its own kick command ``cmd``
+    (N,) (``EKFBelief._own_kicks``): ``min(cmd, 1)`` times the kick speed along its
+    heading, for a ball estimate ``ball_x`` (N, >= 2) that is ``known`` and at its feet
+    (:func:`robocup_env.rules.ball_at_feet` from its pose estimate ``poses`` (N, 3)).
+
+    Args:
+        floats: (5,) robot radius, ball radius, kick reach (m), kick half angle (rad),
+            kick speed (m/s).
+    """
+    N = cmd.shape[0]
+    out = np.zeros((N, 2))
+    for i in range(N):
+        if not known[i] or cmd[i] <= 0:
+            continue
+        dx, dy = ball_x[i, 0] - poses[i, 0], ball_x[i, 1] - poses[i, 1]
+        gap = math.hypot(dx, dy) - floats[0] - floats[1]
+        if gap <= floats[2] and abs(wrap(math.atan2(dy, dx) - poses[i, 2])) <= floats[3]:
+            s = min(cmd[i], 1.0) * floats[4]
+            out[i, 0], out[i, 1] = s * math.cos(poses[i, 2]), s * math.sin(poses[i, 2])
+    return out
+
+
+@njit(cache=True)
+def ball_motion(x, P, exists, age, poses, mean, cov, alive, cmd, Q_free, Q_contact, Q_stopped, cap, half, floats):
+    """The prediction of every ball estimate over a step (``EKFBelief._predict``), in
+    place: which balls a robot is within reach of (:func:`~estimators.kernels.ball_contact`),
+    the robots' own kicks (:func:`own_kicks`) and :func:`~estimators.kernels.ball_predict`.
+
+    Args:
+        x, P, exists, age: the ball filters.
+        poses: (N, 3) the robots' (predicted) pose estimates; mean, cov, alive: their tracks.
+        cmd: (N,) kick commands (0 without one).
+        Q_free, Q_contact, Q_stopped, cap, half: as :func:`~estimators.kernels.ball_predict`.
+        floats: (13,) dt, deceleration, stop speed, its square, kick variance, max age,
+            max position variance, contact distance, then the five of :func:`own_kicks`.
+    """
+    contact = ball_contact(x, poses, mean, cov, alive, floats[7])
+    kick = own_kicks(cmd, x, exists, poses, floats[8:])
+    use_kick = False
+    for i in range(kick.shape[0]):
+        use_kick = use_kick or kick[i, 0] != 0 or kick[i, 1] != 0
+    xo, Po = ball_predict(x, P, exists, age, kick, use_kick, contact, True, floats[0], floats[1],
+                          floats[2], floats[3], floats[4], Q_free, Q_contact, Q_stopped, cap, half, floats[5], floats[6])
+    x[:] = xo
+    P[:] = Po

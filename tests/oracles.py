@@ -473,3 +473,17 @@ def tracks_update_camera(bank, poses, pose_P, pc, fov, max_range) -> None:
     pts, C = batch_detection_to_field(poses, pose_P, pc.rb_z, pc.rb_var)
     vis = bank.visible(poses, pc.head_yaw, fov, max_range)
     bank.update(pc.rb_seen, pts, C, pc.rb_team, pc.rb_ident, vis)
+
+
+def own_kicks(config, poses, ball_xy, known, cmd) -> np.ndarray:
+    """``EKFBelief._own_kicks`` as the Python loop it replaced: (N, 2) velocity changes
+    of the robots' own kicks ``cmd`` (N,) of balls at ``ball_xy`` where ``known``."""
+    from robocup_env.rules import ball_at_feet
+    out = np.zeros((len(poses), 2))
+    rc, bc = config.robot, config.ball
+    for i, pose in enumerate(poses):
+        if not known[i] or float(cmd[i]) <= 0:
+            continue
+        if ball_at_feet(pose, ball_xy[i], rc, bc):
+            out[i] = min(float(cmd[i]), 1.0) * rc.kick_speed * np.array([np.cos(pose[2]), np.sin(pose[2])])
+    return out

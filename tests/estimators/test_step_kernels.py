@@ -8,6 +8,7 @@ import pytest
 
 import robocup_env
 from estimators import EKFBelief, kernels, naming, stages
+from estimators.ball import BallParams, BallTracker
 from estimators.percepts import Percepts
 from estimators.tracks import TrackBank
 
@@ -73,7 +74,7 @@ def test_mean_rows_equal_the_python_form(n, clusters, anonymous):
 
 def _state(obj):
     """The filter arrays of ``obj`` (not the stage kernels' per-frame arguments)."""
-    return {k: v.copy() for k, v in vars(obj).items() if isinstance(v, np.ndarray) and not k.startswith("_camera")}
+    return {k: v.copy() for k, v in vars(obj).items() if isinstance(v, np.ndarray) and not k.endswith(("_floats", "_ints"))}
 
 
 def _assert_same(a, b):
@@ -151,3 +152,41 @@ def test_track_conflicts_beyond_the_compiled_assignment_take_scipys_path():
                                                  pts, C, teams, idents, 13.8)
     assert shared.all() and len(oi) == 81
     assert not stages.assign_tracks(oi, ki, sj, d2, shared)[0]
+
+
+def test_ball_motion_equals_the_python_calls():
+    """Balls at the robots' feet (kicked, or not: commands of 0 and above 1, behind the
+    robot, beyond reach), touched by tracked robots: own_kicks equals the Python loop and
+    ball_motion equals contact + kicks + BallTracker.predict."""
+    config = robocup_env.RoboCupConfig(team_size=4)
+    rc = config.robot
+    model = np.array([rc.radius, config.ball.radius, rc.kick_reach, rc.kick_half_angle, rc.kick_speed])
+    gen = np.random.default_rng(12)
+    kicked = 0
+    for _ in range(40):
+        n = 8
+        poses = np.column_stack([gen.uniform(-4, 4, (n, 2)), gen.uniform(-np.pi, np.pi, n)])
+        reach = gen.uniform(0.2, 0.45, n)
+        off = gen.uniform(-1.0, 1.0, n) + poses[:, 2]
+        x = np.zeros((n, 4))
+        x[:, 0], x[:, 1] = poses[:, 0] + reach * np.cos(off), poses[:, 1] + reach * np.sin(off)
+        x[:, 2:] = gen.normal(0, 0.5, (n, 2))
+        A = gen.normal(size=(n, 4, 4)) * 0.1
+        P = A @ A.swapaxes(-1, -2) + 1e-4 * np.eye(4)
+        exists = gen.random(n) < 0.8
+        cmd = np.where(gen.random(n) < 0.7, gen.uniform(-0.5, 1.5, n), 0.0)
+        got = stages.own_kicks(cmd, np.ascontiguousarray(x[:, :2]), exists, poses, model)
+        want = oracles.own_kicks(config, poses, x[:, :2], exists, cmd)
+        np.testing.assert_array_equal(got, want)
+        kicked += int((got != 0).any(axis=1).sum())
+        tracks = TrackBank(n, 6, np.where(np.arange(n) < 4, 1, -1))
+        tracks.alive[:, :3] = True
+        tracks.mean[:] = x[:, None, :2] + gen.normal(0, 0.6, (n, 6, 2))
+        mine, twin = BallTracker(n, BallParams()), BallTracker(n, BallParams())
+        for b in (mine, twin):
+            b.x, b.P, b.exists, b.age = x.copy(), P.copy(), exists.copy(), np.full(n, 0.5)
+        mine.predict_among(0.05, poses, tracks.mean, tracks.cov, tracks.alive, cmd, model)
+        contact = kernels.ball_contact(twin.x, poses, tracks.mean, tracks.cov, tracks.alive, BallParams().contact_distance)
+        twin.predict(0.05, contact=contact, kick=oracles.own_kicks(config, poses, twin.x[:, :2], twin.exists, cmd))
+        _assert_same(mine, twin)
+    assert kicked > 20
