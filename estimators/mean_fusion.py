@@ -23,8 +23,7 @@ from robocup_env.geometry import wrap_angle
 from .belief import BeliefArrays
 from .kernels import mean_fusion
 from .localization import SelfLocalizer
-from .models import batch_detection_to_field
-from .naming import mean_rows, mean_rows_python
+from .mean_stages import mean_pool, mean_rows, mean_rows_python
 from .wrappers import BeliefWrapper
 
 __all__ = ["MeanFusionBelief"]
@@ -56,7 +55,7 @@ class MeanFusionBelief(BeliefWrapper):
 
     def _remember_formation(self, poses: np.ndarray) -> None:
         """Every robot knows where its teammates stand (in agent order): its memory of them
-        (:mod:`estimators.naming`) starts from ``poses`` (N, 3)."""
+        (:mod:`estimators.mean_stages`) starts from ``poses`` (N, 3)."""
         n = len(self.possible_agents)
         self._last = np.zeros((n, n, 2))
         self._order = np.zeros((n, n), dtype=np.int64)
@@ -77,9 +76,16 @@ class MeanFusionBelief(BeliefWrapper):
             self._remember_formation(kickoff)
         elif pc.time > 0:
             loc.predict(pc.odometry, self.config.dt)
-        ball_ok, ball_mean, ball_cov, g_mean, g_cov, *rows = mean_fusion(
-            self.team_signs, np.ascontiguousarray(loc.x[:, :2]), *map(np.ascontiguousarray, self._pool(pc)),
-            self.cluster_radius)
+        if pc.mode == "camera":
+            own_xy = loc.x[:, :2].copy()  # the predicted positions (the landmark update is in place)
+            loc.update(pc)
+            ball_ok, ball_mean, ball_cov, g_mean, g_cov, *rows = mean_pool(
+                self.team_signs, own_xy, loc.x, loc.P, pc.ball_seen, pc.ball_z, pc.ball_var, pc.rb_seen, pc.rb_z, pc.rb_var,
+                pc.rb_team, pc.rb_ident, self.cluster_radius)
+        else:
+            ball_ok, ball_mean, ball_cov, g_mean, g_cov, *rows = mean_fusion(
+                self.team_signs, np.ascontiguousarray(loc.x[:, :2]), *map(np.ascontiguousarray, self._pool(pc)),
+                self.cluster_radius)
         args = (*rows, g_mean, g_cov, self._last, self._order, self._count, 1.5)
         done, owner, team, ident, mean, cov = mean_rows(*args)
         if not done:  # an assignment larger than the compiled one takes
@@ -90,18 +96,12 @@ class MeanFusionBelief(BeliefWrapper):
                             owner, team, ident, mean, cov, np.zeros(len(owner)))
 
     def _pool(self, pc):
-        """This step's detections of every robot in the field frame, as flat arrays in
-        observer order: ball (observer, point, cov) and robot (observer, point, cov,
-        absolute team, identity) (not necessarily contiguous); also localises every robot."""
+        """This step's ``global_eye`` detections of every robot, as flat arrays in observer
+        order: ball (observer, point, cov) and robot (observer, point, cov, absolute team,
+        identity) (not necessarily contiguous); also localises every robot (a camera frame
+        is pooled by :func:`~estimators.mean_stages.mean_pool`)."""
         loc, n = self.localizer, len(self.possible_agents)
         signs = self.team_signs
-        if pc.mode == "camera":
-            loc.update(pc)
-            bp, bC = batch_detection_to_field(loc.x, loc.P, pc.ball_z, pc.ball_var)
-            rp, rC = batch_detection_to_field(loc.x, loc.P, pc.rb_z, pc.rb_var)
-            bi, bk = pc.ball_seen.nonzero()
-            ri, rk = pc.rb_seen.nonzero()
-            return bi, bp[bi, bk], bC[bi, bk], ri, rp[ri, rk], rC[ri, rk], pc.rb_team[ri, rk] * signs[ri], pc.rb_ident[ri, rk]
         ge = pc.ge_robots
         for i in range(n):  # own pose: the mean of the team's measurements of it
             mates = [j for j in range(n) if signs[j] == signs[i] and ge[j, i, 0] > 0.5]

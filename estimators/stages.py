@@ -30,6 +30,7 @@ from numba import njit
 
 from .kernels import (
     SMALL_ASSIGNMENT,
+    _assignment_search,
     ball_contact,
     ball_expected,
     ball_predict,
@@ -42,9 +43,27 @@ from .kernels import (
 )
 from .linalg import wrap
 from .models import detections_to_field
-from .naming import _assign_pairs
 
 __all__ = ["localize", "ball_camera", "tracks_camera", "assign_tracks", "picture_rows", "own_kicks", "ball_motion"]
+
+
+# ---------------------------------------------------------------------- assignment
+@njit(cache=True)
+def _assign_pairs(cost, out_row, out_col):
+    """``linear_assignment(cost)`` for a small (r, c) cost: the pairs in ascending row
+    order into ``out_row``, ``out_col``; returns their number, min(r, c)."""
+    r, c = cost.shape
+    if r <= c:
+        cols = _assignment_search(cost)
+        for q in range(r):
+            out_row[q], out_col[q] = q, cols[q]
+        return r
+    rows = _assignment_search(np.ascontiguousarray(cost.T))
+    order = np.argsort(rows, kind="mergesort")  # stable, as numpy's argsort(kind="stable")
+    for q in range(c):
+        out_row[q], out_col[q] = rows[order[q]], order[q]
+    return c
+
 
 
 # ---------------------------------------------------------------------- self-localisation

@@ -487,3 +487,15 @@ def own_kicks(config, poses, ball_xy, known, cmd) -> np.ndarray:
         if ball_at_feet(pose, ball_xy[i], rc, bc):
             out[i] = min(float(cmd[i]), 1.0) * rc.kick_speed * np.array([np.cos(pose[2]), np.sin(pose[2])])
     return out
+
+
+def mean_pool(team_signs, own_xy, poses, pose_P, pc, radius):
+    """``mean_stages.mean_pool`` as the numpy pooling it replaced: the detections into the
+    field frame, gathered in observer order, then ``kernels.mean_fusion``."""
+    from estimators.kernels import mean_fusion
+    bp, bC = batch_detection_to_field(poses, pose_P, pc.ball_z, pc.ball_var)
+    rp, rC = batch_detection_to_field(poses, pose_P, pc.rb_z, pc.rb_var)
+    bi, bk = pc.ball_seen.nonzero()
+    ri, rk = pc.rb_seen.nonzero()
+    pooled = (bi, bp[bi, bk], bC[bi, bk], ri, rp[ri, rk], rC[ri, rk], pc.rb_team[ri, rk] * team_signs[ri], pc.rb_ident[ri, rk])
+    return mean_fusion(team_signs, own_xy, *map(np.ascontiguousarray, pooled), radius)

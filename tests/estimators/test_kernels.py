@@ -11,7 +11,7 @@ import pytest
 from numba import config
 from oracles import associate, ball_propagate, batch_detection_to_field, encode_picture, walk_command
 
-import estimators.naming as naming
+import estimators.mean_stages as mean_stages
 import estimators.stages as stages
 import robocup_env
 from estimators import BeliefArrays, BeliefLayout, EKFBelief, FusedEKFBelief, MeanFusionBelief, kernels, linalg, models, vector_kernels
@@ -332,7 +332,7 @@ def test_report_contact_equals_the_numpy_form():
 
 
 def _signatures():
-    return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, models, vector_kernels, naming, stages, env_kernels)
+    return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, models, vector_kernels, mean_stages, stages, env_kernels)
             for name, f in vars(mod).items() if hasattr(f, "signatures")}
 
 
@@ -387,7 +387,7 @@ def test_a_match_compiles_nothing_after_warm_up():
         assert before[f"estimators.vector_kernels.{public}"] <= 1, public
     assert before["estimators.vector_kernels.encode_snapshot"] == 1
     assert before["estimators.stages.own_kicks"] <= 1  # called by ball_motion; from Python by CentralizedBelief
-    for public in ("naming.mean_rows", "stages.localize", "stages.ball_camera", "stages.tracks_camera",
+    for public in ("mean_stages.mean_rows", "mean_stages.mean_pool", "stages.localize", "stages.ball_camera", "stages.tracks_camera",
                    "stages.picture_rows", "stages.ball_motion"):
         assert before[f"estimators.{public}"] == 1, public
     for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state"):

@@ -7,7 +7,7 @@ import oracles
 import pytest
 
 import robocup_env
-from estimators import EKFBelief, kernels, naming, stages
+from estimators import EKFBelief, MeanFusionBelief, kernels, mean_stages, stages
 from estimators.ball import BallParams, BallTracker
 from estimators.percepts import Percepts
 from estimators.tracks import TrackBank
@@ -52,8 +52,8 @@ def test_mean_rows_equal_the_python_form(n, clusters, anonymous):
         args = _mean_rows_inputs(gen, n, clusters, anonymous)
         a = [x.copy() for x in args]
         b = [x.copy() for x in args]
-        got = naming.mean_rows(*a, 1.5)
-        want = naming.mean_rows_python(*b, 1.5)
+        got = mean_stages.mean_rows(*a, 1.5)
+        want = mean_stages.mean_rows_python(*b, 1.5)
         owner, kind, ident = args[0], args[2], args[3]
         if not got[0]:
             declined += 1
@@ -190,3 +190,25 @@ def test_ball_motion_equals_the_python_calls():
         twin.predict(0.05, contact=contact, kick=oracles.own_kicks(config, poses, twin.x[:, :2], twin.exists, cmd))
         _assert_same(mine, twin)
     assert kicked > 20
+
+
+def test_mean_pool_equals_the_numpy_pooling():
+    """Every camera frame of a 6 v 6 match: the same team balls, clusters and rows."""
+    env = MeanFusionBelief(robocup_env.parallel_env(team_size=6))
+    env.reset(seed=3)
+    gen = np.random.default_rng(3)
+    clusters = 0
+    for _ in range(60):
+        acts = {a: gen.uniform(-1, 1, 4).astype(np.float32) for a in env.agents}
+        obs, _, _, _, infos = env.env.step(acts)
+        pc = env._percepts(obs)
+        loc = env.localizer
+        own = loc.x[:, :2] + gen.normal(0, 0.1, (len(loc.x), 2))
+        got = mean_stages.mean_pool(env.team_signs, own, loc.x, loc.P, pc.ball_seen, pc.ball_z, pc.ball_var, pc.rb_seen,
+                                    pc.rb_z, pc.rb_var, pc.rb_team, pc.rb_ident, 0.5)
+        want = oracles.mean_pool(env.team_signs, own, loc.x, loc.P, pc, 0.5)
+        for x, y in zip(got, want):
+            np.testing.assert_array_equal(x, y)
+        clusters += len(got[3])
+        env.estimate_step(obs, infos, acts)
+    assert clusters > 100

@@ -1,7 +1,9 @@
-"""Naming anonymous teammates: the mean baseline's per-robot rows of one step in one
-compiled call (numba, ``@njit(cache=True)``).
+"""The mean baseline's per-step stages, each one compiled call for every robot (numba,
+``@njit(cache=True)``).
 
-With anonymous detections (``robot_identity="team"``) :class:`~estimators.mean_fusion.MeanFusionBelief`
+:func:`mean_pool` moves every robot's detections of a camera frame into the field frame
+and pools them per team (:func:`~estimators.kernels.mean_fusion`: the team ball, the
+robot clusters). With anonymous detections (``robot_identity="team"``) :class:`~estimators.mean_fusion.MeanFusionBelief`
 gives each robot's anonymous own-team clusters the names of its teammates by the
 minimum-distance assignment to where it last knew them (:func:`~estimators.tracks.assign_identities`).
 :func:`mean_rows` does that for every robot at once, with the compiled assignment of
@@ -19,26 +21,59 @@ import math
 import numpy as np
 from numba import njit
 
-from .kernels import SMALL_ASSIGNMENT, _assignment_search, linear_assignment
+from .kernels import SMALL_ASSIGNMENT, linear_assignment, mean_fusion
+from .models import detections_to_field
+from .stages import _assign_pairs
 
-__all__ = ["mean_rows", "mean_rows_python"]
+__all__ = ["mean_pool", "mean_rows", "mean_rows_python"]
 
 
 @njit(cache=True)
-def _assign_pairs(cost, out_row, out_col):
-    """``linear_assignment(cost)`` for a small (r, c) cost: the pairs in ascending row
-    order into ``out_row``, ``out_col``; returns their number, min(r, c)."""
-    r, c = cost.shape
-    if r <= c:
-        cols = _assignment_search(cost)
-        for q in range(r):
-            out_row[q], out_col[q] = q, cols[q]
-        return r
-    rows = _assignment_search(np.ascontiguousarray(cost.T))
-    order = np.argsort(rows, kind="mergesort")  # stable, as numpy's argsort(kind="stable")
-    for q in range(c):
-        out_row[q], out_col[q] = rows[order[q]], order[q]
-    return c
+def _gather(seen, pts, C):
+    """Observer, point and covariance of every seen detection, in observer-major order
+    (as ``seen.nonzero()``)."""
+    m = 0
+    for i in range(seen.shape[0]):
+        for k in range(seen.shape[1]):
+            m += seen[i, k]
+    owner = np.empty(m, dtype=np.int64)
+    slot = np.empty(m, dtype=np.int64)
+    p = np.empty((m, 2))
+    c = np.empty((m, 2, 2))
+    q = 0
+    for i in range(seen.shape[0]):
+        for k in range(seen.shape[1]):
+            if seen[i, k]:
+                owner[q], slot[q] = i, k
+                p[q] = pts[i, k]
+                c[q] = C[i, k]
+                q += 1
+    return owner, slot, p, c
+
+
+@njit(cache=True)
+def mean_pool(team_signs, own_xy, poses, pose_P, ball_seen, ball_z, ball_var, rb_seen, rb_z, rb_var, rb_team, rb_ident,
+              radius):
+    """One camera frame of the mean baseline's pooling (:func:`~estimators.kernels.mean_fusion`):
+    every ball and robot detection moved into the field frame with its observer's pose
+    estimate (``poses``, ``pose_P``), the robots' team codes made absolute (times the
+    observer's team sign), then pooled per team; ``own_xy`` (N, 2) are the positions
+    that tell an anonymous view of the robot itself (the predicted ones, before the
+    landmark update).
+
+    Returns:
+        what :func:`~estimators.kernels.mean_fusion` returns.
+    """
+    bp, bC = detections_to_field(poses, pose_P, ball_z, ball_var)
+    rp, rC = detections_to_field(poses, pose_P, rb_z, rb_var)
+    b_owner, _, b_pts, b_C = _gather(ball_seen, bp, bC)
+    r_owner, r_slot, r_pts, r_C = _gather(rb_seen, rp, rC)
+    r_team = np.empty(r_owner.shape[0], dtype=np.int64)
+    r_ident = np.empty(r_owner.shape[0], dtype=np.int64)
+    for q in range(r_owner.shape[0]):
+        r_team[q] = rb_team[r_owner[q], r_slot[q]] * team_signs[r_owner[q]]
+        r_ident[q] = rb_ident[r_owner[q], r_slot[q]]
+    return mean_fusion(team_signs, own_xy, b_owner, b_pts, b_C, r_owner, r_pts, r_C, r_team, r_ident, radius)
 
 
 @njit(cache=True)
