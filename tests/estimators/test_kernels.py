@@ -374,21 +374,18 @@ def test_a_match_compiles_nothing_after_warm_up():
         _run(wrapper, 0, 40)
         _run(wrapper, 0, 10, sensor_mode="global_eye")
     before = _signatures()
-    # called by the EKF's stage kernels (estimators.stages), from Python only by other paths
-    for public in ("localizer_associate", "localizer_update", "ball_update", "tracks_gate", "tracks_update",
-                   "tracks_visible", "ball_expected", "ball_contact", "ball_predict"):
-        assert before[f"estimators.kernels.{public}"] <= 1, public
-    for public in ("localizer_predict", "tracks_predict", "mean_fusion", "ball_propagate", "extra_opponents", "fuse_ball",
+    # localizer_associate, localizer_update, ball_update, ball_predict, ball_contact, ball_expected,
+    # tracks_gate, tracks_update, tracks_visible, mean_fusion, models.detections_to_field,
+    # picture_slots, encode_vectors and own_kicks are
+    # called by the stage kernels (estimators.stages, mean_stages, vector_kernels.encode_snapshot)
+    # and from Python by other paths: their signature counts depend on whether the calling kernel
+    # came from the cache, so only the final comparison holds them
+    for public in ("localizer_predict", "tracks_predict", "ball_propagate", "extra_opponents", "fuse_ball",
                    "ball_loo_nis", "report_misses", "team_picture", "team_ball",
                    "report_contact"):
         assert before[f"estimators.kernels.{public}"] == 1, public
-    assert before["estimators.models.detections_to_field"] == 1
-    for public in ("encode_vectors", "picture_slots"):  # called by encode_snapshot; from Python by encode_many
-        assert before[f"estimators.vector_kernels.{public}"] <= 1, public
-    assert before["estimators.vector_kernels.encode_snapshot"] == 1
-    assert before["estimators.stages.own_kicks"] <= 1  # called by ball_motion; from Python by CentralizedBelief
-    for public in ("mean_stages.mean_rows", "mean_stages.mean_pool", "stages.localize", "stages.ball_camera", "stages.tracks_camera",
-                   "stages.picture_rows", "stages.ball_motion"):
+    for public in ("vector_kernels.encode_snapshot", "mean_stages.mean_rows", "mean_stages.mean_pool", "stages.localize",
+                   "stages.ball_camera", "stages.tracks_camera", "stages.picture_rows", "stages.ball_motion"):
         assert before[f"estimators.{public}"] == 1, public
     for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state"):
         assert before[f"robocup_env.kernels.{public}"] == 1, public
