@@ -181,7 +181,13 @@ class SelfLocalizer:
                     self._sum_seen, self._sum_bad, self._k, pc.lm_seen, pc.lm_z, pc.lm_var, pc.lm_id, pc.lm_type,
                     self.lm_xy, self.lm_type, self._floats, p.lost_min_seen):
             return
-        # a robot is lost: re-localise it from the landmarks in view (the history is recorded)
+        self._relocalise(pc)
+
+    def _relocalise(self, pc: Percepts) -> None:
+        """The update of a frame in which a robot is lost (its history recorded): every lost
+        robot with two detections or more re-initialised from the landmarks in view
+        (:func:`pose_from_landmarks`) where that finds a pose, then the joint update."""
+        p = self.params
         oi, ids, y, H, r, d2, ok, seen_n, bad_n = self.associate(pc)
         for i in (self._lost() & (seen_n >= 2)).nonzero()[0]:
             s = pc.lm_seen[i]

@@ -419,11 +419,10 @@ def team_picture(reported, rep_pose, rep_pose_cov, rep_time, time, walk, max_var
 
 
 def localizer_update(loc, pc) -> None:
-    """:meth:`SelfLocalizer.update` as numpy code (association, kidnap history, RANSAC
-    re-localisation of lost robots, grouped update), on ``loc`` in place."""
+    """:meth:`SelfLocalizer.update` as numpy code (association, kidnap history, grouped
+    update; a lost robot's RANSAC re-localisation stays the production Python), on ``loc``
+    in place."""
     from estimators.kernels import localizer_update as grouped_update
-    from estimators.localization import pose_from_landmarks
-    from estimators.percepts import diagonal_covariance
     p = loc.params
     loc.reinitialised[:] = False
     if pc.lm_seen.shape[1] == 0:
@@ -443,17 +442,9 @@ def localizer_update(loc, pc) -> None:
     oi, ids, y, H, r, d2, ok, seen_n, bad_n = loc.associate(pc)
     record(seen_n, bad_n)
     lost = (loc._sum_seen >= p.lost_min_seen) & (loc._sum_bad > p.lost_fraction * np.maximum(loc._sum_seen, 1))
-    for i in (lost & (seen_n >= 2)).nonzero()[0]:
-        s = pc.lm_seen[i]
-        pose = pose_from_landmarks(pc.lm_z[i][s], diagonal_covariance(pc.lm_var[i][s]), pc.lm_id[i][s], pc.lm_type[i][s],
-                                   loc.field, loc.x[i])
-        if pose is not None:
-            loc.x[i], loc.P[i] = pose, np.diag(np.square(p.reinit_sigma))
-            loc._hist_seen[i] = loc._hist_bad[i] = 0
-            loc._sum_seen[i] = loc._sum_bad[i] = 0
-            loc.reinitialised[i] = True
-    if loc.reinitialised.any():
-        oi, ids, y, H, r, d2, ok, _, _ = loc.associate(pc)
+    if (lost & (seen_n >= 2)).any():
+        loc._relocalise(pc)  # RANSAC and the update (Python in production too)
+        return
     loc.x, loc.P, loc.nis, loc.used = grouped_update(loc.x, loc.P, oi, y, H, r, ok)
     loc.age[loc.used > 0] = 0.0
 
