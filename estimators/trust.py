@@ -50,7 +50,10 @@ import numbers
 from dataclasses import dataclass
 from typing import ClassVar, Iterable
 
+import numpy as np
+
 from .fusion import chi2_bound, chi2_sf
+from .kernels import combine_evidence
 from .params import check_params
 
 __all__ = ["Mass", "combine", "combine_all", "discount", "pignistic", "evidence_from_nis", "evidence_from_localisation",
@@ -60,7 +63,9 @@ EVIDENCE_KINDS = ("ball", "seen", "localisation", "jump", "tracks", "shift")
 #: kinds whose every item already summarises the window (:class:`~estimators.shift.ShiftWindows`):
 #: only the newest counts
 SUMMARY_KINDS = ("shift",)
-_SUM_TOL = 1e-9  # a Mass may miss 1 by rounding this much
+_KIND_INDEX = {kind: c for c, kind in enumerate(EVIDENCE_KINDS)}
+_SUMMARY_MASK = np.array([kind in SUMMARY_KINDS for kind in EVIDENCE_KINDS])
+_SUM_TOL = 1e-9  # a Mass may miss 1 by rounding this much (estimators.kernels.combine_evidence uses the same)
 _TOTAL_CONFLICT = 1e-12  # 1 - K below this counts as total conflict
 
 
@@ -290,6 +295,10 @@ class _PairWindows:
     def reset(self) -> None:
         self._items: dict[tuple[int, int], list] = {}
         self._cache: dict[tuple[int, int], tuple[object, float]] = {}  # pair -> (summary, valid until)
+        n = self.n_agents
+        self._values = None  # (n, n) the pairs' values of the last matrix(), valid until _until, unless _stale
+        self._until = np.full((n, n), np.inf)
+        self._stale = np.zeros((n, n), dtype=bool)
 
     def pair(self, observer: int, teammate: int) -> tuple[int, int]:
         if type(observer) is int and type(teammate) is int and 0 <= observer < self.n_agents and 0 <= teammate < self.n_agents:
@@ -306,6 +315,7 @@ class _PairWindows:
             raise ValueError(f"time={time!r} (must be finite)")
         self._items.setdefault(key, []).append((float(time), item))
         self._cache.pop(key, None)
+        self._stale[key] = True
 
     def summary(self, key: tuple[int, int], time: float, compute):
         """compute(items in the window) for the pair, cached until an item expires or is added."""
@@ -320,6 +330,20 @@ class _PairWindows:
         self._cache[key] = (value, min((it[0] for it in items), default=math.inf) + self.window)
         return value
 
+    def matrix(self, time: float, compute, value) -> np.ndarray:
+        """(n, n) ``value(summary)`` of every pair (:meth:`summary`), recomputing only the
+        pairs that gained an item or lost one to expiry since the last call."""
+        if self._values is None:
+            self._values = np.full(self._until.shape, float(value(compute([]))))  # no evidence yet
+        stale = self._stale | (self._until < time)
+        if stale.any():
+            for i, j in zip(*np.nonzero(stale)):
+                key = (int(i), int(j))
+                self._values[key] = value(self.summary(key, time, compute))
+                self._until[key] = self._cache[key][1]
+            self._stale[:] = False
+        return self._values.copy()
+
 
 def _combine_or_vacuous(masses) -> Mass:
     """Dempster's combination, or VACUOUS when the evidence totally conflicts (it cancels out)."""
@@ -327,6 +351,7 @@ def _combine_or_vacuous(masses) -> Mass:
         return combine_all(masses)
     except ValueError:
         return Mass.VACUOUS
+
 
 
 class TrustAssessor:
@@ -345,6 +370,8 @@ class TrustAssessor:
             raise TypeError(f"TrustAssessor: params must be a TrustParams, got {type(self.params).__name__}")
         self.prior = Mass(self.params.prior_reliable, 0.0, 1.0 - self.params.prior_reliable)
         self._windows = _PairWindows(n_agents, self.params.window)
+        self._weights = np.array([self.params.weight(kind) for kind in EVIDENCE_KINDS], dtype=float)
+        self._prior = np.array([self.prior.reliable, self.prior.unreliable, self.prior.unknown], dtype=float)
         self.n_agents = self._windows.n_agents
 
     def reset(self) -> None:
@@ -358,14 +385,17 @@ class TrustAssessor:
         self._windows.add(self._windows.pair(observer, teammate), time, (_check_kind(kind), mass))
 
     def _combine(self, items: list[tuple[str, Mass]]) -> Mass:
-        kinds = []
-        for kind in EVIDENCE_KINDS:
-            ms = [m for k, m in items if k == kind]
-            if kind in SUMMARY_KINDS:
-                ms = ms[-1:]
-            if ms:
-                kinds.append(discount(_combine_or_vacuous(ms), self.params.weight(kind)))
-        return _combine_or_vacuous([self.prior, *kinds])
+        """Each kind's evidence combined by Dempster's rule in time order (only the newest of
+        a summary kind; a totally conflicting kind cancels to ignorance), discounted by its
+        weight (:func:`discount`), then combined with the prior: the operations of
+        :func:`combine_all` and :func:`discount` in their order, compiled
+        (:func:`~estimators.kernels.combine_evidence`), so the same numbers bit for bit."""
+        kinds = np.array([_KIND_INDEX[kind] for kind, _ in items], dtype=np.int64)
+        masses = np.array([(m.reliable, m.unreliable, m.unknown) for _, m in items], dtype=float).reshape(-1, 3)
+        r, u, k, fine = combine_evidence(kinds, masses, self._weights, _SUMMARY_MASK, self._prior)
+        if not fine:  # a discount left a mass that does not sum to 1 (cannot happen for valid masses)
+            raise ValueError(f"TrustAssessor: a discounted combination of {items!r} is not a valid Mass")
+        return Mass(r, u, k)
 
     def mass(self, observer: int, teammate: int, time: float) -> Mass:
         """The combined mass (prior included) of the evidence of the last ``window`` seconds before ``time``."""
@@ -374,6 +404,12 @@ class TrustAssessor:
     def trust(self, observer: int, teammate: int, time: float) -> float:
         """BetP(reliable) of :meth:`mass`; the prior trust (1 + prior_reliable) / 2 without evidence."""
         return pignistic(self.mass(observer, teammate, time))
+
+    def trust_matrix(self, time: float) -> np.ndarray:
+        """(n, n) :meth:`trust` of every (observer, teammate) pair (the prior trust where no
+        evidence was added, the diagonal included), recomputing only the pairs whose
+        evidence changed since the last call."""
+        return self._windows.matrix(time, self._combine, pignistic)
 
     def flagged(self, observer: int, teammate: int, time: float) -> bool:
         """True when the trust is below ``params.flag_threshold``."""
@@ -429,3 +465,8 @@ class ChiSquareTrust:
     def trust(self, observer: int, teammate: int, time: float) -> float:
         """1.0 when consistent (or too few reports), 0.0 when flagged."""
         return 0.0 if self.flagged(observer, teammate, time) else 1.0
+
+    def trust_matrix(self, time: float) -> np.ndarray:
+        """(n, n) :meth:`trust` of every (observer, teammate) pair (1.0 where no report was
+        added), recomputing only the pairs whose reports changed since the last call."""
+        return self._windows.matrix(time, self._test, lambda flagged: 0.0 if flagged else 1.0)

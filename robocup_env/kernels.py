@@ -1,4 +1,6 @@
-"""Compiled kernels of the camera model and the odometry (numba, ``@njit(cache=True)``).
+"""Compiled kernels of the env's step: the camera model, the walk commands, the kicks,
+the odometry, the body records and the clips of actions and observations (numba,
+``@njit(cache=True)``).
 
 The camera of every robot in two calls per frame, around the generator draws that stay
 in :class:`~robocup_env.camera.Sensors` (so the random stream is the one of the numpy
@@ -20,7 +22,10 @@ from numba import njit
 from .spaces import SLOT_WIDTH
 from .spaces import CameraSlot as C
 
-__all__ = ["camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state"]
+__all__ = ["camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state", "kick_impulse",
+           "clip_cast", "clip_actions",
+           "gilbert_elliott", "ball_distances",
+           "camera_frame_idents"]
 
 _TWO_PI = 2 * np.pi
 
@@ -67,16 +72,25 @@ def camera_candidates(poses, targets, heads, max_range, min_range, not_self, occ
     visible = np.empty(cap, dtype=np.bool_)
     p_det = np.empty(cap)
     m = 0
+    # a cheap test before the exact one: a target whose direction is more than the half
+    # cone (plus a margin far above rounding) off the camera axis cannot pass it
+    cos_cone = math.cos(half_fov) - 1e-9 if half_fov < math.pi else -2.0
     for i in range(n):
+        axis = poses[i, 2] + heads[i]
+        ax, ay = math.cos(axis), math.sin(axis)
         for j in range(T):
             if 1 <= j <= n and not not_self[i, j - 1]:
                 continue
             if biased == i and j >= 1 + n:
                 ox, oy, oth = biased_pose[0], biased_pose[1], biased_pose[2]
+                cx, cy = math.cos(oth + heads[i]), math.sin(oth + heads[i])
             else:
                 ox, oy, oth = poses[i, 0], poses[i, 1], poses[i, 2]
+                cx, cy = ax, ay
             r0, r1 = targets[j, 0] - ox, targets[j, 1] - oy
             d = math.hypot(r0, r1)
+            if d > max_range[j] or d < min_range[j] or r0 * cx + r1 * cy < cos_cone * d:
+                continue  # outside the range or clearly outside the cone (the exact test below agrees)
             b = math.atan2(r1, r0) - oth
             if not (abs(_wrap(b - heads[i])) <= half_fov and d <= max_range[j] and d >= min_range[j]):
                 continue
@@ -268,3 +282,138 @@ def body_state(rows, robot_rows, ball_row):
     for j in range(4):
         ball[j] = rows[ball_row, 1 + j]
     return poses, vel, ball
+
+
+@njit(cache=True)
+def kick_impulse(poses, ball, act, z, reach, robot_radius, ball_radius, half_angle, direction_sigma, speed):
+    """This step's kicks (:meth:`robocup_env.RoboCupEnv.step`): which robots with a
+    positive kick command ``act[:, 3]`` ((n, >= 4) clipped actions) reach the ball
+    (:func:`robocup_env.rules.ball_at_feet`: within ``reach`` of the footprint and
+    ``half_angle`` of the heading), and the sum of their velocity changes ``kick * speed``
+    along the heading noised by ``direction_sigma * z[:, 3]`` ((n, >= 4) normal draws).
+    Whole arrays rather than column views, so that one signature serves every team size.
+    The distance is C's ``hypot`` (``ball_at_feet`` uses Python's ``math.hypot``, which may
+    differ in the last bit: a decision within 1e-16 m of the reach could differ).
+
+    Returns:
+        (the (2,) velocity change, the indices (k,) of the robots whose kick reached it).
+    """
+    n = poses.shape[0]
+    total = np.zeros(2)
+    hit = np.empty(n, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        if not act[i, 3] > 0:
+            continue
+        dx, dy = ball[0] - poses[i, 0], ball[1] - poses[i, 1]
+        gap = math.hypot(dx, dy) - robot_radius - ball_radius
+        if not (gap <= reach and abs(_wrap(math.atan2(dy, dx) - poses[i, 2])) <= half_angle):
+            continue
+        direction = poses[i, 2] + direction_sigma * z[i, 3]
+        k = act[i, 3] * speed
+        total[0] += k * math.cos(direction)
+        total[1] += k * math.sin(direction)
+        hit[m] = i
+        m += 1
+    return total, hit[:m].copy()
+
+
+@njit(cache=True)
+def clip_cast(obs, low, high):
+    """Clip ``obs`` (n, size) to ``low`` .. ``high`` (size,) in place, bit for bit as
+    ``np.clip`` does (NaN stays NaN, a value equal to a bound becomes the bound, so -0.0
+    clipped at 0.0 is 0.0), and return it as float32 (n, size)."""
+    n, size = obs.shape
+    out = np.empty((n, size), dtype=np.float32)
+    for i in range(n):
+        for j in range(size):
+            v = obs[i, j]
+            if not math.isnan(v):  # numpy's clip: max(v, low) then min(., high), ties to the bound
+                v = v if v > low[j] else low[j]
+                v = v if v < high[j] else high[j]
+            obs[i, j] = v
+            out[i, j] = v
+    return out
+
+
+@njit(cache=True)
+def clip_actions(act):
+    """Clip the actions ``act`` (n, k) to [-1, 1] in place if every entry is finite.
+
+    Returns:
+        -1, or the first row with a NaN or an infinite entry (then nothing is clipped).
+    """
+    n, k = act.shape
+    for i in range(n):
+        for j in range(k):
+            if not math.isfinite(act[i, j]):
+                return i
+    for i in range(n):
+        for j in range(k):
+            act[i, j] = min(max(act[i, j], -1.0), 1.0)
+    return -1
+
+
+@njit(cache=True)
+def gilbert_elliott(bad, u, p_bad_to_good, p_good_to_bad):
+    """One period of every receiver's Gilbert-Elliott chain, in place: a receiver in the
+    bad state (``bad`` (n,) bool) turns good when its uniform ``u`` (n,) is below
+    ``p_bad_to_good``, a good one turns bad when it is below ``p_good_to_bad``."""
+    for i in range(bad.shape[0]):
+        if u[i] < (p_bad_to_good if bad[i] else p_good_to_bad):
+            bad[i] = not bad[i]
+
+
+@njit(cache=True)
+def ball_distances(poses, ball):
+    """Centre distances (n,) (m) of the robots at ``poses`` (n, 3) to the ball at
+    ``ball[:2]``, as ``np.sqrt(dx * dx + dy * dy)``, and the index of the nearest (the
+    first of equals, as ``np.argmin``; -1 when n is 0)."""
+    n = poses.shape[0]
+    d = np.empty(n)
+    nearest = -1
+    for i in range(n):
+        dx, dy = poses[i, 0] - ball[0], poses[i, 1] - ball[1]
+        d[i] = math.sqrt(dx * dx + dy * dy)
+        if nearest < 0 or d[i] < d[nearest] or (math.isnan(d[i]) and not math.isnan(d[nearest])):
+            nearest = i
+    return d, nearest
+
+
+@njit(cache=True)
+def camera_frame_idents(out, idx, flip, table, landmark_mirror, robot_col, n_robot, landmark_col, n_landmark, width):
+    """Camera observations (k, size) from one frame to another, in place
+    (:meth:`robocup_env.spaces.ObservationLayout.to_frame` / ``to_field``): each named robot
+    slot's identity ``a + 1`` (``a`` >= 0) becomes ``table[idx[row], a] + 1`` (0 stays 0),
+    and, in the rows whose observer is ``flip``-ped (red in a team-relative frame), each
+    identified landmark ``l + 1`` becomes ``landmark_mirror[l] + 1``. Identities are read
+    rounded half to even, as ``np.rint``.
+
+    Args:
+        out: (k, size) float64 rows, changed in place.
+        idx: (k,) observer agent index of each row; flip: (N,) bool per agent.
+        table: (N, N) int rank (to the frame) or order (back to the field).
+        landmark_mirror: (L,) int.
+        robot_col, landmark_col: first column of each section's slots; n_robot,
+            n_landmark: slot counts; width: slot width (identity in column
+            ``CameraSlot.IDENT`` of a slot).
+
+    Raises:
+        ValueError: for an identity beyond the robots (or the landmarks of a flipped row).
+    """
+    for k in range(out.shape[0]):
+        a = idx[k]
+        for s in range(n_robot):
+            c = robot_col + s * width + C.IDENT
+            ident = np.int64(np.rint(out[k, c])) - 1
+            if ident >= table.shape[1]:
+                raise ValueError("a robot slot's identity is larger than the number of robots")
+            out[k, c] = float(table[a, ident] + 1) if ident >= 0 else 0.0
+        if flip[a]:
+            for s in range(n_landmark):
+                c = landmark_col + s * width + C.IDENT
+                lid = np.int64(np.rint(out[k, c])) - 1
+                if lid >= landmark_mirror.shape[0]:
+                    raise ValueError("a landmark slot's identity is larger than the number of landmarks")
+                if lid >= 0:
+                    out[k, c] = float(landmark_mirror[lid] + 1)

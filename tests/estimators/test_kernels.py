@@ -382,12 +382,14 @@ def test_a_match_compiles_nothing_after_warm_up():
     # came from the cache, so only the final comparison holds them
     for public in ("localizer_predict", "tracks_predict", "ball_propagate", "extra_opponents", "fuse_ball",
                    "ball_loo_nis", "report_misses", "team_picture", "team_ball",
-                   "report_contact"):
+                   "report_contact", "send_due", "shift_test", "report_evidence",
+                   "combine_evidence", "merge_reports"):
         assert before[f"estimators.kernels.{public}"] == 1, public
     for public in ("vector_kernels.encode_snapshot", "mean_stages.mean_rows", "mean_stages.mean_pool", "stages.localize",
                    "stages.ball_camera", "stages.tracks_camera", "stages.picture_rows", "stages.ball_motion"):
         assert before[f"estimators.{public}"] == 1, public
-    for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state"):
+    for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state",
+                   "kick_impulse", "clip_cast", "clip_actions", "gilbert_elliott", "ball_distances"):
         assert before[f"robocup_env.kernels.{public}"] == 1, public
     for wrapper in (EKFBelief, MeanFusionBelief, FusedEKFBelief):
         _run(wrapper, 7, 60)

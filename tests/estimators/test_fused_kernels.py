@@ -1,0 +1,137 @@
+"""The fused wrapper's own kernels (radio, trust, assessment): bit for bit against their
+numpy / Python forms (``tests/oracles.py``)."""
+
+import numpy as np
+import oracles
+
+from estimators import kernels
+
+
+def test_send_due_equals_the_numpy_form():
+    """``send_due`` (the send rule's priorities: ball events, pose events, heartbeats, the
+    minimum interval) against the numpy code of ``SendPolicy.due`` it replaced, on random
+    states with every priority present; NaN last times are set in place as numpy set them."""
+    gen = np.random.default_rng(11)
+    seen = set()
+    for trial in range(200):
+        N = 8
+        last = np.where(gen.uniform(size=N) < 0.2, np.nan, gen.uniform(0, 12, N))
+        told_pose, told_ok, told_ball = gen.uniform(-1, 1, (N, 2)), gen.uniform(size=N) < 0.7, gen.uniform(-1, 1, (N, 4))
+        pose, ball_ok, ball = told_pose + gen.normal(0, 0.5, (N, 2)), gen.uniform(size=N) < 0.7, gen.uniform(-1, 1, (N, 4))
+        pose = np.concatenate([pose, gen.uniform(-3, 3, (N, 1))], axis=1)
+        A = gen.normal(0, 0.2, (N, 4, 4))
+        ball_P = A @ A.swapaxes(1, 2)
+        remaining = gen.integers(-2, 400, N)
+        now = float(gen.uniform(5, 30))
+        args = (told_pose, told_ok, told_ball, pose, ball_ok, ball, ball_P, remaining, 4, 600.0, 1.0, 10.0, 0.6, 0.3)
+        want, want_last = oracles.send_due(now, last, *args)
+        got_last = last.copy()
+        got = kernels.send_due(now, got_last, *args)
+        assert got.tolist() == want.tolist() and np.array_equal(got_last, want_last), trial
+        seen.update(got.tolist())
+    assert seen == {0, 1, 2, 3}
+
+
+def _covariances(gen, shape, d, scale=1.0):
+    A = gen.normal(size=(*shape, d, d)) * scale
+    return A @ np.swapaxes(A, -1, -2) + 1e-3 * np.eye(d)
+
+
+def _same(got, want):
+    np.testing.assert_array_equal(got, want)
+    assert np.array_equal(np.signbit(got), np.signbit(want))  # signed zeros too
+
+
+def test_shift_test_equals_the_numpy_form():
+    """``shift_test`` (the common-shift test's statistics, with the robust drop of
+    outliers) against the numpy code of ``common_shift_test`` it replaced, bit for bit,
+    from 1 to 40 items (numpy's einsum and pairwise sums change order at 2 and 8 items),
+    with outliers dropped, diagonal covariances (exact zeros) and scaled items."""
+    from estimators.shift import OUTLIER_GATE
+    gen = np.random.default_rng(4)
+    drops = 0
+    for trial in range(600):
+        k = int(gen.integers(1, 41))
+        S = _covariances(gen, (k,), 2, 10.0 ** gen.uniform(-2, 0))
+        if trial % 5 == 0:
+            S[:, 0, 1] = S[:, 1, 0] = 0.0
+        d = gen.normal(size=(k, 2)) * np.sqrt(S[:, [0, 1], [0, 1]]) + gen.normal(size=2) * (trial % 3)
+        d[gen.uniform(size=k) < 0.15] += gen.normal(0, 3, 2)  # wrong associations
+        C = _covariances(gen, (), 2, 0.1)
+        got = kernels.shift_test(d, S, C, OUTLIER_GATE)
+        want = oracles.shift_test(d, S, C, OUTLIER_GATE)
+        for g, w in zip(got, want):
+            _same(g, w)
+        drops += got[4] < k
+    assert drops > 50
+
+
+def test_report_evidence_equals_the_numpy_form():
+    """``report_evidence`` (the checks of one report: "seen", "tracks" and the common-shift
+    items) against the numpy code of ``FusedEKFBelief._assess_seen``, ``_assess_mates_seen``
+    and ``_assess_shift`` it replaced, bit for bit, on random scenes where every check and
+    every kind of item occurs."""
+    gen = np.random.default_rng(6)
+    N, K = 8, 7
+    counts = np.zeros(4, dtype=int)  # seen asked, mates compared, items, ball items
+    for trial in range(400):
+        i, j = (int(v) for v in gen.choice(N, 2, replace=False))
+        M = int(gen.integers(0, 7))
+        loc_x = np.concatenate([gen.uniform(-2, 2, (N, 2)), gen.uniform(-np.pi, np.pi, (N, 1))], axis=1)
+        centre = loc_x[i, :2].copy()
+
+        def near(n, centre=centre):
+            return centre + gen.uniform(-2.5, 2.5, (n, 2))
+
+        pose = np.concatenate([near(1)[0], gen.uniform(-np.pi, np.pi, 1)])
+        args = (i, j, 10.0, float(gen.uniform(8, 10)), pose, _covariances(gen, (), 3, 0.2), near(M),
+                _covariances(gen, (M,), 2, 0.2), gen.integers(-1, 2, M).astype(np.int64), loc_x,
+                _covariances(gen, (N,), 3, 0.1), gen.uniform(-1, 1, N), gen.uniform(size=(N, N)) < 0.7,
+                gen.uniform(size=(N, N)) < 0.7, gen.uniform(size=(N, N)) < 0.8,
+                np.concatenate([near(N * N).reshape(N, N, 2), np.zeros((N, N, 1))], axis=2),
+                _covariances(gen, (N, N), 3, 0.2), gen.uniform(7, 10, (N, N)),
+                gen.uniform(size=(N, K)) < 0.8, gen.uniform(size=(N, K)) < 0.8, gen.integers(-1, 2, (N, K)),
+                gen.uniform(0, 1.5, (N, K)), near(N * K).reshape(N, K, 2), _covariances(gen, (N, K), 2, 0.2),
+                bool(gen.uniform() < 0.7), float(gen.uniform(8.5, 10)),
+                np.concatenate([near(1)[0], gen.normal(0, 0.3, 2)]), _covariances(gen, (), 4, 0.2),
+                bool(gen.uniform() < 0.8), np.concatenate([near(1)[0], gen.normal(0, 0.3, 2)]),
+                _covariances(gen, (), 4, 0.2), 0.25, 1.0, 0.35 * 1.04, 0.7 * 5.0, 1.5, bool(gen.uniform() < 0.9),
+                bool(gen.uniform() < 0.9), 2.0, 0.15 ** 2, 2.0)
+        got = kernels.report_evidence(*args)
+        want = oracles.report_evidence(*args)
+        assert got[:4] == want[:4], trial
+        for g, w in zip(got[4:], want[4:]):
+            _same(g, w)
+        counts += [got[0] >= 0, got[2] > 0, len(got[4]) > 0, len(got[4]) > 0 and args[24]]
+    assert (counts > 40).all(), counts
+
+
+def test_merge_reports_equals_the_numpy_form():
+    """``merge_reports`` (each teammate's reported robots predicted as a random walk, then
+    merged by gated assignment and covariance intersection) against the numpy code of
+    ``FusedEKFBelief._reported_opponents`` (``random_walk_position``, ``merge_track_sets``),
+    bit for bit, with clusters of one to four sources; a set beyond the compiled
+    assignment's size is refused (the wrapper then uses scipy's)."""
+    from estimators.fusion import merge_track_sets, random_walk_position
+    gen = np.random.default_rng(9)
+    merged = 0
+    for _ in range(300):
+        S = int(gen.integers(1, 5))
+        truth = gen.uniform(-3, 3, (int(gen.integers(1, 6)), 2))
+        sizes = gen.integers(0, len(truth) + 2, S)
+        sizes[0] = max(sizes[0], 1)
+        x = np.concatenate([truth[gen.integers(0, len(truth), k)] + gen.normal(0, 0.3, (k, 2)) for k in sizes])
+        P = _covariances(gen, (len(x),), 2, 0.25)
+        start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        dt = gen.uniform(0, 2, S)
+        got = kernels.merge_reports(x, P, start, dt, 0.25, 9.21)
+        sets = [(*random_walk_position(x[a:b], P[a:b], float(t), 0.25), np.full(b - a, float(t)))
+                for a, b, t in zip(start[:-1], start[1:], dt)]
+        want = merge_track_sets(sets, rule="ci")[:3] if S > 1 else sets[0]
+        assert got[3]
+        for g, w in zip(got[:3], want):
+            _same(g, w)
+        merged += len(got[0]) < len(x)
+    assert merged > 100
+    big = np.tile(np.arange(9.0)[:, None], (2, 2))
+    assert not kernels.merge_reports(big, np.tile(np.eye(2), (18, 1, 1)), np.array([0, 9, 18]), np.zeros(2), 0.25, 9.21)[3]
