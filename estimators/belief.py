@@ -338,7 +338,7 @@ class BeliefArrays:
         for f, dtype in _SNAPSHOT_DTYPES:
             a = d[f]
             if a is not None:
-                a = np.array(a, dtype=dtype)  # a C-contiguous copy: the snapshot owns its data
+                a = np.array(a, dtype=dtype, order="C")  # a C-contiguous copy: the snapshot owns its data
                 a.flags.writeable = False
                 d[f] = a
 
