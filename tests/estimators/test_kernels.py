@@ -11,6 +11,8 @@ import pytest
 from numba import config
 from oracles import associate, ball_propagate, batch_detection_to_field, encode_picture, walk_command
 
+import estimators.mean_stages as mean_stages
+import estimators.stages as stages
 import robocup_env
 from estimators import BeliefArrays, BeliefLayout, EKFBelief, FusedEKFBelief, MeanFusionBelief, kernels, linalg, models, vector_kernels
 from estimators.ball import BallParams, BallTracker
@@ -330,7 +332,7 @@ def test_report_contact_equals_the_numpy_form():
 
 
 def _signatures():
-    return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, models, vector_kernels, env_kernels)
+    return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, models, vector_kernels, mean_stages, stages, env_kernels)
             for name, f in vars(mod).items() if hasattr(f, "signatures")}
 
 
@@ -373,17 +375,20 @@ def test_a_match_compiles_nothing_after_warm_up():
         _run(wrapper, 0, 10, sensor_mode="global_eye")
     before = _signatures()
     # the kernels a match calls from Python (merge_reports, extra_opponents and team_picture run inside
-    # merge_stale and fused_picture, fuse_ball inside team_ball)
-    for public in ("localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_update",
-                   "tracks_predict", "tracks_gate", "tracks_update", "tracks_visible",
-                   "ball_contact", "ball_expected", "mean_fusion", "ball_propagate",
+    # merge_stale and fused_picture, fuse_ball inside team_ball); localizer_associate,
+    # localizer_update, ball_update, ball_predict, ball_contact, ball_expected, tracks_gate,
+    # tracks_update, tracks_visible, mean_fusion, models.detections_to_field, picture_slots,
+    # encode_vectors and own_kicks are called by the stage kernels (estimators.stages, mean_stages,
+    # vector_kernels.encode_snapshot) and from Python by other paths: their signature counts depend
+    # on whether the calling kernel came from the cache, so only the final comparison holds them
+    for public in ("localizer_predict", "tracks_predict", "ball_propagate",
                    "ball_loo_nis", "report_misses", "team_ball",
                    "report_contact", "send_due", "shift_test", "report_evidence",
                    "combine_evidence", "merge_stale", "fused_picture"):
         assert before[f"estimators.kernels.{public}"] == 1, public
-    assert before["estimators.models.detections_to_field"] == 1
-    for public in ("encode_vectors", "picture_slots"):
-        assert before[f"estimators.vector_kernels.{public}"] == 1, public
+    for public in ("vector_kernels.encode_snapshot", "mean_stages.mean_rows", "mean_stages.mean_pool", "stages.localize",
+                   "stages.ball_camera", "stages.tracks_camera", "stages.picture_rows", "stages.ball_motion"):
+        assert before[f"estimators.{public}"] == 1, public
     for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state",
                    "kick_impulse", "clip_cast", "clip_actions", "gilbert_elliott", "ball_distances", "global_eye_fill"):
         assert before[f"robocup_env.kernels.{public}"] == 1, public
