@@ -547,3 +547,77 @@ def ball_evidence(x, age, ok, own_P, rep_P, new, rep_ok, fresh_age, evidence_age
     loo = leave_one_out_nis(x, P, fresh)
     slow = np.hypot(x[..., 2], x[..., 3]) < 0.5
     return loo, new & rep_ok & (age <= evidence_age) & np.isfinite(loo) & slow
+
+
+def localizer_update(loc, pc) -> None:
+    """:meth:`SelfLocalizer.update` as numpy code (association, kidnap history, grouped
+    update; a lost robot's RANSAC re-localisation stays the production Python), on ``loc``
+    in place."""
+    from estimators.kernels import localizer_update as grouped_update
+    p = loc.params
+    loc.reinitialised[:] = False
+    if pc.lm_seen.shape[1] == 0:
+        return
+
+    def record(seen, bad):
+        k = loc._k = (loc._k + 1) % p.lost_window
+        loc._sum_seen += seen - loc._hist_seen[:, k]
+        loc._sum_bad += bad - loc._hist_bad[:, k]
+        loc._hist_seen[:, k] = seen
+        loc._hist_bad[:, k] = bad
+
+    if not pc.lm_seen.any():
+        record(np.zeros(loc.n, dtype=int), np.zeros(loc.n, dtype=int))
+        loc.used, loc.nis = np.zeros(loc.n, dtype=int), np.zeros(loc.n)
+        return
+    oi, ids, y, H, r, d2, ok, seen_n, bad_n = loc.associate(pc)
+    record(seen_n, bad_n)
+    lost = (loc._sum_seen >= p.lost_min_seen) & (loc._sum_bad > p.lost_fraction * np.maximum(loc._sum_seen, 1))
+    if (lost & (seen_n >= 2)).any():
+        loc._relocalise(pc)  # RANSAC and the update (Python in production too)
+        return
+    loc.x, loc.P, loc.nis, loc.used = grouped_update(loc.x, loc.P, oi, y, H, r, ok)
+    loc.age[loc.used > 0] = 0.0
+
+
+def ball_update_camera(tracker, pc, poses, pose_P, heads, mean, alive, view) -> None:
+    """:meth:`BallTracker.update_camera` as the calls it replaced: the expected view
+    (:func:`estimators.kernels.ball_expected`) when a ball exists, then :meth:`BallTracker.update`."""
+    from estimators.kernels import ball_expected
+    expected = ball_expected(tracker.x, tracker.P, poses, heads, mean, alive, *view) if tracker.exists.any() else None
+    tracker.update(pc.ball_seen, pc.ball_z, pc.ball_var, poses, pose_P, pc.time, expected=expected)
+
+
+def tracks_update_camera(bank, poses, pose_P, pc, fov, max_range) -> None:
+    """:meth:`TrackBank.update_camera` as the calls it replaced: detections into the field
+    frame, the tracks in view, :meth:`TrackBank.update`."""
+    from estimators.models import batch_detection_to_field
+    pts, C = batch_detection_to_field(poses, pose_P, pc.rb_z, pc.rb_var)
+    vis = bank.visible(poses, pc.head_yaw, fov, max_range)
+    bank.update(pc.rb_seen, pts, C, pc.rb_team, pc.rb_ident, vis)
+
+
+def own_kicks(config, poses, ball_xy, known, cmd) -> np.ndarray:
+    """``EKFBelief._own_kicks`` as the Python loop it replaced: (N, 2) velocity changes
+    of the robots' own kicks ``cmd`` (N,) of balls at ``ball_xy`` where ``known``."""
+    from robocup_env.rules import ball_at_feet
+    out = np.zeros((len(poses), 2))
+    rc, bc = config.robot, config.ball
+    for i, pose in enumerate(poses):
+        if not known[i] or float(cmd[i]) <= 0:
+            continue
+        if ball_at_feet(pose, ball_xy[i], rc, bc):
+            out[i] = min(float(cmd[i]), 1.0) * rc.kick_speed * np.array([np.cos(pose[2]), np.sin(pose[2])])
+    return out
+
+
+def mean_pool(team_signs, own_xy, poses, pose_P, pc, radius):
+    """``mean_stages.mean_pool`` as the numpy pooling it replaced: the detections into the
+    field frame, gathered in observer order, then ``kernels.mean_fusion``."""
+    from estimators.kernels import mean_fusion
+    bp, bC = batch_detection_to_field(poses, pose_P, pc.ball_z, pc.ball_var)
+    rp, rC = batch_detection_to_field(poses, pose_P, pc.rb_z, pc.rb_var)
+    bi, bk = pc.ball_seen.nonzero()
+    ri, rk = pc.rb_seen.nonzero()
+    pooled = (bi, bp[bi, bk], bC[bi, bk], ri, rp[ri, rk], rC[ri, rk], pc.rb_team[ri, rk] * team_signs[ri], pc.rb_ident[ri, rk])
+    return mean_fusion(team_signs, own_xy, *map(np.ascontiguousarray, pooled), radius)
