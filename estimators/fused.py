@@ -68,6 +68,7 @@ from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
 from .shift import ShiftWindows
+from .stages import picture_rows
 from .trust import ChiSquareTrust, TrustAssessor, TrustParams, evidence_from_jump, evidence_from_localisation, evidence_from_nis
 
 __all__ = ["FusedEKFBelief", "FusionParams", "SendPolicy"]  # the last two live in estimators.sending
@@ -504,23 +505,21 @@ class FusedEKFBelief(EKFBelief):
         no own opponent track of the receiver explains, that are still precise and that do
         not stand where the receiver or a teammate stands; every receiver in one compiled
         call (:func:`~estimators.kernels.fused_picture`)."""
-        local = super()._picture(time)
         team = self._team
         if team is None:
-            return local
+            return super()._picture(time)
         fp, usable = self.fusion_params, team["usable"]
         self._merge_reported(usable)
-        c = np.ascontiguousarray
+        loc, tb = self.localizer, self.tracks
         known = self._mate & self.rep_ok
+        own = picture_rows(tb.alive, tb.confirmed, tb.team, tb.ident, tb.mean, tb.cov, tb.age)  # the EKF's picture's rows
         owner, tm, ident, mean, cov, ages = fused_picture(
             known & usable, self.rep_pose, self.rep_pose_cov, self.rep_time, float(time), float(fp.walk_sigma),
-            fp.track_sigma ** 2, bool(self._names_reliable), c(local.owner, dtype=np.int64), c(local.team, dtype=np.int64),
-            c(local.ident, dtype=np.int64), c(local.mean, dtype=float), c(local.cov, dtype=float), c(local.age, dtype=float),
-            self._set_n, self._set_x, self._set_P, self._set_age, self._set_t, self.localizer.x, known, 2.0,
-            chi2_bound(2, fp.gate_prob))
+            fp.track_sigma ** 2, bool(self._names_reliable), *own, self._set_n, self._set_x, self._set_P, self._set_age,
+            self._set_t, loc.x, known, 2.0, chi2_bound(2, fp.gate_prob))
         bexists, bx, bP, bage = team["ball"]
-        return BeliefArrays(time, local.self_mean, local.self_cov, local.self_age, bexists, bx, bP, bage, owner, tm, ident,
-                            mean, cov, ages, team["trust"])
+        return BeliefArrays(time, loc.x, loc.P, loc.age, bexists, bx, bP, bage, owner, tm, ident, mean, cov, ages,
+                            team["trust"])
 
     def _merge_reported(self, usable: np.ndarray) -> None:
         """The opponents (and robots of unknown team) reported by each receiver's usable
