@@ -339,7 +339,7 @@ class BeliefArrays:
             a = d[f]
             if a is not None:
                 a = np.array(a, dtype=dtype, order="C")  # a C-contiguous copy: the snapshot owns its data
-                a.flags.writeable = False
+                a.setflags(write=False)
                 d[f] = a
 
     def belief(self, agents: list[str], i: int) -> Belief:
