@@ -184,6 +184,7 @@ class FusedEKFBelief(EKFBelief):
         self._set_age = np.zeros((n, _MAX_REPORTED * n))
         self._opp_mates = np.zeros((n, n), dtype=bool)
         self._opp_valid = np.zeros(n, dtype=bool)
+        self._opp_usable, self._opp_valid_all = None, False  # the usable mask of the last merge; _opp_valid.all()
         self._new = np.zeros((n, n), dtype=bool)
         self._usable_last = self._mate.copy()
         self._miss = np.zeros((n, n), dtype=int)
@@ -291,7 +292,7 @@ class FusedEKFBelief(EKFBelief):
         opp_x, opp_P = self._message_arrays(msg)[-2:]
         self.rep_opp_n[i, j] = len(opp_x)
         self.rep_opp_x[i, j, :len(opp_x)], self.rep_opp_P[i, j, :len(opp_x)] = opp_x, opp_P
-        self._opp_valid[i] = False
+        self._opp_valid[i] = self._opp_valid_all = False
         self._new[i, j] = True
         if self.assessment != "none":
             self._assess_report(i, j, msg, now)
@@ -528,6 +529,9 @@ class FusedEKFBelief(EKFBelief):
         time, so that gating and covariance intersection compare estimates of one time
         (:func:`~estimators.kernels.merge_stale`); a receiver's merged set is kept until a
         report arrives or its usable teammates change."""
+        if usable is self._opp_usable and self._opp_valid_all:  # the trust kept its mask, no report arrived
+            return
+        self._opp_usable, self._opp_valid_all = usable, True
         mates = self._mate & usable
         stale = ~self._opp_valid | (self._opp_mates != mates).any(axis=1)
         if not stale.any():
