@@ -1105,10 +1105,12 @@ def _leave_one_out_into(x, P, Pinv, info, fresh, eye4):
     out = np.full((N, S), np.nan)
     Yall, yall = np.empty((4, 4)), np.empty(4)
     Y, yv, xo = np.empty((4, 4)), np.empty(4), np.empty(4)
+    Po_rest, xo_rest = np.empty((4, 4)), np.empty(4)
     for n in range(N):
         Yall[:] = 0.0
         yall[:] = 0.0
         count = 0
+        rest = False  # Po_rest, xo_rest hold row n's solve for the sources that are not fresh
         for s in range(S):  # einsum's order: a sum over the sources from 0.0
             f = 1.0 if fresh[n, s] else 0.0
             count += 1 if fresh[n, s] else 0
@@ -1119,12 +1121,20 @@ def _leave_one_out_into(x, P, Pinv, info, fresh, eye4):
         for s in range(S):
             if count - (1 if fresh[n, s] else 0) <= 0:
                 continue
-            for a in range(4):
-                for b in range(4):
-                    Y[a, b] = Yall[a, b] - (Pinv[n, s, a, b] if fresh[n, s] else 0.0)
-                yv[a] = yall[a] - (info[n, s, a] if fresh[n, s] else 0.0)
-            Po = np.linalg.solve(Y, eye4)
-            _mv4(Po, yv, xo)
+            if fresh[n, s] or not rest:
+                for a in range(4):
+                    for b in range(4):
+                        Y[a, b] = Yall[a, b] - (Pinv[n, s, a, b] if fresh[n, s] else 0.0)
+                    yv[a] = yall[a] - (info[n, s, a] if fresh[n, s] else 0.0)
+                Po = np.linalg.solve(Y, eye4)
+                _mv4(Po, yv, xo)
+                if not fresh[n, s]:  # every source of the row that is not fresh has this same Y and y
+                    Po_rest[:] = Po
+                    xo_rest[:] = xo
+                    rest = True
+            else:
+                Po = Po_rest
+                xo[:] = xo_rest
             out[n, s] = mahalanobis2_2(x[n, s, 0] - xo[0], x[n, s, 1] - xo[1], P[n, s, 0, 0] + Po[0, 0],
                                        P[n, s, 0, 1] + Po[0, 1], P[n, s, 1, 1] + Po[1, 1])
     return out
