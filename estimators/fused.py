@@ -143,6 +143,7 @@ class FusedEKFBelief(EKFBelief):
         self.assessment = assessment
         self.channel = base.channel
         self._radio_teams = [self.channel.team_of(a) for a in self.possible_agents]
+        self._inbox_of = [self.channel.agents.index(a) for a in self.possible_agents]  # into receive_all's list
         self.receivers = [MessageReceiver(i, 0 if self.team_signs[i] > 0 else 1) for i in range(n)]
         self.trust_params = trust or TrustParams(window=self.TRUST_WINDOW)
         self.assessor = (TrustAssessor(n, self.trust_params) if assessment == "ds"
@@ -260,8 +261,9 @@ class FusedEKFBelief(EKFBelief):
         self._new[:] = False
         if len(self._msg_arrays) > 64:  # messages in flight: a few per robot
             self._msg_arrays = {}
-        for i, agent in enumerate(self.possible_agents):
-            for d in self.channel.receive(agent):
+        inboxes = self.channel.receive_all()
+        for i, box in enumerate(self._inbox_of):
+            for d in inboxes[box]:
                 msg = self.receivers[i].accept(d.payload, now)
                 if msg is None or not self._mate[i, msg.sender]:
                     continue

@@ -183,6 +183,14 @@ class Channel:
         out, self._inbox[agent] = self._inbox[agent], []
         return out
 
+    def receive_all(self) -> list[list[Delivery]]:
+        """:meth:`receive` of every agent in one call: their inboxes in ``agents`` order,
+        each emptied (one call a step instead of one per agent)."""
+        inbox = self._inbox
+        out = [inbox[a] for a in self.agents]
+        self._inbox = {a: [] for a in self.agents}
+        return out
+
     def counts(self, agent: str) -> dict[str, int]:
         """``sent`` and ``refused`` by ``agent`` as sender; ``delivered``, ``lost`` and ``late``
         (a subset of delivered) to ``agent`` as receiver."""

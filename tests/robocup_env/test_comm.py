@@ -170,6 +170,24 @@ def test_only_teammates_receive():
         assert len(senders) + ch.counts(a)["lost"] == 200  # 2 teammates x 100 sends
 
 
+def test_receive_all_pops_every_inbox_in_agent_order_like_receive():
+    got = []
+    for popped in ("each", "all"):
+        ch = channel(team_size=3, seed=5, **BIG_BUDGET)
+        out = []
+        for k in range(60):
+            ch.send(f"blue_{k % 3}", k.to_bytes(2, "little"))
+            ch.send(f"red_{k % 2}", (1000 + k).to_bytes(2, "little"))
+            ch.advance((k + 1) * 0.1)
+            out.append([ch.receive(a) for a in ch.agents] if popped == "each" else ch.receive_all())
+        got.append(out)
+        assert ch.receive_all() == [[] for _ in ch.agents]  # popped: nothing twice
+    assert got[0] == got[1]
+    per_agent = [sum(len(step[i]) for step in got[1]) for i in range(6)]
+    assert all(n > 20 for n in per_agent)  # every inbox received (and the senders' teammates only)
+    assert all(ch_team == "red" for step in got[1] for d in step[4] for ch_team in [d.sender.rsplit("_", 1)[0]])
+
+
 def run_sends(seed):
     ch = channel(team_size=3, seed=seed, **BIG_BUDGET)
     out = []
