@@ -68,6 +68,7 @@ from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
 from .shift import ShiftWindows
+from .stages import picture_rows
 from .trust import ChiSquareTrust, TrustAssessor, TrustParams, evidence_from_jump, evidence_from_localisation, evidence_from_nis
 
 __all__ = ["FusedEKFBelief", "FusionParams", "SendPolicy"]  # the last two live in estimators.sending
@@ -183,6 +184,7 @@ class FusedEKFBelief(EKFBelief):
         self._set_age = np.zeros((n, _MAX_REPORTED * n))
         self._opp_mates = np.zeros((n, n), dtype=bool)
         self._opp_valid = np.zeros(n, dtype=bool)
+        self._opp_usable, self._opp_valid_all = None, False  # the usable mask of the last merge; _opp_valid.all()
         self._new = np.zeros((n, n), dtype=bool)
         self._usable_last = self._mate.copy()
         self._miss = np.zeros((n, n), dtype=int)
@@ -290,7 +292,7 @@ class FusedEKFBelief(EKFBelief):
         opp_x, opp_P = self._message_arrays(msg)[-2:]
         self.rep_opp_n[i, j] = len(opp_x)
         self.rep_opp_x[i, j, :len(opp_x)], self.rep_opp_P[i, j, :len(opp_x)] = opp_x, opp_P
-        self._opp_valid[i] = False
+        self._opp_valid[i] = self._opp_valid_all = False
         self._new[i, j] = True
         if self.assessment != "none":
             self._assess_report(i, j, msg, now)
@@ -504,23 +506,21 @@ class FusedEKFBelief(EKFBelief):
         no own opponent track of the receiver explains, that are still precise and that do
         not stand where the receiver or a teammate stands; every receiver in one compiled
         call (:func:`~estimators.kernels.fused_picture`)."""
-        local = super()._picture(time)
         team = self._team
         if team is None:
-            return local
+            return super()._picture(time)
         fp, usable = self.fusion_params, team["usable"]
         self._merge_reported(usable)
-        c = np.ascontiguousarray
+        loc, tb = self.localizer, self.tracks
         known = self._mate & self.rep_ok
+        own = picture_rows(tb.alive, tb.confirmed, tb.team, tb.ident, tb.mean, tb.cov, tb.age)  # the EKF's picture's rows
         owner, tm, ident, mean, cov, ages = fused_picture(
             known & usable, self.rep_pose, self.rep_pose_cov, self.rep_time, float(time), float(fp.walk_sigma),
-            fp.track_sigma ** 2, bool(self._names_reliable), c(local.owner, dtype=np.int64), c(local.team, dtype=np.int64),
-            c(local.ident, dtype=np.int64), c(local.mean, dtype=float), c(local.cov, dtype=float), c(local.age, dtype=float),
-            self._set_n, self._set_x, self._set_P, self._set_age, self._set_t, self.localizer.x, known, 2.0,
-            chi2_bound(2, fp.gate_prob))
+            fp.track_sigma ** 2, bool(self._names_reliable), *own, self._set_n, self._set_x, self._set_P, self._set_age,
+            self._set_t, loc.x, known, 2.0, chi2_bound(2, fp.gate_prob))
         bexists, bx, bP, bage = team["ball"]
-        return BeliefArrays(time, local.self_mean, local.self_cov, local.self_age, bexists, bx, bP, bage, owner, tm, ident,
-                            mean, cov, ages, team["trust"])
+        return BeliefArrays(time, loc.x, loc.P, loc.age, bexists, bx, bP, bage, owner, tm, ident, mean, cov, ages,
+                            team["trust"])
 
     def _merge_reported(self, usable: np.ndarray) -> None:
         """The opponents (and robots of unknown team) reported by each receiver's usable
@@ -529,6 +529,9 @@ class FusedEKFBelief(EKFBelief):
         time, so that gating and covariance intersection compare estimates of one time
         (:func:`~estimators.kernels.merge_stale`); a receiver's merged set is kept until a
         report arrives or its usable teammates change."""
+        if usable is self._opp_usable and self._opp_valid_all:  # the trust kept its mask, no report arrived
+            return
+        self._opp_usable, self._opp_valid_all = usable, True
         mates = self._mate & usable
         stale = ~self._opp_valid | (self._opp_mates != mates).any(axis=1)
         if not stale.any():
