@@ -37,7 +37,6 @@ import numpy as np
 
 from .ball import BallParams, BallTracker
 from .belief import BeliefArrays
-from .kernels import ball_contact, ball_expected
 from .localization import LocalizerParams, SelfLocalizer
 from .percepts import Percepts
 from .stages import own_kicks, picture_rows
@@ -204,23 +203,11 @@ class EKFBelief(BeliefWrapper):
         return own_kicks(self._kick_commands(actions), c(ball_xy, dtype=float), c(known, dtype=bool), self.localizer.x,
                          self._kick_model)
 
-    def _ball_contact(self) -> np.ndarray:
-        """(N,) whether a robot (the observer or a tracked one) is within reach of the ball."""
-        tb = self.tracks
-        return ball_contact(self.balls.x, self.localizer.x, tb.mean, tb.cov, tb.alive, self.ball_params.contact_distance)
-
     def _expected_view(self) -> tuple[float, float, float]:
         """The part of the camera's view in which a ball "should have been seen": largest
         bearing off the camera axis (rad), largest and smallest range (m)."""
         cam = self.config.camera
         return 0.9 * cam.fov / 2, 0.8 * cam.ball_range, cam.min_ground_range + 0.2
-
-    def _ball_expected(self, pc: Percepts) -> np.ndarray:
-        """(N,) whether each robot's own ball estimate lies well inside its current view
-        (:meth:`_expected_view`) and no robot it tracks stands in front of it ("should
-        have seen it")."""
-        return ball_expected(self.balls.x, self.balls.P, self.localizer.x, pc.head_yaw, self.tracks.mean,
-                             self.tracks.alive, *self._expected_view())
 
     def _update_tracks_camera(self, pc: Percepts) -> None:
         cam, loc = self.config.camera, self.localizer

@@ -27,7 +27,7 @@ from numba import njit
 
 from robocup_env.spaces import CameraSlot as C
 
-from .linalg import fma, mahalanobis2_2, mm, mm_bt, mv2, mv3, spow, vm, wrap
+from .linalg import fma, hypot, mahalanobis2_2, mm, mm_bt, mv2, mv3, spow, vm, wrap
 from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearing
 
 __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
@@ -512,7 +512,7 @@ def ball_update(x, P, exists, age, updated, misses, cand, cand_C, cand_t, cand_h
             P[i] = 0.0
             P[i, 0, 0], P[i, 0, 1], P[i, 1, 0], P[i, 1, 1] = cC[0, 0], cC[0, 1], cC[1, 0], cC[1, 1]
             v0, v1 = (c0 - cand[i, 0]) / s, (c1 - cand[i, 1]) / s
-            if chain and max(Cv00, Cv11) <= init_var and math.hypot(v0, v1) <= max_speed:
+            if chain and max(Cv00, Cv11) <= init_var and hypot(v0, v1) <= max_speed:
                 x[i, 0], x[i, 1], x[i, 2], x[i, 3] = c0, c1, v0, v1
                 for a in range(2):
                     for b in range(2):
@@ -719,7 +719,7 @@ def tracks_visible(mean, poses, heads, half_fov, max_range):
     for i in range(N):
         for k in range(K):
             dx, dy = mean[i, k, 0] - poses[i, 0], mean[i, k, 1] - poses[i, 1]
-            r = math.hypot(dx, dy)
+            r = hypot(dx, dy)
             b = wrap(math.atan2(dy, dx) - poses[i, 2] - heads[i])
             out[i, k] = abs(b) < half_fov and r < max_range
     return out
@@ -729,17 +729,17 @@ def tracks_visible(mean, poses, heads, half_fov, max_range):
 @njit(cache=True)
 def ball_contact(ball_x, poses, mean, cov, alive, reach):
     """(N,) whether a robot is within ``reach`` of each observer's ball estimate: the
-    observer itself, or a live track within reach plus two sigma (``EKFBelief._ball_contact``)."""
+    observer itself, or a live track within reach plus two sigma (in :func:`~estimators.stages.ball_motion`)."""
     N, K = alive.shape
     out = np.empty(N, dtype=np.bool_)
     for i in range(N):
         bx, by = ball_x[i, 0], ball_x[i, 1]
-        hit = math.hypot(bx - poses[i, 0], by - poses[i, 1]) < reach
+        hit = hypot(bx - poses[i, 0], by - poses[i, 1]) < reach
         for k in range(K):
             if hit:
                 break
             if alive[i, k]:
-                d = math.hypot(mean[i, k, 0] - bx, mean[i, k, 1] - by)
+                d = hypot(mean[i, k, 0] - bx, mean[i, k, 1] - by)
                 hit = d < reach + 2 * math.sqrt(max(cov[i, k, 0, 0], cov[i, k, 1, 1]))
         out[i] = hit
     return out
@@ -750,12 +750,12 @@ def ball_expected(ball_x, ball_P, poses, heads, mean, alive, max_off, max_range,
     """(N,) whether each ball estimate lies well inside its observer's view (bearing off
     the camera axis below ``max_off``, range between ``min_range`` and ``max_range``,
     position sigma below 0.5 m) with no live track in front of it (within 0.35 m of the
-    line of sight) (``EKFBelief._ball_expected``)."""
+    line of sight) (in :func:`~estimators.stages.ball_camera`)."""
     N, K = alive.shape
     out = np.empty(N, dtype=np.bool_)
     for i in range(N):
         d0, d1 = ball_x[i, 0] - poses[i, 0], ball_x[i, 1] - poses[i, 1]
-        r = math.hypot(d0, d1)
+        r = hypot(d0, d1)
         off = abs(wrap(math.atan2(d1, d0) - poses[i, 2] - heads[i]))
         sig = math.sqrt(max(ball_P[i, 0, 0], ball_P[i, 1, 1]))
         inside = off < max_off and r < max_range and r > min_range and sig < 0.5
@@ -876,7 +876,7 @@ def mean_fusion(team_signs, own_xy, b_owner, b_pts, b_C, r_owner, r_pts, r_C, r_
                 if ident >= 0 and g_named[h] == ident:
                     g = h
                     break
-                if (ident < 0 or g_named[h] < 0) and math.hypot(g_sum[h, 0] / g_n[h] - p0, g_sum[h, 1] / g_n[h] - p1) < radius:
+                if (ident < 0 or g_named[h] < 0) and hypot(g_sum[h, 0] / g_n[h] - p0, g_sum[h, 1] / g_n[h] - p1) < radius:
                     g = h
                     break
             if g < 0:
@@ -923,7 +923,7 @@ def mean_fusion(team_signs, own_xy, b_owner, b_pts, b_C, r_owner, r_pts, r_C, r_
             named = g_named[g] >= 0
             side = 1 if g_teams[g] > 0 else (-1 if g_teams[g] < 0 else 0)
             mine = side == t or (side == 0 and named and team_signs[g_named[g]] == t)
-            if mine and not named and math.hypot(g_mean[g, 0] - own_xy[me, 0], g_mean[g, 1] - own_xy[me, 1]) < radius:
+            if mine and not named and hypot(g_mean[g, 0] - own_xy[me, 0], g_mean[g, 1] - own_xy[me, 1]) < radius:
                 continue  # an anonymous view of the robot itself
             row_owner[M], row_group[M], row_ident[M] = me, g, g_named[g]
             row_kind[M] = 1 if not mine else (2 if named else 3)
@@ -1033,10 +1033,10 @@ def extra_opponents(src, mean, cov, age, t_ref, time, walk, two, max_var, poses,
         if not _max_nan(c00, c11) <= max_var:
             continue
         x0, x1 = mean[m, 0], mean[m, 1]
-        ok = math.hypot(x0 - poses[i, 0], x1 - poses[i, 1]) >= 0.5
+        ok = hypot(x0 - poses[i, 0], x1 - poses[i, 1]) >= 0.5
         for j in range(N):
             if ok and known[i, j]:
-                ok = math.hypot(x0 - rep_pose[i, j, 0], x1 - rep_pose[i, j, 1]) >= 0.5
+                ok = hypot(x0 - rep_pose[i, j, 0], x1 - rep_pose[i, j, 1]) >= 0.5
         for t in range(len(owner)):
             if not ok:
                 break
@@ -1348,13 +1348,13 @@ def report_contact(oi, oj, rep_ball, poses, rep_pose, rep_ok, mean, alive, reach
     for m in range(k):
         i = oi[m]
         b0, b1 = rep_ball[i, oj[m], 0], rep_ball[i, oj[m], 1]
-        hit = math.hypot(poses[i, 0] - b0, poses[i, 1] - b1) < reach
+        hit = hypot(poses[i, 0] - b0, poses[i, 1] - b1) < reach
         for j in range(N):
             if not hit and rep_ok[i, j]:
-                hit = math.hypot(rep_pose[i, j, 0] - b0, rep_pose[i, j, 1] - b1) < reach
+                hit = hypot(rep_pose[i, j, 0] - b0, rep_pose[i, j, 1] - b1) < reach
         for t in range(K):
             if not hit and alive[i, t]:
-                hit = math.hypot(mean[i, t, 0] - b0, mean[i, t, 1] - b1) < reach
+                hit = hypot(mean[i, t, 0] - b0, mean[i, t, 1] - b1) < reach
         near[m] = hit
     return near
 

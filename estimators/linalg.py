@@ -6,7 +6,8 @@ for bit: matrix products reproduce OpenBLAS's order (what numpy's ``@`` calls), 
 multiply-add chain over the inner index from zero (:func:`mm`, :func:`mm_bt`); numpy's
 matrix-vector products of width 2 and 3 accumulate in the orders of :func:`mv2` and
 :func:`mv3`, and its vector-matrix products without fma (:func:`vm`). ``NUMBA_DISABLE_JIT=1``
-runs the same code as Python, with an exact :func:`fma`.
+runs the same code as Python, with an exact :func:`fma` and C's :func:`hypot`
+(:data:`robocup_env.kernels.hypot`).
 """
 
 from __future__ import annotations
@@ -18,7 +19,9 @@ import numpy as np
 from numba import config, njit, types
 from numba.extending import intrinsic
 
-__all__ = ["fma", "wrap", "mm", "mm_bt", "mv2", "mv3", "vm", "mahalanobis2_2", "spow"]
+from robocup_env.kernels import hypot
+
+__all__ = ["fma", "hypot", "wrap", "mm", "mm_bt", "mv2", "mv3", "vm", "mahalanobis2_2", "spow"]
 
 _TWO_PI = 2 * np.pi
 

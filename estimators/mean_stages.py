@@ -16,14 +16,14 @@ and ``count`` (N,) how many it holds.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
-from .kernels import SMALL_ASSIGNMENT, linear_assignment, mean_fusion
+from .kernels import SMALL_ASSIGNMENT, mean_fusion
+from .linalg import hypot
 from .models import detections_to_field
-from .stages import _assign_pairs
+from .stages import assign_pairs
+from .tracks import assign_identities
 
 __all__ = ["mean_pool", "mean_rows", "mean_rows_python"]
 
@@ -156,9 +156,9 @@ def mean_rows(row_owner, row_group, row_kind, row_ident, g_mean, g_cov, last, or
                 for a in range(npv):
                     for b in range(na):
                         g = anon_g[b]
-                        cost[a, b] = math.hypot(last[me, prev[a], 0] - g_mean[g, 0], last[me, prev[a], 1] - g_mean[g, 1])
+                        cost[a, b] = hypot(last[me, prev[a], 0] - g_mean[g, 0], last[me, prev[a], 1] - g_mean[g, 1])
                         clipped[a, b] = min(cost[a, b], 1e3)
-                npairs = _assign_pairs(clipped, pr, pc)
+                npairs = assign_pairs(clipped, pr, pc)
                 for q in range(npairs):
                     if cost[pr[q], pc[q]] < max_distance:
                         names[nm], groups[nm] = prev[pr[q]], anon_g[pc[q]]
@@ -199,14 +199,9 @@ def mean_rows_python(row_owner, row_group, row_kind, row_ident, g_mean, g_cov, l
         mates = {j: g for g, k, j in zip(groups, kinds, idents) if k == 2}
         anon = [g for g, k in zip(groups, kinds) if k == 3]
         if anon:
-            prev = [int(j) for j in order[me, :count[me]] if j not in mates]
-            if prev:
-                d = last[me, prev][:, None, :] - g_mean[anon][None, :, :]
-                cost = np.hypot(d[..., 0], d[..., 1])
-                r, c = linear_assignment(np.minimum(cost, 1e3))
-                for a, b in zip(r, c):
-                    if cost[a, b] < max_distance:
-                        mates[prev[a]] = anon[b]
+            prev = {int(j): last[me, j] for j in order[me, :count[me]] if j not in mates}
+            for j, b in assign_identities(prev, g_mean[anon], max_distance).items():
+                mates[j] = anon[b]
         mates.pop(me, None)
         for j, g in mates.items():
             last[me, j] = g_mean[g]

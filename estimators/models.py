@@ -31,7 +31,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .linalg import fma, wrap
+from .linalg import fma, hypot, wrap
 
 __all__ = ["odometry_step", "range_bearing", "landmark_range_sigma", "detection_to_field", "detections_to_field",
            "batch_detection_to_field", "ball_roll", "ball_process_noise"]
@@ -180,7 +180,7 @@ def ball_roll(x, P, touched, dt, decel, stop_speed, stop2, F, xo):
     k = 0.5 * decel * dt * dt
     vel_var = np.inf if touched else max(P[2, 2], P[3, 3])
     vx, vy = x[2], x[3]
-    v = math.hypot(vx, vy)
+    v = hypot(vx, vy)
     stopped = (v < stop_speed) and (vel_var < stop2)
     safe = max(v, 1e-12)
     t = min(dt, safe / decel)

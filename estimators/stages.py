@@ -41,15 +41,15 @@ from .kernels import (
     tracks_update,
     tracks_visible,
 )
-from .linalg import wrap
+from .linalg import hypot, wrap
 from .models import detections_to_field
 
-__all__ = ["localize", "ball_camera", "tracks_camera", "assign_tracks", "picture_rows", "own_kicks", "ball_motion"]
+__all__ = ["localize", "ball_camera", "tracks_camera", "assign_pairs", "assign_tracks", "picture_rows", "own_kicks", "ball_motion"]
 
 
 # ---------------------------------------------------------------------- assignment
 @njit(cache=True)
-def _assign_pairs(cost, out_row, out_col):
+def assign_pairs(cost, out_row, out_col):
     """``linear_assignment(cost)`` for a small (r, c) cost: the pairs in ascending row
     order into ``out_row``, ``out_col``; returns their number, min(r, c)."""
     r, c = cost.shape
@@ -63,7 +63,6 @@ def _assign_pairs(cost, out_row, out_col):
     for q in range(c):
         out_row[q], out_col[q] = rows[order[q]], order[q]
     return c
-
 
 
 # ---------------------------------------------------------------------- self-localisation
@@ -129,7 +128,7 @@ def localize(x, P, age, nis, used, reinitialised, hist_seen, hist_bad, sum_seen,
 def ball_camera(x, P, exists, age, updated, misses, cand, cand_C, cand_t, cand_hits, nis, poses, pose_P, seen, z, var,
                 heads, mean, alive, half, floats, ints):
     """One camera frame of every ball filter (:meth:`BallTracker.update` with range/bearing
-    detections and, when a ball exists, the expected view of ``EKFBelief._ball_expected``),
+    detections and, when a ball exists, the expected view of :func:`~estimators.kernels.ball_expected`),
     in place; ``nis`` is replaced when any detection was made.
 
     Args:
@@ -241,7 +240,7 @@ def assign_tracks(oi, ki, sj, d2, shared):
             if oi[p] == i:
                 sub[_find(rows, nr, ki[p]), _find(cols, nc, sj[p])] = d2[p]
         cost = np.where(np.isfinite(sub), sub, 1e9)
-        npairs = _assign_pairs(cost, pr, pc)
+        npairs = assign_pairs(cost, pr, pc)
         for q in range(npairs):
             if np.isfinite(sub[pr[q], pc[q]]):
                 o_out[m], s_out[m], k_out[m] = i, cols[pc[q]], rows[pr[q]]
@@ -331,7 +330,7 @@ def own_kicks(cmd, ball_x, known, poses, floats):
         if not known[i] or cmd[i] <= 0:
             continue
         dx, dy = ball_x[i, 0] - poses[i, 0], ball_x[i, 1] - poses[i, 1]
-        gap = math.hypot(dx, dy) - floats[0] - floats[1]
+        gap = hypot(dx, dy) - floats[0] - floats[1]
         if gap <= floats[2] and abs(wrap(math.atan2(dy, dx) - poses[i, 2])) <= floats[3]:
             s = min(cmd[i], 1.0) * floats[4]
             out[i, 0], out[i, 1] = s * math.cos(poses[i, 2]), s * math.sin(poses[i, 2])

@@ -9,7 +9,8 @@ pair) and :func:`camera_fill` (measured ranges and bearings, ghosts, the range-o
 slot filling of each section). Bit for bit the numpy code they replaced: the same
 element-wise operations in the same order, no fastmath. Inputs are C-contiguous, so
 nothing recompiles after the first frame; compiled code is cached in ``__pycache__``
-(``NUMBA_CACHE_DIR`` moves it). ``NUMBA_DISABLE_JIT=1`` runs the same code as Python.
+(``NUMBA_CACHE_DIR`` moves it). ``NUMBA_DISABLE_JIT=1`` runs the same code as Python,
+with C's :func:`hypot` (Python's ``math.hypot`` rounds differently now and then).
 """
 
 from __future__ import annotations
@@ -17,16 +18,22 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import config, njit
 
 from .spaces import SLOT_WIDTH
 from .spaces import CameraSlot as C
 from .spaces import GlobalSlot as G
 
-__all__ = ["camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state", "kick_impulse",
+__all__ = ["hypot", "camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state", "kick_impulse",
            "clip_cast", "clip_actions",
            "gilbert_elliott", "ball_distances",
            "camera_frame_idents", "global_eye_fill"]
+
+#: sqrt(x^2 + y^2) as C's ``hypot`` computes it, for the kernels of this package and of
+#: :mod:`estimators`: compiled, ``math.hypot`` is C's; interpreted (``NUMBA_DISABLE_JIT=1``)
+#: numpy's ``hypot`` is, whereas Python's own ``math.hypot`` differs from it in the last
+#: bit for about 0.6 % of inputs.
+hypot = np.hypot if config.DISABLE_JIT else math.hypot
 
 _TWO_PI = 2 * np.pi
 
@@ -89,7 +96,7 @@ def camera_candidates(poses, targets, heads, max_range, min_range, not_self, occ
                 ox, oy, oth = poses[i, 0], poses[i, 1], poses[i, 2]
                 cx, cy = ax, ay
             r0, r1 = targets[j, 0] - ox, targets[j, 1] - oy
-            d = math.hypot(r0, r1)
+            d = hypot(r0, r1)
             if d > max_range[j] or d < min_range[j] or r0 * cx + r1 * cy < cos_cone * d:
                 continue  # outside the range or clearly outside the cone (the exact test below agrees)
             b = math.atan2(r1, r0) - oth
@@ -215,7 +222,7 @@ def odometry(prev, now, noise, forward_factor, trans_frac, rot_frac):
         dx = c * d0 + s * d1
         dy = -s * d0 + c * d1
         dth = _wrap(now[i, 2] - prev[i, 2])
-        t = math.hypot(dx, dy)
+        t = hypot(dx, dy)
         out[i, 0] = dx * forward_factor + trans_frac * t * noise[i, 0]
         out[i, 1] = dy + trans_frac * t * noise[i, 1]
         out[i, 2] = dth + rot_frac * abs(dth) * noise[i, 2]
@@ -307,7 +314,7 @@ def kick_impulse(poses, ball, act, z, reach, robot_radius, ball_radius, half_ang
         if not act[i, 3] > 0:
             continue
         dx, dy = ball[0] - poses[i, 0], ball[1] - poses[i, 1]
-        gap = math.hypot(dx, dy) - robot_radius - ball_radius
+        gap = hypot(dx, dy) - robot_radius - ball_radius
         if not (gap <= reach and abs(_wrap(math.atan2(dy, dx) - poses[i, 2])) <= half_angle):
             continue
         direction = poses[i, 2] + direction_sigma * z[i, 3]

@@ -271,6 +271,7 @@ class ObservationLayout:
         if self.frame == "field":
             return out
         idx = self._all if observers is None else np.ascontiguousarray(observers, dtype=np.int64)
+        self._check_rows(out, idx)
         if self.mode == "camera":  # robot identities (agent index <-> order position), mirrored landmark ids
             from .kernels import camera_frame_idents  # (kernels imports this module's constants)
             h = len(HEADER)
@@ -297,6 +298,18 @@ class ObservationLayout:
             r[rows_k, order] = r.copy()
         out += 0.0  # no negative zeros in unused slots
         return out
+
+    def _check_rows(self, rows: np.ndarray, observers: np.ndarray) -> None:
+        """Raise ``ValueError`` unless ``rows`` is (k, size) with one observer agent index
+        in [0, N) per row (the kernel of :meth:`to_frame` indexes with them unchecked)."""
+        n = len(self.agents)
+        if rows.ndim != 2 or rows.shape[1] != self.size:
+            raise ValueError(f"observation rows have shape {rows.shape}, expected (k, {self.size})")
+        if observers.shape != (rows.shape[0],):
+            raise ValueError(f"observers have shape {observers.shape}, expected one agent index per row "
+                             f"({rows.shape[0]},)")
+        if observers.size and (observers.min() < 0 or observers.max() >= n):
+            raise ValueError(f"observers {observers.tolist()} are not agent indices in [0, {n})")
 
     # ------------------------------------------------------------------ decoding
     def decode(self, obs: np.ndarray, agent: str) -> CameraFrame:

@@ -16,10 +16,10 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 import robocup_env
 from agents import RandomWalker
-from estimators import EKFBelief, FusedEKFBelief, MeanFusionBelief
+from estimators import CentralizedBelief, EKFBelief, FusedEKFBelief, MeanFusionBelief
 from estimators.wrappers import truth_beliefs
 
-WRAPPERS = {"ekf": EKFBelief, "mean": MeanFusionBelief, "fused": FusedEKFBelief}
+WRAPPERS = {"ekf": EKFBelief, "mean": MeanFusionBelief, "fused": FusedEKFBelief, "central": CentralizedBelief}
 SEEDS = (3, 17, 2024)
 STEPS = 300
 

@@ -399,21 +399,32 @@ def test_a_match_compiles_nothing_after_warm_up():
 
 
 _SCRIPT = """
-import sys
+import hashlib, math, sys
 sys.path.insert(0, {tests!r})
+import numpy as np
 from replay import replay_hashes
-print(replay_hashes("ekf", seeds=(3,), steps=12)[1], replay_hashes("fused", seeds=(3,), steps=60)[1])
+from estimators.models import ball_roll
+v = np.random.default_rng(0).normal(scale=0.05, size=(4000, 2))
+v = v[[math.hypot(a, b) != np.hypot(a, b) for a, b in v]]  # where Python's hypot rounds otherwise than C's
+h, F, xo = hashlib.sha256(), np.empty((4, 4)), np.empty(4)
+for vx, vy in v:  # the ball's speed is a hypot (CentralizedBelief's team ball differed at step 970 of seed 5)
+    ball_roll(np.array([0.0, 0.0, vx, vy]), np.eye(4), True, 0.1, 0.3, 0.08, 0.0064, F, xo)
+    h.update(xo.tobytes() + F.tobytes())
+runs = (("ekf", 12), ("mean", 12), ("central", 12), ("fused", 60))
+print(len(v), h.hexdigest(), *(replay_hashes(w, seeds=(3,), steps=s)[1] for w, s in runs))
 """
 
 
 def test_interpreted_kernels_give_the_same_beliefs():
     """``NUMBA_DISABLE_JIT=1`` (debugging, coverage) runs the same kernels as Python, with
-    an exact fused multiply-add: the same beliefs bit for bit (the EKF, and the fused
-    estimator over its first messages)."""
+    an exact fused multiply-add and C's hypot: the same beliefs bit for bit (the EKF, the
+    mean baseline, the centralized bound, and the fused estimator over its first
+    messages), and the same ball motion model where Python's ``math.hypot`` would differ."""
     script = _SCRIPT.format(tests=os.path.dirname(os.path.dirname(__file__)))
     runs = []
     for disable in ("1", "0"):
         env = dict(os.environ, NUMBA_DISABLE_JIT=disable)
         runs.append(subprocess.run([sys.executable, "-c", script], env=env, check=True, capture_output=True,
-                                   text=True).stdout.split()[-2:])
+                                   text=True).stdout.split()[-6:])
+    assert int(runs[0][0]) > 10  # inputs on which Python's hypot differs from C's
     assert runs[0] == runs[1]

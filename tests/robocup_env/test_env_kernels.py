@@ -183,6 +183,29 @@ def test_camera_frame_conversion_equals_the_numpy_form(frame):
         layout.to_field(bad, [0])
 
 
+@pytest.mark.parametrize("mode", ["camera", "global_eye"])
+def test_frame_conversion_refuses_rows_and_observers_it_cannot_index(mode):
+    """The conversion's kernel indexes rows and observers unchecked, so the layout refuses
+    (as numpy's indexing did) an observer outside the agents, one observer too few, and
+    rows of the wrong width, naming the value."""
+    import robocup_env
+    env = robocup_env.parallel_env(team_size=2, observation_frame="team", sensor_mode=mode)
+    env.reset(seed=1)
+    layout = env.unwrapped.layout
+    rows = np.zeros((2, layout.size))
+    np.testing.assert_array_equal(layout.to_field(rows, [3, 0]), layout.to_field(rows[[1, 0]], [0, 3])[[1, 0]])
+    with pytest.raises(ValueError, match=r"observers \[0, 4\] are not agent indices in \[0, 4\)"):
+        layout.to_field(rows, [0, 4])
+    with pytest.raises(ValueError, match=r"observers \[-1, 0\] are not agent indices"):
+        layout.to_frame(rows, [-1, 0])
+    with pytest.raises(ValueError, match=r"observers have shape \(1,\), expected one agent index per row \(2,\)"):
+        layout.to_field(rows, [0])
+    with pytest.raises(ValueError, match=r"observers have shape \(4,\), expected .* \(2,\)"):
+        layout.to_frame(rows)  # the default observers: every agent
+    with pytest.raises(ValueError, match=rf"observation rows have shape \(2, {layout.size - 1}\), expected \(k, {layout.size}\)"):
+        layout.to_field(rows[:, 1:], [0, 1])
+
+
 def _global_eye_reference(layout, obs, poses, ball, keep, z, ps, hs, biased, biased_pose, ghost, spot):
     """The numpy form of the global-eye slots (Sensors._global_eye before its kernel)."""
     from robocup_env.spaces import HEADER, SLOT_WIDTH
