@@ -318,7 +318,9 @@ def own_kicks(cmd, ball_x, known, poses, floats):
     """(N, 2) ball velocity change each robot expects from its own kick command ``cmd``
     (N,) (``EKFBelief._own_kicks``): ``min(cmd, 1)`` times the kick speed along its
     heading, for a ball estimate ``ball_x`` (N, >= 2) that is ``known`` and at its feet
-    (:func:`robocup_env.rules.ball_at_feet` from its pose estimate ``poses`` (N, 3)).
+    (:func:`robocup_env.rules.ball_at_feet` from its pose estimate ``poses`` (N, 3); the
+    distance is C's hypot, where ``ball_at_feet`` uses Python's ``math.hypot``: a
+    decision within 1e-16 m of the reach could differ).
 
     Args:
         floats: (5,) robot radius, ball radius, kick reach (m), kick half angle (rad),
