@@ -53,6 +53,13 @@ class TrackerParams:
                              f"<= confirm_window={self.confirm_window} <= 8")
 
 
+def _inner_view(fov: float, max_range: float) -> tuple[float, float]:
+    """The part of a camera's view (field of view ``fov`` (rad), range ``max_range`` (m))
+    in which a track "should be seen": the half angle (rad) and range (m) of
+    :meth:`TrackBank.visible`."""
+    return 0.45 * fov, 0.9 * max_range
+
+
 def assign_identities(previous: dict[str, np.ndarray], candidates, max_distance: float = 1.5) -> dict[str, int]:
     """Match named last positions to candidate positions (Hungarian on distance).
 
@@ -164,7 +171,7 @@ class TrackBank:
             heads: (N,) head yaws; fov, max_range: the camera's field of view (rad) and range (m).
         """
         f = self._camera_floats
-        f[0], f[1] = 0.45 * fov, 0.9 * max_range
+        f[0], f[1] = _inner_view(fov, max_range)
         done, newly, anonymous_mates = tracks_camera(
             self.alive, self.mean, self.cov, self.team, self.ident, self.age, self.hits, self.misses, self.confirmed,
             self._frame_updated, self._frame_visible, self.last_known, poses, pose_P, seen, z, var, teams, idents, heads,
@@ -222,4 +229,4 @@ class TrackBank:
     def visible(self, poses: np.ndarray, heads: np.ndarray, fov: float, max_range: float) -> np.ndarray:
         """(N, K) whether each track lies well inside its observer's camera cone and range."""
         c = np.ascontiguousarray
-        return tracks_visible(self.mean, c(poses, dtype=float), c(heads, dtype=float), 0.45 * fov, 0.9 * max_range)
+        return tracks_visible(self.mean, c(poses, dtype=float), c(heads, dtype=float), *_inner_view(fov, max_range))
