@@ -9,6 +9,7 @@ gives the structured :class:`~estimators.belief.Belief`. Estimators clear themse
 
 from __future__ import annotations
 
+import functools
 import time as _time
 from collections.abc import Mapping
 from typing import Any
@@ -273,7 +274,22 @@ def _rebuild(cls, env, kwargs):
     return cls(env, **kwargs)
 
 
-_TRUTH_ROWS: dict[tuple[str, ...], tuple[np.ndarray, ...]] = {}
+@functools.lru_cache(maxsize=16)
+def _truth_rows(agents: tuple[str, ...]) -> tuple[np.ndarray, ...]:
+    """The parts of :func:`truth_arrays` fixed by the agents: owner, team and ident of the
+    other-robot rows, and the zero covariances and ages (read only; shared between calls,
+    which is safe because :class:`BeliefArrays` copies what it is given)."""
+    teams = [a.rsplit("_", 1)[0] for a in agents]
+    n = len(agents)
+    pairs = [(i, j) for i in range(n) for j in range(n) if j != i]
+    m = len(pairs)
+    rows = (np.array([i for i, _ in pairs], dtype=np.int64),
+            np.array([1 if teams[i] == teams[j] else -1 for i, j in pairs], dtype=np.int64),
+            np.array([j for _, j in pairs], dtype=np.int64),
+            np.zeros((n, 3, 3)), np.zeros(n), np.ones(n, dtype=bool), np.zeros((n, 4, 4)), np.zeros((m, 2, 2)), np.zeros(m))
+    for a in rows:
+        a.setflags(write=False)
+    return rows
 
 
 def truth_arrays(truth, agents: list[str]) -> BeliefArrays:
@@ -285,19 +301,7 @@ def truth_arrays(truth, agents: list[str]) -> BeliefArrays:
         truth: the env's ``truth()``.
         agents: ``possible_agents`` (each robot's team read from its name).
     """
-    key = tuple(agents)
-    rows = _TRUTH_ROWS.get(key)
-    if rows is None:  # owner, team, ident of the other-robot rows and the zeros: fixed by the agents
-        teams = [a.rsplit("_", 1)[0] for a in agents]
-        n = len(agents)
-        pairs = [(i, j) for i in range(n) for j in range(n) if j != i]
-        m = len(pairs)
-        rows = _TRUTH_ROWS[key] = (np.array([i for i, _ in pairs], dtype=np.int64),
-                                   np.array([1 if teams[i] == teams[j] else -1 for i, j in pairs], dtype=np.int64),
-                                   np.array([j for _, j in pairs], dtype=np.int64),
-                                   np.zeros((n, 3, 3)), np.zeros(n), np.ones(n, dtype=bool), np.zeros((n, 4, 4)),
-                                   np.zeros((m, 2, 2)), np.zeros(m))
-    owner, team, ident, z33, zn, yes, z44, z22, zm = rows  # BeliefArrays copies what it is given
+    owner, team, ident, z33, zn, yes, z44, z22, zm = _truth_rows(tuple(agents))
     return BeliefArrays(truth.time, truth.poses, z33, zn, yes, np.broadcast_to(truth.ball, (len(agents), 4)), z44, zn,
                         owner, team, ident, truth.poses[ident, :2], z22, zm)
 
