@@ -1,0 +1,31 @@
+"""Whether numba has cached the compiled kernels yet.
+
+The first process on a fresh clone compiles every kernel it calls (about two and a half
+minutes of CPU for the env and all estimators, see the README's "Compile time and
+cache"); later processes load them from numba's cache: ``__pycache__`` next to each
+module, or ``NUMBA_CACHE_DIR`` when it is set. :func:`kernels_cached` lets a command say so
+before it goes quiet for that long.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+
+from . import stages
+
+__all__ = ["kernels_cached"]
+
+
+def kernels_cached(cache_dir: str | None = None) -> bool:
+    """True if the EKF's stage kernels (the largest to compile) have a cache index.
+
+    Args:
+        cache_dir: where to look; default ``NUMBA_CACHE_DIR`` if set, else the
+            ``__pycache__`` next to ``estimators/stages.py``.
+    """
+    cache_dir = cache_dir or os.environ.get("NUMBA_CACHE_DIR")
+    if cache_dir:
+        return bool(glob.glob(os.path.join(glob.escape(cache_dir), "**", "stages.*.nbi"), recursive=True))
+    here = os.path.join(os.path.dirname(os.path.abspath(stages.__file__)), "__pycache__")
+    return bool(glob.glob(os.path.join(glob.escape(here), "stages.*.nbi")))
