@@ -2,13 +2,14 @@
 
 Run::
 
-    python -m benchmarks.vec_throughput [--scenario 4v4] [--n-envs 32] [--steps 200] [--ppo-steps 4096]
+    python -m benchmarks.vec_throughput [--scenario 4v4] [--n-envs 32] [--steps 200] [--repeats 3] [--ppo-steps 4096]
 
 For each estimator (raw observations, ``oracle``, ``ekf``, ``fused``) and each worker
 count it measures two rates of a :class:`agents.TeamVecEnv` of ``--n-envs`` copies of the
 scenario (blue learns, red plays uniformly random actions; ``--n-envs`` defaults to
 ``robocup-train``'s 32 copies, ``agents.train.N_ENVS``): stepping with random
-actions (``--steps`` vector steps, drawn in advance) and PPO training
+actions (the best of ``--repeats`` windows of ``--steps`` vector steps, drawn in advance)
+and PPO training
 (``PPO.learn(--ppo-steps)``, n_steps 128 per slot, one epoch; timed from the second
 rollout on, so worker start-up and the first reset are not counted). An agent-step is
 one learner robot stepped once (one PPO timestep). The ratio column is 2 workers over 1.
@@ -26,17 +27,21 @@ import numpy as np
 from agents.train import ESTIMATORS, N_ENVS
 
 
-def step_rate(venv, steps: int) -> float:
-    """Agent-steps per second of ``steps`` vector steps with random actions."""
+def step_rate(venv, steps: int, repeats: int = 3) -> float:
+    """Agent-steps per second of ``steps`` vector steps with random actions, the best of
+    ``repeats`` windows (this machine's speed varies from moment to moment)."""
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1, 1, (steps, venv.num_envs, venv.action_space.shape[0])).astype(np.float32)
     venv.seed(0)
     venv.reset()
     venv.step(acts[0])  # warm-up
-    t0 = time.perf_counter()
-    for k in range(1, steps):
-        venv.step(acts[k])
-    return (steps - 1) * venv.num_envs / (time.perf_counter() - t0)
+    best = 0.0
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for k in range(1, steps):
+            venv.step(acts[k])
+        best = max(best, (steps - 1) * venv.num_envs / (time.perf_counter() - t0))
+    return best
 
 
 def ppo_rate(venv, timesteps: int) -> float:
@@ -62,14 +67,15 @@ def ppo_rate(venv, timesteps: int) -> float:
     return (end[0] - s0) / (end[1] - t0)
 
 
-def measure(scenario: str, n_envs: int, steps: int, ppo_steps: int, estimators: list[str]) -> list[dict]:
+def measure(scenario: str, n_envs: int, steps: int, ppo_steps: int, estimators: list[str],
+            repeats: int = 3) -> list[dict]:
     from agents import TeamVecEnv
     rows = []
     for name in estimators:
         row = {"estimator": name}
         for w in (1, 2):
             venv = TeamVecEnv(n_envs=n_envs, workers=w, estimator=ESTIMATORS[name], scenario=scenario, opponent=None)
-            row[f"step_w{w}"] = step_rate(venv, steps)
+            row[f"step_w{w}"] = step_rate(venv, steps, repeats)
             row[f"ppo_w{w}"] = ppo_rate(venv, ppo_steps)
             venv.close()
         rows.append(row)
@@ -81,11 +87,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenario", default="4v4")
     p.add_argument("--n-envs", type=int, default=N_ENVS)
     p.add_argument("--steps", type=int, default=200, help="vector steps of the random-action rate")
+    p.add_argument("--repeats", type=int, default=3, help="windows of the random-action rate (the best counts)")
     p.add_argument("--ppo-steps", type=int, default=4096, help="timed PPO timesteps")
     p.add_argument("--estimators", default="raw,oracle,ekf,fused")
     p.add_argument("--json", default=None)
     a = p.parse_args(argv)
-    rows = measure(a.scenario, a.n_envs, a.steps, a.ppo_steps, a.estimators.split(","))
+    rows = measure(a.scenario, a.n_envs, a.steps, a.ppo_steps, a.estimators.split(","), a.repeats)
     print(f"TeamVecEnv, scenario {a.scenario}, {a.n_envs} copies, agent-steps/s (learner robots)")
     print(f"{'estimator':<10} {'step w1':>9} {'step w2':>9} {'x':>5}   {'PPO w1':>8} {'PPO w2':>8} {'x':>5}")
     for r in rows:
