@@ -12,8 +12,6 @@ from __future__ import annotations
 import glob
 import os
 
-from . import stages
-
 __all__ = ["kernels_cached"]
 
 
@@ -27,5 +25,5 @@ def kernels_cached(cache_dir: str | None = None) -> bool:
     cache_dir = cache_dir or os.environ.get("NUMBA_CACHE_DIR")
     if cache_dir:
         return bool(glob.glob(os.path.join(glob.escape(cache_dir), "**", "stages.*.nbi"), recursive=True))
-    here = os.path.join(os.path.dirname(os.path.abspath(stages.__file__)), "__pycache__")
+    here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "__pycache__")  # stages.py's too
     return bool(glob.glob(os.path.join(glob.escape(here), "stages.*.nbi")))

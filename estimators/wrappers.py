@@ -21,7 +21,7 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 from robocup_env import RoboCupEnv
 from robocup_env.rules import kickoff_formation
 
-from .belief import ArrayBeliefs, Belief, BeliefArrays, BeliefLayout, Estimate
+from .belief import ArrayBeliefs, Belief, BeliefArrays, BeliefLayout
 from .percepts import Percepts, read_percepts
 
 __all__ = ["BeliefWrapper", "OracleBelief", "StageClock", "truth_beliefs"]
@@ -293,9 +293,9 @@ def _truth_rows(agents: tuple[str, ...]) -> tuple[np.ndarray, ...]:
 
 
 def truth_arrays(truth, agents: list[str]) -> BeliefArrays:
-    """:func:`truth_beliefs` as one :class:`BeliefArrays` snapshot: each observer's rows
-    are the other robots in ``agents`` order (teammates named, opponents not), so its
-    :meth:`BeliefArrays.belief` equals the dict's entry.
+    """The truth as every robot's belief, one :class:`BeliefArrays` snapshot: its own pose
+    and the ball, then the other robots in ``agents`` order (teammates named, opponents
+    not), all with zero covariance and age.
 
     Args:
         truth: the env's ``truth()``.
@@ -307,19 +307,13 @@ def truth_arrays(truth, agents: list[str]) -> BeliefArrays:
 
 
 def truth_beliefs(truth, agents: list[str]) -> dict[str, Belief]:
-    """Beliefs equal to the truth (zero covariance, zero age) for every agent.
+    """Beliefs equal to the truth (zero covariance, zero age) for every agent: each
+    robot's teammates named, its opponents in ``agents`` order (the beliefs of
+    :func:`truth_arrays`, which builds them).
 
     Args:
         truth: the env's ``truth()``.
         agents: ``possible_agents`` (each robot's team read from its name).
     """
-    z2, z3, z4 = np.zeros((2, 2)), np.zeros((3, 3)), np.zeros((4, 4))
-    ball = Estimate(truth.ball.copy(), z4)
-    pos = {a: Estimate(truth.poses[i, :2].copy(), z2) for i, a in enumerate(agents)}
-    out = {}
-    for i, a in enumerate(agents):
-        team = a.rsplit("_", 1)[0]
-        mates = {b: pos[b] for b in agents if b.startswith(team + "_") and b != a}
-        opps = [pos[b] for b in agents if not b.startswith(team + "_")]
-        out[a] = Belief(a, truth.time, Estimate(truth.poses[i].copy(), z3), ball, mates, opps)
-    return out
+    arrays = truth_arrays(truth, agents)
+    return {a: arrays.belief(agents, i) for i, a in enumerate(agents)}

@@ -180,7 +180,7 @@ class Sensors:
         oi, tj, d, b, visible, p_det = camera_candidates(
             poses, targets, heads, self._max_range, self._min_range, self._not_self, self._occ_ok, cam.fov / 2,
             cfg.robot.radius, cam.detection_prob_near, cam.detection_prob_far - cam.detection_prob_near,
-            faults.biased if biased else -1, c(faults.biased_pose, dtype=float) if biased else np.zeros(3))
+            faults.biased if biased else -1, c(faults.biased_pose, dtype=float) if biased else _ORIGIN)
         keep = rng.random(len(d)) < p_det
         keep &= visible
         z = rng.standard_normal((np.count_nonzero(keep), 2))

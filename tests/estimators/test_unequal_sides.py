@@ -49,20 +49,26 @@ def test_every_wrapper_on_unequal_sides(wrapper, sizes):
 
 
 @pytest.mark.parametrize("sides", [(2, 3), (1, 0), (4, 4)])
-def test_oracle_arrays_give_the_truth_beliefs(sides):
-    """OracleBelief's array snapshot reads back as truth_beliefs' dict: the same pose, ball,
-    named teammates and opponents, in the same order, zero covariance and age."""
+def test_oracle_beliefs_are_the_truth(sides):
+    """OracleBelief's beliefs, and truth_beliefs', are the truth: own pose, ball, teammates
+    named in agent order, opponents in agent order, zero covariance and age."""
     from estimators.wrappers import truth_beliefs
     env = OracleBelief(robocup_env.parallel_env(team_size=sides))
     _walk(env, 5)
-    want = truth_beliefs(env.unwrapped.truth(), env.possible_agents)
-    for a in env.possible_agents:
-        got, w = env.belief(a), want[a]
-        assert (got.agent, got.time, list(got.teammates), len(got.opponents)) == (w.agent, w.time, list(w.teammates),
-                                                                                   len(w.opponents))
-        for e, f in [(got.self_pose, w.self_pose), (got.ball, w.ball), *zip(got.teammates.values(), w.teammates.values()),
-                     *zip(got.opponents, w.opponents)]:
-            np.testing.assert_array_equal(e.mean, f.mean)
-            np.testing.assert_array_equal(e.cov, f.cov)
-            assert e.age == f.age == 0.0
-    assert len(env.belief(env.possible_agents[0]).opponents) == sides[1]
+    truth = env.unwrapped.truth()
+    agents = env.possible_agents
+    pos = {b: truth.poses[j] for j, b in enumerate(agents)}
+    for beliefs in ({a: env.belief(a) for a in agents}, truth_beliefs(truth, agents)):
+        for i, a in enumerate(agents):
+            team = a.split("_")[0]
+            mates = [b for b in agents if b != a and b.startswith(team)]
+            opps = [b for b in agents if not b.startswith(team)]
+            got = beliefs[a]
+            assert (got.agent, got.time, list(got.teammates), len(got.opponents)) == (a, truth.time, mates, len(opps))
+            want = [(got.self_pose, truth.poses[i]), (got.ball, truth.ball),
+                    *[(got.teammates[b], pos[b][:2]) for b in mates], *[(e, pos[b][:2]) for e, b in zip(got.opponents, opps)]]
+            for e, mean in want:
+                np.testing.assert_array_equal(e.mean, mean)
+                np.testing.assert_array_equal(e.cov, np.zeros((len(mean), len(mean))))
+                assert e.age == 0.0
+    assert len(env.belief(agents[0]).opponents) == sides[1]
