@@ -187,6 +187,16 @@ class BallTracker:
                               p.deceleration, p.stop_speed, p.stop_speed ** 2, Q_free, Q_contact, Q_stopped,
                               p.unseen_move_rate * dt, self._cap, self._half_extent)
 
+    def roll_constants(self, dt: float) -> tuple[np.ndarray, ...]:
+        """What :meth:`propagate` hands its compiled model, for kernels that propagate
+        estimates in place (:func:`~estimators.kernels.propagate_reports`): (5,) dt,
+        deceleration, stop speed, its square and the unseen spread over ``dt`` (m^2); the
+        (4, 4) process noise rolling freely, in contact and stopped; the (4,) covariance
+        cap; the (2,) carpet half extent."""
+        p = self.params
+        return (np.array([dt, p.deceleration, p.stop_speed, p.stop_speed ** 2, p.unseen_move_rate * dt]),
+                *self._process_noise(dt), self._cap, self._half_extent)
+
     def _process_noise(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(4, 4) process noise rolling freely, in contact and stopped
         (:func:`~estimators.models.ball_process_noise`, cached per dt)."""

@@ -295,6 +295,7 @@ _F, _I = np.float64, np.int64
 _SNAPSHOT_DTYPES = (("self_mean", _F), ("self_cov", _F), ("self_age", _F), ("ball_exists", np.bool_), ("ball_mean", _F),
                     ("ball_cov", _F), ("ball_age", _F), ("owner", _I), ("team", _I), ("ident", _I), ("mean", _F),
                     ("cov", _F), ("age", _F), ("trust", _F))
+_SNAPSHOT_FIELDS = tuple(f for f, _ in _SNAPSHOT_DTYPES[:-1])  # the array fields but the trust, in order
 
 
 @dataclass(frozen=True)
@@ -341,6 +342,30 @@ class BeliefArrays:
                 a = np.array(a, dtype=dtype, order="C")  # a C-contiguous copy: the snapshot owns its data
                 a.setflags(write=False)
                 d[f] = a
+
+    @classmethod
+    def _owned(cls, time: float, kept: tuple, fresh: tuple, trust: np.ndarray | None = None) -> "BeliefArrays":
+        """The estimators' own constructor, without the conversions and checks of
+        ``__init__``: ``kept`` are the leading fields (``self_mean`` on) as arrays that
+        the filters keep changing (copied), ``fresh`` the fields after them as new arrays
+        that nothing else holds (frozen as they are), ``trust`` copied. Every array must
+        already be C-contiguous and of its field's dtype (the estimators' arrays are)."""
+        obj = object.__new__(cls)
+        d = obj.__dict__  # frozen: fields are set through the instance dict, as __post_init__ does
+        d["time"] = time
+        names = _SNAPSHOT_FIELDS
+        for f, a in zip(names, kept):
+            a = a.copy()
+            a.setflags(write=False)
+            d[f] = a
+        for f, a in zip(names[len(kept):], fresh):
+            a.setflags(write=False)
+            d[f] = a
+        if trust is not None:
+            trust = trust.copy()
+            trust.setflags(write=False)
+        d["trust"] = trust
+        return obj
 
     def belief(self, agents: list[str], i: int) -> Belief:
         """The :class:`Belief` of row ``i`` (``agents``: ``possible_agents``)."""

@@ -63,7 +63,7 @@ from .ball import at_rest
 from .belief import BeliefArrays
 from .ekf import EKFBelief
 from .fusion import chi2_bound, chi2_isf, merge_track_sets, random_walk_position
-from .kernels import ball_evidence, fused_picture, merge_stale, report_contact, report_evidence, report_misses, team_ball
+from .kernels import ball_evidence, fused_picture, merge_stale, propagate_reports, report_evidence, report_misses, team_ball
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
@@ -161,6 +161,7 @@ class FusedEKFBelief(EKFBelief):
         self._mate_cols = np.array([np.concatenate([np.flatnonzero(row), np.full(width - row.sum(), i)])
                                     for i, row in enumerate(self._mate)], dtype=int).reshape(n, width)
         self._trust, self._trust_time, self._evidence_added = None, 0.0, False
+        self._roll_dt, self._roll = None, None  # propagate_reports' constants for that dt
         self._clear_reports()
 
     # ------------------------------------------------------------------ lifecycle
@@ -237,7 +238,6 @@ class FusedEKFBelief(EKFBelief):
         self._report_misses(pc)
         if now > 0:
             self._propagate_reports(self.config.dt)
-            self.sender.propagate(self.balls, self.config.dt)
         self._receive(now)
         self._team = self._fuse(now, pc)
         self._send(now)
@@ -247,15 +247,18 @@ class FusedEKFBelief(EKFBelief):
         """Reported balls one control period on (friction, process noise, unseen spreading,
         and the contact noise where a robot the receiver knows of stands within reach: it
         may have moved the ball); the fusion ignores those whose sighting is older than
-        ``keep_report``."""
-        ok = self.rep_ball_ok
-        if not ok.any():
-            return
-        oi, oj = (np.ascontiguousarray(a) for a in np.nonzero(ok))
-        near = report_contact(oi, oj, self.rep_ball, self.localizer.x, self.rep_pose, self.rep_ok, self.tracks.mean,
-                              self.tracks.alive, float(self.ball_params.contact_distance))
-        self.rep_ball[oi, oj], self.rep_ball_P[oi, oj] = self.balls.propagate(self.rep_ball[oi, oj], self.rep_ball_P[oi, oj],
-                                                                              dt, contact=near)
+        ``keep_report``. So are the balls of the robots' last messages (what their
+        teammates believe of them, :class:`~estimators.sending.SendPolicy`). One compiled
+        call (:func:`~estimators.kernels.propagate_reports`)."""
+        if self._roll_dt != dt:
+            f, *rest = self.balls.roll_constants(dt)
+            self._roll = (np.append(f, self.ball_params.contact_distance), *rest)
+            self._roll_dt = dt
+        f, Q_free, Q_contact, Q_stopped, cap, half = self._roll
+        s = self.sender
+        propagate_reports(self.rep_ball_ok, self.rep_ball, self.rep_ball_P, self.localizer.x, self.rep_pose, self.rep_ok,
+                          self.tracks.mean, self.tracks.alive, s.ball_ok, s.ball, s.ball_P, f, Q_free, Q_contact,
+                          Q_stopped, cap, half)
 
     def _receive(self, now: float) -> None:
         self._new[:] = False
@@ -521,8 +524,8 @@ class FusedEKFBelief(EKFBelief):
             fp.track_sigma ** 2, bool(self._names_reliable), *own, self._set_n, self._set_x, self._set_P, self._set_age,
             self._set_t, loc.x, known, 2.0, chi2_bound(2, fp.gate_prob))
         bexists, bx, bP, bage = team["ball"]
-        return BeliefArrays(time, loc.x, loc.P, loc.age, bexists, bx, bP, bage, owner, tm, ident, mean, cov, ages,
-                            team["trust"])
+        return BeliefArrays._owned(time, (loc.x, loc.P, loc.age), (bexists, bx, bP, bage, owner, tm, ident, mean, cov, ages),
+                                   team["trust"])
 
     def _merge_reported(self, usable: np.ndarray) -> None:
         """The opponents (and robots of unknown team) reported by each receiver's usable

@@ -33,7 +33,7 @@ from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearin
 __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents",
-           "fuse_ball", "ball_loo_nis", "report_misses", "team_picture", "team_ball", "report_contact",
+           "fuse_ball", "ball_loo_nis", "report_misses", "team_picture", "team_ball", "propagate_reports",
            "send_due", "shift_test", "report_evidence", "combine_evidence", "merge_reports",
            "merge_stale", "fused_picture", "ball_evidence"]
 
@@ -1348,25 +1348,59 @@ def team_ball(own_exists, own_age, own_x, own_P, rep_ok, rep_seen, rep_x, rep_P,
 
 
 @njit(cache=True)
-def report_contact(oi, oj, rep_ball, poses, rep_pose, rep_ok, mean, alive, reach):
-    """(k,) whether a robot that receiver ``oi[m]`` knows of stands within ``reach`` of the
-    ball teammate ``oj[m]`` reported to it: the receiver itself, a teammate whose report it
-    holds, or one of its live tracks (``FusedEKFBelief._propagate_reports``)."""
-    k = len(oi)
+def _roll_in_place(x, P, touched, f, Q_free, Q_contact, Q_stopped, cap, half, F, FP, FPF, xo, Po):
+    """:func:`ball_propagate` of one estimate ``x`` (4,), ``P`` (4, 4), in place (the same
+    operations as :func:`_roll_bank`'s row: the bank's all-or-nothing cap scales the rows
+    under it by exactly 1); ``f``: dt, deceleration, stop speed, its square, spread."""
+    stopped = ball_roll(x, P, touched, f[0], f[1], f[2], f[3], F, xo)
+    Q = Q_stopped if stopped else (Q_contact if touched else Q_free)
+    _predict_cov(F, P, Q, FP, FPF, Po, True, f[4])
+    _cap_into(Po, cap)
+    for a in range(2):
+        if abs(xo[a]) > half[a]:
+            xo[a] = min(max(xo[a], -half[a]), half[a])
+            xo[2 + a] = 0.0
+    x[:] = xo
+    P[:] = Po
+
+
+@njit(cache=True)
+def propagate_reports(rep_ok, rep_ball, rep_P, poses, rep_pose, known, mean, alive, told_ok, told_ball, told_P, f,
+                      Q_free, Q_contact, Q_stopped, cap, half):
+    """One control period of the balls teammates reported (``FusedEKFBelief._propagate_reports``)
+    and of the ball of each robot's last message (``SendPolicy``'s ``told_*``), in place:
+    :func:`ball_propagate` of each held one, with contact noise where a robot the receiver
+    knows of stands within reach of a reported ball (the receiver itself, a teammate whose
+    report it holds, one of its live tracks; never for the told balls).
+
+    Args:
+        rep_ok, rep_ball, rep_P: (N, N), (N, N, 4), (N, N, 4, 4) the reported balls (changed in place).
+        poses, rep_pose, known, mean, alive: (N, 3), (N, N, 3), (N, N) bool (reports held),
+            (N, K, 2), (N, K) the robots each receiver knows of.
+        told_ok, told_ball, told_P: (N,), (N, 4), (N, 4, 4) (changed in place).
+        f: (6,) dt, deceleration, stop speed, its square, spread (m^2), reach (m).
+        Q_free, Q_contact, Q_stopped, cap, half: :meth:`BallTracker.roll_constants`.
+    """
     N, K = rep_ok.shape[1], alive.shape[1]
-    near = np.zeros(k, dtype=np.bool_)
-    for m in range(k):
-        i = oi[m]
-        b0, b1 = rep_ball[i, oj[m], 0], rep_ball[i, oj[m], 1]
-        hit = hypot(poses[i, 0] - b0, poses[i, 1] - b1) < reach
+    reach = f[5]
+    F, FP, FPF, xo, Po = np.zeros((4, 4)), np.empty((4, 4)), np.empty((4, 4)), np.empty(4), np.empty((4, 4))
+    for i in range(rep_ok.shape[0]):
         for j in range(N):
-            if not hit and rep_ok[i, j]:
-                hit = hypot(rep_pose[i, j, 0] - b0, rep_pose[i, j, 1] - b1) < reach
-        for t in range(K):
-            if not hit and alive[i, t]:
-                hit = hypot(mean[i, t, 0] - b0, mean[i, t, 1] - b1) < reach
-        near[m] = hit
-    return near
+            if not rep_ok[i, j]:
+                continue
+            b0, b1 = rep_ball[i, j, 0], rep_ball[i, j, 1]
+            hit = hypot(poses[i, 0] - b0, poses[i, 1] - b1) < reach
+            for m in range(N):
+                if not hit and known[i, m]:
+                    hit = hypot(rep_pose[i, m, 0] - b0, rep_pose[i, m, 1] - b1) < reach
+            for t in range(K):
+                if not hit and alive[i, t]:
+                    hit = hypot(mean[i, t, 0] - b0, mean[i, t, 1] - b1) < reach
+            _roll_in_place(rep_ball[i, j], rep_P[i, j], hit, f, Q_free, Q_contact, Q_stopped, cap, half, F, FP, FPF, xo,
+                           Po)
+    for i in range(len(told_ok)):
+        if told_ok[i]:
+            _roll_in_place(told_ball[i], told_P[i], False, f, Q_free, Q_contact, Q_stopped, cap, half, F, FP, FPF, xo, Po)
 
 
 # ---------------------------------------------------------------------- assignment

@@ -48,7 +48,14 @@ class FusionParams:
 
 class SendPolicy:
     """When each robot sends (see the module docstring, step 4): the state of what its
-    teammates know of it, and the team's pacing over the match."""
+    teammates know of it, and the team's pacing over the match.
+
+    Attributes:
+        ball_ok, ball, ball_P: (N,), (N, 4), (N, 4, 4) the ball of each robot's last
+            message as its teammates predict it now: the fused wrapper propagates them in
+            place each step with the model the receivers use
+            (:func:`~estimators.kernels.propagate_reports`).
+    """
 
     def __init__(self, n: int, params: FusionParams, budget: int, match_seconds: float) -> None:
         self.params, self.budget, self.match_seconds = params, budget, match_seconds
@@ -95,13 +102,6 @@ class SendPolicy:
         p = self.params
         ahead = p.pacing_slack - (0.0 if priority >= 3 else p.ball_reserve)
         return self.budget * min(1.0, (now + ahead) / self.match_seconds)
-
-    def propagate(self, tracker, dt: float) -> None:
-        """The ball of each robot's last message, predicted on by ``dt`` with the model its
-        teammates use (``tracker.propagate``): what they believe of its ball now."""
-        ok = self.ball_ok
-        if ok.any():
-            self.ball[ok], self.ball_P[ok] = tracker.propagate(self.ball[ok], self.ball_P[ok], dt)
 
     def told(self, ball_ok: np.ndarray, ball: np.ndarray, ball_P: np.ndarray) -> None:
         """The referee told every robot where the ball is (put back on a line): so did its teammates."""

@@ -318,6 +318,22 @@ def ball_propagate(tracker, x: np.ndarray, P: np.ndarray, dt: float, contact: np
     return x_new, cap_covariance(symmetrize(P_new), tracker._cap)
 
 
+def propagate_reports(tracker, rep_ok, rep_ball, rep_P, poses, rep_pose, known, mean, alive, told_ok, told_ball, told_P,
+                      dt, reach):
+    """The numpy form of ``FusedEKFBelief._propagate_reports`` and ``SendPolicy.propagate``
+    (what :func:`estimators.kernels.propagate_reports` replaced), in place: the contact
+    check of every held reported ball, then :func:`ball_propagate` of the held reported
+    and told balls."""
+    oi, oj = np.nonzero(rep_ok)
+    ball = rep_ball[oi, oj, :2]
+    near = np.hypot(*(poses[oi, :2] - ball).T) < reach
+    near |= ((np.hypot(*(rep_pose[oi, :, :2] - ball[:, None]).transpose(2, 0, 1)) < reach) & known[oi]).any(axis=1)
+    near |= ((np.hypot(*(mean[oi] - ball[:, None]).transpose(2, 0, 1)) < reach) & alive[oi]).any(axis=1)
+    rep_ball[oi, oj], rep_P[oi, oj] = ball_propagate(tracker, rep_ball[oi, oj], rep_P[oi, oj], dt, near)
+    told_ball[told_ok], told_P[told_ok] = ball_propagate(tracker, told_ball[told_ok], told_P[told_ok], dt)
+    return near
+
+
 def fuse_ball_sources(x, P, age, ok, fresh_age, gate, prefer=None):
     """The numpy form of :func:`estimators.fusion.fuse_ball_sources` (the oracle of
     ``estimators.kernels.fuse_ball``)."""

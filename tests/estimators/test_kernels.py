@@ -314,21 +314,37 @@ def test_team_ball_sources_equal_the_numpy_form():
     assert got[3].any() and ok[~eye].any() and not ok[~eye].all()
 
 
-def test_report_contact_equals_the_numpy_form():
-    """``report_contact`` (a robot the receiver knows of within reach of a reported ball)
-    against the numpy code of ``FusedEKFBelief._propagate_reports`` it replaced."""
+def test_propagate_reports_equals_the_numpy_form():
+    """``propagate_reports`` (the reported balls one period on, with contact noise where a
+    robot the receiver knows of is within reach, and the balls of the robots' last
+    messages) against the numpy code of ``FusedEKFBelief._propagate_reports`` and
+    ``SendPolicy.propagate`` it replaced, bit for bit, in place; balls rolling, stopping,
+    at rest, touched, and pushed off the carpet."""
     gen = np.random.default_rng(8)
-    N, K, reach = 8, 6, 0.6
-    ok, rep_ok = gen.uniform(size=(N, N)) < 0.5, gen.uniform(size=(N, N)) < 0.5
-    rep_ball, rep_pose = gen.uniform(-2, 2, (N, N, 4)), gen.uniform(-2, 2, (N, N, 3))
-    poses, mean, alive = gen.uniform(-2, 2, (N, 3)), gen.uniform(-2, 2, (N, K, 2)), gen.uniform(size=(N, K)) < 0.5
-    oi, oj = (np.ascontiguousarray(a) for a in np.nonzero(ok))  # as the wrapper passes them (one signature)
-    ball = rep_ball[oi, oj, :2]
-    want = np.hypot(*(poses[oi, :2] - ball).T) < reach
-    want |= ((np.hypot(*(rep_pose[oi, :, :2] - ball[:, None]).transpose(2, 0, 1)) < reach) & rep_ok[oi]).any(axis=1)
-    want |= ((np.hypot(*(mean[oi] - ball[:, None]).transpose(2, 0, 1)) < reach) & alive[oi]).any(axis=1)
-    got = kernels.report_contact(oi, oj, rep_ball, poses, rep_pose, rep_ok, mean, alive, reach)
-    assert got.tolist() == want.tolist() and 0 < got.sum() < len(got)
+    N, K, dt = 8, 6, 0.1
+    tracker = BallTracker(N, BallParams(field_half_extent=(2.0, 1.5)))
+    f, *rest = tracker.roll_constants(dt)
+    f = np.append(f, tracker.params.contact_distance)
+    counts = np.zeros(3, dtype=int)  # touched, stopped, clipped to the carpet
+    for trial in range(60):
+        ok, known = gen.uniform(size=(N, N)) < 0.5, gen.uniform(size=(N, N)) < 0.5
+        rep_ball = np.concatenate([gen.uniform(-2.1, 2.1, (N, N, 2)), gen.normal(0, 1, (N, N, 2))], axis=-1)
+        rep_ball[..., 2:] *= gen.uniform(size=(N, N, 1)) < 0.7  # some at rest
+        rep_P = _covariances(gen, N * N, 4, 0.3).reshape(N, N, 4, 4)
+        rep_P[gen.uniform(size=(N, N)) < 0.3] *= 1e-4  # well-known velocities: the stopped model
+        rep_pose, poses = gen.uniform(-2, 2, (N, N, 3)), gen.uniform(-2, 2, (N, 3))
+        mean, alive = gen.uniform(-2, 2, (N, K, 2)), gen.uniform(size=(N, K)) < 0.5
+        told_ok, told_ball, told_P = gen.uniform(size=N) < 0.6, rep_ball[0].copy(), rep_P[1].copy()
+        want = [a.copy() for a in (rep_ball, rep_P, told_ball, told_P)]
+        near = oracles.propagate_reports(tracker, ok, *want[:2], poses, rep_pose, known, mean, alive, told_ok, *want[2:], dt,
+                                         tracker.params.contact_distance)
+        got = [a.copy() for a in (rep_ball, rep_P, told_ball, told_P)]
+        kernels.propagate_reports(ok, *got[:2], poses, rep_pose, known, mean, alive, told_ok, *got[2:], f, *rest)
+        for g, w in zip(got, want):
+            _same(g, w)
+        moved = got[0][ok]
+        counts += [near.sum(), (moved[:, 2:] == 0).all(axis=1).sum(), (np.abs(moved[:, :2]) == [2.0, 1.5]).any(axis=1).sum()]
+    assert (counts > 20).all(), counts
 
 
 def _signatures():
@@ -383,7 +399,7 @@ def test_a_match_compiles_nothing_after_warm_up():
     # on whether the calling kernel came from the cache, so only the final comparison holds them
     for public in ("localizer_predict", "tracks_predict", "ball_propagate",
                    "ball_loo_nis", "report_misses", "team_ball",
-                   "report_contact", "send_due", "shift_test", "report_evidence",
+                   "propagate_reports", "send_due", "shift_test", "report_evidence",
                    "combine_evidence", "merge_stale", "fused_picture", "ball_evidence"):
         assert before[f"estimators.kernels.{public}"] == 1, public
     for public in ("vector_kernels.encode_snapshot", "mean_stages.mean_rows", "mean_stages.mean_pool", "stages.localize",
