@@ -63,8 +63,8 @@ from .ball import at_rest
 from .belief import BeliefArrays
 from .ekf import EKFBelief
 from .fusion import chi2_bound, chi2_isf, merge_track_sets, random_walk_position
-from .kernels import ball_evidence, fused_picture, merge_stale, propagate_reports, report_evidence, report_misses, team_ball
-from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
+from .kernels import ball_evidence, fused_picture, merge_stale, message_rows, propagate_reports, report_evidence, report_misses, team_ball
+from .messages import MessageReceiver, TeamMessage, encode_arrays
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
 from .shift import ShiftWindows
@@ -143,6 +143,9 @@ class FusedEKFBelief(EKFBelief):
         self.assessment = assessment
         self.channel = base.channel
         self._radio_teams = [self.channel.team_of(a) for a in self.possible_agents]
+        self._radio_names = sorted(set(self._radio_teams))
+        self._radio_index = [self._radio_names.index(t) for t in self._radio_teams]
+        self._remaining = np.zeros(n, dtype=np.int64)  # the budget left to each robot's team (send_due)
         self._inbox_of = [self.channel.agents.index(a) for a in self.possible_agents]  # into receive_all's list
         self.receivers = [MessageReceiver(i, 0 if self.team_signs[i] > 0 else 1) for i in range(n)]
         self.trust_params = trust or TrustParams(window=self.TRUST_WINDOW)
@@ -470,9 +473,9 @@ class FusedEKFBelief(EKFBelief):
     def _send(self, now: float) -> None:
         loc, balls, ch = self.localizer, self.balls, self.channel
         teams = self._radio_teams
-        budget = {t: ch.budget_left(t) for t in set(teams)}
-        remaining = np.array([budget[t] for t in teams], dtype=np.int64)
-        prio = self.sender.due(now, loc.x, balls.exists, balls.x, balls.P, remaining)
+        left = [ch.budget_left(t) for t in self._radio_names]
+        self._remaining[:] = [left[k] for k in self._radio_index]
+        prio = self.sender.due(now, loc.x, balls.exists, balls.x, balls.P, self._remaining)
         if not prio.any():
             return
         for i in np.argsort(-prio, kind="stable"):
@@ -481,25 +484,21 @@ class FusedEKFBelief(EKFBelief):
             left = ch.budget_left(teams[i])  # teammates may have sent in this loop
             if ch.budget - left + 1 > self.sender.allowance(now, int(prio[i])) or left <= 0:
                 continue
-            msg = self._message(int(i), now)
-            if self.channel.send(self.possible_agents[i], encode_message(msg)):
+            if self.channel.send(self.possible_agents[i], encode_arrays(*self._message_fields(int(i), now))):
                 self._seq[i] = (self._seq[i] + 1) % 65536
                 self.sender.sent(int(i), now, loc.x[i], bool(balls.exists[i]), balls.x[i], balls.P[i])
 
-    def _message(self, i: int, now: float) -> TeamMessage:
-        """Robot ``i``'s own estimates as a message: pose, ball, then the robots it tracks
-        (named teammates first, then the others nearest first)."""
+    def _message_fields(self, i: int, now: float) -> tuple:
+        """Robot ``i``'s own estimates as the fields of its message
+        (:func:`~estimators.messages.encode_arrays`): pose, ball, then the robots it
+        tracks (named teammates first, then the others nearest first;
+        :func:`~estimators.kernels.message_rows`)."""
         loc, balls, tb = self.localizer, self.balls, self.tracks
-        good = np.flatnonzero(tb.alive[i] & tb.confirmed[i])
-        mates = [k for k in good if tb.team[i, k] > 0 and tb.ident[i, k] >= 0]
-        others = sorted((k for k in good if tb.team[i, k] <= 0),
-                        key=lambda k: float(np.hypot(*(tb.mean[i, k] - loc.x[i, :2]))))
-        robots = tuple(RobotReport(tb.mean[i, k], tb.cov[i, k], 1 if tb.team[i, k] > 0 else (-1 if tb.team[i, k] < 0 else 0),
-                                   int(tb.ident[i, k])) for k in mates + others)
         has_ball = bool(balls.exists[i])
-        return TeamMessage(i, 0 if self.team_signs[i] > 0 else 1, now, int(self._seq[i]), loc.x[i], loc.P[i],
-                           balls.x[i] if has_ball else None, balls.P[i] if has_ball else None,
-                           float(balls.age[i]) if has_ball else 0.0, robots)
+        return (i, 0 if self.team_signs[i] > 0 else 1, now, int(self._seq[i]), loc.x[i], loc.P[i],
+                balls.x[i] if has_ball else None, balls.P[i] if has_ball else None,
+                float(balls.age[i]) if has_ball else 0.0,
+                *message_rows(i, tb.alive, tb.confirmed, tb.team, tb.ident, tb.mean, tb.cov, loc.x))
 
     # ------------------------------------------------------------------ beliefs
     def _picture(self, time: float) -> BeliefArrays:

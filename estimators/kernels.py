@@ -34,7 +34,7 @@ __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents",
            "fuse_ball", "ball_loo_nis", "report_misses", "team_picture", "team_ball", "propagate_reports",
-           "send_due", "shift_test", "report_evidence", "combine_evidence", "merge_reports",
+           "send_due", "message_rows", "shift_test", "report_evidence", "combine_evidence", "merge_reports",
            "merge_stale", "fused_picture", "ball_evidence"]
 
 
@@ -1401,6 +1401,44 @@ def propagate_reports(rep_ok, rep_ball, rep_P, poses, rep_pose, known, mean, ali
     for i in range(len(told_ok)):
         if told_ok[i]:
             _roll_in_place(told_ball[i], told_P[i], False, f, Q_free, Q_contact, Q_stopped, cap, half, F, FP, FPF, xo, Po)
+
+
+@njit(cache=True)
+def message_rows(i, alive, confirmed, team, ident, mean, cov, pose):
+    """The robots observer ``i`` reports in its message (``FusedEKFBelief._message_fields``):
+    its confirmed live tracks of named teammates in slot order, then those of every robot
+    not of its team, nearest ``pose`` (N, 3) first (ties in slot order).
+
+    Returns:
+        positions (m, 2), covariances (m, 2, 2), teams (m,) int64 (+1, -1, 0) and idents
+        (m,) int64, new arrays.
+    """
+    K = alive.shape[1]
+    order = np.empty(K, dtype=np.int64)
+    dist = np.empty(K)
+    m = 0
+    for k in range(K):
+        if alive[i, k] and confirmed[i, k] and team[i, k] > 0 and ident[i, k] >= 0:
+            order[m] = k
+            m += 1
+    first = m
+    for k in range(K):
+        if alive[i, k] and confirmed[i, k] and team[i, k] <= 0:
+            d = hypot(mean[i, k, 0] - pose[i, 0], mean[i, k, 1] - pose[i, 1])
+            q = m
+            while q > first and dist[q - 1] > d:  # insertion: stable, as Python's sort
+                order[q], dist[q] = order[q - 1], dist[q - 1]
+                q -= 1
+            order[q], dist[q] = k, d
+            m += 1
+    pos, C = np.empty((m, 2)), np.empty((m, 2, 2))
+    teams, idents = np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64)
+    for r in range(m):
+        k = order[r]
+        pos[r], C[r] = mean[i, k], cov[i, k]
+        teams[r] = 1 if team[i, k] > 0 else (-1 if team[i, k] < 0 else 0)
+        idents[r] = ident[i, k]
+    return pos, C, teams, idents
 
 
 # ---------------------------------------------------------------------- assignment

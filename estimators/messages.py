@@ -72,7 +72,9 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-__all__ = ["MAX_MESSAGE_BYTES", "RobotReport", "TeamMessage", "encode_message", "decode_message", "message_size",
+from .codec_kernels import encode_body
+
+__all__ = ["MAX_MESSAGE_BYTES", "RobotReport", "TeamMessage", "encode_message", "encode_arrays", "decode_message", "message_size",
            "MessageError", "REJECTION_REASONS", "MessageReceiver", "SIGMA_MIN", "SIGMA_MAX", "SIGMA_STEP"]
 
 MAX_MESSAGE_BYTES = 128
@@ -589,6 +591,61 @@ def encode_message(msg: TeamMessage, max_bytes: int = MAX_MESSAGE_BYTES) -> byte
     nbits = _HEADER_BITS + _POSE_BITS + (_BALL_BITS if has_ball else 0) + _ROBOT_BITS * n_robots
     body = (value << (-nbits % 8)).to_bytes((nbits + 7) // 8, "big")
     return body + zlib.crc32(body).to_bytes(_CRC_BYTES, "big")
+
+
+#: the tables of the compiled encoder (:func:`estimators.codec_kernels.encode_body`): the
+#: decoded sigma of each code, the shrink steps, the correlation step, SIGMA_MIN, its square,
+#: the log step, log(sqrt(n)) in steps (at index n), the decoder's saturated 2 x 2
+#: correlation matrices (k00 k01 k10 k11 of the codes -127 and 127), the largest time tick
+#: and the heading resolution
+_CODEC_CONSTANTS = (np.array(_SIGMAS), np.array(_SHRINK_STEPS), np.array([CORRELATION_STEP]), np.array([SIGMA_MIN]),
+                    np.array([_SIGMA_MIN2]), np.array([_LOG_STEP]),
+                    np.array([0.0, 0.0] + [math.log(math.sqrt(n)) / _LOG_STEP for n in (2, 3, 4)]),
+                    np.array([np.ravel(_SATURATED_CORR[c]) for c in (-127, 127)]),
+                    np.array([float(_TIME_TICKS), HEADING_RESOLUTION]))
+_BUFFER = np.zeros(MAX_MESSAGE_BYTES, dtype=np.uint8)
+_NO_BALL_COV = np.eye(4)
+
+
+def encode_arrays(sender: int, team: int, time: float, seq: int, pose: np.ndarray, pose_cov: np.ndarray,
+                  ball: np.ndarray | None, ball_cov: np.ndarray | None, ball_age: float, positions: np.ndarray,
+                  covs: np.ndarray, teams: np.ndarray, idents: np.ndarray) -> bytes:
+    """:func:`encode_message` of the message with these fields (128-byte budget, flags 0),
+    without building it: the same bytes, from one compiled call
+    (:func:`~estimators.codec_kernels.encode_body`) where that decides every code itself,
+    else from :func:`encode_message` of the :class:`TeamMessage` (which also raises the
+    errors it documents).
+
+    Args:
+        sender, team, time, seq, pose, pose_cov, ball, ball_cov, ball_age: as :class:`TeamMessage`.
+        positions, covs, teams, idents: (m, 2), (m, 2, 2), (m,), (m,) the robots (the
+            fields of :class:`RobotReport`), most important first.
+    """
+    m = len(teams)
+    if not len(positions) == len(covs) == len(idents) == m:
+        raise ValueError(f"invalid message arrays: {len(positions)} positions, {len(covs)} covs, {m} teams and "
+                         f"{len(idents)} idents (must be as many)")
+    has_ball = ball is not None
+    plain = (type(sender) is int and type(team) is int and type(seq) is int and isinstance(time, float)
+             and isinstance(ball_age, float) and has_ball == (ball_cov is not None) and np.shape(pose) == (3,)
+             and np.shape(pose_cov) == (3, 3) and (not has_ball or (np.shape(ball) == (4,) and np.shape(ball_cov) == (4, 4)))
+             and np.shape(positions) == (m, 2) and np.shape(covs) == (m, 2, 2) and np.shape(idents) == (m,)
+             and np.asarray(teams).dtype.kind == "i" and np.asarray(idents).dtype.kind == "i")
+    if plain and -1 <= sender <= 99 and -1 <= team <= 99 and -1 <= seq <= 1 << 20:  # no int64 overflow
+        ints = np.empty(6 + 2 * m, dtype=np.int64)
+        ints[:6] = sender, team, seq, 0, has_ball, m
+        ints[6::2], ints[7::2] = teams, idents
+        floats = np.empty(9)
+        floats[0], floats[1:4], floats[8] = time, pose, ball_age
+        floats[4:8] = ball if has_ball else 0.0
+        c = np.ascontiguousarray
+        n = encode_body(_BUFFER, ints, floats, c(pose_cov, dtype=float), c(ball_cov if has_ball else _NO_BALL_COV, dtype=float),
+                        c(positions, dtype=float).reshape(m, 2), c(covs, dtype=float).reshape(m, 2, 2), _CODEC_CONSTANTS)
+        if n >= 0:
+            body = _BUFFER[:n].tobytes()
+            return body + zlib.crc32(body).to_bytes(_CRC_BYTES, "big")
+    robots = tuple(RobotReport(p, c, t, i) for p, c, t, i in zip(positions, covs, teams, idents))
+    return encode_message(TeamMessage(sender, team, time, seq, pose, pose_cov, ball, ball_cov, ball_age, robots))
 
 
 def _check_frame(data: bytes) -> tuple[bool, int]:

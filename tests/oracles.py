@@ -334,6 +334,23 @@ def propagate_reports(tracker, rep_ok, rep_ball, rep_P, poses, rep_pose, known, 
     return near
 
 
+def fused_message(w, i: int, now: float):
+    """``FusedEKFBelief._message`` (what ``_message_fields`` with the compiled
+    :func:`estimators.kernels.message_rows` replaced): robot ``i``'s estimates of wrapper
+    ``w`` as a TeamMessage, named teammates first, then the others nearest first."""
+    from estimators.messages import RobotReport, TeamMessage
+    loc, balls, tb = w.localizer, w.balls, w.tracks
+    good = np.flatnonzero(tb.alive[i] & tb.confirmed[i])
+    mates = [k for k in good if tb.team[i, k] > 0 and tb.ident[i, k] >= 0]
+    others = sorted((k for k in good if tb.team[i, k] <= 0), key=lambda k: float(np.hypot(*(tb.mean[i, k] - loc.x[i, :2]))))
+    robots = tuple(RobotReport(tb.mean[i, k], tb.cov[i, k], 1 if tb.team[i, k] > 0 else (-1 if tb.team[i, k] < 0 else 0),
+                               int(tb.ident[i, k])) for k in mates + others)
+    has_ball = bool(balls.exists[i])
+    return TeamMessage(i, 0 if w.team_signs[i] > 0 else 1, now, int(w._seq[i]), loc.x[i], loc.P[i],
+                       balls.x[i] if has_ball else None, balls.P[i] if has_ball else None,
+                       float(balls.age[i]) if has_ball else 0.0, robots)
+
+
 def fuse_ball_sources(x, P, age, ok, fresh_age, gate, prefer=None):
     """The numpy form of :func:`estimators.fusion.fuse_ball_sources` (the oracle of
     ``estimators.kernels.fuse_ball``)."""

@@ -4,7 +4,9 @@ numpy / Python forms (``tests/oracles.py``)."""
 import numpy as np
 import oracles
 
-from estimators import kernels
+import robocup_env
+from estimators import FusedEKFBelief, encode_message, kernels
+from estimators.messages import encode_arrays
 
 
 def test_send_due_equals_the_numpy_form():
@@ -178,3 +180,26 @@ def test_ball_evidence_equals_the_numpy_form():
         assert got[1].tolist() == want[1].tolist()
         used += got[1].sum()
     assert used > 50
+
+
+def test_message_fields_give_the_bytes_of_the_python_message():
+    """Every robot's message at every step of a 4 v 4 match (``_message_fields``: the
+    compiled ``message_rows`` picks and orders the reported robots, ``encode_arrays``
+    packs them) against the TeamMessage the Python code built and ``encode_message``:
+    the same robots in the same order, the same bytes."""
+    w = FusedEKFBelief(robocup_env.parallel_env(team_size=4))
+    gen = np.random.default_rng(3)
+    w.reset(seed=3)
+    robots = 0
+    for step in range(120):
+        w.step({a: gen.uniform(-1, 1, 4).astype(np.float32) for a in w.agents})
+        now = float(w.picture.time)
+        for i in range(len(w.possible_agents)):
+            fields = w._message_fields(i, now)
+            msg = oracles.fused_message(w, i, now)
+            pos, cov, team, ident = fields[-4:]
+            assert pos.tolist() == [r.position.tolist() for r in msg.robots] and team.tolist() == [r.team for r in msg.robots]
+            assert cov.tolist() == [r.cov.tolist() for r in msg.robots] and ident.tolist() == [r.ident for r in msg.robots]
+            assert encode_arrays(*fields) == encode_message(msg), (step, i)
+            robots += len(msg.robots)
+    assert robots > 1500

@@ -11,6 +11,7 @@ import pytest
 from numba import config
 from oracles import associate, ball_propagate, batch_detection_to_field, encode_picture, walk_command
 
+import estimators.codec_kernels as codec_kernels
 import estimators.mean_stages as mean_stages
 import estimators.stages as stages
 import robocup_env
@@ -326,7 +327,7 @@ def test_propagate_reports_equals_the_numpy_form():
     f, *rest = tracker.roll_constants(dt)
     f = np.append(f, tracker.params.contact_distance)
     counts = np.zeros(3, dtype=int)  # touched, stopped, clipped to the carpet
-    for trial in range(60):
+    for _ in range(60):
         ok, known = gen.uniform(size=(N, N)) < 0.5, gen.uniform(size=(N, N)) < 0.5
         rep_ball = np.concatenate([gen.uniform(-2.1, 2.1, (N, N, 2)), gen.normal(0, 1, (N, N, 2))], axis=-1)
         rep_ball[..., 2:] *= gen.uniform(size=(N, N, 1)) < 0.7  # some at rest
@@ -348,7 +349,8 @@ def test_propagate_reports_equals_the_numpy_form():
 
 
 def _signatures():
-    return {f"{mod.__name__}.{name}": len(f.signatures) for mod in (kernels, models, vector_kernels, mean_stages, stages, env_kernels)
+    return {f"{mod.__name__}.{name}": len(f.signatures)
+            for mod in (kernels, models, vector_kernels, mean_stages, stages, env_kernels, codec_kernels)
             for name, f in vars(mod).items() if hasattr(f, "signatures")}
 
 
@@ -399,11 +401,12 @@ def test_a_match_compiles_nothing_after_warm_up():
     # on whether the calling kernel came from the cache, so only the final comparison holds them
     for public in ("localizer_predict", "tracks_predict", "ball_propagate",
                    "ball_loo_nis", "report_misses", "team_ball",
-                   "propagate_reports", "send_due", "shift_test", "report_evidence",
+                   "propagate_reports", "send_due", "message_rows", "shift_test", "report_evidence",
                    "combine_evidence", "merge_stale", "fused_picture", "ball_evidence"):
         assert before[f"estimators.kernels.{public}"] == 1, public
     for public in ("vector_kernels.encode_snapshot", "mean_stages.mean_rows", "mean_stages.mean_pool", "stages.localize",
-                   "stages.ball_camera", "stages.tracks_camera", "stages.picture_rows", "stages.ball_motion"):
+                   "stages.ball_camera", "stages.tracks_camera", "stages.picture_rows", "stages.ball_motion",
+                   "codec_kernels.encode_body"):
         assert before[f"estimators.{public}"] == 1, public
     for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state",
                    "kick_impulse", "clip_cast", "clip_actions", "gilbert_elliott", "ball_distances", "global_eye_fill"):

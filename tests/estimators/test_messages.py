@@ -1,5 +1,6 @@
 """The team message codec and receiver: sizes, quantisation, covariance safety, rejection of bad bytes."""
 
+import dataclasses
 import math
 import re
 import zlib
@@ -9,6 +10,7 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
+import estimators.messages as messages_module
 from estimators import (
     MAX_MESSAGE_BYTES,
     REJECTION_REASONS,
@@ -20,7 +22,7 @@ from estimators import (
     encode_message,
     message_size,
 )
-from estimators.messages import SIGMA_MAX, SIGMA_MIN, SIGMA_STEP
+from estimators.messages import SIGMA_MAX, SIGMA_MIN, SIGMA_STEP, encode_arrays
 
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -493,3 +495,97 @@ def test_construction_and_budget_errors():
         encode_message(make_message(0), max_bytes=129)
     with pytest.raises(ValueError, match=re.escape("invalid max_bytes=21 (must be an integer in 22..128 for a message without")):
         encode_message(make_message(0, has_ball=False), max_bytes=21)
+
+
+# ---------------------------------------------------------------------------------------- compiled encoder
+# encode_arrays (codec_kernels.encode_body): the bytes of encode_message of the same message,
+# always, and the kernel deciding by itself wherever encode_message needs no numpy reference
+
+
+def message_fields(msg):
+    """``encode_arrays``' arguments of a TeamMessage (its flags must be 0)."""
+    r = msg.robots
+    return (msg.sender, msg.team, float(msg.time), msg.seq, msg.pose, msg.pose_cov, msg.ball, msg.ball_cov,
+            float(msg.ball_age), np.array([x.position for x in r]).reshape(-1, 2), np.array([x.cov for x in r]).reshape(-1, 2, 2),
+            np.array([x.team for x in r], dtype=np.int64), np.array([x.ident for x in r], dtype=np.int64))
+
+
+@pytest.fixture
+def decided(monkeypatch):
+    """[messages the kernel encoded, messages it left to encode_message, calls of
+    encode_message's numpy references]."""
+    counts = [0, 0, 0]
+    kernel = messages_module.encode_body
+
+    def counting(*args):
+        n = kernel(*args)
+        counts[0 if n >= 0 else 1] += 1
+        return n
+
+    monkeypatch.setattr(messages_module, "encode_body", counting)
+    def counted(f):
+        def reference(*args):
+            counts[2] += 1
+            return f(*args)
+        return reference
+
+    for name in ("_check_cov", "_sigma_codes", "_corr_matrix", "_dominates_exact"):
+        monkeypatch.setattr(messages_module, name, counted(getattr(messages_module, name)))
+    return counts
+
+
+def test_the_kernel_decides_exactly_where_encode_message_needs_no_reference(decided):
+    """Of 600 random messages (0 to 15 robots; one in three with a rank-deficient ball or
+    pose covariance) every one gets encode_message's bytes, and the kernel encodes a
+    message itself exactly when encode_message decides it without its numpy references
+    (a shrunk correlation matrix, a code or test too close to call); so do the pinned
+    messages."""
+    gen = np.random.default_rng(0)
+    kinds = np.zeros(2, dtype=int)  # decided by the kernel, left to encode_message
+    for t in range(600):
+        msg = make_message(int(gen.integers(0, 16)), bool(gen.integers(2)), seed=t, flags=0)
+        if t % 3 == 0:
+            a = gen.normal(size=(4, int(gen.integers(1, 4))))
+            msg = dataclasses.replace(msg, ball_cov=a @ a.T if msg.ball is not None else None)
+            a = gen.normal(size=(3, int(gen.integers(1, 3)))) * 10 ** gen.uniform(-3, 1)
+            msg = dataclasses.replace(msg, pose_cov=a @ a.T)
+        refs = decided[2]
+        want = encode_message(msg)
+        plain = decided[2] == refs
+        before = decided[0]
+        assert encode_arrays(*message_fields(msg)) == want, t
+        assert (decided[0] > before) == plain, t
+        kinds[0 if plain else 1] += 1
+    assert (kinds > 100).all(), kinds
+    for msg in pinned_messages():
+        msg = dataclasses.replace(msg, flags=0)
+        assert encode_arrays(*message_fields(msg)) == encode_message(msg)
+
+
+@pytest.mark.parametrize("change, match", [
+    (dict(pose=(0.0, math.nan, 0.0)), r"(?s)pose=.*must be finite"),
+    (dict(seq=65536), r"seq=65536 \(must be in 0\.\.65535\)"),
+    (dict(sender=14), r"sender=14 \(must be in 0\.\.13\)"),
+    (dict(time=-0.5), r"time=-0\.5 \(must be a number"),
+    (dict(ball_age=math.nan), r"ball_age=nan \(must be a number >= 0\)"),
+    (dict(pose_cov=np.diag([1.0, -1.0, 1.0])), r"(?s)pose_cov=.*positive semi-definite"),
+    (dict(ball_cov=np.array([[1.0, 0.5, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, 0], [0, 0, 0, 1.0]])), r"(?s)ball_cov=.*symmetric"),
+])
+def test_encode_arrays_raises_encode_messages_errors(change, match):
+    msg = dataclasses.replace(make_message(2, flags=0), **change)
+    with pytest.raises(ValueError, match=match):
+        encode_message(msg)
+    with pytest.raises(ValueError, match=match):
+        encode_arrays(*message_fields(msg))
+
+
+def test_encode_arrays_checks_its_robot_arrays():
+    args = list(message_fields(make_message(3, flags=0)))
+    args[-1] = args[-1][:2]
+    with pytest.raises(ValueError, match=r"invalid message arrays: 3 positions, 3 covs, 3 teams and 2 idents"):
+        encode_arrays(*args)
+    args = list(message_fields(make_message(1, flags=0)))
+    args[-3] = np.array([[[1.0, 0.0], [0.0, math.inf]]])
+    with pytest.raises(ValueError, match=r"(?s)robots\[0\]\.cov=.*must be finite"):
+        encode_arrays(*args)
+    assert len(encode_arrays(*message_fields(make_message(0, flags=0, pose_cov=cov_from([0.1, 0.2, 0.3]))))) == 38
