@@ -63,12 +63,12 @@ from .ball import at_rest
 from .belief import BeliefArrays
 from .ekf import EKFBelief
 from .fusion import chi2_bound, chi2_isf, merge_track_sets, random_walk_position
-from .kernels import ball_evidence, fused_picture, merge_stale, message_rows, propagate_reports, report_evidence, report_misses, team_ball
+from .kernels import ball_evidence, merge_stale, message_rows, propagate_reports, report_evidence, report_misses, team_ball
 from .messages import MessageReceiver, TeamMessage, encode_arrays
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
 from .shift import ShiftWindows
-from .stages import picture_rows
+from .stages import fused_rows
 from .trust import ChiSquareTrust, TrustAssessor, TrustParams, evidence_from_jump, evidence_from_localisation, evidence_from_nis
 
 __all__ = ["FusedEKFBelief", "FusionParams", "SendPolicy"]  # the last two live in estimators.sending
@@ -165,6 +165,10 @@ class FusedEKFBelief(EKFBelief):
                                     for i, row in enumerate(self._mate)], dtype=int).reshape(n, width)
         self._trust, self._trust_time, self._evidence_added = None, 0.0, False
         self._roll_dt, self._roll = None, None  # propagate_reports' constants for that dt
+        fp = self.fusion_params
+        #: fused_rows' floats (entry 0, the time, set per step)
+        self._picture_floats = np.array([0.0, fp.walk_sigma, fp.track_sigma ** 2, float(self._names_reliable), 2.0,
+                                         chi2_bound(2, fp.gate_prob)])
         self._clear_reports()
 
     # ------------------------------------------------------------------ lifecycle
@@ -513,15 +517,14 @@ class FusedEKFBelief(EKFBelief):
         team = self._team
         if team is None:
             return super()._picture(time)
-        fp, usable = self.fusion_params, team["usable"]
+        usable = team["usable"]
         self._merge_reported(usable)
         loc, tb = self.localizer, self.tracks
-        known = self._mate & self.rep_ok
-        own = picture_rows(tb.alive, tb.confirmed, tb.team, tb.ident, tb.mean, tb.cov, tb.age)  # the EKF's picture's rows
-        owner, tm, ident, mean, cov, ages = fused_picture(
-            known & usable, self.rep_pose, self.rep_pose_cov, self.rep_time, float(time), float(fp.walk_sigma),
-            fp.track_sigma ** 2, bool(self._names_reliable), *own, self._set_n, self._set_x, self._set_P, self._set_age,
-            self._set_t, loc.x, known, 2.0, chi2_bound(2, fp.gate_prob))
+        f = self._picture_floats
+        f[0] = time
+        owner, tm, ident, mean, cov, ages = fused_rows(
+            self._mate, self.rep_ok, usable, tb.alive, tb.confirmed, tb.team, tb.ident, tb.mean, tb.cov, tb.age, self.rep_pose,
+            self.rep_pose_cov, self.rep_time, self._set_n, self._set_x, self._set_P, self._set_age, self._set_t, loc.x, f)
         bexists, bx, bP, bage = team["ball"]
         return BeliefArrays._owned(time, (loc.x, loc.P, loc.age), (bexists, bx, bP, bage, owner, tm, ident, mean, cov, ages),
                                    team["trust"])

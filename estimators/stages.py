@@ -13,7 +13,8 @@ of one stage into one call that works on the filter banks' arrays in place:
   frame and the "should have seen it" check included (:meth:`BallTracker.update`);
 - :func:`tracks_camera`: a camera frame of every robot-track bank, the Hungarian
   assignment of competing pairs included (:meth:`TrackBank.update`, :func:`assign_tracks`);
-- :func:`picture_rows`: the tracks that go into the beliefs' snapshot.
+- :func:`picture_rows`: the tracks that go into the beliefs' snapshot, and :func:`fused_rows`
+  the fused wrapper's picture of the other robots built on them.
 
 Each declines (returns False, having changed nothing) where the Python path must take
 over: a robot that is lost and re-localises by RANSAC, an assignment larger than the
@@ -35,6 +36,7 @@ from .kernels import (
     ball_expected,
     ball_predict,
     ball_update,
+    fused_picture,
     localizer_associate,
     localizer_update,
     tracks_gate,
@@ -44,7 +46,8 @@ from .kernels import (
 from .linalg import hypot, wrap
 from .models import detections_to_field
 
-__all__ = ["localize", "ball_camera", "tracks_camera", "assign_pairs", "assign_tracks", "picture_rows", "own_kicks", "ball_motion"]
+__all__ = ["localize", "ball_camera", "tracks_camera", "assign_pairs", "assign_tracks", "picture_rows", "fused_rows", "own_kicks",
+           "ball_motion"]
 
 
 # ---------------------------------------------------------------------- assignment
@@ -310,6 +313,33 @@ def picture_rows(alive, confirmed, team, ident, mean, cov, age):
                 cov_out[q] = cov[i, k]
                 q += 1
     return owner, t_out, i_out, mean_out, cov_out, age_out
+
+
+@njit(cache=True)
+def fused_rows(mate, rep_ok, usable, alive, confirmed, team, ident, mean, cov, age, rep_pose, rep_pose_cov, rep_time,
+               set_n, set_x, set_P, set_age, t_ref, poses, floats):
+    """The other robots of the fused wrapper's team picture (``FusedEKFBelief._picture``):
+    :func:`picture_rows` of the receivers' tracks, then
+    :func:`~estimators.kernels.fused_picture` with the teammates' reports each receiver
+    holds (``mate`` and ``rep_ok``, (N, N) bool) and uses (and ``usable``).
+
+    Args:
+        floats: (6,) time (s), walk (m/s), max_var (m^2), names_reliable (1 or 0), two, gate.
+
+    Returns:
+        :func:`~estimators.kernels.fused_picture`'s (owner, team, ident, mean, cov, age).
+    """
+    N = mate.shape[0]
+    known = np.empty((N, N), dtype=np.bool_)
+    reported = np.empty((N, N), dtype=np.bool_)
+    for i in range(N):
+        for j in range(N):
+            known[i, j] = mate[i, j] and rep_ok[i, j]
+            reported[i, j] = known[i, j] and usable[i, j]
+    o_owner, o_team, o_ident, o_mean, o_cov, o_age = picture_rows(alive, confirmed, team, ident, mean, cov, age)
+    return fused_picture(reported, rep_pose, rep_pose_cov, rep_time, floats[0], floats[1], floats[2], floats[3] != 0.0,
+                         o_owner, o_team, o_ident, o_mean, o_cov, o_age, set_n, set_x, set_P, set_age, t_ref, poses, known,
+                         floats[4], floats[5])
 
 
 # ---------------------------------------------------------------------- ball motion

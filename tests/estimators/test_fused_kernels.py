@@ -203,3 +203,33 @@ def test_message_fields_give_the_bytes_of_the_python_message():
             assert encode_arrays(*fields) == encode_message(msg), (step, i)
             robots += len(msg.robots)
     assert robots > 1500
+
+
+def test_fused_rows_equal_picture_rows_then_fused_picture():
+    """``fused_rows`` (one call: the receivers' track rows, the masks of the reports held
+    and used, the team picture's other robots) against the two calls and numpy masks of
+    ``FusedEKFBelief._picture`` it replaced, at every step of a 4 v 4 match with a biased
+    robot (reports distrusted) and a ghost."""
+    from estimators.fusion import chi2_bound
+    from estimators.stages import fused_rows, picture_rows
+    w = FusedEKFBelief(robocup_env.parallel_env(team_size=4, **{"faults.biased_agent": "blue_1", "faults.ghost_agent": "red_0"}))
+    gen = np.random.default_rng(5)
+    w.reset(seed=5)
+    fp, rows = w.fusion_params, 0
+    for step in range(150):
+        w.step({a: gen.uniform(-1, 1, 4).astype(np.float32) for a in w.agents})
+        usable, tb, t = w._team["usable"], w.tracks, float(w.picture.time)
+        known = w._mate & w.rep_ok
+        own = picture_rows(tb.alive, tb.confirmed, tb.team, tb.ident, tb.mean, tb.cov, tb.age)
+        want = kernels.fused_picture(known & usable, w.rep_pose, w.rep_pose_cov, w.rep_time, t, fp.walk_sigma,
+                                     fp.track_sigma ** 2, w._names_reliable, *own, w._set_n, w._set_x, w._set_P, w._set_age,
+                                     w._set_t, w.localizer.x, known, 2.0, chi2_bound(2, fp.gate_prob))
+        f = np.array([t, fp.walk_sigma, fp.track_sigma ** 2, float(w._names_reliable), 2.0, chi2_bound(2, fp.gate_prob)])
+        got = fused_rows(w._mate, w.rep_ok, usable, tb.alive, tb.confirmed, tb.team, tb.ident, tb.mean, tb.cov, tb.age,
+                         w.rep_pose, w.rep_pose_cov, w.rep_time, w._set_n, w._set_x, w._set_P, w._set_age, w._set_t,
+                         w.localizer.x, f)
+        for g, x in zip(got, want):
+            _same(g, x)
+        assert np.array_equal(got[0], w.picture.owner) and np.array_equal(got[3], w.picture.mean), step
+        rows += len(got[0]) - len(own[0])
+    assert rows > 500  # reported robots added to the receivers' own

@@ -393,7 +393,7 @@ def test_a_match_compiles_nothing_after_warm_up():
         _run(wrapper, 0, 10, sensor_mode="global_eye")
     before = _signatures()
     # the kernels a match calls from Python (merge_reports, extra_opponents and team_picture run inside
-    # merge_stale and fused_picture, fuse_ball inside team_ball); localizer_associate,
+    # merge_stale and fused_picture, fused_picture inside stages.fused_rows, fuse_ball inside team_ball); localizer_associate,
     # localizer_update, ball_update, ball_predict, ball_contact, ball_expected, tracks_gate,
     # tracks_update, tracks_visible, mean_fusion, models.detections_to_field, picture_slots,
     # encode_vectors and own_kicks are called by the stage kernels (estimators.stages, mean_stages,
@@ -402,10 +402,10 @@ def test_a_match_compiles_nothing_after_warm_up():
     for public in ("localizer_predict", "tracks_predict", "ball_propagate",
                    "ball_loo_nis", "report_misses", "team_ball",
                    "propagate_reports", "send_due", "message_rows", "shift_test", "report_evidence",
-                   "combine_evidence", "merge_stale", "fused_picture", "ball_evidence"):
+                   "combine_evidence", "merge_stale", "ball_evidence"):
         assert before[f"estimators.kernels.{public}"] == 1, public
     for public in ("vector_kernels.encode_snapshot", "mean_stages.mean_rows", "mean_stages.mean_pool", "stages.localize",
-                   "stages.ball_camera", "stages.tracks_camera", "stages.picture_rows", "stages.ball_motion",
+                   "stages.ball_camera", "stages.tracks_camera", "stages.picture_rows", "stages.fused_rows", "stages.ball_motion",
                    "codec_kernels.encode_body"):
         assert before[f"estimators.{public}"] == 1, public
     for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state",
