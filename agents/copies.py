@@ -20,7 +20,7 @@ import numpy as np
 
 from .drivers import Drivers, make_env
 
-__all__ = ["EnvCopies", "worker", "team_agents", "INFO_KEYS"]
+__all__ = ["EnvCopies", "StepBuffers", "worker", "team_agents", "INFO_KEYS"]
 
 #: per-step info keys passed through from the env (when it provides them)
 INFO_KEYS = ("goal", "kicked", "kick_on_target", "last_touch")
@@ -77,12 +77,20 @@ class EnvCopies:
             self._reset_one(c, seeds[c], options[c])
         return np.concatenate([self._stack(c) for c in range(len(self.envs))])
 
-    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
+    def step(self, actions: np.ndarray, out: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
+        """Step every copy: ``actions`` (n * k, action size) for the learner robots.
+
+        Returns (observations, rewards, dones, infos) stacked over (copy, learner robot).
+        ``out``: (observations, rewards, dones) arrays of those shapes to write into (a
+        worker's shared buffers, :func:`worker`); new arrays otherwise."""
         k, learners, n = self.k, self.learners, len(self.envs)
         actions = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
-        out_obs = np.empty((n * k, *self._obs_shape), dtype=self._obs_dtype)
-        out_rew = np.empty(n * k, dtype=np.float32)
-        out_done = np.zeros(n * k, dtype=bool)
+        if out is None:
+            out = (np.empty((n * k, *self._obs_shape), dtype=self._obs_dtype), np.empty(n * k, dtype=np.float32),
+                   np.empty(n * k, dtype=bool))
+        out_obs, out_rew, out_done = out
+        out_done[:] = False
         out_info: list[dict] = []
         a0 = learners[0]
         for c, env in enumerate(self.envs):
@@ -131,21 +139,54 @@ class EnvCopies:
             e.close()
 
 
-def worker(remote, parent_remote, payload: bytes) -> None:
-    """A worker process: holds one :class:`EnvCopies` chunk and answers commands."""
+class StepBuffers:
+    """The observations, rewards and dones of every slot of a vector env in shared memory.
+
+    Made by the parent before it starts the workers and handed to each at its start;
+    each worker writes its chunk's rows in place (:func:`worker`), so a step's result
+    crosses the pipe as its infos only, and the parent copies the arrays out once all
+    workers have answered.
+
+    Args:
+        ctx: the multiprocessing context of the workers.
+        slots: rows (copies x learner robots).
+        obs_shape, obs_dtype: one observation's shape and dtype.
+    """
+
+    def __init__(self, ctx, slots: int, obs_shape: tuple[int, ...], obs_dtype) -> None:
+        self.slots, self.obs_shape, self.obs_dtype = int(slots), tuple(obs_shape), np.dtype(obs_dtype)
+        obs_bytes = self.slots * int(np.prod(self.obs_shape, dtype=np.int64)) * self.obs_dtype.itemsize
+        self._raw = (ctx.RawArray("b", max(obs_bytes, 1)), ctx.RawArray("b", 4 * self.slots), ctx.RawArray("b", self.slots))
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(observations (slots, *obs_shape), rewards (slots,) float32, dones (slots,) bool)
+        as views of the shared memory."""
+        n = self.slots
+        obs = np.frombuffer(self._raw[0], dtype=self.obs_dtype, count=n * int(np.prod(self.obs_shape, dtype=np.int64)))
+        return (obs.reshape(n, *self.obs_shape), np.frombuffer(self._raw[1], dtype=np.float32, count=n),
+                np.frombuffer(self._raw[2], dtype=bool, count=n))
+
+
+def worker(remote, parent_remote, payload: bytes, buffers: StepBuffers | None = None, first_slot: int = 0) -> None:
+    """A worker process: holds one :class:`EnvCopies` chunk and answers commands.
+
+    With ``buffers``, a step writes the chunk's rows ``first_slot ..`` of the shared
+    arrays and sends back only its infos; without, it sends the whole result."""
     parent_remote.close()
     if "torch" in sys.modules:  # forked from a process with torch: one thread, no inherited pool
         sys.modules["torch"].set_num_threads(1)
     copies = EnvCopies(*cloudpickle.loads(payload))
+    rows = None
+    if buffers is not None:
+        end = first_slot + copies.k * len(copies.envs)
+        rows = tuple(a[first_slot:end] for a in buffers.arrays())
     try:
         while True:
             cmd, arg = remote.recv()
             if cmd == "step":
-                remote.send(copies.step(arg))
+                remote.send(copies.step(arg) if rows is None else copies.step(arg, rows)[3])
             elif cmd == "reset":
                 remote.send(copies.reset(*arg))
-            elif cmd == "spaces":
-                remote.send(copies.spaces())
             elif cmd == "get_attr":
                 remote.send(copies.get_attr(arg))
             elif cmd == "set_attr":

@@ -4,8 +4,10 @@
 learner-team robots are slots of the vector env (one shared policy for all of them), the
 other team is driven as :mod:`agents.drivers` describes. Slot ``i`` is copy
 ``i // k``, robot ``i % k`` of the learner team (``k`` robots). ``workers=W`` steps the
-copies in ``W`` processes, each holding a chunk of about ``n_envs / W`` copies, with
-results identical to ``workers=1`` for the same seeds.
+copies in ``W`` processes, each holding a chunk of about ``n_envs / W`` copies: this
+process steps the first chunk itself while ``W - 1`` worker processes step the others,
+with results identical to ``workers=1`` for the same seeds. The workers hand back their
+observations, rewards and dones through shared memory and their infos through pipes.
 
 Observations and actions are the env's for the learner's robots (the estimator's belief
 vectors, or raw observations when ``estimator`` is None), in the configured
@@ -42,7 +44,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from robocup_env.config import RoboCupConfig
 
-from .copies import EnvCopies, team_agents, worker
+from .copies import EnvCopies, StepBuffers, worker
 from .drivers import Drivers, make_env
 from .sb3_policy import SB3Policy, load_model, model_spec, save_model
 from .scripted import RandomWalker
@@ -76,8 +78,9 @@ class TeamVecEnv(VecEnv):
             observation vectors of its robots).
         estimator: a belief-wrapper class (``estimators.EKFBelief``, ...) or any callable
             env -> belief wrapper; None: raw observations.
-        workers: processes stepping the copies (1: in this process). Must not exceed
-            ``n_envs``.
+        workers: processes stepping the copies, this one included (1: only this process;
+            2: this process and one worker process, the fastest on two cores). Must not
+            exceed ``n_envs``.
         start_method: multiprocessing start method of the workers ("forkserver" where
             available, else "spawn").
         **env_overrides: config overrides for ``robocup_env.parallel_env`` (``scenario``,
@@ -101,32 +104,31 @@ class TeamVecEnv(VecEnv):
         self._closed = False
         self._remotes: list = []
         self._procs: list = []
-        if workers == 1:
-            self._local = EnvCopies(n_envs, learner, opponent, estimator, self.env_overrides)
-            self._chunks = [n_envs]
-            obs_space, act_space = self._local.spaces()
-            k = self._local.k
-            self.config = self._local.envs[0].unwrapped.config
-        else:
-            self._local = None
-            probe = make_env(estimator, self.env_overrides)
-            k = len(team_agents(probe, learner))
-            self.config = probe.unwrapped.config
-            probe.close()
-            self._chunks = [n_envs // workers + (1 if w < n_envs % workers else 0) for w in range(workers)]
+        # this process steps the first chunk of copies, each of the workers - 1 worker processes one more
+        self._chunks = [n_envs // workers + (1 if w < n_envs % workers else 0) for w in range(workers)]
+        self._local = EnvCopies(self._chunks[0], learner, opponent, estimator, self.env_overrides)
+        obs_space, act_space = self._local.spaces()
+        k = self._local.k
+        self.config = self._local.envs[0].unwrapped.config
+        self._rows = None  # this process's rows of the shared step buffers
+        if workers > 1:
             if start_method is None:
                 start_method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
             ctx = mp.get_context(start_method)
-            for n in self._chunks:
+            # observations, rewards and dones come back through shared memory, infos through the pipes
+            buffers = StepBuffers(ctx, n_envs * k, obs_space.shape, obs_space.dtype)
+            self._shared = buffers.arrays()
+            first = self._chunks[0] * k
+            self._rows = tuple(a[:first] for a in self._shared)
+            for n in self._chunks[1:]:
                 remote, work_remote = ctx.Pipe()
                 payload = cloudpickle.dumps((n, learner, opponent, estimator, self.env_overrides))
-                proc = ctx.Process(target=worker, args=(work_remote, remote, payload), daemon=True)
+                proc = ctx.Process(target=worker, args=(work_remote, remote, payload, buffers, first), daemon=True)
                 proc.start()
                 work_remote.close()
                 self._remotes.append(remote)
                 self._procs.append(proc)
-            self._remotes[0].send(("spaces", None))
-            obs_space, act_space = self._remotes[0].recv()
+                first += n * k
         self.k = k
         self._copy_seeds: list[int | None] = [None] * n_envs
         self._actions: np.ndarray | None = None
@@ -153,14 +155,12 @@ class TeamVecEnv(VecEnv):
     # ------------------------------------------------------------------ VecEnv API
     def reset(self) -> np.ndarray:
         seeds, options = self._copy_seeds, self._copy_options()
-        if self._local is not None:
-            obs = self._local.reset(seeds, options)
-        else:
-            lo = 0
-            for remote, n in zip(self._remotes, self._chunks):
-                remote.send(("reset", (seeds[lo:lo + n], options[lo:lo + n])))
-                lo += n
-            obs = np.concatenate([r.recv() for r in self._remotes])
+        lo = self._chunks[0]
+        for remote, n in zip(self._remotes, self._chunks[1:]):
+            remote.send(("reset", (seeds[lo:lo + n], options[lo:lo + n])))
+            lo += n
+        n = self._chunks[0]
+        obs = np.concatenate([self._local.reset(seeds[:n], options[:n])] + [r.recv() for r in self._remotes])
         self._copy_seeds = [None] * self.n_envs
         self._reset_seeds()
         self._reset_options()
@@ -168,23 +168,18 @@ class TeamVecEnv(VecEnv):
 
     def step_async(self, actions: np.ndarray) -> None:
         actions = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, -1)
-        if self._local is not None:
-            self._actions = actions
-            return
-        lo = 0
-        for remote, n in zip(self._remotes, self._chunks):
-            remote.send(("step", actions[lo * self.k:(lo + n) * self.k]))
-            lo += n
+        lo = self._chunks[0] * self.k
+        for remote, n in zip(self._remotes, self._chunks[1:]):  # the workers start at once
+            remote.send(("step", actions[lo:lo + n * self.k]))
+            lo += n * self.k
+        self._actions = actions[:self._chunks[0] * self.k]
 
     def step_wait(self):
-        if self._local is not None:
-            obs, rew, done, infos = self._local.step(self._actions)
-        else:
-            parts = [r.recv() for r in self._remotes]
-            obs = np.concatenate([p[0] for p in parts])
-            rew = np.concatenate([p[1] for p in parts])
-            done = np.concatenate([p[2] for p in parts])
-            infos = [i for p in parts for i in p[3]]
+        if not self._remotes:
+            return self._local.step(self._actions)
+        infos = self._local.step(self._actions, self._rows)[3]  # while the workers step theirs
+        infos += [i for r in self._remotes for i in r.recv()]  # every worker has written its rows
+        obs, rew, done = (a.copy() for a in self._shared)
         return obs, rew, done, infos
 
     def _per_slot(self, per_copy: list[Any], indices) -> list[Any]:
@@ -192,11 +187,10 @@ class TeamVecEnv(VecEnv):
         return [slots[i] for i in self._get_indices(indices)]
 
     def _gather(self, cmd: str, arg: Any) -> list[Any]:
-        if self._local is not None:
-            return getattr(self._local, cmd)(*arg) if isinstance(arg, tuple) else getattr(self._local, cmd)(arg)
         for r in self._remotes:
             r.send((cmd, arg))
-        out = [r.recv() for r in self._remotes]
+        local = getattr(self._local, cmd)(*arg) if isinstance(arg, tuple) else getattr(self._local, cmd)(arg)
+        out = [local] + [r.recv() for r in self._remotes]
         return [x for part in out for x in (part or [])]
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
@@ -221,8 +215,7 @@ class TeamVecEnv(VecEnv):
     def close(self) -> None:
         if self._closed:
             return
-        if self._local is not None:
-            self._local.close()
+        self._local.close()
         for r in self._remotes:
             try:
                 r.send(("close", None))

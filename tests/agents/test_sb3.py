@@ -93,14 +93,29 @@ def test_workers_give_the_serial_results_across_automatic_resets():
                           estimator=OracleBelief, start_method="fork")
         venv.seed(11)
         rng = np.random.default_rng(0)
-        out = [venv.reset()]
+        out, held, ends = [venv.reset()], [], []
         for _ in range(40):
             obs, rew, done, infos = venv.step(rng.uniform(-1, 1, (3, 4)))
+            held.append((obs, obs.copy()))  # a returned array is the caller's: later steps leave it alone
             out += [obs, rew[:, None], done[:, None]]
+            for i, info in enumerate(infos):
+                assert set(info) >= {"goal", "kicked", "last_touch"}
+                if "terminal_observation" in info:
+                    episode = {key: v for key, v in info["episode"].items() if key != "t"}
+                    ends.append((i, info["terminal_observation"].tobytes(), info["TimeLimit.truncated"], episode))
+                else:
+                    ends.append((i, info["goal"], info["kicked"], info["last_touch"]))
         venv.close()
-        return np.concatenate([o.reshape(3, -1) for o in out], axis=1)
+        for obs, copy in held:
+            np.testing.assert_array_equal(obs, copy)
+        return np.concatenate([o.reshape(3, -1) for o in out], axis=1), ends
 
-    np.testing.assert_array_equal(run(1), run(2))
+    serial, serial_ends = run(1)
+    assert sum(len(e) == 4 and isinstance(e[1], bytes) for e in serial_ends) == 6  # two resets of each copy
+    for workers in (2, 3):  # this process and one worker; this process and two
+        steps, ends = run(workers)
+        np.testing.assert_array_equal(steps, serial)
+        assert ends == serial_ends
 
 
 def test_ppo_same_seed_gives_identical_parameters_across_automatic_resets():
