@@ -331,7 +331,7 @@ def main_train(argv: list[str] | None = None) -> int:
     p.add_argument("--cpu-minutes", type=float, default=None,
                    help="stop after this much CPU time of the trainer and its workers (2 per wall minute on an idle 2-core machine)")
     p.add_argument("--n-envs", type=int, default=N_ENVS, help="match copies")
-    p.add_argument("--workers", type=int, default=2, help="worker processes stepping the copies")
+    p.add_argument("--workers", type=int, default=2, help="processes stepping the copies, this one included (TeamVecEnv)")
     p.add_argument("--eval-every", type=int, default=50_000, help="timesteps between evaluations")
     p.add_argument("--eval-seeds", type=int, default=None, help="use the first N evaluation seeds (default all)")
     p.add_argument("--init", default=None, help="start from this saved model (curriculum)")
