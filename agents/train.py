@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from estimators import CentralizedBelief, EKFBelief, FusedEKFBelief, MeanFusionBelief, OracleBelief
+from estimators.compile_cache import say_if_compiling
 
 from .copies import team_agents
 from .drivers import Drivers, make_env
@@ -343,6 +344,7 @@ def main_train(argv: list[str] | None = None) -> int:
                    help="train on the vectors as they are (default: through SB3's VecNormalize, observations and rewards)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     a = p.parse_args(argv)
+    say_if_compiling("robocup-train")
     try:
         s = train(a.scenario, a.estimator, a.seed, a.timesteps, a.minutes, a.cpu_minutes, a.n_envs, a.workers, a.opponent, a.out,
                   a.eval_every, a.eval_seeds, a.init, a.tensorboard, not a.no_progress, _parse_set(a.ppo),
@@ -368,6 +370,7 @@ def main_eval(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=None, help="the first N evaluation seeds (default all)")
     p.add_argument("--json", default=None, help="also write the result as JSON here")
     a = p.parse_args(argv)
+    say_if_compiling("robocup-eval")
     try:
         if (a.model is None) == (a.policy is None):
             raise ValueError("give either MODEL or --policy")

@@ -33,7 +33,7 @@ import numpy as np
 import robocup_env
 from agents import BallChaser, Goalie, Policy, RandomWalker, Striker, TeamPolicy
 from estimators import CentralizedBelief, EKFBelief, FusedEKFBelief, MeanFusionBelief, OracleBelief, TeamBeliefs
-from estimators.compile_cache import kernels_cached
+from estimators.compile_cache import say_if_compiling
 
 from .metrics import ErrorAccumulator
 
@@ -325,9 +325,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.video:
         os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
-    if not kernels_cached():
-        print("robocup-match: compiling the numba kernels on this first run (about two and a half minutes of CPU, "
-              "once; later runs load them from the cache)", file=sys.stderr, flush=True)
+    say_if_compiling("robocup-match")
     blue = (args.policy or args.blue_policy, args.estimator or args.blue_estimator)
     red = (args.policy or args.red_policy, args.estimator or args.red_estimator)
     try:

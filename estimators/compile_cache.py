@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import glob
 import os
+import sys
 
-__all__ = ["kernels_cached"]
+__all__ = ["kernels_cached", "say_if_compiling"]
 
 
 def kernels_cached(cache_dir: str | None = None) -> bool:
@@ -27,3 +28,13 @@ def kernels_cached(cache_dir: str | None = None) -> bool:
         return bool(glob.glob(os.path.join(glob.escape(cache_dir), "**", "stages.*.nbi"), recursive=True))
     here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "__pycache__")  # stages.py's too
     return bool(glob.glob(os.path.join(glob.escape(here), "stages.*.nbi")))
+
+
+def say_if_compiling(command: str) -> bool:
+    """Tell stderr that ``command`` compiles the kernels now, when none is cached yet
+    (:func:`kernels_cached`). Returns whether it said so."""
+    if kernels_cached():
+        return False
+    print(f"{command}: compiling the numba kernels on this first run (about two and a half minutes of CPU, "
+          "once; later runs load them from the cache)", file=sys.stderr, flush=True)
+    return True

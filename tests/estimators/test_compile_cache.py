@@ -1,4 +1,4 @@
-"""kernels_cached: whether numba holds the stage kernels yet, and the notice of robocup-match."""
+"""kernels_cached: whether numba holds the stage kernels yet, and the notice of robocup-match, -train and -eval."""
 
 import numpy as np
 import pytest
@@ -31,3 +31,20 @@ def test_robocup_match_says_it_compiles_on_a_cold_cache(tmp_path, monkeypatch, c
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))  # read by kernels_cached only: numba is configured already
     assert main(["--steps", "3", "--no-progress", "--team-size", "1"]) == 0
     assert "compiling the numba kernels on this first run" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command, main_of", [("robocup-train", "main_train"), ("robocup-eval", "main_eval")])
+def test_robocup_train_and_eval_say_it_too(tmp_path, monkeypatch, capsys, command, main_of):
+    import agents.train as train
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    args = ["--scenario", "no_such_scenario"] if command == "robocup-train" else []  # each stops at its first check
+    assert getattr(train, main_of)(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"{command}: compiling the numba kernels on this first run")
+    assert f"{command}: error:" in err
+    warm = tmp_path / "warm"
+    warm.mkdir()
+    (warm / "stages.localize-69.py311.nbi").touch()  # an index of the stage kernels: nothing to say
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(warm))
+    assert getattr(train, main_of)(args) == 2
+    assert "compiling" not in capsys.readouterr().err
