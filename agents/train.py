@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from estimators import CentralizedBelief, EKFBelief, FusedEKFBelief, MeanFusionBelief, OracleBelief
+from estimators.compile_cache import say_if_compiling
 
 from .copies import team_agents
 from .drivers import Drivers, make_env
@@ -331,7 +332,7 @@ def main_train(argv: list[str] | None = None) -> int:
     p.add_argument("--cpu-minutes", type=float, default=None,
                    help="stop after this much CPU time of the trainer and its workers (2 per wall minute on an idle 2-core machine)")
     p.add_argument("--n-envs", type=int, default=N_ENVS, help="match copies")
-    p.add_argument("--workers", type=int, default=2, help="worker processes stepping the copies")
+    p.add_argument("--workers", type=int, default=2, help="processes stepping the copies, this one included (TeamVecEnv)")
     p.add_argument("--eval-every", type=int, default=50_000, help="timesteps between evaluations")
     p.add_argument("--eval-seeds", type=int, default=None, help="use the first N evaluation seeds (default all)")
     p.add_argument("--init", default=None, help="start from this saved model (curriculum)")
@@ -343,6 +344,7 @@ def main_train(argv: list[str] | None = None) -> int:
                    help="train on the vectors as they are (default: through SB3's VecNormalize, observations and rewards)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     a = p.parse_args(argv)
+    say_if_compiling("robocup-train")
     try:
         s = train(a.scenario, a.estimator, a.seed, a.timesteps, a.minutes, a.cpu_minutes, a.n_envs, a.workers, a.opponent, a.out,
                   a.eval_every, a.eval_seeds, a.init, a.tensorboard, not a.no_progress, _parse_set(a.ppo),
@@ -368,6 +370,7 @@ def main_eval(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=None, help="the first N evaluation seeds (default all)")
     p.add_argument("--json", default=None, help="also write the result as JSON here")
     a = p.parse_args(argv)
+    say_if_compiling("robocup-eval")
     try:
         if (a.model is None) == (a.policy is None):
             raise ValueError("give either MODEL or --policy")
