@@ -45,12 +45,14 @@ only (its *local* estimates), and adds the exchange phase:
 Beliefs carry the trust of each teammate (``Belief.trust``), drawn by ``render()``.
 
 The numbers of each phase come from compiled kernels (:mod:`estimators.kernels`, bit for
-bit the numpy code they replaced): the reported balls' contact check and the "should
-have seen it" check (``report_contact``, ``report_misses``), a report's checks and the
-common-shift test (``report_evidence``, ``shift_test``), the trust's combination
-(``combine_evidence``), the team ball (``team_ball``), the send rule (``send_due``), the
-merged reported robots and the team picture (``merge_stale``, ``fused_picture``). The
-message codec, the receivers' checks and the bookkeeping stay Python.
+bit the numpy code they replaced): the reported balls' propagation with its contact check
+and the "should have seen it" check (``propagate_reports``, ``drop_missed``), a report's
+checks and the common-shift test (``report_evidence``, ``shift_test``), the trust's
+combination (``combine_evidence``), the team ball (``team_ball``), the send rule
+(``send_due``), the robots a message reports and its encoding (``message_rows``,
+:func:`~estimators.messages.encode_arrays`: the bytes of ``encode_message``), the merged
+reported robots and the team picture (``merge_changed``, ``stages.fused_rows``). The
+decoder, the receivers' checks and the bookkeeping stay Python.
 """
 
 from __future__ import annotations
@@ -63,7 +65,7 @@ from .ball import at_rest
 from .belief import BeliefArrays
 from .ekf import EKFBelief
 from .fusion import chi2_bound, chi2_isf, merge_track_sets, random_walk_position
-from .kernels import ball_evidence, merge_stale, message_rows, propagate_reports, report_evidence, report_misses, team_ball
+from .kernels import ball_evidence, drop_missed, merge_changed, message_rows, propagate_reports, report_evidence, team_ball
 from .messages import MessageReceiver, TeamMessage, encode_arrays
 from .percepts import Percepts
 from .sending import FusionParams, SendPolicy
@@ -166,6 +168,8 @@ class FusedEKFBelief(EKFBelief):
         self._trust, self._trust_time, self._evidence_added = None, 0.0, False
         self._roll_dt, self._roll = None, None  # propagate_reports' constants for that dt
         fp = self.fusion_params
+        #: drop_missed's floats (entry 4, the time, set per frame)
+        self._miss_floats = np.array([*self._expected_view(), chi2_bound(2, fp.gate_prob), 0.0, fp.evidence_age])
         #: fused_rows' floats (entry 0, the time, set per step)
         self._picture_floats = np.array([0.0, fp.walk_sigma, fp.track_sigma ** 2, float(self._names_reliable), 2.0,
                                          chi2_bound(2, fp.gate_prob)])
@@ -443,22 +447,17 @@ class FusedEKFBelief(EKFBelief):
         no ball there for ``max_misses`` frames in a row drops that report, and the miss
         counts against the sender when its report held a recent sighting (a ghost, or a
         robot that is wrong about where it stands)."""
-        if not self.config.camera_frame_at(pc.time) or pc.mode != "camera" or not self.rep_ball_ok.any():
+        if pc.mode != "camera" or not self.config.camera_frame_at(pc.time):
             return
-        balls = self.balls
-        gone = report_misses(self.rep_ball_ok, self.rep_ball, self.rep_ball_P, self._mate_cols, balls.x, balls.P,
-                             balls.updated, balls.exists, self._miss, self.localizer.x, pc.head_yaw, self.tracks.mean,
-                             self.tracks.alive, *self._expected_view(),
-                             chi2_bound(2, self.fusion_params.gate_prob), int(self.ball_params.max_misses))
-        if not gone.any():
-            return
-        for k in range(gone.shape[1]):  # the k-th teammate of every receiver
-            j = self._mate_cols[:, k]
-            for i in np.flatnonzero(gone[:, k]):
-                if pc.time - self.rep_ball_seen[i, j[i]] <= self.fusion_params.evidence_age and self.assessment != "none":
-                    self._evidence(int(i), int(j[i]), "ball", nis=_MISSED_NIS, now=pc.time)
-                self.rep_ball_ok[i, j[i]] = False
-                self._miss[i, j[i]] = 0
+        balls, f = self.balls, self._miss_floats
+        f[4] = pc.time
+        gone = drop_missed(self.rep_ball_ok, self.rep_ball, self.rep_ball_P, self.rep_ball_seen, self._mate_cols, balls.x,
+                           balls.P, balls.updated, balls.exists, self._miss, self.localizer.x, pc.head_yaw, self.tracks.mean,
+                           self.tracks.alive, f, int(self.ball_params.max_misses))
+        if len(gone) and self.assessment != "none":
+            for i, j, recent in gone.tolist():
+                if recent:
+                    self._evidence(i, j, "ball", nis=_MISSED_NIS, now=pc.time)
 
     def _assess_balls(self, now, x, age, ok) -> None:
         """Ball evidence about each teammate whose new report holds a recent sighting of a
@@ -539,23 +538,18 @@ class FusedEKFBelief(EKFBelief):
         if usable is self._opp_usable and self._opp_valid_all:  # the trust kept its mask, no report arrived
             return
         self._opp_usable, self._opp_valid_all = usable, True
-        mates = self._mate & usable
-        stale = ~self._opp_valid | (self._opp_mates != mates).any(axis=1)
-        if not stale.any():
-            return
         walk = self.fusion_params.walk_sigma
-        left = merge_stale(stale, mates, self.rep_opp_n, self.rep_opp_x, self.rep_opp_P, self.rep_time, float(walk), 9.21,
-                           self._set_n, self._set_x, self._set_P, self._set_age, self._set_t)
+        left = merge_changed(self._mate, usable, self._opp_valid, self._opp_mates, self.rep_opp_n, self.rep_opp_x,
+                             self.rep_opp_P, self.rep_time, float(walk), 9.21, self._set_n, self._set_x, self._set_P,
+                             self._set_age, self._set_t)
         for i in np.flatnonzero(left):  # more robots than the compiled assignment takes: scipy's
             reports = [(self.rep_time[i, j], self.rep_opp_x[i, j, :k], self.rep_opp_P[i, j, :k])
-                       for j in np.flatnonzero(mates[i]) for k in [self.rep_opp_n[i, j]] if k > 0]
+                       for j in np.flatnonzero(self._mate[i] & usable[i]) for k in [self.rep_opp_n[i, j]] if k > 0]
             t_ref = max(t for t, _, _ in reports)
             sets = [(*random_walk_position(p, c, t_ref - t, walk), np.full(len(p), t_ref - t)) for t, p, c in reports]
             m_, c_, a_, _ = merge_track_sets(sets, rule="ci")
             self._set_n[i], self._set_t[i] = len(m_), t_ref
             self._set_x[i, :len(m_)], self._set_P[i, :len(m_)], self._set_age[i, :len(m_)] = m_, c_, a_
-        self._opp_mates[stale] = mates[stale]
-        self._opp_valid[:] = True
 
     # ------------------------------------------------------------------ statistics
     def comm_stats(self) -> dict[str, int]:

@@ -33,9 +33,9 @@ from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearin
 __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents",
-           "fuse_ball", "ball_loo_nis", "report_misses", "team_picture", "team_ball", "propagate_reports",
+           "fuse_ball", "ball_loo_nis", "report_misses", "drop_missed", "team_picture", "team_ball", "propagate_reports",
            "send_due", "message_rows", "shift_test", "report_evidence", "combine_evidence", "merge_reports",
-           "merge_stale", "fused_picture", "ball_evidence"]
+           "merge_stale", "merge_changed", "fused_picture", "ball_evidence"]
 
 
 @njit(cache=True)
@@ -810,6 +810,43 @@ def report_misses(rep_ok, rep_ball, rep_P, cols, own_x, own_P, updated, exists, 
             miss[i, j] = 0 if seen else miss[i, j] + (1 if rep_ok[i, j] and expected[i] else 0)
             gone[i, k] = miss[i, j] >= max_misses
     return gone
+
+
+@njit(cache=True)
+def drop_missed(rep_ok, rep_ball, rep_P, rep_seen, cols, own_x, own_P, updated, exists, miss, poses, heads, mean, alive,
+                floats, max_misses):
+    """:func:`report_misses`, then the reports missed ``max_misses`` frames in a row dropped
+    in place (``rep_ok`` False, their misses 0) (``FusedEKFBelief._report_misses``).
+
+    Args:
+        rep_seen: (N, N) s, the time of each reported ball's sighting.
+        floats: (6,) max_off, max_range, min_range, gate (:func:`report_misses`), now and
+            evidence_age (s).
+        the others: as :func:`report_misses`.
+
+    Returns:
+        (G, 3) int64: receiver, teammate, and 1 where the dropped report held a sighting at
+        most ``evidence_age`` old (else 0), teammate column by column (``cols``), each
+        column's receivers ascending.
+    """
+    N, W = cols.shape
+    gone = report_misses(rep_ok, rep_ball, rep_P, cols, own_x, own_P, updated, exists, miss, poses, heads, mean, alive,
+                         floats[0], floats[1], floats[2], floats[3], max_misses)
+    g = 0
+    for i in range(N):
+        for k in range(W):
+            g += gone[i, k]
+    out = np.empty((g, 3), dtype=np.int64)
+    g = 0
+    for k in range(W):
+        for i in range(N):
+            if gone[i, k]:
+                j = cols[i, k]
+                out[g, 0], out[g, 1], out[g, 2] = i, j, 1 if floats[4] - rep_seen[i, j] <= floats[5] else 0
+                rep_ok[i, j] = False
+                miss[i, j] = 0
+                g += 1
+    return out
 
 
 # ---------------------------------------------------------------------- mean baseline
@@ -2051,6 +2088,33 @@ def merge_stale(stale, mates, rep_n, rep_x, rep_P, rep_time, walk, gate, set_n, 
         m = len(means)
         set_n[i], t_ref[i] = m, newest
         set_x[i, :m], set_P[i, :m], set_age[i, :m] = means, covs, ages
+    return left
+
+
+@njit(cache=True)
+def merge_changed(mate, usable, valid, opp_mates, rep_n, rep_x, rep_P, rep_time, walk, gate, set_n, set_x, set_P, set_age,
+                  t_ref):
+    """The receivers' merged reported robots brought up to date (``FusedEKFBelief._merge_reported``):
+    those whose set is not ``valid`` or whose usable teammates (``mate`` and ``usable``,
+    (N, N) bool) are not the ``opp_mates`` it was merged from are merged anew
+    (:func:`merge_stale`); ``valid`` and ``opp_mates`` are updated in place.
+
+    Returns:
+        :func:`merge_stale`'s (N,) bool receivers left to the caller.
+    """
+    N = mate.shape[0]
+    mates = np.empty((N, N), dtype=np.bool_)
+    stale = np.empty(N, dtype=np.bool_)
+    for i in range(N):
+        stale[i] = not valid[i]
+        for j in range(N):
+            mates[i, j] = mate[i, j] and usable[i, j]
+            stale[i] = stale[i] or mates[i, j] != opp_mates[i, j]
+    left = merge_stale(stale, mates, rep_n, rep_x, rep_P, rep_time, walk, gate, set_n, set_x, set_P, set_age, t_ref)
+    for i in range(N):
+        if stale[i]:
+            opp_mates[i] = mates[i]
+        valid[i] = True
     return left
 
 

@@ -351,6 +351,40 @@ def fused_message(w, i: int, now: float):
                        float(balls.age[i]) if has_ball else 0.0, robots)
 
 
+def drop_missed(rep_ok, rep_ball, rep_P, rep_seen, cols, own_x, own_P, updated, exists, miss, poses, heads, mean, alive,
+                floats, max_misses):
+    """``FusedEKFBelief._report_misses``' loop around the compiled ``report_misses`` (what
+    :func:`estimators.kernels.drop_missed` replaced), in place; returns the (receiver,
+    teammate, recent sighting) rows it visited, in its order."""
+    from estimators.kernels import report_misses
+    gone = report_misses(rep_ok, rep_ball, rep_P, cols, own_x, own_P, updated, exists, miss, poses, heads, mean, alive,
+                         *floats[:4], max_misses)
+    out = []
+    for k in range(gone.shape[1]):
+        j = cols[:, k]
+        for i in np.flatnonzero(gone[:, k]):
+            out.append((int(i), int(j[i]), int(floats[4] - rep_seen[i, j[i]] <= floats[5])))
+            rep_ok[i, j[i]] = False
+            miss[i, j[i]] = 0
+    return out
+
+
+def merge_changed(mate, usable, valid, opp_mates, rep_n, rep_x, rep_P, rep_time, walk, gate, set_n, set_x, set_P, set_age,
+                  t_ref):
+    """The numpy masks of ``FusedEKFBelief._merge_reported`` around the compiled
+    ``merge_stale`` (what :func:`estimators.kernels.merge_changed` replaced), in place;
+    returns merge_stale's left receivers (all False when nothing was stale)."""
+    from estimators.kernels import merge_stale
+    mates = mate & usable
+    stale = ~valid | (opp_mates != mates).any(axis=1)
+    if not stale.any():
+        return np.zeros(len(valid), dtype=bool)
+    left = merge_stale(stale, mates, rep_n, rep_x, rep_P, rep_time, walk, gate, set_n, set_x, set_P, set_age, t_ref)
+    opp_mates[stale] = mates[stale]
+    valid[:] = True
+    return left
+
+
 def fuse_ball_sources(x, P, age, ok, fresh_age, gate, prefer=None):
     """The numpy form of :func:`estimators.fusion.fuse_ball_sources` (the oracle of
     ``estimators.kernels.fuse_ball``)."""

@@ -233,3 +233,68 @@ def test_fused_rows_equal_picture_rows_then_fused_picture():
         assert np.array_equal(got[0], w.picture.owner) and np.array_equal(got[3], w.picture.mean), step
         rows += len(got[0]) - len(own[0])
     assert rows > 500  # reported robots added to the receivers' own
+
+
+def test_drop_missed_equals_the_python_loop():
+    """``drop_missed`` (the "should have seen it" check, then the reports missed too often
+    dropped in place) against the Python loop of ``FusedEKFBelief._report_misses`` around
+    ``report_misses`` it replaced: the same misses, the same reports dropped and the same
+    evidence rows in the same order, on random scenes where balls are seen, missed, hidden
+    and dropped with and without a recent sighting."""
+    w = FusedEKFBelief(robocup_env.parallel_env(team_size=4))
+    cols, N, K = w._mate_cols, 8, 6
+    gen = np.random.default_rng(9)
+    counts = np.zeros(3, dtype=int)  # rows dropped, of them recent, misses counted up
+    for _ in range(300):
+        poses = np.concatenate([gen.uniform(-2, 2, (N, 2)), gen.uniform(-np.pi, np.pi, (N, 1))], axis=1)
+        heads = gen.uniform(-0.5, 0.5, N)
+        ahead = poses[:, None, 2:] + heads[:, None, None] + gen.normal(0, 0.4, (N, N, 1))
+        dist = gen.uniform(0.3, 3.5, (N, N, 1))
+        rep_ball = np.concatenate([poses[:, None, :2] + dist * np.concatenate([np.cos(ahead), np.sin(ahead)], axis=-1),
+                                   gen.normal(0, 0.3, (N, N, 2))], axis=-1)
+        rep_P = np.tile(np.eye(4), (N, N, 1, 1)) * gen.uniform(0.001, 0.2, (N, N, 1, 1))
+        rep_ok, rep_seen = gen.uniform(size=(N, N)) < 0.6, gen.uniform(0, 10, (N, N))
+        own_x = rep_ball[np.arange(N), cols[:, 0]] + gen.normal(0, 0.3, (N, 4))
+        own_P, updated, exists = np.tile(np.eye(4), (N, 1, 1)) * 0.01, gen.uniform(size=N) < 0.5, gen.uniform(size=N) < 0.7
+        miss = gen.integers(0, 4, (N, N))
+        mean, alive = gen.uniform(-3, 3, (N, K, 2)), gen.uniform(size=(N, K)) < 0.4
+        floats = np.array([*w._expected_view(), 9.21, 8.0, 1.5])
+        want_ok, want_miss = rep_ok.copy(), miss.copy()
+        want = oracles.drop_missed(want_ok, rep_ball, rep_P, rep_seen, cols, own_x, own_P, updated, exists, want_miss, poses,
+                                   heads, mean, alive, floats, 4)
+        got = kernels.drop_missed(rep_ok, rep_ball, rep_P, rep_seen, cols, own_x, own_P, updated, exists, miss, poses, heads,
+                                  mean, alive, floats, 4)
+        assert [tuple(r) for r in got.tolist()] == want
+        assert np.array_equal(rep_ok, want_ok) and np.array_equal(miss, want_miss)
+        counts += [len(want), sum(r[2] for r in want), (want_miss > 0).sum()]
+    assert (counts > 100).all(), counts
+
+
+def test_merge_changed_equals_the_numpy_masks_around_merge_stale():
+    """``merge_changed`` (which receivers' merged reported robots are stale, their merge,
+    the bookkeeping of what they were merged from) against the numpy masks of
+    ``FusedEKFBelief._merge_reported`` around ``merge_stale`` it replaced, in place and bit
+    for bit: receivers invalidated by a report, by a change of trust, or neither."""
+    gen = np.random.default_rng(12)
+    N, R = 8, 15
+    mate = (np.arange(N)[:, None] < 4) == (np.arange(N)[None, :] < 4)
+    np.fill_diagonal(mate, False)
+    rep_n = gen.integers(0, 4, (N, N))
+    rep_x, rep_P = gen.uniform(-3, 3, (N, N, R, 2)), _covariances(gen, (N, N, R), 2, 0.2)
+    rep_time = gen.uniform(0, 5, (N, N))
+    state = [np.zeros(N, dtype=np.int64), np.zeros((N, R * N, 2)), np.zeros((N, R * N, 2, 2)), np.zeros((N, R * N)), np.zeros(N)]
+    valid, opp_mates = np.zeros(N, dtype=bool), np.zeros((N, N), dtype=bool)
+    merged = 0
+    for _ in range(200):
+        usable = gen.uniform(size=(N, N)) < 0.85
+        valid &= gen.uniform(size=N) < 0.7
+        want = [a.copy() for a in (valid, opp_mates, *state)]
+        left_want = oracles.merge_changed(mate, usable, want[0], want[1], rep_n, rep_x, rep_P, rep_time, 0.25, 9.21, *want[2:])
+        got = [a.copy() for a in (valid, opp_mates, *state)]
+        left = kernels.merge_changed(mate, usable, got[0], got[1], rep_n, rep_x, rep_P, rep_time, 0.25, 9.21, *got[2:])
+        assert left.tolist() == left_want.tolist()
+        for g, w in zip(got, want):
+            _same(g, w)
+        merged += int((got[2] != state[0]).any())
+        valid, opp_mates, state = got[0], got[1], got[2:]
+    assert merged > 100

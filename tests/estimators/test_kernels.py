@@ -393,16 +393,17 @@ def test_a_match_compiles_nothing_after_warm_up():
         _run(wrapper, 0, 10, sensor_mode="global_eye")
     before = _signatures()
     # the kernels a match calls from Python (merge_reports, extra_opponents and team_picture run inside
-    # merge_stale and fused_picture, fused_picture inside stages.fused_rows, fuse_ball inside team_ball); localizer_associate,
+    # merge_stale and fused_picture, merge_stale inside merge_changed, fused_picture inside stages.fused_rows,
+    # report_misses inside drop_missed, fuse_ball inside team_ball); localizer_associate,
     # localizer_update, ball_update, ball_predict, ball_contact, ball_expected, tracks_gate,
     # tracks_update, tracks_visible, mean_fusion, models.detections_to_field, picture_slots,
     # encode_vectors and own_kicks are called by the stage kernels (estimators.stages, mean_stages,
     # vector_kernels.encode_snapshot) and from Python by other paths: their signature counts depend
     # on whether the calling kernel came from the cache, so only the final comparison holds them
     for public in ("localizer_predict", "tracks_predict", "ball_propagate",
-                   "ball_loo_nis", "report_misses", "team_ball",
+                   "ball_loo_nis", "drop_missed", "team_ball",
                    "propagate_reports", "send_due", "message_rows", "shift_test", "report_evidence",
-                   "combine_evidence", "merge_stale", "ball_evidence"):
+                   "combine_evidence", "merge_changed", "ball_evidence"):
         assert before[f"estimators.kernels.{public}"] == 1, public
     for public in ("vector_kernels.encode_snapshot", "mean_stages.mean_rows", "mean_stages.mean_pool", "stages.localize",
                    "stages.ball_camera", "stages.tracks_camera", "stages.picture_rows", "stages.fused_rows", "stages.ball_motion",
