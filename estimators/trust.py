@@ -55,6 +55,7 @@ import numpy as np
 from .fusion import chi2_bound, chi2_sf
 from .kernels import combine_evidence
 from .params import check_params
+from .report_kernels import RULE_CHI2, RULE_DS, window_matrix, window_summary
 
 __all__ = ["Mass", "combine", "combine_all", "discount", "pignistic", "evidence_from_nis", "evidence_from_localisation",
            "evidence_from_jump", "TrustParams", "EVIDENCE_KINDS", "SUMMARY_KINDS", "TrustAssessor", "ChiSquareTrust"]
@@ -285,20 +286,40 @@ class _PairWindows:
 
     Items older than ``window`` (time_item < time - window) are dropped when queried; the
     summary is recomputed only when an item was added or has expired since the last query.
-    Query times are expected not to decrease between resets.
+    Query times are expected not to decrease between resets. The items are arrays
+    (:mod:`estimators.report_kernels` documents them) of ``capacity`` items per pair to
+    start with; a pair's items beyond that double the capacity (the same results: no
+    item is ever dropped before it leaves the window). The summaries are compiled
+    (:func:`~estimators.report_kernels.window_summary`, ``window_matrix``).
+
+    Args:
+        n_agents: number of robots.
+        window: s of items kept.
+        rule: ``RULE_DS`` (Dempster-Shafer masses, ``weights``, ``summary`` and ``prior`` of
+            :func:`~estimators.kernels.combine_evidence`) or ``RULE_CHI2`` (NIS and dof
+            items, flagged at ``min_samples`` items when their NIS sum exceeds
+            ``bound(sum of dof)``).
+        capacity: items per pair the arrays hold before they grow (>= 1).
     """
 
-    def __init__(self, n_agents: int, window: float) -> None:
+    def __init__(self, n_agents: int, window: float, rule: int, weights=None, summary=None, prior=None, bound=None,
+                 min_samples: int = 1, capacity: int = 32) -> None:
         self.n_agents, self.window = _count("n_agents", n_agents), float(window)
+        self.capacity = _count("capacity", capacity)
+        self.rule, self._bound, self._min_samples = rule, bound, int(min_samples)
+        self._weights = np.zeros(1) if weights is None else weights
+        self._summary = np.zeros(1, dtype=bool) if summary is None else summary
+        self._prior = np.zeros(3) if prior is None else prior
+        self._bounds = np.zeros(1)
         self.reset()
 
     def reset(self) -> None:
-        self._items: dict[tuple[int, int], list] = {}
-        self._cache: dict[tuple[int, int], tuple[object, float]] = {}  # pair -> (summary, valid until)
-        n = self.n_agents
-        self._values = None  # (n, n) the pairs' values of the last matrix(), valid until _until, unless _stale
-        self._until = np.full((n, n), np.inf)
-        self._stale = np.zeros((n, n), dtype=bool)
+        n, cap = self.n_agents, self.capacity
+        self.times, self.codes = np.zeros((n, n, cap)), np.zeros((n, n, cap), dtype=np.int64)
+        self.values, self.count = np.zeros((n, n, cap, 3)), np.zeros((n, n), dtype=np.int64)
+        self.cache = np.full((n, n, 4), np.nan)  # summary (3) and valid until; NaN: none cached
+        self.matrix_ = None  # (n, n, 2) the pairs' values of the last matrix() and until when, unless stale
+        self.stale = np.zeros((n, n), dtype=bool)
 
     def pair(self, observer: int, teammate: int) -> tuple[int, int]:
         if type(observer) is int and type(teammate) is int and 0 <= observer < self.n_agents and 0 <= teammate < self.n_agents:
@@ -308,41 +329,60 @@ class _PairWindows:
                 raise ValueError(f"{name}={i!r} (must be an agent index in 0..{self.n_agents - 1})")
         return int(observer), int(teammate)
 
-    def add(self, key: tuple[int, int], time: float, item) -> None:
-        if key[0] == key[1]:
-            raise ValueError(f"observer {key[0]} cannot assess itself")
+    def reserve(self, extra: int) -> None:
+        """Room for ``extra`` more items in every pair (the arrays grow when needed)."""
+        need = int(self.count.max()) + extra
+        if need > self.times.shape[2]:
+            cap = self.times.shape[2]
+            while cap < need:
+                cap *= 2
+            grow = cap - self.times.shape[2]
+            self.times = np.concatenate([self.times, np.zeros(self.times.shape[:2] + (grow,))], axis=2)
+            self.codes = np.concatenate([self.codes, np.zeros(self.codes.shape[:2] + (grow,), dtype=np.int64)], axis=2)
+            self.values = np.concatenate([self.values, np.zeros(self.values.shape[:2] + (grow, 3))], axis=2)
+
+    def add(self, key: tuple[int, int], time: float, code: int, r: float, u: float = 0.0, k: float = 0.0) -> None:
+        i, j = key
+        if i == j:
+            raise ValueError(f"observer {i} cannot assess itself")
         if not math.isfinite(time):
             raise ValueError(f"time={time!r} (must be finite)")
-        self._items.setdefault(key, []).append((float(time), item))
-        self._cache.pop(key, None)
-        self._stale[key] = True
+        c = int(self.count[i, j])
+        if c == self.times.shape[2]:
+            self.reserve(1)
+        self.times[i, j, c], self.codes[i, j, c] = time, code
+        self.values[i, j, c] = r, u, k
+        self.count[i, j] = c + 1
+        self.cache[i, j, 3] = np.nan
+        self.stale[i, j] = True
 
-    def summary(self, key: tuple[int, int], time: float, compute):
-        """compute(items in the window) for the pair, cached until an item expires or is added."""
-        cached = self._cache.get(key)
-        if cached is not None and time <= cached[1]:
-            return cached[0]
-        start = time - self.window
-        items = [it for it in self._items.get(key, ()) if it[0] >= start]
-        if key in self._items:
-            self._items[key] = items
-        value = compute([it[1] for it in items])
-        self._cache[key] = (value, min((it[0] for it in items), default=math.inf) + self.window)
-        return value
+    def _args(self, time: float) -> tuple:
+        if self.rule == RULE_CHI2:  # the bounds of every dof sum a pair can reach
+            top = int(self.codes.sum(axis=2).max())
+            if top >= len(self._bounds):
+                self._bounds = np.array([0.0] + [self._bound(d) for d in range(1, top + 1)])
+        return (float(time), self.window, self.times, self.codes, self.values, self.count, self.cache)
 
-    def matrix(self, time: float, compute, value) -> np.ndarray:
-        """(n, n) ``value(summary)`` of every pair (:meth:`summary`), recomputing only the
-        pairs that gained an item or lost one to expiry since the last call."""
-        if self._values is None:
-            self._values = np.full(self._until.shape, float(value(compute([]))))  # no evidence yet
-        stale = self._stale | (self._until < time)
-        if stale.any():
-            for i, j in zip(*np.nonzero(stale)):
-                key = (int(i), int(j))
-                self._values[key] = value(self.summary(key, time, compute))
-                self._until[key] = self._cache[key][1]
-            self._stale[:] = False
-        return self._values.copy()
+    def _params(self) -> tuple:
+        return (self.rule, self._weights, self._summary, self._prior, self._bounds, self._min_samples)
+
+    def summary(self, key: tuple[int, int], time: float) -> np.ndarray | None:
+        """The pair's cached summary row (4,) (recomputed when an item was added or has
+        expired), or None where the Dempster-Shafer discount made an invalid mass."""
+        i, j = key
+        if window_summary(i, j, *self._args(time), *self._params()):
+            return self.cache[i, j]
+        return None
+
+    def matrix(self, time: float, empty: float) -> tuple[np.ndarray | None, tuple[int, int]]:
+        """((n, n) the value of every pair, recomputing only the pairs that gained an item or
+        lost one to expiry since the last call; ``empty`` where no item was ever added) and
+        (-1, -1); or (None, the first pair whose combination is invalid)."""
+        if self.matrix_ is None:
+            self.matrix_ = np.empty((self.n_agents, self.n_agents, 2))
+            self.matrix_[..., 0], self.matrix_[..., 1] = empty, np.inf
+        ok, i, j = window_matrix(*self._args(time), self.matrix_, self.stale, *self._params())
+        return (self.matrix_[..., 0].copy() if ok else None), (int(i), int(j))
 
 
 def _combine_or_vacuous(masses) -> Mass:
@@ -362,17 +402,22 @@ class TrustAssessor:
     Args:
         n_agents: number of robots (both teams); observers and teammates are indices 0..n-1.
         params: :class:`TrustParams` (defaults if None).
+        capacity: evidence items per pair the window's arrays hold before they grow (the
+            same results either way; :class:`~estimators.fused.FusedEKFBelief` passes a
+            bound from the window and its senders' shortest interval).
     """
 
-    def __init__(self, n_agents: int, params: TrustParams | None = None) -> None:
+    def __init__(self, n_agents: int, params: TrustParams | None = None, capacity: int = 32) -> None:
         self.params = TrustParams() if params is None else params
         if not isinstance(self.params, TrustParams):
             raise TypeError(f"TrustAssessor: params must be a TrustParams, got {type(self.params).__name__}")
         self.prior = Mass(self.params.prior_reliable, 0.0, 1.0 - self.params.prior_reliable)
-        self._windows = _PairWindows(n_agents, self.params.window)
         self._weights = np.array([self.params.weight(kind) for kind in EVIDENCE_KINDS], dtype=float)
         self._prior = np.array([self.prior.reliable, self.prior.unreliable, self.prior.unknown], dtype=float)
+        self._windows = _PairWindows(n_agents, self.params.window, RULE_DS, self._weights, _SUMMARY_MASK.copy(),
+                                     self._prior, capacity=capacity)
         self.n_agents = self._windows.n_agents
+        self._empty = pignistic(self._combine([]))
 
     def reset(self) -> None:
         """Forget all evidence."""
@@ -382,14 +427,17 @@ class TrustAssessor:
         """Record evidence of ``kind`` (one of EVIDENCE_KINDS) about ``teammate``, observed at ``time`` (s)."""
         if not isinstance(mass, Mass):
             raise TypeError(f"TrustAssessor.add: mass must be a Mass, got {type(mass).__name__}")
-        self._windows.add(self._windows.pair(observer, teammate), time, (_check_kind(kind), mass))
+        self._windows.add(self._windows.pair(observer, teammate), time, _KIND_INDEX[_check_kind(kind)], mass.reliable,
+                          mass.unreliable, mass.unknown)
 
     def _combine(self, items: list[tuple[str, Mass]]) -> Mass:
         """Each kind's evidence combined by Dempster's rule in time order (only the newest of
         a summary kind; a totally conflicting kind cancels to ignorance), discounted by its
         weight (:func:`discount`), then combined with the prior: the operations of
         :func:`combine_all` and :func:`discount` in their order, compiled
-        (:func:`~estimators.kernels.combine_evidence`), so the same numbers bit for bit."""
+        (:func:`~estimators.kernels.combine_evidence`), so the same numbers bit for bit.
+        (The windows call the same kernel on their arrays,
+        :func:`~estimators.report_kernels.window_matrix`.)"""
         kinds = np.array([_KIND_INDEX[kind] for kind, _ in items], dtype=np.int64)
         masses = np.array([(m.reliable, m.unreliable, m.unknown) for _, m in items], dtype=float).reshape(-1, 3)
         r, u, k, fine = combine_evidence(kinds, masses, self._weights, _SUMMARY_MASK, self._prior)
@@ -397,9 +445,19 @@ class TrustAssessor:
             raise ValueError(f"TrustAssessor: a discounted combination of {items!r} is not a valid Mass")
         return Mass(r, u, k)
 
+    def _invalid(self, key: tuple[int, int]):
+        w = self._windows
+        items = [(EVIDENCE_KINDS[c], Mass(*m)) for c, m in zip(w.codes[key][:w.count[key]].tolist(),
+                                                               w.values[key][:w.count[key]].tolist())]
+        raise ValueError(f"TrustAssessor: a discounted combination of {items!r} is not a valid Mass")
+
     def mass(self, observer: int, teammate: int, time: float) -> Mass:
         """The combined mass (prior included) of the evidence of the last ``window`` seconds before ``time``."""
-        return self._windows.summary(self._windows.pair(observer, teammate), time, self._combine)
+        key = self._windows.pair(observer, teammate)
+        row = self._windows.summary(key, time)
+        if row is None:
+            self._invalid(key)
+        return Mass(float(row[0]), float(row[1]), float(row[2]))
 
     def trust(self, observer: int, teammate: int, time: float) -> float:
         """BetP(reliable) of :meth:`mass`; the prior trust (1 + prior_reliable) / 2 without evidence."""
@@ -409,7 +467,10 @@ class TrustAssessor:
         """(n, n) :meth:`trust` of every (observer, teammate) pair (the prior trust where no
         evidence was added, the diagonal included), recomputing only the pairs whose
         evidence changed since the last call."""
-        return self._windows.matrix(time, self._combine, pignistic)
+        values, key = self._windows.matrix(time, self._empty)
+        if values is None:
+            self._invalid(key)
+        return values
 
     def flagged(self, observer: int, teammate: int, time: float) -> bool:
         """True when the trust is below ``params.flag_threshold``."""
@@ -430,16 +491,20 @@ class ChiSquareTrust:
         window: s of reports kept (> 0).
         prob: chi-square probability of the bound, in (0, 1).
         min_samples: fewest reports in the window for a test (>= 1).
+        capacity: reports per pair the window's arrays hold before they grow (the same
+            results either way).
     """
 
-    def __init__(self, n_agents: int, window: float = 4.0, prob: float = 0.99, min_samples: int = 3) -> None:
+    def __init__(self, n_agents: int, window: float = 4.0, prob: float = 0.99, min_samples: int = 3,
+                 capacity: int = 32) -> None:
         if not (isinstance(window, numbers.Real) and 0 < window < math.inf):
             raise ValueError(f"invalid ChiSquareTrust: window={window!r} (must be > 0 and finite)")
         if not (isinstance(prob, numbers.Real) and 0 < prob < 1):
             raise ValueError(f"invalid ChiSquareTrust: prob={prob!r} (must lie in (0, 1))")
         self.window, self.prob = float(window), float(prob)
         self.min_samples = _count("invalid ChiSquareTrust: min_samples", min_samples)
-        self._windows = _PairWindows(n_agents, self.window)
+        self._windows = _PairWindows(n_agents, self.window, RULE_CHI2, bound=self._bound, min_samples=self.min_samples,
+                                     capacity=capacity)
         self.n_agents = self._windows.n_agents
 
     def reset(self) -> None:
@@ -451,16 +516,16 @@ class ChiSquareTrust:
         if not (isinstance(nis, numbers.Real) and nis >= 0):
             raise ValueError(f"ChiSquareTrust.add: nis={nis!r} (must be >= 0)")
         dof = _count("ChiSquareTrust.add: dof", dof)
-        self._windows.add(self._windows.pair(observer, teammate), time, (float(nis), dof))
+        self._windows.add(self._windows.pair(observer, teammate), time, dof, float(nis))
 
-    def _test(self, items: list[tuple[float, int]]) -> bool:
-        if len(items) < self.min_samples:
-            return False
-        return sum(n for n, _ in items) > chi2_bound(sum(d for _, d in items), self.prob)  # sum NIS > chi2(prob, sum dof)
+    def _bound(self, dof: int) -> float:
+        """chi2(prob, dof): a window of ``min_samples`` reports or more is flagged when the sum
+        of their NIS exceeds it at the sum of their dof."""
+        return chi2_bound(dof, self.prob)
 
     def flagged(self, observer: int, teammate: int, time: float) -> bool:
         """True when the windowed test rejects the teammate's consistency."""
-        return self._windows.summary(self._windows.pair(observer, teammate), time, self._test)
+        return bool(self._windows.summary(self._windows.pair(observer, teammate), time)[0] > 0.5)
 
     def trust(self, observer: int, teammate: int, time: float) -> float:
         """1.0 when consistent (or too few reports), 0.0 when flagged."""
@@ -469,4 +534,4 @@ class ChiSquareTrust:
     def trust_matrix(self, time: float) -> np.ndarray:
         """(n, n) :meth:`trust` of every (observer, teammate) pair (1.0 where no report was
         added), recomputing only the pairs whose reports changed since the last call."""
-        return self._windows.matrix(time, self._test, lambda flagged: 0.0 if flagged else 1.0)
+        return self._windows.matrix(time, 1.0)[0]

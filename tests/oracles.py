@@ -6,6 +6,8 @@ functions of :mod:`estimators.bank`) bit for bit on random inputs.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from estimators.bank import cap_covariance, mahalanobis2, symmetrize
@@ -621,3 +623,87 @@ def mean_pool(team_signs, own_xy, poses, pose_P, pc, radius):
     ri, rk = pc.rb_seen.nonzero()
     pooled = (bi, bp[bi, bk], bC[bi, bk], ri, rp[ri, rk], rC[ri, rk], pc.rb_team[ri, rk] * team_signs[ri], pc.rb_ident[ri, rk])
     return mean_fusion(team_signs, own_xy, *map(np.ascontiguousarray, pooled), radius)
+
+
+class PairWindows:
+    """``estimators.trust._PairWindows`` as the dicts of lists it replaced: timestamped
+    items per pair, the summary cached until an item expires or is added."""
+
+    def __init__(self, n_agents: int, window: float) -> None:
+        self.window = float(window)
+        self._items, self._cache = {}, {}
+        self._values, self._until = None, np.full((n_agents, n_agents), np.inf)
+        self._stale = np.zeros((n_agents, n_agents), dtype=bool)
+
+    def add(self, key, time, item) -> None:
+        self._items.setdefault(key, []).append((float(time), item))
+        self._cache.pop(key, None)
+        self._stale[key] = True
+
+    def summary(self, key, time, compute):
+        cached = self._cache.get(key)
+        if cached is not None and time <= cached[1]:
+            return cached[0]
+        start = time - self.window
+        items = [it for it in self._items.get(key, ()) if it[0] >= start]
+        if key in self._items:
+            self._items[key] = items
+        value = compute([it[1] for it in items])
+        self._cache[key] = (value, min((it[0] for it in items), default=math.inf) + self.window)
+        return value
+
+    def matrix(self, time, compute, value) -> np.ndarray:
+        if self._values is None:
+            self._values = np.full(self._until.shape, float(value(compute([]))))
+        stale = self._stale | (self._until < time)
+        if stale.any():
+            for i, j in zip(*np.nonzero(stale)):
+                key = (int(i), int(j))
+                self._values[key] = value(self.summary(key, time, compute))
+                self._until[key] = self._cache[key][1]
+            self._stale[:] = False
+        return self._values.copy()
+
+
+class TrustAssessorOracle:
+    """``estimators.trust.TrustAssessor`` on :class:`PairWindows` (its combination is the
+    assessor's own ``_combine``, itself held to ``combine_all`` and ``discount`` in
+    ``tests/estimators/test_trust.py``)."""
+
+    def __init__(self, n_agents: int, params=None) -> None:
+        from estimators.trust import TrustAssessor
+        self._combine = TrustAssessor(n_agents, params)._combine
+        self._windows = PairWindows(n_agents, TrustAssessor(n_agents, params).params.window)
+
+    def add(self, observer, teammate, kind, mass, time) -> None:
+        self._windows.add((observer, teammate), time, (kind, mass))
+
+    def mass(self, observer, teammate, time):
+        return self._windows.summary((observer, teammate), time, self._combine)
+
+    def trust_matrix(self, time) -> np.ndarray:
+        from estimators.trust import pignistic
+        return self._windows.matrix(time, self._combine, pignistic)
+
+
+class ChiSquareTrustOracle:
+    """``estimators.trust.ChiSquareTrust`` on :class:`PairWindows`."""
+
+    def __init__(self, n_agents: int, window: float = 4.0, prob: float = 0.99, min_samples: int = 3) -> None:
+        self.prob, self.min_samples = prob, min_samples
+        self._windows = PairWindows(n_agents, window)
+
+    def _test(self, items) -> bool:
+        from estimators.fusion import chi2_bound
+        if len(items) < self.min_samples:
+            return False
+        return sum(n for n, _ in items) > chi2_bound(sum(d for _, d in items), self.prob)
+
+    def add(self, observer, teammate, nis, dof, time) -> None:
+        self._windows.add((observer, teammate), time, (float(nis), dof))
+
+    def flagged(self, observer, teammate, time) -> bool:
+        return self._windows.summary((observer, teammate), time, self._test)
+
+    def trust_matrix(self, time) -> np.ndarray:
+        return self._windows.matrix(time, self._test, lambda flagged: 0.0 if flagged else 1.0)

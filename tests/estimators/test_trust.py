@@ -186,20 +186,29 @@ def test_total_conflict_within_a_kind_cancels_to_ignorance():
 
 
 def test_trust_is_cached_until_evidence_is_added_or_expires():
+    """A pair's summary is recomputed only when an item was added or one left the window:
+    the cached summary says until when it holds (its oldest item's time + window)."""
     a = TrustAssessor(2)
-    calls = []
-    combine_fn = a._combine
-    a._combine = lambda items: calls.append(len(items)) or combine_fn(items)
+    w = a._windows
     a.add(0, 1, "ball", Mass(0.0, 0.5, 0.5), 0.0)
     values = [a.trust(0, 1, 0.1 * k) for k in range(41)]  # 0 .. 4 s: the report is inside the window
-    assert calls == [1] and len(set(values)) == 1
+    assert len(set(values)) == 1 and w.cache[0, 1, 3] == 4.0 and w.count[0, 1] == 1
     a.add(0, 1, "ball", Mass(0.0, 0.5, 0.5), 4.0)
+    assert np.isnan(w.cache[0, 1, 3])  # an added item drops the cached summary
     a.trust(0, 1, 4.0)
+    assert w.cache[0, 1, 3] == 4.0 and w.count[0, 1] == 2
     a.trust(0, 1, 4.05)  # expires the first report
-    a.trust(0, 1, 4.1)
-    assert calls == [1, 2, 1]
+    assert w.cache[0, 1, 3] == 8.0 and w.count[0, 1] == 1
     a.reset()
-    assert a.trust(0, 1, 4.1) == pytest.approx(0.8)
+    assert a.trust(0, 1, 4.1) == pytest.approx(0.8) and w.count[0, 1] == 0
+
+
+def _window_items(a, i, j):
+    """(time, kind, Mass) of the pair's items held by ``a``'s window, in insertion order."""
+    w = a._windows
+    c = int(w.count[i, j])
+    return [(t, EVIDENCE_KINDS[k], Mass(*m)) for t, k, m in zip(w.times[i, j, :c].tolist(), w.codes[i, j, :c].tolist(),
+                                                               w.values[i, j, :c].tolist())]
 
 
 def _ds_stream(a, rng, times, lam):
@@ -255,7 +264,7 @@ def test_fault_after_a_consistent_period_and_recovery():
         _ds_stream(a, rng, np.arange(20.0, 30.0), 0.0)  # recovered from 20 s
         # from 19 s + window on only the recovered reports count: the same as a fresh assessor fed those
         fresh = TrustAssessor(2)
-        for t, (kind, mass) in a._windows._items[(0, 1)]:
+        for t, kind, mass in _window_items(a, 0, 1):
             fresh.add(0, 1, kind, mass, t)
         assert a.trust(0, 1, 23.01) == fresh.trust(0, 1, 23.01)
         recovered.append([a.trust(0, 1, t) for t in np.arange(23.1, 30.0, 0.1)])
@@ -412,3 +421,39 @@ def test_trust_matrix_follows_every_pair_through_added_and_expiring_evidence():
             m = a.trust_matrix(now)
             assert m.tolist() == [[a.trust(i, j, now) for j in range(4)] for i in range(4)], step
     assert (ds.trust_matrix(now) < 0.8).any() and (cs.trust_matrix(29.9) == 0.0).any()
+
+
+@pytest.mark.parametrize("capacity", [1, 32])
+def test_windows_equal_the_python_windows_bit_for_bit(capacity):
+    """The array windows (compiled summaries; from one item per pair, growing) give the
+    masses, trusts, flags and trust matrices of the Python windows they replaced
+    (``tests/oracles.py``), on random streams of evidence of every kind, with queries
+    between the additions and items leaving the window."""
+    from oracles import ChiSquareTrustOracle, TrustAssessorOracle
+    rng = np.random.default_rng(3)
+    params = TrustParams(window=3.0)
+    ds, cs = TrustAssessor(5, params, capacity=capacity), ChiSquareTrust(5, window=3.0, capacity=capacity)
+    ds_o, cs_o = TrustAssessorOracle(5, params), ChiSquareTrustOracle(5, window=3.0)
+    flags = 0
+    for step in range(600):
+        now = 0.05 * step
+        for _ in range(rng.poisson(1.5)):
+            i, j = (int(v) for v in rng.choice(5, 2, replace=False))
+            kind = EVIDENCE_KINDS[int(rng.integers(len(EVIDENCE_KINDS)))]
+            nis = float(rng.chisquare(2) * (20 if rng.uniform() < 0.3 else 1))
+            mass = evidence_from_nis(nis, 2, params.strength(kind))
+            dof = int(rng.integers(1, 4))
+            for a in (ds, ds_o):
+                a.add(i, j, kind, mass, now)
+            for a in (cs, cs_o):
+                a.add(i, j, nis, dof, now)
+        if step % 3 == 0:
+            i, j = (int(v) for v in rng.choice(5, 2, replace=False))
+            assert ds.mass(i, j, now) == ds_o.mass(i, j, now)
+            assert cs.flagged(i, j, now) == cs_o.flagged(i, j, now)
+        if step % 2 == 0:
+            assert ds.trust_matrix(now).tolist() == ds_o.trust_matrix(now).tolist()
+            got = cs.trust_matrix(now)
+            assert got.tolist() == cs_o.trust_matrix(now).tolist()
+            flags += int((got == 0.0).sum())
+    assert flags > 0 and ds._windows.times.shape[2] >= 8  # some flags, and the arrays grew past one item
