@@ -179,13 +179,20 @@ class BallTracker:
         Returns:
             (x', P'), the estimates ``dt`` later.
         """
-        p = self.params
-        Q_free, Q_contact, Q_stopped = self._process_noise(dt)
         c = np.ascontiguousarray
         touched = self._no_contact[:0] if contact is None else c(contact, dtype=bool)
+        decel, stop, stop2, spread, Q_free, Q_contact, Q_stopped, cap, half = self.propagate_args(dt)
         return ball_propagate(c(x, dtype=float), c(P, dtype=float), touched, contact is not None, float(dt),
-                              p.deceleration, p.stop_speed, p.stop_speed ** 2, Q_free, Q_contact, Q_stopped,
-                              p.unseen_move_rate * dt, self._cap, self._half_extent)
+                              decel, stop, stop2, Q_free, Q_contact, Q_stopped, spread, cap, half)
+
+    def propagate_args(self, dt: float) -> tuple:
+        """The constants of :meth:`propagate` over ``dt`` for compiled callers of
+        :func:`~estimators.kernels.ball_propagate`: (deceleration, stop speed, its square,
+        position variance spread, then the (4, 4) process noises rolling freely, in contact
+        and stopped, the (4,) variance cap and the (2,) field half extent)."""
+        p = self.params
+        return (p.deceleration, p.stop_speed, p.stop_speed ** 2, p.unseen_move_rate * dt, *self._process_noise(dt),
+                self._cap, self._half_extent)
 
     def _process_noise(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(4, 4) process noise rolling freely, in contact and stopped

@@ -62,14 +62,15 @@ from robocup_env import RoboCupEnv
 from .ball import at_rest
 from .belief import BeliefArrays
 from .ekf import EKFBelief
-from .fusion import chi2_bound, chi2_isf, merge_track_sets, random_walk_position
-from .kernels import ball_evidence, fused_picture, merge_stale, report_contact, report_evidence, report_misses, team_ball
+from .fusion import chi2_bound, merge_track_sets, random_walk_position
+from .kernels import ball_evidence, fused_picture, merge_stale, report_contact, report_misses, team_ball
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
+from .report_kernels import ASSESS_CHI2, ASSESS_DS, ASSESS_NONE, keep_reports
 from .sending import FusionParams, SendPolicy
-from .shift import ShiftWindows
+from .shift import OUTLIER_GATE, ShiftWindows
 from .stages import picture_rows
-from .trust import ChiSquareTrust, TrustAssessor, TrustParams, evidence_from_jump, evidence_from_localisation, evidence_from_nis
+from .trust import ChiSquareTrust, TrustAssessor, TrustParams, evidence_from_nis
 
 __all__ = ["FusedEKFBelief", "FusionParams", "SendPolicy"]  # the last two live in estimators.sending
 
@@ -81,6 +82,10 @@ _MAX_REPORTED = 15
 #: NIS given to a teammate's fresh ball report that the receiver's camera should have seen
 #: for ``max_misses`` frames but did not (chi-square p = 1e-4 at 2 dof)
 _MISSED_NIS = 18.4
+#: most trust evidence items one report adds to its pair (localisation, jump, seen, tracks,
+#: shift), the ball and missed-ball evidence of :meth:`FusedEKFBelief._fuse` aside
+_ITEMS_PER_REPORT = 5
+_ASSESS = {"none": ASSESS_NONE, "ds": ASSESS_DS, "chi2": ASSESS_CHI2}
 
 
 class FusedEKFBelief(EKFBelief):
@@ -146,9 +151,17 @@ class FusedEKFBelief(EKFBelief):
         self._inbox_of = [self.channel.agents.index(a) for a in self.possible_agents]  # into receive_all's list
         self.receivers = [MessageReceiver(i, 0 if self.team_signs[i] > 0 else 1) for i in range(n)]
         self.trust_params = trust or TrustParams(window=self.TRUST_WINDOW)
-        self.assessor = (TrustAssessor(n, self.trust_params) if assessment == "ds"
-                         else ChiSquareTrust(n, window=self.trust_params.window))
-        self.shifts = ShiftWindows(self.trust_params.window)
+        # the windows' capacity: a teammate sends at most every min_interval, and a message is
+        # received up to its max_age late, so a pair gets at most (window + max_age) /
+        # min_interval + 1 reports in a window, each with at most _ITEMS_PER_REPORT + 2 items
+        # (its ball's evidence, and a missed ball) or _MAX_REPORTED + 2 common-shift items; the
+        # arrays grow (the same results) should a pair ever hold more
+        window = self.trust_params.window
+        per_window = int((window + self.receivers[0].max_age) / self.fusion_params.min_interval) + 1
+        cap = (_ITEMS_PER_REPORT + 2) * per_window
+        self.assessor = (TrustAssessor(n, self.trust_params, capacity=cap) if assessment == "ds"
+                         else ChiSquareTrust(n, window=window, capacity=cap))
+        self.shifts = ShiftWindows(window, n_agents=n, capacity=(_MAX_REPORTED + 2) * per_window)
         self.sender = SendPolicy(n, self.fusion_params, cfg.message_budget, cfg.max_cycles * cfg.dt)
         self._mate = (self.team_signs[:, None] == self.team_signs[None, :]) & ~np.eye(n, dtype=bool)
         self._seq = np.zeros(n, dtype=int)
@@ -189,8 +202,8 @@ class FusedEKFBelief(EKFBelief):
         self._new = np.zeros((n, n), dtype=bool)
         self._usable_last = self._mate.copy()
         self._miss = np.zeros((n, n), dtype=int)
-        self._prev_pose: dict[tuple[int, int], tuple[float, np.ndarray]] = {}
-        self._msg_arrays: dict[int, tuple] = {}  # per received message (_message_arrays)
+        # whether each pair held a report before the newest, that report's time and position
+        self._prev = (np.zeros((n, n), dtype=bool), np.zeros((n, n)), np.zeros((n, n, 2)))
 
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
         super()._reset_estimators(seed, options)
@@ -259,9 +272,8 @@ class FusedEKFBelief(EKFBelief):
 
     def _receive(self, now: float) -> None:
         self._new[:] = False
-        if len(self._msg_arrays) > 64:  # messages in flight: a few per robot
-            self._msg_arrays = {}
         inboxes = self.channel.receive_all()
+        kept = []  # (receiver, message) in the order they are kept
         for i, box in enumerate(self._inbox_of):
             for d in inboxes[box]:
                 msg = self.receivers[i].accept(d.payload, now)
@@ -270,49 +282,17 @@ class FusedEKFBelief(EKFBelief):
                 if msg.time < self._discard_before - 1e-9:
                     self.discarded += 1
                     continue
-                self._keep_report(i, msg, now)
+                kept.append((i, msg))
+        if kept:
+            self._keep_reports(kept, now)
 
-    def _keep_report(self, i: int, msg: TeamMessage, now: float) -> None:
-        """Keep ``msg`` as the newest report of its sender at receiver ``i``, its ball
-        propagated from the message time to ``now``."""
-        j = msg.sender
-        if self.rep_ok[i, j]:
-            self._prev_pose[i, j] = (self.rep_time[i, j], self.rep_pose[i, j, :2].copy())
-        self.rep_ok[i, j], self.rep_time[i, j] = True, msg.time
-        self.rep_pose[i, j], self.rep_pose_cov[i, j] = msg.pose, msg.pose_cov
-        ball = msg.ball is not None
-        self.rep_ball_ok[i, j] = ball
-        self._miss[i, j] = 0
-        if ball:
-            x, P = msg.ball[None].copy(), msg.ball_cov[None].copy()
-            for _ in range(int(round((now - msg.time) / self.config.dt))):
-                x, P = self.balls.propagate(x, P, self.config.dt)
-            self.rep_ball[i, j], self.rep_ball_P[i, j] = x[0], P[0]
-            self.rep_ball_seen[i, j] = msg.time - msg.ball_age
-            if msg.time < self._put_back_time - 1e-9:  # made before the referee put the ball back
-                self._put_back_reports(([i], [j]))
-        opp_x, opp_P = self._message_arrays(msg)[-2:]
-        self.rep_opp_n[i, j] = len(opp_x)
-        self.rep_opp_x[i, j, :len(opp_x)], self.rep_opp_P[i, j, :len(opp_x)] = opp_x, opp_P
-        self._opp_valid[i] = self._opp_valid_all = False
-        self._new[i, j] = True
-        if self.assessment != "none":
-            self._assess_report(i, j, msg, now)
+    def _keep_reports(self, kept: list[tuple[int, TeamMessage]], now: float) -> None:
+        """Keep each message of ``kept`` as the newest report of its sender at its receiver,
+        its ball propagated from the message time to ``now``, and assess it: every report of
+        the step in one compiled call (:func:`~estimators.report_kernels.keep_reports`), in
+        order.
 
-    # ------------------------------------------------------------------ trust evidence
-    def _evidence(self, i: int, j: int, kind: str, nis: float | None = None, dof: int = 2, mass=None,
-                  now: float = 0.0) -> None:
-        self._evidence_added = True
-        if self.assessment == "chi2":
-            if nis is not None:
-                self.assessor.add(i, j, nis, dof, now)
-            return
-        if mass is None:
-            mass = evidence_from_nis(float(nis), dof, self.trust_params.strength(kind), low=self.EVIDENCE_P)
-        self.assessor.add(i, j, kind, mass, now)
-
-    def _assess_report(self, i: int, j: int, msg: TeamMessage, now: float) -> None:
-        """Evidence about sender ``j`` from its new report at receiver ``i``:
+        The evidence about the sender ``j`` of a new report at receiver ``i``:
 
         - ``"localisation"``: its own position sigma (when it says the sender is unsure);
         - ``"jump"``: how far its pose moved since its previous message;
@@ -346,58 +326,77 @@ class FusedEKFBelief(EKFBelief):
           window, which they miss), so the kinds are not independent: the shift kind is
           made to flag on its own only on a very strong test. Nothing is compared in the
           first ``SHIFT_GRACE`` seconds after a kick-off (nor balls after a put-back). The
-          chi-square baseline stays the plain windowed test of the per-report NIS.
-
-        The checks of one report are one compiled call (:func:`~estimators.kernels.report_evidence`).
-        """
-        tp, fp, tb, balls, loc = self.trust_params, self.fusion_params, self.tracks, self.balls, self.localizer
-        sigma, loc_mass, pose, pose_cov, rob_pos, rob_cov, rob_team = self._message_arrays(msg)[:7]
-        if loc_mass.unreliable > 0:  # a small sigma says little: a mislocalised robot is often confident
-            self._evidence(i, j, "localisation", mass=loc_mass, now=now)
-        prev = self._prev_pose.get((i, j))
-        if prev is not None:
-            span = msg.time - prev[0]
-            allowed = self.config.robot.max_forward * span + 3 * sigma + 0.3
-            self._evidence(i, j, "jump", mass=evidence_from_jump(float(np.hypot(*(msg.pose[:2] - prev[1]))), allowed,
-                                                                   tp.jump_strength), now=now)
-        cam = self.config.camera
+          chi-square baseline stays the plain windowed test of the per-report NIS."""
+        index: dict[int, int] = {}
+        msgs: list[TeamMessage] = []
+        for _, msg in kept:
+            if index.setdefault(id(msg), len(msgs)) == len(msgs):
+                msgs.append(msg)
+        dt = self.config.dt
+        reports = np.array([(i, index[id(msg)], int(round((now - msg.time) / dt))) for i, msg in kept], dtype=np.int64)
+        arrays = self._message_arrays(msgs)
+        robots = arrays[-1]
+        tp, fp, cam = self.trust_params, self.fusion_params, self.config.camera
+        tb, balls, loc = self.tracks, self.balls, self.localizer
+        decel, stop, stop2, spread, *ball_Q = balls.propagate_args(dt)
+        field = self.config.field
+        f = np.array([now, dt, self._put_back_time, tp.localisation_strength, tp.jump_strength, self.config.robot.max_forward,
+                      self.EVIDENCE_P, tp.seen_strength, tp.tracks_strength, tp.shift_strength, self.SHIFT_EVIDENCE_P,
+                      self.shifts.window, fp.walk_sigma, fp.evidence_age, 0.35 * cam.fov, 0.7 * cam.robot_range,
+                      self.SHIFT_RADIUS, self.SHIFT_COV_SCALE, self.SHIFT_ITEM_SIGMA ** 2, OUTLIER_GATE, decel, stop, stop2,
+                      spread, field.half_length, field.half_width, _NO_TRACK_NIS, 0.9], dtype=float)
         shift = self.assessment == "ds" and now - max(self._discard_before, 0.0) >= self.SHIFT_GRACE
-        seen, seen_nis, mates, mates_nis, d, S, C = report_evidence(
-            i, j, float(now), float(msg.time), pose, pose_cov, rob_pos, rob_cov, rob_team, loc.x, loc.P, self._heads,
-            self._mate, self.rep_ok, self._usable_last, self.rep_pose, self.rep_pose_cov, self.rep_time, tb.alive,
-            tb.confirmed, tb.team, tb.age, tb.mean, tb.cov, bool(self.rep_ball_ok[i, j]), float(self.rep_ball_seen[i, j]),
-            self.rep_ball[i, j], self.rep_ball_P[i, j], bool(balls.exists[i]), balls.x[i], balls.P[i],
-            float(fp.walk_sigma), float(fp.evidence_age), 0.35 * cam.fov, 0.7 * cam.robot_range, float(self.SHIFT_RADIUS),
-            shift, now - self._put_back_time >= self.SHIFT_GRACE, float(self.SHIFT_COV_SCALE),
-            self.SHIFT_ITEM_SIGMA ** 2, 2.0)
-        if seen >= 0:
-            self._evidence(i, j, "seen", nis=_NO_TRACK_NIS if seen == 0 else seen_nis, now=now)
-        if mates:
-            self._evidence(i, j, "tracks", nis=mates_nis, dof=2 * mates, now=now)
-        if len(d):
-            test = self.shifts.add(i, j, now, d, S, C)
-            self._evidence_added = True
-            self.assessor.add(i, j, "shift", evidence_from_nis(chi2_isf(max(test.p, 1e-300), 2), 2, tp.strength("shift"),
-                                                               low=self.SHIFT_EVIDENCE_P), now)
+        flags = np.array([_ASSESS[self.assessment], shift, now - self._put_back_time >= self.SHIFT_GRACE], dtype=np.int64)
+        room = len(kept)
+        status, added = keep_reports(
+            reports, arrays[:-1], robots,
+            (self.rep_ok, self.rep_time, self.rep_pose, self.rep_pose_cov, self.rep_ball_ok, self.rep_ball, self.rep_ball_P,
+             self.rep_ball_seen, self._miss, self.rep_opp_n, self.rep_opp_x, self.rep_opp_P, self._opp_valid, self._new),
+            self._prev, (loc.x, loc.P, self._heads, self._mate, self._usable_last, tb.alive, tb.confirmed, tb.team, tb.age,
+                         tb.mean, tb.cov, balls.exists, balls.x, balls.P),
+            tuple(ball_Q), f, flags, self.assessor.evidence_arrays(_ITEMS_PER_REPORT * room),
+            self.shifts.arrays((_MAX_REPORTED + 2) * room))
+        self._opp_valid_all = False
+        self._evidence_added = self._evidence_added or added
+        if status >= 0:
+            raise ValueError(f"FusedEKFBelief: report {kept[status][1]!r} at receiver {kept[status][0]} gave a NIS "
+                             "that is not >= 0")
+    # ------------------------------------------------------------------ trust evidence
+    def _evidence(self, i: int, j: int, kind: str, nis: float | None = None, dof: int = 2, mass=None,
+                  now: float = 0.0) -> None:
+        self._evidence_added = True
+        if self.assessment == "chi2":
+            if nis is not None:
+                self.assessor.add(i, j, nis, dof, now)
+            return
+        if mass is None:
+            mass = evidence_from_nis(float(nis), dof, self.trust_params.strength(kind), low=self.EVIDENCE_P)
+        self.assessor.add(i, j, kind, mass, now)
 
-    def _message_arrays(self, msg: TeamMessage) -> tuple:
-        """(sigma, localisation evidence, pose (3,), pose_cov (3, 3), robots' positions (m, 2),
-        covariances (m, 2, 2) and teams (m,) int64, then the positions and covariances of
-        its robots of team <= 0) of a received message, computed once for all its receivers
-        (writable arrays: one signature of the compiled checks)."""
-        key = id(msg)
-        out = self._msg_arrays.get(key)
-        if out is None or out[0] is not msg:
-            sigma = float(np.sqrt(np.linalg.eigvalsh(msg.pose_cov[:2, :2])[-1]))
-            robots = msg.robots
-            pos = np.array([r.position for r in robots]).reshape(-1, 2)
-            cov = np.array([r.cov for r in robots]).reshape(-1, 2, 2)
-            team = np.array([r.team for r in robots], dtype=np.int64)
-            opp = team <= 0
-            out = (msg, sigma, evidence_from_localisation(sigma, strength=self.trust_params.localisation_strength),
-                   np.array(msg.pose), np.array(msg.pose_cov), pos, cov, team, pos[opp], cov[opp])
-            self._msg_arrays[key] = out
-        return out[1:]
+    def _message_arrays(self, msgs: list[TeamMessage]) -> tuple:
+        """The messages ``msgs`` as the arrays of :func:`~estimators.report_kernels.keep_reports`:
+        (m_f (M, 3) time, ball age, position sigma; m_i (M, 4) sender, has ball, first and
+        end index of its robots; pose (M, 3); pose_cov (M, 3, 3); ball (M, 4); ball_cov
+        (M, 4, 4); (positions (Q, 2), covariances (Q, 2, 2), teams (Q,)) of their robots)."""
+        M = len(msgs)
+        m_f, m_i = np.zeros((M, 3)), np.zeros((M, 4), dtype=np.int64)
+        pose, pose_cov = np.empty((M, 3)), np.empty((M, 3, 3))
+        ball, ball_cov = np.zeros((M, 4)), np.zeros((M, 4, 4))
+        robots = []
+        for k, msg in enumerate(msgs):
+            m_f[k, 0], m_f[k, 1] = msg.time, msg.ball_age
+            pose[k], pose_cov[k] = msg.pose, msg.pose_cov
+            m_i[k, 0], m_i[k, 2] = msg.sender, len(robots)
+            if msg.ball is not None:
+                m_i[k, 1] = 1
+                ball[k], ball_cov[k] = msg.ball, msg.ball_cov
+            robots += msg.robots
+            m_i[k, 3] = len(robots)
+        m_f[:, 2] = np.sqrt(np.linalg.eigvalsh(pose_cov[:, :2, :2])[:, -1])  # the largest position sigma
+        pos = np.array([r.position for r in robots]).reshape(-1, 2)
+        cov = np.array([r.cov for r in robots]).reshape(-1, 2, 2)
+        team = np.array([r.team for r in robots], dtype=np.int64)
+        return m_f, m_i, pose, pose_cov, ball, ball_cov, (pos, cov, team)
 
     def _usable(self, now: float) -> tuple[np.ndarray, np.ndarray]:
         """(N, N) whether each teammate's reports are used by each receiver, and (N, N)

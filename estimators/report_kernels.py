@@ -16,11 +16,18 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+import llvmlite.binding as llvm
+import numpy as np
+from numba import config, njit, types
+from numba.extending import get_cython_function_address
+from scipy.special import chdtrc, chdtri
 
-from .kernels import combine_evidence
+from .kernels import _clip_mass, ball_propagate, combine_evidence, report_evidence, shift_test
+from .linalg import hypot
 
-__all__ = ["RULE_DS", "RULE_CHI2", "window_summary", "window_matrix"]
+__all__ = ["RULE_DS", "RULE_CHI2", "window_summary", "window_matrix", "chi2_sf", "chi2_isf", "nis_mass",
+           "localisation_mass", "jump_mass", "shift_window_add", "KEEP_FLOATS", "ASSESS_NONE", "ASSESS_DS", "ASSESS_CHI2",
+           "keep_reports"]
 
 RULE_DS, RULE_CHI2 = 0, 1
 
@@ -100,3 +107,261 @@ def window_matrix(time, window, times, codes, values, count, cache, matrix, stal
                 matrix[i, j, 1] = cache[i, j, 3]
     stale[:, :] = False
     return True, -1, -1
+
+
+# ---------------------------------------------------------------------- chi-square tails
+# scipy.special's chdtrc and chdtri (the C functions its ufuncs call: the same floats), called
+# from compiled code by symbol name, so that the kernels that use them cache
+if config.DISABLE_JIT:
+    _chdtrc, _chdtri = chdtrc, chdtri
+else:
+    llvm.add_symbol("robocup_chdtrc", get_cython_function_address("scipy.special.cython_special", "chdtrc"))
+    llvm.add_symbol("robocup_chdtri", get_cython_function_address("scipy.special.cython_special", "chdtri"))
+    _chdtrc = types.ExternalFunction("robocup_chdtrc", types.float64(types.float64, types.float64))
+    _chdtri = types.ExternalFunction("robocup_chdtri", types.float64(types.float64, types.float64))
+
+
+@njit(cache=True)
+def chi2_sf(value, dof):
+    """:func:`estimators.fusion.chi2_sf` (1 below 0, else ``chdtrc(dof, value)``)."""
+    return 1.0 if value < 0 else float(_chdtrc(float(dof), value))
+
+
+@njit(cache=True)
+def chi2_isf(p, dof):
+    """:func:`estimators.fusion.chi2_isf` (``chdtri(dof, p)``)."""
+    return float(_chdtri(float(dof), p))
+
+
+# ---------------------------------------------------------------------- evidence masses
+@njit(cache=True)
+def _lo(a, b):
+    """Python's ``min(a, b)``: ``a`` unless ``b < a``."""
+    return b if b < a else a
+
+
+@njit(cache=True)
+def _hi(a, b):
+    """Python's ``max(a, b)``: ``a`` unless ``b > a``."""
+    return b if b > a else a
+
+
+@njit(cache=True)
+def nis_mass(nis, dof, strength, low, support):
+    """:func:`estimators.trust.evidence_from_nis` (its arguments valid): (r, u, k)."""
+    p = chi2_sf(nis, dof)
+    if p < low:
+        r, u, k, _ = _clip_mass(0.0, strength * (1.0 - p / low))
+    else:
+        r, u, k, _ = _clip_mass(strength * support * (p - low) / (1.0 - low), 0.0)
+    return r, u, k
+
+
+@njit(cache=True)
+def localisation_mass(sigma, good, bad, strength):
+    """:func:`estimators.trust.evidence_from_localisation`: (r, u, k)."""
+    x = (sigma - good) / (bad - good)
+    r, u, k, _ = _clip_mass(strength * _lo(_hi(1.0 - 2.0 * x, 0.0), 1.0), strength * _lo(_hi(2.0 * x - 1.0, 0.0), 1.0))
+    return r, u, k
+
+
+@njit(cache=True)
+def jump_mass(distance, allowed, strength):
+    """:func:`estimators.trust.evidence_from_jump`: (r, u, k)."""
+    r, u, k, _ = _clip_mass(0.0, strength * _lo(_hi((distance - allowed) / allowed, 0.0), 1.0))
+    return r, u, k
+
+
+@njit(cache=True)
+def _add_item(i, j, time, code, r, u, k, win):
+    """Append one item to pair (i, j) of the windows ``win`` = (times, codes, values,
+    count, cache, stale) (``_PairWindows.add``; the caller made room)."""
+    times, codes, values, count, cache, stale = win
+    c = count[i, j]
+    times[i, j, c], codes[i, j, c] = time, code
+    values[i, j, c, 0], values[i, j, c, 1], values[i, j, c, 2] = r, u, k
+    count[i, j] = c + 1
+    cache[i, j, 3] = np.nan
+    stale[i, j] = True
+
+
+# ---------------------------------------------------------------------- the common-shift windows
+@njit(cache=True)
+def _shift_p(nis_t, total, k):
+    """``estimators.shift._shift_p``: the Bonferroni-combined p-value."""
+    p_shift = chi2_sf(nis_t, 2)
+    if k == 1:
+        return p_shift
+    return _lo(1.0, 2.0 * _lo(p_shift, chi2_sf(total, 2 * k)))
+
+
+@njit(cache=True)
+def shift_window_add(i, j, time, window, d, S, C, gate, sh_t, sh_d, sh_S, sh_count):
+    """``ShiftWindows.add``: drop pair (i, j)'s items older than ``time - window``, append
+    ``d`` (k, 2), ``S`` (k, 2, 2) at ``time`` (the caller made room) and test all of them
+    (:func:`~estimators.kernels.shift_test` with common part ``C``, outlier ``gate``).
+
+    Returns:
+        (shift (2,), cov (2, 2), nis, total, items kept, p).
+    """
+    start = time - window
+    kept = 0
+    for m in range(sh_count[i, j]):
+        if sh_t[i, j, m] >= start:
+            if kept != m:
+                sh_t[i, j, kept] = sh_t[i, j, m]
+                sh_d[i, j, kept] = sh_d[i, j, m]
+                sh_S[i, j, kept] = sh_S[i, j, m]
+            kept += 1
+    for m in range(len(d)):
+        sh_t[i, j, kept] = time
+        sh_d[i, j, kept] = d[m]
+        sh_S[i, j, kept] = S[m]
+        kept += 1
+    sh_count[i, j] = kept
+    t, cov, nis_t, total, k = shift_test(sh_d[i, j, :kept].copy(), sh_S[i, j, :kept].copy(), C.copy(), gate)
+    return t, cov, nis_t, total, k, _shift_p(nis_t, total, k)
+
+
+# ---------------------------------------------------------------------- the step's reports
+#: the float parameters of :func:`keep_reports`, in order
+KEEP_FLOATS = ("now", "dt", "put_back_time", "localisation_strength", "jump_strength", "max_forward", "evidence_p",
+               "seen_strength", "tracks_strength", "shift_strength", "shift_evidence_p", "shift_window", "walk_sigma",
+               "evidence_age", "max_off", "max_range", "shift_radius", "cov_scale", "item_var", "outlier_gate",
+               "deceleration", "stop_speed", "stop_speed2", "spread", "half_length", "half_width", "no_track_nis",
+               "support")
+#: assessment codes of :func:`keep_reports`
+ASSESS_NONE, ASSESS_DS, ASSESS_CHI2 = 0, 1, 2
+_KIND_BALL, _KIND_SEEN, _KIND_LOC, _KIND_JUMP, _KIND_TRACKS, _KIND_SHIFT = 0, 1, 2, 3, 4, 5
+
+
+@njit(cache=True)
+def _evidence(i, j, kind, nis, dof, strength, f, assess, win):
+    """``FusedEKFBelief._evidence`` of a NIS: False where it is not >= 0 (the Python form raises)."""
+    if not nis >= 0:
+        return False
+    if assess == ASSESS_CHI2:
+        _add_item(i, j, f[0], dof, nis, 0.0, 0.0, win)
+    else:
+        r, u, k = nis_mass(nis, dof, strength, f[6], f[27])
+        _add_item(i, j, f[0], kind, r, u, k, win)
+    return True
+
+
+@njit(cache=True)
+def keep_reports(reports, msgs, robots, rep, prev, ctx, ball_Q, f, flags, win, shifts):
+    """``FusedEKFBelief._keep_report`` and ``_assess_report`` (which document them) of every
+    report accepted this step, in order, on the wrapper's arrays in place.
+
+    Args:
+        reports: (R, 3) int64 receiver, index of its message in ``msgs``, propagation steps
+            of its ball (``round((now - time) / dt)``).
+        msgs: (m_f (M, 3) time, ball age, position sigma; m_i (M, 4) int64 sender, has ball,
+            first and end index of its robots in ``robots``; pose (M, 3), pose_cov (M, 3, 3),
+            ball (M, 4), ball_cov (M, 4, 4)).
+        robots: (positions (Q, 2), covariances (Q, 2, 2), teams (Q,) int64) of every message.
+        rep: the report arrays (rep_ok, rep_time, rep_pose, rep_pose_cov, rep_ball_ok,
+            rep_ball, rep_ball_P, rep_ball_seen, miss, rep_opp_n, rep_opp_x, rep_opp_P,
+            opp_valid, new).
+        prev: (ok (N, N) bool, time (N, N), xy (N, N, 2)) each pair's previous report's pose.
+        ctx: the receivers' estimates (loc_x, loc_P, heads, mate, usable_last, alive,
+            confirmed, team, age, mean, cov, ball exists, ball x, ball P).
+        ball_Q: (Q_free, Q_contact, Q_stopped, cap, half extent) of the ball propagation.
+        f: the float parameters :data:`KEEP_FLOATS`.
+        flags: (assessment code, with_shift, with_ball) int64.
+        win: the trust's windows (:func:`_add_item`); shifts: (times, d, S, count) of the
+            common-shift windows.
+
+    Returns:
+        (status, evidence added): status -1, or the index of the report whose evidence
+        NIS was not >= 0 (the Python form raises there).
+    """
+    m_f, m_i, m_pose, m_pose_cov, m_ball, m_ball_cov = msgs
+    r_pos, r_cov, r_team = robots
+    (rep_ok, rep_time, rep_pose, rep_pose_cov, rep_ball_ok, rep_ball, rep_ball_P, rep_ball_seen, miss, rep_opp_n,
+     rep_opp_x, rep_opp_P, opp_valid, new) = rep
+    prev_ok, prev_t, prev_xy = prev
+    loc_x, loc_P, heads, mate, usable_last, alive, confirmed, team, age, mean, cov, b_exists, b_x, b_P = ctx
+    Q_free, Q_contact, Q_stopped, cap, half = ball_Q
+    sh_t, sh_d, sh_S, sh_count = shifts
+    assess, with_shift, with_ball = flags[0], flags[1] != 0, flags[2] != 0
+    now, dt = f[0], f[1]
+    touched = np.zeros(0, dtype=np.bool_)
+    added = False
+    for q in range(len(reports)):
+        i, m, steps = reports[q, 0], reports[q, 1], reports[q, 2]
+        j, t = m_i[m, 0], m_f[m, 0]
+        if rep_ok[i, j]:
+            prev_ok[i, j], prev_t[i, j] = True, rep_time[i, j]
+            prev_xy[i, j, 0], prev_xy[i, j, 1] = rep_pose[i, j, 0], rep_pose[i, j, 1]
+        rep_ok[i, j], rep_time[i, j] = True, t
+        rep_pose[i, j] = m_pose[m]
+        rep_pose_cov[i, j] = m_pose_cov[m]
+        has_ball = m_i[m, 1] != 0
+        rep_ball_ok[i, j] = has_ball
+        miss[i, j] = 0
+        if has_ball:
+            x, P = m_ball[m:m + 1].copy(), m_ball_cov[m:m + 1].copy()
+            for _ in range(steps):
+                x, P = ball_propagate(x, P, touched, False, dt, f[20], f[21], f[22], Q_free, Q_contact, Q_stopped, f[23],
+                                      cap, half)
+            rep_ball[i, j], rep_ball_P[i, j] = x[0], P[0]
+            rep_ball_seen[i, j] = t - m_f[m, 1]
+            if t < f[2] - 1e-9:  # made before the referee put the ball back: EKFBelief._put_back, at_rest
+                hl, hw = f[24], f[25]
+                bx, by = rep_ball[i, j, 0], rep_ball[i, j, 1]
+                if hw - abs(by) < hl - abs(bx):  # nearer a touch line than a goal line
+                    px, py = _lo(_hi(bx, -hl), hl), np.sign(by) * hw
+                else:
+                    px, py = np.sign(bx) * hl, _lo(_hi(by, -hw), hw)
+                vx, vy = rep_ball_P[i, j, 0, 0] + 0.01, rep_ball_P[i, j, 1, 1] + 0.01
+                rep_ball[i, j] = 0.0
+                rep_ball[i, j, 0], rep_ball[i, j, 1] = px, py
+                rep_ball_P[i, j] = 0.0
+                rep_ball_P[i, j, 0, 0], rep_ball_P[i, j, 1, 1] = vx, vy
+                rep_ball_P[i, j, 2, 2] = rep_ball_P[i, j, 3, 3] = 1e-4
+        a, b = m_i[m, 2], m_i[m, 3]
+        n = 0
+        for s in range(a, b):
+            if r_team[s] <= 0:
+                rep_opp_x[i, j, n] = r_pos[s]
+                rep_opp_P[i, j, n] = r_cov[s]
+                n += 1
+        rep_opp_n[i, j] = n
+        opp_valid[i] = False
+        new[i, j] = True
+        if assess == ASSESS_NONE:
+            continue
+        # _assess_report
+        sigma = m_f[m, 2]
+        lr, lu, lk = localisation_mass(sigma, 0.15, 0.6, f[3])
+        if lu > 0:  # a small sigma says little: a mislocalised robot is often confident
+            added = True  # (_evidence marks the evidence even where the chi-square baseline skips it)
+            if assess == ASSESS_DS:
+                _add_item(i, j, now, _KIND_LOC, lr, lu, lk, win)
+        if prev_ok[i, j]:
+            added = True
+            if assess == ASSESS_DS:
+                allowed = f[5] * (t - prev_t[i, j]) + 3 * sigma + 0.3
+                jr, ju, jk = jump_mass(hypot(m_pose[m, 0] - prev_xy[i, j, 0], m_pose[m, 1] - prev_xy[i, j, 1]), allowed,
+                                       f[4])
+                _add_item(i, j, now, _KIND_JUMP, jr, ju, jk, win)
+        seen, seen_nis, mates, mates_nis, d, S, C = report_evidence(
+            i, j, now, t, m_pose[m], m_pose_cov[m], r_pos[a:b], r_cov[a:b], r_team[a:b], loc_x, loc_P, heads, mate,
+            rep_ok, usable_last, rep_pose, rep_pose_cov, rep_time, alive, confirmed, team, age, mean, cov,
+            rep_ball_ok[i, j], rep_ball_seen[i, j], rep_ball[i, j], rep_ball_P[i, j], b_exists[i], b_x[i], b_P[i],
+            f[12], f[13], f[14], f[15], f[16], with_shift, with_ball, f[17], f[18], 2.0)
+        if seen >= 0:
+            added = True
+            if not _evidence(i, j, _KIND_SEEN, f[26] if seen == 0 else seen_nis, 2, f[7], f, assess, win):
+                return q, added
+        if mates:
+            added = True
+            if not _evidence(i, j, _KIND_TRACKS, mates_nis, 2 * mates, f[8], f, assess, win):
+                return q, added
+        if len(d):
+            added = True
+            _, _, _, _, _, p = shift_window_add(i, j, now, f[11], d, S, C, f[19], sh_t, sh_d, sh_S, sh_count)
+            sr, su, sk = nis_mass(chi2_isf(_hi(p, 1e-300), 2), 2, f[9], f[10], f[27])
+            _add_item(i, j, now, _KIND_SHIFT, sr, su, sk, win)
+    return -1, added

@@ -16,6 +16,7 @@ window, the evidence of every item adds up on 2 degrees of freedom.
 from __future__ import annotations
 
 import math
+import numbers
 from typing import NamedTuple
 
 import numpy as np
@@ -23,6 +24,7 @@ from scipy.stats import chi2
 
 from .fusion import chi2_sf
 from .kernels import shift_test
+from .report_kernels import shift_window_add
 
 __all__ = ["ShiftTest", "common_shift_test", "ShiftWindows", "OUTLIER_GATE"]
 
@@ -107,19 +109,46 @@ class ShiftWindows:
     every report. Successive results share items: they are summaries of the window, not
     independent evidence (:class:`~estimators.trust.TrustAssessor` keeps only the newest).
 
+    The items are arrays, ``capacity`` per pair to start with (:meth:`arrays`); a pair's
+    items beyond that double the capacity (the same results: no item is dropped before it
+    leaves the window). :meth:`add` is one compiled call
+    (:func:`~estimators.report_kernels.shift_window_add`).
+
     Args:
         window: s of items kept (> 0).
+        n_agents: robots (observers and teammates are indices 0..n_agents - 1).
+        capacity: items per pair the arrays hold before they grow (>= 1).
     """
 
-    def __init__(self, window: float) -> None:
+    def __init__(self, window: float, n_agents: int = 14, capacity: int = 64) -> None:
         if not (isinstance(window, (int, float)) and 0 < window < math.inf):
             raise ValueError(f"invalid ShiftWindows: window={window!r} (must be > 0 and finite)")
-        self.window = float(window)
+        for name, value in (("n_agents", n_agents), ("capacity", capacity)):
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+                raise ValueError(f"invalid ShiftWindows: {name}={value!r} (must be an integer >= 1)")
+        self.window, self.n_agents, self.capacity = float(window), int(n_agents), int(capacity)
         self.reset()
 
     def reset(self) -> None:
         """Forget all items."""
-        self._items: dict[tuple[int, int], list[tuple[float, np.ndarray, np.ndarray]]] = {}
+        n, cap = self.n_agents, self.capacity
+        self._arrays = (np.zeros((n, n, cap)), np.zeros((n, n, cap, 2)), np.zeros((n, n, cap, 2, 2)),
+                        np.zeros((n, n), dtype=np.int64))
+
+    def arrays(self, room: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(times (n, n, cap), d (n, n, cap, 2), S (n, n, cap, 2, 2), count (n, n) int64): each
+        pair's items in insertion order, with room for ``room`` more in every pair (for the
+        compiled callers of :func:`~estimators.report_kernels.shift_window_add`)."""
+        t, d, S, count = self._arrays
+        cap = t.shape[2]
+        need = int(count.max()) + room
+        if need > cap:
+            while cap < need:
+                cap *= 2
+            grow = cap - t.shape[2]
+            pad = [(0, 0), (0, 0), (0, grow)]
+            self._arrays = (np.pad(t, pad), np.pad(d, pad + [(0, 0)]), np.pad(S, pad + [(0, 0), (0, 0)]), count)
+        return self._arrays
 
     def add(self, observer: int, teammate: int, time: float, d: np.ndarray, S: np.ndarray, common: np.ndarray
             ) -> ShiftTest:
@@ -129,8 +158,14 @@ class ShiftWindows:
         d, S = np.asarray(d, dtype=float).reshape(-1, 2), np.asarray(S, dtype=float).reshape(-1, 2, 2)
         if len(d) < 1 or len(S) != len(d):
             raise ValueError(f"ShiftWindows.add: d must be (k, 2) with k >= 1 and S (k, 2, 2); got {d.shape} and {S.shape}")
-        key = (int(observer), int(teammate))
-        items = [it for it in self._items.get(key, ()) if it[0] >= time - self.window]
-        items.append((float(time), d, S))
-        self._items[key] = items
-        return common_shift_test(np.concatenate([it[1] for it in items]), np.concatenate([it[2] for it in items]), common)
+        C = np.asarray(common, dtype=float)
+        if C.shape != (2, 2):
+            raise ValueError(f"common_shift_test: common must be (2, 2); got {C.shape}")
+        for name, i in (("observer", observer), ("teammate", teammate)):
+            if isinstance(i, bool) or not isinstance(i, numbers.Integral) or not 0 <= i < self.n_agents:
+                raise ValueError(f"ShiftWindows.add: {name}={i!r} (must be an agent index in 0..{self.n_agents - 1})")
+        c = np.require
+        t, cov, nis_t, total, kept, p = shift_window_add(int(observer), int(teammate), float(time), self.window,
+                                                         c(d, float, "CW"), c(S, float, "CW"), c(C, float, "CW"),
+                                                         OUTLIER_GATE, *self.arrays(len(d)))
+        return ShiftTest(t, cov, float(nis_t), float(total), int(kept), float(p))

@@ -329,6 +329,11 @@ class _PairWindows:
                 raise ValueError(f"{name}={i!r} (must be an agent index in 0..{self.n_agents - 1})")
         return int(observer), int(teammate)
 
+    def arrays(self, room: int) -> tuple:
+        """(times, codes, values, count, cache, stale) with room for ``room`` more items in every pair."""
+        self.reserve(room)
+        return self.times, self.codes, self.values, self.count, self.cache, self.stale
+
     def reserve(self, extra: int) -> None:
         """Room for ``extra`` more items in every pair (the arrays grow when needed)."""
         need = int(self.count.max()) + extra
@@ -472,6 +477,12 @@ class TrustAssessor:
             self._invalid(key)
         return values
 
+    def evidence_arrays(self, room: int) -> tuple:
+        """The window's arrays (times, codes, values, count, cache, stale; their layout in
+        :mod:`estimators.report_kernels`), with room for ``room`` more items in every pair,
+        for compiled producers of evidence (:func:`~estimators.report_kernels.keep_reports`)."""
+        return self._windows.arrays(room)
+
     def flagged(self, observer: int, teammate: int, time: float) -> bool:
         """True when the trust is below ``params.flag_threshold``."""
         return self.trust(observer, teammate, time) < self.params.flag_threshold
@@ -526,6 +537,12 @@ class ChiSquareTrust:
     def flagged(self, observer: int, teammate: int, time: float) -> bool:
         """True when the windowed test rejects the teammate's consistency."""
         return bool(self._windows.summary(self._windows.pair(observer, teammate), time)[0] > 0.5)
+
+    def evidence_arrays(self, room: int) -> tuple:
+        """The window's arrays (times, codes, values, count, cache, stale; their layout in
+        :mod:`estimators.report_kernels`), with room for ``room`` more items in every pair,
+        for compiled producers of evidence (:func:`~estimators.report_kernels.keep_reports`)."""
+        return self._windows.arrays(room)
 
     def trust(self, observer: int, teammate: int, time: float) -> float:
         """1.0 when consistent (or too few reports), 0.0 when flagged."""

@@ -707,3 +707,98 @@ class ChiSquareTrustOracle:
 
     def trust_matrix(self, time) -> np.ndarray:
         return self._windows.matrix(time, self._test, lambda flagged: 0.0 if flagged else 1.0)
+
+
+class ShiftWindowsOracle:
+    """``estimators.shift.ShiftWindows`` as the dict of lists it replaced."""
+
+    def __init__(self, window: float) -> None:
+        self.window = float(window)
+        self._items = {}
+
+    def add(self, observer, teammate, time, d, S, common):
+        from estimators.shift import common_shift_test
+        d, S = np.asarray(d, dtype=float).reshape(-1, 2), np.asarray(S, dtype=float).reshape(-1, 2, 2)
+        key = (int(observer), int(teammate))
+        items = [it for it in self._items.get(key, ()) if it[0] >= time - self.window]
+        items.append((float(time), d, S))
+        self._items[key] = items
+        return common_shift_test(np.concatenate([it[1] for it in items]), np.concatenate([it[2] for it in items]), common)
+
+
+def keep_report(w, st, i, msg, now) -> None:
+    """``FusedEKFBelief._keep_report`` and ``_assess_report`` as the Python calls the
+    compiled ``estimators.report_kernels.keep_reports`` replaced, on the state ``st`` (an
+    object holding copies of ``w``'s report arrays, ``_prev``, ``assessor``, ``shifts`` and
+    ``evidence_added``), with ``w``'s estimates, parameters and ball model."""
+    from estimators.ball import at_rest
+    from estimators.fusion import chi2_isf
+    from estimators.kernels import report_evidence
+    from estimators.trust import evidence_from_jump, evidence_from_localisation, evidence_from_nis
+    j = msg.sender
+    prev_ok, prev_t, prev_xy = st.prev
+    if st.rep_ok[i, j]:
+        prev_ok[i, j], prev_t[i, j], prev_xy[i, j] = True, st.rep_time[i, j], st.rep_pose[i, j, :2]
+    st.rep_ok[i, j], st.rep_time[i, j] = True, msg.time
+    st.rep_pose[i, j], st.rep_pose_cov[i, j] = msg.pose, msg.pose_cov
+    ball = msg.ball is not None
+    st.rep_ball_ok[i, j] = ball
+    st.miss[i, j] = 0
+    if ball:
+        x, P = msg.ball[None].copy(), msg.ball_cov[None].copy()
+        for _ in range(int(round((now - msg.time) / w.config.dt))):
+            x, P = w.balls.propagate(x, P, w.config.dt)
+        st.rep_ball[i, j], st.rep_ball_P[i, j] = x[0], P[0]
+        st.rep_ball_seen[i, j] = msg.time - msg.ball_age
+        if msg.time < w._put_back_time - 1e-9:
+            rows = ([i], [j])
+            st.rep_ball[rows], st.rep_ball_P[rows] = at_rest(*w._put_back(st.rep_ball[rows], st.rep_ball_P[rows]))
+    robots = msg.robots
+    pos = np.array([r.position for r in robots]).reshape(-1, 2)
+    cov = np.array([r.cov for r in robots]).reshape(-1, 2, 2)
+    team = np.array([r.team for r in robots], dtype=np.int64)
+    opp = team <= 0
+    st.rep_opp_n[i, j] = opp.sum()
+    st.rep_opp_x[i, j, :opp.sum()], st.rep_opp_P[i, j, :opp.sum()] = pos[opp], cov[opp]
+    st.opp_valid[i] = False
+    st.new[i, j] = True
+    if w.assessment == "none":
+        return
+    tp, fp, tb, balls, loc = w.trust_params, w.fusion_params, w.tracks, w.balls, w.localizer
+
+    def evidence(kind, nis=None, dof=2, mass=None):
+        st.evidence_added = True
+        if w.assessment == "chi2":
+            if nis is not None:
+                st.assessor.add(i, j, nis, dof, now)
+            return
+        if mass is None:
+            mass = evidence_from_nis(float(nis), dof, tp.strength(kind), low=w.EVIDENCE_P)
+        st.assessor.add(i, j, kind, mass, now)
+
+    sigma = float(np.sqrt(np.linalg.eigvalsh(msg.pose_cov[:2, :2])[-1]))
+    loc_mass = evidence_from_localisation(sigma, strength=tp.localisation_strength)
+    if loc_mass.unreliable > 0:
+        evidence("localisation", mass=loc_mass)
+    if prev_ok[i, j]:
+        allowed = w.config.robot.max_forward * (msg.time - prev_t[i, j]) + 3 * sigma + 0.3
+        evidence("jump", mass=evidence_from_jump(float(np.hypot(*(msg.pose[:2] - prev_xy[i, j]))), allowed,
+                                                 tp.jump_strength))
+    cam = w.config.camera
+    shift = w.assessment == "ds" and now - max(w._discard_before, 0.0) >= w.SHIFT_GRACE
+    seen, seen_nis, mates, mates_nis, d, S, C = report_evidence(
+        i, j, float(now), float(msg.time), np.array(msg.pose), np.array(msg.pose_cov), pos, cov, team, loc.x, loc.P,
+        w._heads, w._mate, st.rep_ok, w._usable_last, st.rep_pose, st.rep_pose_cov, st.rep_time, tb.alive,
+        tb.confirmed, tb.team, tb.age, tb.mean, tb.cov, bool(st.rep_ball_ok[i, j]), float(st.rep_ball_seen[i, j]),
+        st.rep_ball[i, j], st.rep_ball_P[i, j], bool(balls.exists[i]), balls.x[i], balls.P[i],
+        float(fp.walk_sigma), float(fp.evidence_age), 0.35 * cam.fov, 0.7 * cam.robot_range, float(w.SHIFT_RADIUS),
+        shift, now - w._put_back_time >= w.SHIFT_GRACE, float(w.SHIFT_COV_SCALE), w.SHIFT_ITEM_SIGMA ** 2, 2.0)
+    if seen >= 0:
+        evidence("seen", nis=6.0 if seen == 0 else seen_nis)
+    if mates:
+        evidence("tracks", nis=mates_nis, dof=2 * mates)
+    if len(d):
+        test = st.shifts.add(i, j, now, d, S, C)
+        st.evidence_added = True
+        st.assessor.add(i, j, "shift", evidence_from_nis(chi2_isf(max(test.p, 1e-300), 2), 2, tp.strength("shift"),
+                                                         low=w.SHIFT_EVIDENCE_P), now)

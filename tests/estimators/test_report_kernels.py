@@ -1,0 +1,113 @@
+"""The fused wrapper's receive-side kernels (estimators/report_kernels.py) against the Python
+forms they replaced (tests/oracles.py), bit for bit."""
+
+import copy
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from oracles import ShiftWindowsOracle, keep_report
+
+import robocup_env
+from estimators import FusedEKFBelief
+from estimators.fusion import chi2_isf as py_isf
+from estimators.fusion import chi2_sf as py_sf
+from estimators.report_kernels import chi2_isf, chi2_sf, jump_mass, localisation_mass, nis_mass
+from estimators.shift import ShiftWindows
+from estimators.trust import EVIDENCE_KINDS, evidence_from_jump, evidence_from_localisation, evidence_from_nis
+
+
+def _triple(m):
+    return m.reliable, m.unreliable, m.unknown
+
+
+def test_chi_square_tails_and_evidence_masses_equal_the_python_functions():
+    rng = np.random.default_rng(0)
+    for _ in range(3000):
+        dof = int(rng.integers(1, 40))
+        nis = float(rng.chisquare(dof) * rng.choice([0.1, 1.0, 10.0, 100.0]))
+        p = float(rng.uniform() ** rng.integers(1, 60))
+        assert chi2_sf(nis, dof) == py_sf(nis, dof) and chi2_isf(p, 2) == py_isf(p, 2)
+        strength, low = float(rng.uniform()), float(rng.choice([0.1, 0.01, 1e-9]))
+        assert nis_mass(nis, dof, strength, low, 0.9) == _triple(evidence_from_nis(nis, dof, strength, low=low))
+        sigma = float(rng.uniform(0.0, 1.0))
+        assert localisation_mass(sigma, 0.15, 0.6, strength) == _triple(evidence_from_localisation(sigma, strength=strength))
+        dist, allowed = float(rng.uniform(0, 5)), float(rng.uniform(0.3, 2))
+        assert jump_mass(dist, allowed, strength) == _triple(evidence_from_jump(dist, allowed, strength))
+    assert chi2_sf(-1.0, 2) == 1.0 == py_sf(-1.0, 2)
+
+
+def test_shift_windows_equal_the_python_windows():
+    """The array windows (from one item per pair, growing) test the same items as the
+    Python lists they replaced, as reports arrive and leave the window."""
+    rng = np.random.default_rng(1)
+    w, o = ShiftWindows(3.0, n_agents=4, capacity=1), ShiftWindowsOracle(3.0)
+    for step in range(300):
+        i, j = (int(v) for v in rng.choice(4, 2, replace=False))
+        k = int(rng.integers(1, 6))
+        d = rng.normal(size=(k, 2)) + (1.0 if i == 0 else 0.0)
+        S = rng.uniform(0.05, 0.3, k)[:, None, None] * np.eye(2)
+        C = np.diag(rng.uniform(0.01, 0.1, 2))
+        got, want = w.add(i, j, 0.1 * step, d, S, C), o.add(i, j, 0.1 * step, d, S, C)
+        assert got.shift.tolist() == want.shift.tolist() and got.cov.tolist() == want.cov.tolist()
+        assert (got.nis, got.total, got.items, got.p) == (want.nis, want.total, want.items, want.p)
+    with pytest.raises(ValueError, match=r"ShiftWindows.add: observer=4 \(must be an agent index in 0..3\)"):
+        w.add(4, 0, 0.0, d, S, C)
+
+
+_STATE = ("rep_ok", "rep_time", "rep_pose", "rep_pose_cov", "rep_ball_ok", "rep_ball", "rep_ball_P", "rep_ball_seen",
+          "rep_opp_n", "rep_opp_x", "rep_opp_P")
+
+
+def _state(w):
+    st = SimpleNamespace(**{k: getattr(w, k).copy() for k in _STATE})
+    st.miss, st.new, st.opp_valid = w._miss.copy(), w._new.copy(), w._opp_valid.copy()
+    st.prev = tuple(a.copy() for a in w._prev)
+    st.assessor, st.shifts, st.evidence_added = copy.deepcopy(w.assessor), copy.deepcopy(w.shifts), w._evidence_added
+    return st
+
+
+def _window_items(arrays, count):
+    """Each pair's items, as lists, of window arrays whose first axes are (n, n, capacity)."""
+    return [[a[i, j, :count[i, j]].tolist() for a in arrays] for i in range(len(count)) for j in range(len(count))]
+
+
+@pytest.mark.parametrize("overrides, kwargs", [({"faults.biased_agent": "blue_1", "faults.start_time": 2.0}, {}),
+                                               ({}, {"assessment": "chi2"}), ({}, {"assessment": "none"})])
+def test_keep_reports_equals_the_python_calls(overrides, kwargs):
+    """Every step's reports kept and assessed in one compiled call leave the report arrays,
+    the previous poses, the trust's and the common-shift windows and the evidence flag
+    exactly as the per-report Python calls did (tests/oracles.py: keep_report), over a
+    match with a biased robot (every kind of evidence of a report, the shift included)."""
+    w = FusedEKFBelief(robocup_env.parallel_env(team_size=4, max_cycles=10 ** 6, **overrides), **kwargs)
+    real, kinds, reports = w._keep_reports, set(), [0]
+
+    def checked(kept, now):
+        st = _state(w)
+        for i, msg in kept:
+            keep_report(w, st, i, msg, now)
+        real(kept, now)
+        got = _state(w)
+        for k in (*_STATE, "miss", "new", "opp_valid"):
+            assert np.array_equal(getattr(got, k), getattr(st, k)), k
+        assert all(np.array_equal(a, b) for a, b in zip(got.prev, st.prev))
+        assert got.evidence_added == st.evidence_added
+        g, o = got.assessor.evidence_arrays(0), st.assessor.evidence_arrays(0)
+        assert np.array_equal(g[3], o[3]) and np.array_equal(g[5], o[5]) and np.array_equal(g[4], o[4], equal_nan=True)
+        assert _window_items(g[:3], g[3]) == _window_items(o[:3], o[3])
+        g, o = got.shifts.arrays(0), st.shifts.arrays(0)
+        assert np.array_equal(g[3], o[3]) and _window_items(g[:3], g[3]) == _window_items(o[:3], o[3])
+        if w.assessment == "ds":
+            codes, count = w.assessor.evidence_arrays(0)[1], w.assessor.evidence_arrays(0)[3]
+            kinds.update(EVIDENCE_KINDS[c] for i in range(len(count)) for j in range(len(count))
+                         for c in codes[i, j, :count[i, j]].tolist())
+        reports[0] += len(kept)
+
+    w._keep_reports = checked
+    w.reset(seed=4)
+    rng = np.random.default_rng(4)
+    for _ in range(500):
+        w.step({a: rng.uniform(-1, 1, 4).astype(np.float32) for a in w.agents})
+    assert reports[0] > 150
+    if w.assessment == "ds":
+        assert {"jump", "seen", "tracks", "shift"} <= kinds  # (no robot of this match is unsure enough for "localisation")
