@@ -56,6 +56,7 @@ message codec, the receivers' checks and the bookkeeping stay Python.
 from __future__ import annotations
 
 import numpy as np
+from scipy.special import chdtri
 
 from robocup_env import RoboCupEnv
 
@@ -66,11 +67,11 @@ from .fusion import chi2_bound, merge_track_sets, random_walk_position
 from .kernels import ball_evidence, fused_picture, merge_stale, report_contact, report_misses, team_ball
 from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
 from .percepts import Percepts
-from .report_kernels import ASSESS_CHI2, ASSESS_DS, ASSESS_NONE, keep_reports
+from .report_kernels import ASSESS_CHI2, ASSESS_DS, ASSESS_NONE, EV_NIS, EV_SHIFT, add_items, keep_reports
 from .sending import FusionParams, SendPolicy
-from .shift import OUTLIER_GATE, ShiftWindows
+from .shift import OUTLIER_GATE, ShiftWindows, shift_p_values
 from .stages import picture_rows
-from .trust import ChiSquareTrust, TrustAssessor, TrustParams, evidence_from_nis
+from .trust import ChiSquareTrust, TrustAssessor, TrustParams, evidence_from_nis, masses_from_nis
 
 __all__ = ["FusedEKFBelief", "FusionParams", "SendPolicy"]  # the last two live in estimators.sending
 
@@ -344,23 +345,45 @@ class FusedEKFBelief(EKFBelief):
                       self.EVIDENCE_P, tp.seen_strength, tp.tracks_strength, tp.shift_strength, self.SHIFT_EVIDENCE_P,
                       self.shifts.window, fp.walk_sigma, fp.evidence_age, 0.35 * cam.fov, 0.7 * cam.robot_range,
                       self.SHIFT_RADIUS, self.SHIFT_COV_SCALE, self.SHIFT_ITEM_SIGMA ** 2, OUTLIER_GATE, decel, stop, stop2,
-                      spread, field.half_length, field.half_width, _NO_TRACK_NIS, 0.9], dtype=float)
+                      spread, field.half_length, field.half_width, _NO_TRACK_NIS], dtype=float)
         shift = self.assessment == "ds" and now - max(self._discard_before, 0.0) >= self.SHIFT_GRACE
         flags = np.array([_ASSESS[self.assessment], shift, now - self._put_back_time >= self.SHIFT_GRACE], dtype=np.int64)
         room = len(kept)
-        status, added = keep_reports(
+        e = _ITEMS_PER_REPORT * room
+        ev = (np.empty((e, 2), dtype=np.int64), np.empty(e, dtype=np.int64), np.empty(e, dtype=np.int64), np.empty((e, 5)))
+        status, records, added = keep_reports(
             reports, arrays[:-1], robots,
             (self.rep_ok, self.rep_time, self.rep_pose, self.rep_pose_cov, self.rep_ball_ok, self.rep_ball, self.rep_ball_P,
              self.rep_ball_seen, self._miss, self.rep_opp_n, self.rep_opp_x, self.rep_opp_P, self._opp_valid, self._new),
             self._prev, (loc.x, loc.P, self._heads, self._mate, self._usable_last, tb.alive, tb.confirmed, tb.team, tb.age,
                          tb.mean, tb.cov, balls.exists, balls.x, balls.P),
-            tuple(ball_Q), f, flags, self.assessor.evidence_arrays(_ITEMS_PER_REPORT * room),
-            self.shifts.arrays((_MAX_REPORTED + 2) * room))
+            tuple(ball_Q), f, flags, ev, self.shifts.arrays((_MAX_REPORTED + 2) * room))
         self._opp_valid_all = False
         self._evidence_added = self._evidence_added or added
         if status >= 0:
             raise ValueError(f"FusedEKFBelief: report {kept[status][1]!r} at receiver {kept[status][0]} gave a NIS "
                              "that is not >= 0")
+        if records:
+            self._add_evidence(*(a[:records] for a in ev), now)
+
+    def _add_evidence(self, pairs: np.ndarray, codes: np.ndarray, kinds: np.ndarray, values: np.ndarray,
+                      now: float) -> None:
+        """The evidence records of :func:`~estimators.report_kernels.keep_reports` into the
+        trust's windows, in order: the NIS and common-shift tests turned into masses here
+        (:func:`~estimators.trust.masses_from_nis`, :func:`~estimators.shift.shift_p_values`:
+        scipy's chi-square tails, the floats of ``evidence_from_nis``, ``chi2_isf`` and
+        ``ShiftTest.p`` one at a time)."""
+        out = values[:, :3].copy()
+        nis = kinds == EV_NIS
+        if nis.any():
+            v = values[nis]
+            out[nis] = masses_from_nis(v[:, 0], v[:, 1], v[:, 2], v[:, 3])
+        shift = kinds == EV_SHIFT
+        if shift.any():
+            v = values[shift]
+            p = shift_p_values(v[:, 0], v[:, 1], v[:, 2].astype(np.int64))
+            out[shift] = masses_from_nis(chdtri(2, np.where(1e-300 > p, 1e-300, p)), 2, v[:, 3], v[:, 4])
+        add_items(pairs, codes, out, float(now), *self.assessor.evidence_arrays(len(pairs)))
     # ------------------------------------------------------------------ trust evidence
     def _evidence(self, i: int, j: int, kind: str, nis: float | None = None, dof: int = 2, mass=None,
                   now: float = 0.0) -> None:

@@ -16,17 +16,14 @@ from __future__ import annotations
 
 import math
 
-import llvmlite.binding as llvm
 import numpy as np
-from numba import config, njit, types
-from numba.extending import get_cython_function_address
-from scipy.special import chdtrc, chdtri
+from numba import njit
 
 from .kernels import _clip_mass, ball_propagate, combine_evidence, report_evidence, shift_test
 from .linalg import hypot
 
-__all__ = ["RULE_DS", "RULE_CHI2", "window_summary", "window_matrix", "chi2_sf", "chi2_isf", "nis_mass",
-           "localisation_mass", "jump_mass", "shift_window_add", "KEEP_FLOATS", "ASSESS_NONE", "ASSESS_DS", "ASSESS_CHI2",
+__all__ = ["RULE_DS", "RULE_CHI2", "window_summary", "window_matrix", "localisation_mass", "jump_mass", "add_items",
+           "shift_window_add", "KEEP_FLOATS", "ASSESS_NONE", "ASSESS_DS", "ASSESS_CHI2", "EV_MASS", "EV_NIS", "EV_SHIFT",
            "keep_reports"]
 
 RULE_DS, RULE_CHI2 = 0, 1
@@ -109,30 +106,6 @@ def window_matrix(time, window, times, codes, values, count, cache, matrix, stal
     return True, -1, -1
 
 
-# ---------------------------------------------------------------------- chi-square tails
-# scipy.special's chdtrc and chdtri (the C functions its ufuncs call: the same floats), called
-# from compiled code by symbol name, so that the kernels that use them cache
-if config.DISABLE_JIT:
-    _chdtrc, _chdtri = chdtrc, chdtri
-else:
-    llvm.add_symbol("robocup_chdtrc", get_cython_function_address("scipy.special.cython_special", "chdtrc"))
-    llvm.add_symbol("robocup_chdtri", get_cython_function_address("scipy.special.cython_special", "chdtri"))
-    _chdtrc = types.ExternalFunction("robocup_chdtrc", types.float64(types.float64, types.float64))
-    _chdtri = types.ExternalFunction("robocup_chdtri", types.float64(types.float64, types.float64))
-
-
-@njit(cache=True)
-def chi2_sf(value, dof):
-    """:func:`estimators.fusion.chi2_sf` (1 below 0, else ``chdtrc(dof, value)``)."""
-    return 1.0 if value < 0 else float(_chdtrc(float(dof), value))
-
-
-@njit(cache=True)
-def chi2_isf(p, dof):
-    """:func:`estimators.fusion.chi2_isf` (``chdtri(dof, p)``)."""
-    return float(_chdtri(float(dof), p))
-
-
 # ---------------------------------------------------------------------- evidence masses
 @njit(cache=True)
 def _lo(a, b):
@@ -144,17 +117,6 @@ def _lo(a, b):
 def _hi(a, b):
     """Python's ``max(a, b)``: ``a`` unless ``b > a``."""
     return b if b > a else a
-
-
-@njit(cache=True)
-def nis_mass(nis, dof, strength, low, support):
-    """:func:`estimators.trust.evidence_from_nis` (its arguments valid): (r, u, k)."""
-    p = chi2_sf(nis, dof)
-    if p < low:
-        r, u, k, _ = _clip_mass(0.0, strength * (1.0 - p / low))
-    else:
-        r, u, k, _ = _clip_mass(strength * support * (p - low) / (1.0 - low), 0.0)
-    return r, u, k
 
 
 @njit(cache=True)
@@ -173,28 +135,36 @@ def jump_mass(distance, allowed, strength):
 
 
 @njit(cache=True)
-def _add_item(i, j, time, code, r, u, k, win):
-    """Append one item to pair (i, j) of the windows ``win`` = (times, codes, values,
-    count, cache, stale) (``_PairWindows.add``; the caller made room)."""
-    times, codes, values, count, cache, stale = win
-    c = count[i, j]
-    times[i, j, c], codes[i, j, c] = time, code
-    values[i, j, c, 0], values[i, j, c, 1], values[i, j, c, 2] = r, u, k
-    count[i, j] = c + 1
-    cache[i, j, 3] = np.nan
-    stale[i, j] = True
+def add_items(pairs, codes_in, values_in, time, times, codes, values, count, cache, stale):
+    """Append items (``pairs`` (E, 2) int64 observer and teammate, their codes (E,) and
+    values (E, 3)) at ``time`` to the windows, in order (``_PairWindows.add``; the caller
+    made room)."""
+    for e in range(len(pairs)):
+        i, j = pairs[e, 0], pairs[e, 1]
+        c = count[i, j]
+        times[i, j, c], codes[i, j, c] = time, codes_in[e]
+        values[i, j, c] = values_in[e]
+        count[i, j] = c + 1
+        cache[i, j, 3] = np.nan
+        stale[i, j] = True
+
+
+#: what an evidence record of :func:`keep_reports` holds in its values: a mass (r, u, k) (or
+#: a chi-square item: its NIS), a NIS to turn into a mass (nis, dof, strength, low), or a
+#: common-shift test (nis, total, items, strength, low)
+EV_MASS, EV_NIS, EV_SHIFT = 0, 1, 2
+
+
+@njit(cache=True)
+def _record(ev, e, i, j, code, kind, a, b, c, d, f):
+    """Evidence record ``e`` (the trust's item code ``code``; ``kind`` one of ``EV_*``)."""
+    pairs, codes, kinds, values = ev
+    pairs[e, 0], pairs[e, 1], codes[e], kinds[e] = i, j, code, kind
+    values[e, 0], values[e, 1], values[e, 2], values[e, 3], values[e, 4] = a, b, c, d, f
+    return e + 1
 
 
 # ---------------------------------------------------------------------- the common-shift windows
-@njit(cache=True)
-def _shift_p(nis_t, total, k):
-    """``estimators.shift._shift_p``: the Bonferroni-combined p-value."""
-    p_shift = chi2_sf(nis_t, 2)
-    if k == 1:
-        return p_shift
-    return _lo(1.0, 2.0 * _lo(p_shift, chi2_sf(total, 2 * k)))
-
-
 @njit(cache=True)
 def shift_window_add(i, j, time, window, d, S, C, gate, sh_t, sh_d, sh_S, sh_count):
     """``ShiftWindows.add``: drop pair (i, j)'s items older than ``time - window``, append
@@ -202,7 +172,8 @@ def shift_window_add(i, j, time, window, d, S, C, gate, sh_t, sh_d, sh_S, sh_cou
     (:func:`~estimators.kernels.shift_test` with common part ``C``, outlier ``gate``).
 
     Returns:
-        (shift (2,), cov (2, 2), nis, total, items kept, p).
+        (shift (2,), cov (2, 2), nis, total, items kept): the statistics of
+        :func:`~estimators.shift.common_shift_test` (its p-value comes from them).
     """
     start = time - window
     kept = 0
@@ -219,8 +190,7 @@ def shift_window_add(i, j, time, window, d, S, C, gate, sh_t, sh_d, sh_S, sh_cou
         sh_S[i, j, kept] = S[m]
         kept += 1
     sh_count[i, j] = kept
-    t, cov, nis_t, total, k = shift_test(sh_d[i, j, :kept].copy(), sh_S[i, j, :kept].copy(), C.copy(), gate)
-    return t, cov, nis_t, total, k, _shift_p(nis_t, total, k)
+    return shift_test(sh_d[i, j, :kept].copy(), sh_S[i, j, :kept].copy(), C.copy(), gate)
 
 
 # ---------------------------------------------------------------------- the step's reports
@@ -228,28 +198,25 @@ def shift_window_add(i, j, time, window, d, S, C, gate, sh_t, sh_d, sh_S, sh_cou
 KEEP_FLOATS = ("now", "dt", "put_back_time", "localisation_strength", "jump_strength", "max_forward", "evidence_p",
                "seen_strength", "tracks_strength", "shift_strength", "shift_evidence_p", "shift_window", "walk_sigma",
                "evidence_age", "max_off", "max_range", "shift_radius", "cov_scale", "item_var", "outlier_gate",
-               "deceleration", "stop_speed", "stop_speed2", "spread", "half_length", "half_width", "no_track_nis",
-               "support")
+               "deceleration", "stop_speed", "stop_speed2", "spread", "half_length", "half_width", "no_track_nis")
 #: assessment codes of :func:`keep_reports`
 ASSESS_NONE, ASSESS_DS, ASSESS_CHI2 = 0, 1, 2
 _KIND_BALL, _KIND_SEEN, _KIND_LOC, _KIND_JUMP, _KIND_TRACKS, _KIND_SHIFT = 0, 1, 2, 3, 4, 5
 
 
 @njit(cache=True)
-def _evidence(i, j, kind, nis, dof, strength, f, assess, win):
-    """``FusedEKFBelief._evidence`` of a NIS: False where it is not >= 0 (the Python form raises)."""
+def _evidence(ev, e, i, j, kind, nis, dof, strength, f, assess):
+    """``FusedEKFBelief._evidence`` of a NIS, recorded: a chi-square item, or the NIS of a
+    mass. -1 where it is not >= 0 (the Python form raises), else the next record's index."""
     if not nis >= 0:
-        return False
+        return -1
     if assess == ASSESS_CHI2:
-        _add_item(i, j, f[0], dof, nis, 0.0, 0.0, win)
-    else:
-        r, u, k = nis_mass(nis, dof, strength, f[6], f[27])
-        _add_item(i, j, f[0], kind, r, u, k, win)
-    return True
+        return _record(ev, e, i, j, dof, EV_MASS, nis, 0.0, 0.0, 0.0, 0.0)
+    return _record(ev, e, i, j, kind, EV_NIS, nis, float(dof), strength, f[6], 0.0)
 
 
 @njit(cache=True)
-def keep_reports(reports, msgs, robots, rep, prev, ctx, ball_Q, f, flags, win, shifts):
+def keep_reports(reports, msgs, robots, rep, prev, ctx, ball_Q, f, flags, ev, shifts):
     """``FusedEKFBelief._keep_report`` and ``_assess_report`` (which document them) of every
     report accepted this step, in order, on the wrapper's arrays in place.
 
@@ -269,12 +236,13 @@ def keep_reports(reports, msgs, robots, rep, prev, ctx, ball_Q, f, flags, win, s
         ball_Q: (Q_free, Q_contact, Q_stopped, cap, half extent) of the ball propagation.
         f: the float parameters :data:`KEEP_FLOATS`.
         flags: (assessment code, with_shift, with_ball) int64.
-        win: the trust's windows (:func:`_add_item`); shifts: (times, d, S, count) of the
-            common-shift windows.
+        ev: (pairs (E, 2) int64, codes (E,) int64, kinds (E,) int64, values (E, 5)) the
+            evidence records, in the order the trust receives them (``EV_*``; at least five
+            per report); shifts: (times, d, S, count) of the common-shift windows.
 
     Returns:
-        (status, evidence added): status -1, or the index of the report whose evidence
-        NIS was not >= 0 (the Python form raises there).
+        (status, records, evidence added): status -1, or the index of the report whose
+        evidence NIS was not >= 0 (the Python form raises there); the number of records.
     """
     m_f, m_i, m_pose, m_pose_cov, m_ball, m_ball_cov = msgs
     r_pos, r_cov, r_team = robots
@@ -288,6 +256,7 @@ def keep_reports(reports, msgs, robots, rep, prev, ctx, ball_Q, f, flags, win, s
     now, dt = f[0], f[1]
     touched = np.zeros(0, dtype=np.bool_)
     added = False
+    e = 0
     for q in range(len(reports)):
         i, m, steps = reports[q, 0], reports[q, 1], reports[q, 2]
         j, t = m_i[m, 0], m_f[m, 0]
@@ -338,14 +307,14 @@ def keep_reports(reports, msgs, robots, rep, prev, ctx, ball_Q, f, flags, win, s
         if lu > 0:  # a small sigma says little: a mislocalised robot is often confident
             added = True  # (_evidence marks the evidence even where the chi-square baseline skips it)
             if assess == ASSESS_DS:
-                _add_item(i, j, now, _KIND_LOC, lr, lu, lk, win)
+                e = _record(ev, e, i, j, _KIND_LOC, EV_MASS, lr, lu, lk, 0.0, 0.0)
         if prev_ok[i, j]:
             added = True
             if assess == ASSESS_DS:
                 allowed = f[5] * (t - prev_t[i, j]) + 3 * sigma + 0.3
                 jr, ju, jk = jump_mass(hypot(m_pose[m, 0] - prev_xy[i, j, 0], m_pose[m, 1] - prev_xy[i, j, 1]), allowed,
                                        f[4])
-                _add_item(i, j, now, _KIND_JUMP, jr, ju, jk, win)
+                e = _record(ev, e, i, j, _KIND_JUMP, EV_MASS, jr, ju, jk, 0.0, 0.0)
         seen, seen_nis, mates, mates_nis, d, S, C = report_evidence(
             i, j, now, t, m_pose[m], m_pose_cov[m], r_pos[a:b], r_cov[a:b], r_team[a:b], loc_x, loc_P, heads, mate,
             rep_ok, usable_last, rep_pose, rep_pose_cov, rep_time, alive, confirmed, team, age, mean, cov,
@@ -353,15 +322,16 @@ def keep_reports(reports, msgs, robots, rep, prev, ctx, ball_Q, f, flags, win, s
             f[12], f[13], f[14], f[15], f[16], with_shift, with_ball, f[17], f[18], 2.0)
         if seen >= 0:
             added = True
-            if not _evidence(i, j, _KIND_SEEN, f[26] if seen == 0 else seen_nis, 2, f[7], f, assess, win):
-                return q, added
+            e = _evidence(ev, e, i, j, _KIND_SEEN, f[26] if seen == 0 else seen_nis, 2, f[7], f, assess)
+            if e < 0:
+                return q, 0, added
         if mates:
             added = True
-            if not _evidence(i, j, _KIND_TRACKS, mates_nis, 2 * mates, f[8], f, assess, win):
-                return q, added
+            e = _evidence(ev, e, i, j, _KIND_TRACKS, mates_nis, 2 * mates, f[8], f, assess)
+            if e < 0:
+                return q, 0, added
         if len(d):
             added = True
-            _, _, _, _, _, p = shift_window_add(i, j, now, f[11], d, S, C, f[19], sh_t, sh_d, sh_S, sh_count)
-            sr, su, sk = nis_mass(chi2_isf(_hi(p, 1e-300), 2), 2, f[9], f[10], f[27])
-            _add_item(i, j, now, _KIND_SHIFT, sr, su, sk, win)
-    return -1, added
+            _, _, nis_t, total, k = shift_window_add(i, j, now, f[11], d, S, C, f[19], sh_t, sh_d, sh_S, sh_count)
+            e = _record(ev, e, i, j, _KIND_SHIFT, EV_SHIFT, nis_t, total, float(k), f[9], f[10])
+    return -1, e, added

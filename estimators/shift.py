@@ -20,13 +20,14 @@ import numbers
 from typing import NamedTuple
 
 import numpy as np
+from scipy.special import chdtrc
 from scipy.stats import chi2
 
 from .fusion import chi2_sf
 from .kernels import shift_test
 from .report_kernels import shift_window_add
 
-__all__ = ["ShiftTest", "common_shift_test", "ShiftWindows", "OUTLIER_GATE"]
+__all__ = ["ShiftTest", "common_shift_test", "shift_p_values", "ShiftWindows", "OUTLIER_GATE"]
 
 #: residual NIS (2 dof) beyond which an item is an outlier of the common shift: chi-square 99.9 %
 OUTLIER_GATE = float(chi2.ppf(0.999, 2))
@@ -100,6 +101,16 @@ def _shift_p(nis_t: float, total: float, k: int) -> float:
     return min(1.0, 2.0 * min(p_shift, chi2_sf(total, 2 * k)))
 
 
+def shift_p_values(nis: np.ndarray, total: np.ndarray, items: np.ndarray) -> np.ndarray:
+    """The p-values of :func:`common_shift_test` (``ShiftTest.p``) of many tests at once:
+    ``nis``, ``total`` (k,) and ``items`` (k,) as in :class:`ShiftTest`; the same floats
+    as one test at a time (scipy's ``chdtrc``, Python's ``min`` as comparisons)."""
+    p_shift = np.where(nis < 0, 1.0, chdtrc(2, nis))
+    p_sum = np.where(total < 0, 1.0, chdtrc(2 * items, total))
+    two = 2.0 * np.where(p_sum < p_shift, p_sum, p_shift)
+    return np.where(items == 1, p_shift, np.where(two < 1.0, two, 1.0))
+
+
 class ShiftWindows:
     """The common-shift items of every (observer, teammate) pair over a sliding window.
 
@@ -165,7 +176,7 @@ class ShiftWindows:
             if isinstance(i, bool) or not isinstance(i, numbers.Integral) or not 0 <= i < self.n_agents:
                 raise ValueError(f"ShiftWindows.add: {name}={i!r} (must be an agent index in 0..{self.n_agents - 1})")
         c = np.require
-        t, cov, nis_t, total, kept, p = shift_window_add(int(observer), int(teammate), float(time), self.window,
-                                                         c(d, float, "CW"), c(S, float, "CW"), c(C, float, "CW"),
-                                                         OUTLIER_GATE, *self.arrays(len(d)))
-        return ShiftTest(t, cov, float(nis_t), float(total), int(kept), float(p))
+        t, cov, nis_t, total, kept = shift_window_add(int(observer), int(teammate), float(time), self.window,
+                                                      c(d, float, "CW"), c(S, float, "CW"), c(C, float, "CW"),
+                                                      OUTLIER_GATE, *self.arrays(len(d)))
+        return ShiftTest(t, cov, float(nis_t), float(total), int(kept), _shift_p(nis_t, total, int(kept)))

@@ -10,31 +10,33 @@ from oracles import ShiftWindowsOracle, keep_report
 
 import robocup_env
 from estimators import FusedEKFBelief
-from estimators.fusion import chi2_isf as py_isf
-from estimators.fusion import chi2_sf as py_sf
-from estimators.report_kernels import chi2_isf, chi2_sf, jump_mass, localisation_mass, nis_mass
-from estimators.shift import ShiftWindows
-from estimators.trust import EVIDENCE_KINDS, evidence_from_jump, evidence_from_localisation, evidence_from_nis
+from estimators.report_kernels import jump_mass, localisation_mass
+from estimators.shift import ShiftWindows, _shift_p, shift_p_values
+from estimators.trust import EVIDENCE_KINDS, evidence_from_jump, evidence_from_localisation, evidence_from_nis, masses_from_nis
 
 
 def _triple(m):
     return m.reliable, m.unreliable, m.unknown
 
 
-def test_chi_square_tails_and_evidence_masses_equal_the_python_functions():
+def test_evidence_masses_equal_the_python_functions():
+    """The compiled localisation and jump masses, and the NIS masses and common-shift
+    p-values of many tests at once, are the floats of the one-at-a-time Python functions."""
     rng = np.random.default_rng(0)
-    for _ in range(3000):
-        dof = int(rng.integers(1, 40))
-        nis = float(rng.chisquare(dof) * rng.choice([0.1, 1.0, 10.0, 100.0]))
-        p = float(rng.uniform() ** rng.integers(1, 60))
-        assert chi2_sf(nis, dof) == py_sf(nis, dof) and chi2_isf(p, 2) == py_isf(p, 2)
-        strength, low = float(rng.uniform()), float(rng.choice([0.1, 0.01, 1e-9]))
-        assert nis_mass(nis, dof, strength, low, 0.9) == _triple(evidence_from_nis(nis, dof, strength, low=low))
+    n = 3000
+    dof = rng.integers(1, 40, n)
+    nis = rng.chisquare(dof) * rng.choice([0.1, 1.0, 10.0, 100.0], n)
+    strength, low = rng.uniform(size=n), rng.choice([0.1, 0.01, 1e-9], n)
+    want = [_triple(evidence_from_nis(float(a), int(d), float(s), low=float(lo))) for a, d, s, lo in zip(nis, dof, strength, low)]
+    assert masses_from_nis(nis, dof.astype(float), strength, low).tolist() == [list(m) for m in want]
+    total, items = rng.chisquare(2 * dof) * rng.choice([1.0, 10.0], n), rng.integers(1, 4, n)
+    assert shift_p_values(nis, total, items).tolist() == [_shift_p(a, b, int(k)) for a, b, k in zip(nis, total, items)]
+    for _ in range(1000):
+        s = float(rng.uniform())
         sigma = float(rng.uniform(0.0, 1.0))
-        assert localisation_mass(sigma, 0.15, 0.6, strength) == _triple(evidence_from_localisation(sigma, strength=strength))
+        assert localisation_mass(sigma, 0.15, 0.6, s) == _triple(evidence_from_localisation(sigma, strength=s))
         dist, allowed = float(rng.uniform(0, 5)), float(rng.uniform(0.3, 2))
-        assert jump_mass(dist, allowed, strength) == _triple(evidence_from_jump(dist, allowed, strength))
-    assert chi2_sf(-1.0, 2) == 1.0 == py_sf(-1.0, 2)
+        assert jump_mass(dist, allowed, s) == _triple(evidence_from_jump(dist, allowed, s))
 
 
 def test_shift_windows_equal_the_python_windows():
