@@ -64,13 +64,13 @@ from .ball import at_rest
 from .belief import BeliefArrays
 from .ekf import EKFBelief
 from .fusion import chi2_bound, merge_track_sets, random_walk_position
-from .kernels import ball_evidence, fused_picture, merge_stale, report_contact, report_misses, team_ball
-from .messages import MessageReceiver, RobotReport, TeamMessage, encode_message
+from .kernels import ball_evidence, merge_stale, message_rows, propagate_reports, report_misses, team_ball
+from .messages import MessageReceiver, TeamMessage, encode_arrays
 from .percepts import Percepts
 from .report_kernels import ASSESS_CHI2, ASSESS_DS, ASSESS_NONE, EV_NIS, EV_SHIFT, add_items, keep_reports
 from .sending import FusionParams, SendPolicy
 from .shift import OUTLIER_GATE, ShiftWindows, shift_p_values
-from .stages import picture_rows
+from .stages import fused_rows
 from .trust import ChiSquareTrust, TrustAssessor, TrustParams, evidence_from_nis, masses_from_nis
 
 __all__ = ["FusedEKFBelief", "FusionParams", "SendPolicy"]  # the last two live in estimators.sending
@@ -149,6 +149,9 @@ class FusedEKFBelief(EKFBelief):
         self.assessment = assessment
         self.channel = base.channel
         self._radio_teams = [self.channel.team_of(a) for a in self.possible_agents]
+        self._radio_names = sorted(set(self._radio_teams))
+        self._radio_index = [self._radio_names.index(t) for t in self._radio_teams]
+        self._remaining = np.zeros(n, dtype=np.int64)  # the budget left to each robot's team (send_due)
         self._inbox_of = [self.channel.agents.index(a) for a in self.possible_agents]  # into receive_all's list
         self.receivers = [MessageReceiver(i, 0 if self.team_signs[i] > 0 else 1) for i in range(n)]
         self.trust_params = trust or TrustParams(window=self.TRUST_WINDOW)
@@ -175,6 +178,11 @@ class FusedEKFBelief(EKFBelief):
         self._mate_cols = np.array([np.concatenate([np.flatnonzero(row), np.full(width - row.sum(), i)])
                                     for i, row in enumerate(self._mate)], dtype=int).reshape(n, width)
         self._trust, self._trust_time, self._evidence_added = None, 0.0, False
+        self._roll_dt, self._roll = None, None  # propagate_reports' constants for that dt
+        fp = self.fusion_params
+        #: fused_rows' floats (entry 0, the time, set per step)
+        self._picture_floats = np.array([0.0, fp.walk_sigma, fp.track_sigma ** 2, float(self._names_reliable), 2.0,
+                                         chi2_bound(2, fp.gate_prob)])
         self._clear_reports()
 
     # ------------------------------------------------------------------ lifecycle
@@ -251,7 +259,6 @@ class FusedEKFBelief(EKFBelief):
         self._report_misses(pc)
         if now > 0:
             self._propagate_reports(self.config.dt)
-            self.sender.propagate(self.balls, self.config.dt)
         self._receive(now)
         self._team = self._fuse(now, pc)
         self._send(now)
@@ -261,15 +268,18 @@ class FusedEKFBelief(EKFBelief):
         """Reported balls one control period on (friction, process noise, unseen spreading,
         and the contact noise where a robot the receiver knows of stands within reach: it
         may have moved the ball); the fusion ignores those whose sighting is older than
-        ``keep_report``."""
-        ok = self.rep_ball_ok
-        if not ok.any():
-            return
-        oi, oj = (np.ascontiguousarray(a) for a in np.nonzero(ok))
-        near = report_contact(oi, oj, self.rep_ball, self.localizer.x, self.rep_pose, self.rep_ok, self.tracks.mean,
-                              self.tracks.alive, float(self.ball_params.contact_distance))
-        self.rep_ball[oi, oj], self.rep_ball_P[oi, oj] = self.balls.propagate(self.rep_ball[oi, oj], self.rep_ball_P[oi, oj],
-                                                                              dt, contact=near)
+        ``keep_report``. So are the balls of the robots' last messages (what their
+        teammates believe of them, :class:`~estimators.sending.SendPolicy`). One compiled
+        call (:func:`~estimators.kernels.propagate_reports`)."""
+        if self._roll_dt != dt:
+            f, *rest = self.balls.roll_constants(dt)
+            self._roll = (np.append(f, self.ball_params.contact_distance), *rest)
+            self._roll_dt = dt
+        f, Q_free, Q_contact, Q_stopped, cap, half = self._roll
+        s = self.sender
+        propagate_reports(self.rep_ball_ok, self.rep_ball, self.rep_ball_P, self.localizer.x, self.rep_pose, self.rep_ok,
+                          self.tracks.mean, self.tracks.alive, s.ball_ok, s.ball, s.ball_P, f, Q_free, Q_contact,
+                          Q_stopped, cap, half)
 
     def _receive(self, now: float) -> None:
         self._new[:] = False
@@ -339,7 +349,8 @@ class FusedEKFBelief(EKFBelief):
         robots = arrays[-1]
         tp, fp, cam = self.trust_params, self.fusion_params, self.config.camera
         tb, balls, loc = self.tracks, self.balls, self.localizer
-        decel, stop, stop2, spread, *ball_Q = balls.propagate_args(dt)
+        roll, *ball_Q = balls.roll_constants(dt)
+        _, decel, stop, stop2, spread = roll.tolist()
         field = self.config.field
         f = np.array([now, dt, self._put_back_time, tp.localisation_strength, tp.jump_strength, self.config.robot.max_forward,
                       self.EVIDENCE_P, tp.seen_strength, tp.tracks_strength, tp.shift_strength, self.SHIFT_EVIDENCE_P,
@@ -489,9 +500,9 @@ class FusedEKFBelief(EKFBelief):
     def _send(self, now: float) -> None:
         loc, balls, ch = self.localizer, self.balls, self.channel
         teams = self._radio_teams
-        budget = {t: ch.budget_left(t) for t in set(teams)}
-        remaining = np.array([budget[t] for t in teams], dtype=np.int64)
-        prio = self.sender.due(now, loc.x, balls.exists, balls.x, balls.P, remaining)
+        left = [ch.budget_left(t) for t in self._radio_names]
+        self._remaining[:] = [left[k] for k in self._radio_index]
+        prio = self.sender.due(now, loc.x, balls.exists, balls.x, balls.P, self._remaining)
         if not prio.any():
             return
         for i in np.argsort(-prio, kind="stable"):
@@ -500,25 +511,21 @@ class FusedEKFBelief(EKFBelief):
             left = ch.budget_left(teams[i])  # teammates may have sent in this loop
             if ch.budget - left + 1 > self.sender.allowance(now, int(prio[i])) or left <= 0:
                 continue
-            msg = self._message(int(i), now)
-            if self.channel.send(self.possible_agents[i], encode_message(msg)):
+            if self.channel.send(self.possible_agents[i], encode_arrays(*self._message_fields(int(i), now))):
                 self._seq[i] = (self._seq[i] + 1) % 65536
                 self.sender.sent(int(i), now, loc.x[i], bool(balls.exists[i]), balls.x[i], balls.P[i])
 
-    def _message(self, i: int, now: float) -> TeamMessage:
-        """Robot ``i``'s own estimates as a message: pose, ball, then the robots it tracks
-        (named teammates first, then the others nearest first)."""
+    def _message_fields(self, i: int, now: float) -> tuple:
+        """Robot ``i``'s own estimates as the fields of its message
+        (:func:`~estimators.messages.encode_arrays`): pose, ball, then the robots it
+        tracks (named teammates first, then the others nearest first;
+        :func:`~estimators.kernels.message_rows`)."""
         loc, balls, tb = self.localizer, self.balls, self.tracks
-        good = np.flatnonzero(tb.alive[i] & tb.confirmed[i])
-        mates = [k for k in good if tb.team[i, k] > 0 and tb.ident[i, k] >= 0]
-        others = sorted((k for k in good if tb.team[i, k] <= 0),
-                        key=lambda k: float(np.hypot(*(tb.mean[i, k] - loc.x[i, :2]))))
-        robots = tuple(RobotReport(tb.mean[i, k], tb.cov[i, k], 1 if tb.team[i, k] > 0 else (-1 if tb.team[i, k] < 0 else 0),
-                                   int(tb.ident[i, k])) for k in mates + others)
         has_ball = bool(balls.exists[i])
-        return TeamMessage(i, 0 if self.team_signs[i] > 0 else 1, now, int(self._seq[i]), loc.x[i], loc.P[i],
-                           balls.x[i] if has_ball else None, balls.P[i] if has_ball else None,
-                           float(balls.age[i]) if has_ball else 0.0, robots)
+        return (i, 0 if self.team_signs[i] > 0 else 1, now, int(self._seq[i]), loc.x[i], loc.P[i],
+                balls.x[i] if has_ball else None, balls.P[i] if has_ball else None,
+                float(balls.age[i]) if has_ball else 0.0,
+                *message_rows(i, tb.alive, tb.confirmed, tb.team, tb.ident, tb.mean, tb.cov, loc.x))
 
     # ------------------------------------------------------------------ beliefs
     def _picture(self, time: float) -> BeliefArrays:
@@ -533,18 +540,17 @@ class FusedEKFBelief(EKFBelief):
         team = self._team
         if team is None:
             return super()._picture(time)
-        fp, usable = self.fusion_params, team["usable"]
+        usable = team["usable"]
         self._merge_reported(usable)
         loc, tb = self.localizer, self.tracks
-        known = self._mate & self.rep_ok
-        own = picture_rows(tb.alive, tb.confirmed, tb.team, tb.ident, tb.mean, tb.cov, tb.age)  # the EKF's picture's rows
-        owner, tm, ident, mean, cov, ages = fused_picture(
-            known & usable, self.rep_pose, self.rep_pose_cov, self.rep_time, float(time), float(fp.walk_sigma),
-            fp.track_sigma ** 2, bool(self._names_reliable), *own, self._set_n, self._set_x, self._set_P, self._set_age,
-            self._set_t, loc.x, known, 2.0, chi2_bound(2, fp.gate_prob))
+        f = self._picture_floats
+        f[0] = time
+        owner, tm, ident, mean, cov, ages = fused_rows(
+            self._mate, self.rep_ok, usable, tb.alive, tb.confirmed, tb.team, tb.ident, tb.mean, tb.cov, tb.age, self.rep_pose,
+            self.rep_pose_cov, self.rep_time, self._set_n, self._set_x, self._set_P, self._set_age, self._set_t, loc.x, f)
         bexists, bx, bP, bage = team["ball"]
-        return BeliefArrays(time, loc.x, loc.P, loc.age, bexists, bx, bP, bage, owner, tm, ident, mean, cov, ages,
-                            team["trust"])
+        return BeliefArrays._owned(time, (loc.x, loc.P, loc.age), (bexists, bx, bP, bage, owner, tm, ident, mean, cov, ages),
+                                   team["trust"])
 
     def _merge_reported(self, usable: np.ndarray) -> None:
         """The opponents (and robots of unknown team) reported by each receiver's usable
