@@ -1,0 +1,337 @@
+"""Compiled kernels of the fused wrapper's receive side: the trust's evidence windows.
+
+The evidence of every (observer, teammate) pair is kept in fixed-size arrays
+(:class:`estimators.trust.TrustAssessor`, :class:`estimators.trust.ChiSquareTrust`): for
+each pair its items in insertion order, ``times`` (n, n, cap), ``codes`` (n, n, cap) int64
+(the kind's index, or the degrees of freedom of a chi-square item) and ``values``
+(n, n, cap, 3) (the mass (reliable, unreliable, unknown), or the NIS in column 0), their
+number ``count`` (n, n), and each pair's cached summary ``cache`` (n, n, 4): the summary
+in columns 0-2 (the combined mass, or 1.0 / 0.0 flagged / not in column 0) and in column 3
+the time it stays valid until (NaN: none cached). The kernels repeat the Python forms
+(``tests/oracles.py``: ``PairWindows``) operation for operation, so the numbers are the
+same bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .kernels import _clip_mass, ball_propagate, combine_evidence, report_evidence, shift_test
+from .linalg import hypot
+
+__all__ = ["RULE_DS", "RULE_CHI2", "window_summary", "window_matrix", "localisation_mass", "jump_mass", "add_items",
+           "shift_window_add", "KEEP_FLOATS", "ASSESS_NONE", "ASSESS_DS", "ASSESS_CHI2", "EV_MASS", "EV_NIS", "EV_SHIFT",
+           "keep_reports"]
+
+RULE_DS, RULE_CHI2 = 0, 1
+
+
+@njit(cache=True)
+def _summary_into(i, j, time, window, times, codes, values, count, cache, rule, weights, summary, prior, bounds,
+                  min_samples):
+    """The summary of pair (i, j) at ``time`` into ``cache[i, j]`` (unless the cached one
+    is still valid), after dropping its items older than ``time - window`` (the arrays
+    compacted in place, order kept). False where the Dempster-Shafer discount made an
+    invalid mass (the Python form raises there; the items are dropped all the same)."""
+    if time <= cache[i, j, 3]:
+        return True
+    start = time - window
+    kept = 0
+    first = math.inf
+    for m in range(count[i, j]):
+        if times[i, j, m] >= start:
+            if kept != m:
+                times[i, j, kept] = times[i, j, m]
+                codes[i, j, kept] = codes[i, j, m]
+                values[i, j, kept] = values[i, j, m]
+            if times[i, j, kept] < first:
+                first = times[i, j, kept]
+            kept += 1
+    count[i, j] = kept
+    if rule == RULE_DS:
+        r, u, k, fine = combine_evidence(codes[i, j, :kept], values[i, j, :kept], weights, summary, prior)
+        if not fine:
+            return False
+        cache[i, j, 0], cache[i, j, 1], cache[i, j, 2] = r, u, k
+    else:
+        flagged = False
+        if kept >= min_samples:
+            total, dof = 0.0, 0
+            for m in range(kept):
+                total += values[i, j, m, 0]
+                dof += codes[i, j, m]
+            flagged = total > bounds[dof]
+        cache[i, j, 0] = 1.0 if flagged else 0.0
+    cache[i, j, 3] = first + window
+    return True
+
+
+@njit(cache=True)
+def window_summary(i, j, time, window, times, codes, values, count, cache, rule, weights, summary, prior, bounds,
+                   min_samples):
+    """:func:`_summary_into` of one pair (``_PairWindows.summary``): False where the
+    combination is invalid (the caller raises)."""
+    return _summary_into(i, j, time, window, times, codes, values, count, cache, rule, weights, summary, prior, bounds,
+                         min_samples)
+
+
+@njit(cache=True)
+def window_matrix(time, window, times, codes, values, count, cache, matrix, stale, rule, weights, summary, prior, bounds,
+                  min_samples):
+    """Every pair's value (``_PairWindows.matrix``) into ``matrix`` (n, n, 2): (value, valid
+    until), recomputed for the pairs that gained an item (``stale``) or whose value
+    expired; the value is BetP(reliable) = r + k / 2 (Dempster-Shafer) or 0.0 / 1.0 for
+    flagged / not (chi-square). Clears ``stale``.
+
+    Returns:
+        (ok, i, j): ok False at the first pair (i, j) whose combination is invalid (the
+        pairs before it are updated and ``stale`` is left set, as the Python form leaves them).
+    """
+    n = count.shape[0]
+    for i in range(n):
+        for j in range(n):
+            if stale[i, j] or matrix[i, j, 1] < time:
+                if not _summary_into(i, j, time, window, times, codes, values, count, cache, rule, weights, summary,
+                                     prior, bounds, min_samples):
+                    return False, i, j
+                if rule == RULE_DS:
+                    matrix[i, j, 0] = cache[i, j, 0] + 0.5 * cache[i, j, 2]
+                else:
+                    matrix[i, j, 0] = 0.0 if cache[i, j, 0] > 0.5 else 1.0
+                matrix[i, j, 1] = cache[i, j, 3]
+    stale[:, :] = False
+    return True, -1, -1
+
+
+# ---------------------------------------------------------------------- evidence masses
+@njit(cache=True)
+def _lo(a, b):
+    """Python's ``min(a, b)``: ``a`` unless ``b < a``."""
+    return b if b < a else a
+
+
+@njit(cache=True)
+def _hi(a, b):
+    """Python's ``max(a, b)``: ``a`` unless ``b > a``."""
+    return b if b > a else a
+
+
+@njit(cache=True)
+def localisation_mass(sigma, good, bad, strength):
+    """:func:`estimators.trust.evidence_from_localisation`: (r, u, k)."""
+    x = (sigma - good) / (bad - good)
+    r, u, k, _ = _clip_mass(strength * _lo(_hi(1.0 - 2.0 * x, 0.0), 1.0), strength * _lo(_hi(2.0 * x - 1.0, 0.0), 1.0))
+    return r, u, k
+
+
+@njit(cache=True)
+def jump_mass(distance, allowed, strength):
+    """:func:`estimators.trust.evidence_from_jump`: (r, u, k)."""
+    r, u, k, _ = _clip_mass(0.0, strength * _lo(_hi((distance - allowed) / allowed, 0.0), 1.0))
+    return r, u, k
+
+
+@njit(cache=True)
+def add_items(pairs, codes_in, values_in, time, times, codes, values, count, cache, stale):
+    """Append items (``pairs`` (E, 2) int64 observer and teammate, their codes (E,) and
+    values (E, 3)) at ``time`` to the windows, in order (``_PairWindows.add``; the caller
+    made room)."""
+    for e in range(len(pairs)):
+        i, j = pairs[e, 0], pairs[e, 1]
+        c = count[i, j]
+        times[i, j, c], codes[i, j, c] = time, codes_in[e]
+        values[i, j, c] = values_in[e]
+        count[i, j] = c + 1
+        cache[i, j, 3] = np.nan
+        stale[i, j] = True
+
+
+#: what an evidence record of :func:`keep_reports` holds in its values: a mass (r, u, k) (or
+#: a chi-square item: its NIS), a NIS to turn into a mass (nis, dof, strength, low), or a
+#: common-shift test (nis, total, items, strength, low)
+EV_MASS, EV_NIS, EV_SHIFT = 0, 1, 2
+
+
+@njit(cache=True)
+def _record(ev, e, i, j, code, kind, a, b, c, d, f):
+    """Evidence record ``e`` (the trust's item code ``code``; ``kind`` one of ``EV_*``)."""
+    pairs, codes, kinds, values = ev
+    pairs[e, 0], pairs[e, 1], codes[e], kinds[e] = i, j, code, kind
+    values[e, 0], values[e, 1], values[e, 2], values[e, 3], values[e, 4] = a, b, c, d, f
+    return e + 1
+
+
+# ---------------------------------------------------------------------- the common-shift windows
+@njit(cache=True)
+def shift_window_add(i, j, time, window, d, S, C, gate, sh_t, sh_d, sh_S, sh_count):
+    """``ShiftWindows.add``: drop pair (i, j)'s items older than ``time - window``, append
+    ``d`` (k, 2), ``S`` (k, 2, 2) at ``time`` (the caller made room) and test all of them
+    (:func:`~estimators.kernels.shift_test` with common part ``C``, outlier ``gate``).
+
+    Returns:
+        (shift (2,), cov (2, 2), nis, total, items kept): the statistics of
+        :func:`~estimators.shift.common_shift_test` (its p-value comes from them).
+    """
+    start = time - window
+    kept = 0
+    for m in range(sh_count[i, j]):
+        if sh_t[i, j, m] >= start:
+            if kept != m:
+                sh_t[i, j, kept] = sh_t[i, j, m]
+                sh_d[i, j, kept] = sh_d[i, j, m]
+                sh_S[i, j, kept] = sh_S[i, j, m]
+            kept += 1
+    for m in range(len(d)):
+        sh_t[i, j, kept] = time
+        sh_d[i, j, kept] = d[m]
+        sh_S[i, j, kept] = S[m]
+        kept += 1
+    sh_count[i, j] = kept
+    return shift_test(sh_d[i, j, :kept].copy(), sh_S[i, j, :kept].copy(), C.copy(), gate)
+
+
+# ---------------------------------------------------------------------- the step's reports
+#: the float parameters of :func:`keep_reports`, in order
+KEEP_FLOATS = ("now", "dt", "put_back_time", "localisation_strength", "jump_strength", "max_forward", "evidence_p",
+               "seen_strength", "tracks_strength", "shift_strength", "shift_evidence_p", "shift_window", "walk_sigma",
+               "evidence_age", "max_off", "max_range", "shift_radius", "cov_scale", "item_var", "outlier_gate",
+               "deceleration", "stop_speed", "stop_speed2", "spread", "half_length", "half_width", "no_track_nis")
+#: assessment codes of :func:`keep_reports`
+ASSESS_NONE, ASSESS_DS, ASSESS_CHI2 = 0, 1, 2
+_KIND_BALL, _KIND_SEEN, _KIND_LOC, _KIND_JUMP, _KIND_TRACKS, _KIND_SHIFT = 0, 1, 2, 3, 4, 5
+
+
+@njit(cache=True)
+def _evidence(ev, e, i, j, kind, nis, dof, strength, f, assess):
+    """``FusedEKFBelief._evidence`` of a NIS, recorded: a chi-square item, or the NIS of a
+    mass. -1 where it is not >= 0 (the Python form raises), else the next record's index."""
+    if not nis >= 0:
+        return -1
+    if assess == ASSESS_CHI2:
+        return _record(ev, e, i, j, dof, EV_MASS, nis, 0.0, 0.0, 0.0, 0.0)
+    return _record(ev, e, i, j, kind, EV_NIS, nis, float(dof), strength, f[6], 0.0)
+
+
+@njit(cache=True)
+def keep_reports(reports, msgs, robots, rep, prev, ctx, ball_Q, f, flags, ev, shifts):
+    """``FusedEKFBelief._keep_report`` and ``_assess_report`` (which document them) of every
+    report accepted this step, in order, on the wrapper's arrays in place.
+
+    Args:
+        reports: (R, 3) int64 receiver, index of its message in ``msgs``, propagation steps
+            of its ball (``round((now - time) / dt)``).
+        msgs: (m_f (M, 3) time, ball age, position sigma; m_i (M, 4) int64 sender, has ball,
+            first and end index of its robots in ``robots``; pose (M, 3), pose_cov (M, 3, 3),
+            ball (M, 4), ball_cov (M, 4, 4)).
+        robots: (positions (Q, 2), covariances (Q, 2, 2), teams (Q,) int64) of every message.
+        rep: the report arrays (rep_ok, rep_time, rep_pose, rep_pose_cov, rep_ball_ok,
+            rep_ball, rep_ball_P, rep_ball_seen, miss, rep_opp_n, rep_opp_x, rep_opp_P,
+            opp_valid, new).
+        prev: (ok (N, N) bool, time (N, N), xy (N, N, 2)) each pair's previous report's pose.
+        ctx: the receivers' estimates (loc_x, loc_P, heads, mate, usable_last, alive,
+            confirmed, team, age, mean, cov, ball exists, ball x, ball P).
+        ball_Q: (Q_free, Q_contact, Q_stopped, cap, half extent) of the ball propagation.
+        f: the float parameters :data:`KEEP_FLOATS`.
+        flags: (assessment code, with_shift, with_ball) int64.
+        ev: (pairs (E, 2) int64, codes (E,) int64, kinds (E,) int64, values (E, 5)) the
+            evidence records, in the order the trust receives them (``EV_*``; at least five
+            per report); shifts: (times, d, S, count) of the common-shift windows.
+
+    Returns:
+        (status, records, evidence added): status -1, or the index of the report whose
+        evidence NIS was not >= 0 (the Python form raises there); the number of records.
+    """
+    m_f, m_i, m_pose, m_pose_cov, m_ball, m_ball_cov = msgs
+    r_pos, r_cov, r_team = robots
+    (rep_ok, rep_time, rep_pose, rep_pose_cov, rep_ball_ok, rep_ball, rep_ball_P, rep_ball_seen, miss, rep_opp_n,
+     rep_opp_x, rep_opp_P, opp_valid, new) = rep
+    prev_ok, prev_t, prev_xy = prev
+    loc_x, loc_P, heads, mate, usable_last, alive, confirmed, team, age, mean, cov, b_exists, b_x, b_P = ctx
+    Q_free, Q_contact, Q_stopped, cap, half = ball_Q
+    sh_t, sh_d, sh_S, sh_count = shifts
+    assess, with_shift, with_ball = flags[0], flags[1] != 0, flags[2] != 0
+    now, dt = f[0], f[1]
+    touched = np.zeros(0, dtype=np.bool_)
+    added = False
+    e = 0
+    for q in range(len(reports)):
+        i, m, steps = reports[q, 0], reports[q, 1], reports[q, 2]
+        j, t = m_i[m, 0], m_f[m, 0]
+        if rep_ok[i, j]:
+            prev_ok[i, j], prev_t[i, j] = True, rep_time[i, j]
+            prev_xy[i, j, 0], prev_xy[i, j, 1] = rep_pose[i, j, 0], rep_pose[i, j, 1]
+        rep_ok[i, j], rep_time[i, j] = True, t
+        rep_pose[i, j] = m_pose[m]
+        rep_pose_cov[i, j] = m_pose_cov[m]
+        has_ball = m_i[m, 1] != 0
+        rep_ball_ok[i, j] = has_ball
+        miss[i, j] = 0
+        if has_ball:
+            x, P = m_ball[m:m + 1].copy(), m_ball_cov[m:m + 1].copy()
+            for _ in range(steps):
+                x, P = ball_propagate(x, P, touched, False, dt, f[20], f[21], f[22], Q_free, Q_contact, Q_stopped, f[23],
+                                      cap, half)
+            rep_ball[i, j], rep_ball_P[i, j] = x[0], P[0]
+            rep_ball_seen[i, j] = t - m_f[m, 1]
+            if t < f[2] - 1e-9:  # made before the referee put the ball back: EKFBelief._put_back, at_rest
+                hl, hw = f[24], f[25]
+                bx, by = rep_ball[i, j, 0], rep_ball[i, j, 1]
+                if hw - abs(by) < hl - abs(bx):  # nearer a touch line than a goal line
+                    px, py = _lo(_hi(bx, -hl), hl), np.sign(by) * hw
+                else:
+                    px, py = np.sign(bx) * hl, _lo(_hi(by, -hw), hw)
+                vx, vy = rep_ball_P[i, j, 0, 0] + 0.01, rep_ball_P[i, j, 1, 1] + 0.01
+                rep_ball[i, j] = 0.0
+                rep_ball[i, j, 0], rep_ball[i, j, 1] = px, py
+                rep_ball_P[i, j] = 0.0
+                rep_ball_P[i, j, 0, 0], rep_ball_P[i, j, 1, 1] = vx, vy
+                rep_ball_P[i, j, 2, 2] = rep_ball_P[i, j, 3, 3] = 1e-4
+        a, b = m_i[m, 2], m_i[m, 3]
+        n = 0
+        for s in range(a, b):
+            if r_team[s] <= 0:
+                rep_opp_x[i, j, n] = r_pos[s]
+                rep_opp_P[i, j, n] = r_cov[s]
+                n += 1
+        rep_opp_n[i, j] = n
+        opp_valid[i] = False
+        new[i, j] = True
+        if assess == ASSESS_NONE:
+            continue
+        # _assess_report
+        sigma = m_f[m, 2]
+        lr, lu, lk = localisation_mass(sigma, 0.15, 0.6, f[3])
+        if lu > 0:  # a small sigma says little: a mislocalised robot is often confident
+            added = True  # (_evidence marks the evidence even where the chi-square baseline skips it)
+            if assess == ASSESS_DS:
+                e = _record(ev, e, i, j, _KIND_LOC, EV_MASS, lr, lu, lk, 0.0, 0.0)
+        if prev_ok[i, j]:
+            added = True
+            if assess == ASSESS_DS:
+                allowed = f[5] * (t - prev_t[i, j]) + 3 * sigma + 0.3
+                jr, ju, jk = jump_mass(hypot(m_pose[m, 0] - prev_xy[i, j, 0], m_pose[m, 1] - prev_xy[i, j, 1]), allowed,
+                                       f[4])
+                e = _record(ev, e, i, j, _KIND_JUMP, EV_MASS, jr, ju, jk, 0.0, 0.0)
+        seen, seen_nis, mates, mates_nis, d, S, C = report_evidence(
+            i, j, now, t, m_pose[m], m_pose_cov[m], r_pos[a:b], r_cov[a:b], r_team[a:b], loc_x, loc_P, heads, mate,
+            rep_ok, usable_last, rep_pose, rep_pose_cov, rep_time, alive, confirmed, team, age, mean, cov,
+            rep_ball_ok[i, j], rep_ball_seen[i, j], rep_ball[i, j], rep_ball_P[i, j], b_exists[i], b_x[i], b_P[i],
+            f[12], f[13], f[14], f[15], f[16], with_shift, with_ball, f[17], f[18], 2.0)
+        if seen >= 0:
+            added = True
+            e = _evidence(ev, e, i, j, _KIND_SEEN, f[26] if seen == 0 else seen_nis, 2, f[7], f, assess)
+            if e < 0:
+                return q, 0, added
+        if mates:
+            added = True
+            e = _evidence(ev, e, i, j, _KIND_TRACKS, mates_nis, 2 * mates, f[8], f, assess)
+            if e < 0:
+                return q, 0, added
+        if len(d):
+            added = True
+            _, _, nis_t, total, k = shift_window_add(i, j, now, f[11], d, S, C, f[19], sh_t, sh_d, sh_S, sh_count)
+            e = _record(ev, e, i, j, _KIND_SHIFT, EV_SHIFT, nis_t, total, float(k), f[9], f[10])
+    return -1, e, added
