@@ -56,7 +56,7 @@ message codec, the receivers' checks and the bookkeeping stay Python.
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import chdtri
+from scipy.special import chdtrc, chdtri
 
 from robocup_env import RoboCupEnv
 
@@ -67,11 +67,11 @@ from .fusion import chi2_bound, merge_track_sets, random_walk_position
 from .kernels import ball_evidence, merge_stale, message_rows, propagate_reports, report_misses, team_ball
 from .messages import MessageReceiver, TeamMessage, encode_arrays
 from .percepts import Percepts
-from .report_kernels import ASSESS_CHI2, ASSESS_DS, ASSESS_NONE, EV_NIS, EV_SHIFT, add_items, keep_reports
+from .report_kernels import ASSESS_CHI2, ASSESS_DS, ASSESS_NONE, EV_COLUMNS, add_evidence, evidence_quantiles, keep_reports
 from .sending import FusionParams, SendPolicy
-from .shift import OUTLIER_GATE, ShiftWindows, shift_p_values
+from .shift import OUTLIER_GATE, ShiftWindows
 from .stages import fused_rows
-from .trust import ChiSquareTrust, TrustAssessor, TrustParams, evidence_from_nis, masses_from_nis
+from .trust import ChiSquareTrust, TrustAssessor, TrustParams, evidence_from_nis
 
 __all__ = ["FusedEKFBelief", "FusionParams", "SendPolicy"]  # the last two live in estimators.sending
 
@@ -361,7 +361,8 @@ class FusedEKFBelief(EKFBelief):
         flags = np.array([_ASSESS[self.assessment], shift, now - self._put_back_time >= self.SHIFT_GRACE], dtype=np.int64)
         room = len(kept)
         e = _ITEMS_PER_REPORT * room
-        ev = (np.empty((e, 2), dtype=np.int64), np.empty(e, dtype=np.int64), np.empty(e, dtype=np.int64), np.empty((e, 5)))
+        ev = (np.empty((e, 2), dtype=np.int64), np.empty(e, dtype=np.int64), np.empty(e, dtype=np.int64),
+              np.empty((e, EV_COLUMNS)))
         status, records, added = keep_reports(
             reports, arrays[:-1], robots,
             (self.rep_ok, self.rep_time, self.rep_pose, self.rep_pose_cov, self.rep_ball_ok, self.rep_ball, self.rep_ball_P,
@@ -380,21 +381,15 @@ class FusedEKFBelief(EKFBelief):
     def _add_evidence(self, pairs: np.ndarray, codes: np.ndarray, kinds: np.ndarray, values: np.ndarray,
                       now: float) -> None:
         """The evidence records of :func:`~estimators.report_kernels.keep_reports` into the
-        trust's windows, in order: the NIS and common-shift tests turned into masses here
-        (:func:`~estimators.trust.masses_from_nis`, :func:`~estimators.shift.shift_p_values`:
-        scipy's chi-square tails, the floats of ``evidence_from_nis``, ``chi2_isf`` and
-        ``ShiftTest.p`` one at a time)."""
-        out = values[:, :3].copy()
-        nis = kinds == EV_NIS
-        if nis.any():
-            v = values[nis]
-            out[nis] = masses_from_nis(v[:, 0], v[:, 1], v[:, 2], v[:, 3])
-        shift = kinds == EV_SHIFT
-        if shift.any():
-            v = values[shift]
-            p = shift_p_values(v[:, 0], v[:, 1], v[:, 2].astype(np.int64))
-            out[shift] = masses_from_nis(chdtri(2, np.where(1e-300 > p, 1e-300, p)), 2, v[:, 3], v[:, 4])
-        add_items(pairs, codes, out, float(now), *self.assessor.evidence_arrays(len(pairs)))
+        trust's windows, in order, the NIS and common-shift tests turned into masses by
+        scipy's chi-square tails (``chdtrc``, ``chdtri``: the floats of ``chi2_sf`` and
+        ``chi2_isf``) around two compiled calls
+        (:func:`~estimators.report_kernels.evidence_quantiles`, ``add_evidence``)."""
+        a, b = chdtrc(values[:, 1], values[:, 0]), chdtrc(values[:, 3], values[:, 2])
+        c = chdtri(2.0, evidence_quantiles(kinds, values, a, b))
+        add_evidence(pairs, codes, kinds, values, a, c, chdtrc(2.0, c), float(now),
+                     self.assessor.evidence_arrays(len(pairs)))
+
     # ------------------------------------------------------------------ trust evidence
     def _evidence(self, i: int, j: int, kind: str, nis: float | None = None, dof: int = 2, mass=None,
                   now: float = 0.0) -> None:

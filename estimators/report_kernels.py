@@ -22,9 +22,9 @@ from numba import njit
 from .kernels import _clip_mass, ball_propagate, combine_evidence, report_evidence, shift_test
 from .linalg import hypot
 
-__all__ = ["RULE_DS", "RULE_CHI2", "window_summary", "window_matrix", "localisation_mass", "jump_mass", "add_items",
-           "shift_window_add", "KEEP_FLOATS", "ASSESS_NONE", "ASSESS_DS", "ASSESS_CHI2", "EV_MASS", "EV_NIS", "EV_SHIFT",
-           "keep_reports"]
+__all__ = ["RULE_DS", "RULE_CHI2", "window_summary", "window_matrix", "localisation_mass", "jump_mass",
+           "evidence_quantiles", "add_evidence", "shift_window_add", "KEEP_FLOATS", "ASSESS_NONE", "ASSESS_DS",
+           "ASSESS_CHI2", "EV_MASS", "EV_NIS", "EV_SHIFT", "EV_COLUMNS", "keep_reports"]
 
 RULE_DS, RULE_CHI2 = 0, 1
 
@@ -134,34 +134,80 @@ def jump_mass(distance, allowed, strength):
     return r, u, k
 
 
-@njit(cache=True)
-def add_items(pairs, codes_in, values_in, time, times, codes, values, count, cache, stale):
-    """Append items (``pairs`` (E, 2) int64 observer and teammate, their codes (E,) and
-    values (E, 3)) at ``time`` to the windows, in order (``_PairWindows.add``; the caller
-    made room)."""
-    for e in range(len(pairs)):
-        i, j = pairs[e, 0], pairs[e, 1]
-        c = count[i, j]
-        times[i, j, c], codes[i, j, c] = time, codes_in[e]
-        values[i, j, c] = values_in[e]
-        count[i, j] = c + 1
-        cache[i, j, 3] = np.nan
-        stale[i, j] = True
-
-
-#: what an evidence record of :func:`keep_reports` holds in its values: a mass (r, u, k) (or
-#: a chi-square item: its NIS), a NIS to turn into a mass (nis, dof, strength, low), or a
-#: common-shift test (nis, total, items, strength, low)
+#: the kinds of evidence record of :func:`keep_reports`: a mass (r, u, k) (or a chi-square
+#: item: its NIS as r), a NIS to turn into a mass, a common-shift test to turn into one
 EV_MASS, EV_NIS, EV_SHIFT = 0, 1, 2
+#: the columns of a record's values: the chi-square tails ``chdtrc(dof_a, x_a)`` and
+#: ``chdtrc(dof_b, x_b)`` it needs (a NIS and its dof; a shift test's NIS (2 dof) and the sum
+#: of its items' NIS (2 x items dof)), the mass's strength and p-value gate, the shift
+#: test's items, and a ready mass
+_XA, _DOFA, _XB, _DOFB, _STRENGTH, _LOW, _ITEMS, _R, _U, _K = range(10)
+EV_COLUMNS = 10
 
 
 @njit(cache=True)
-def _record(ev, e, i, j, code, kind, a, b, c, d, f):
+def _record(ev, e, i, j, code, kind, xa, dofa, xb, dofb, strength, low, items, r, u, k):
     """Evidence record ``e`` (the trust's item code ``code``; ``kind`` one of ``EV_*``)."""
     pairs, codes, kinds, values = ev
     pairs[e, 0], pairs[e, 1], codes[e], kinds[e] = i, j, code, kind
-    values[e, 0], values[e, 1], values[e, 2], values[e, 3], values[e, 4] = a, b, c, d, f
+    v = values[e]
+    v[_XA], v[_DOFA], v[_XB], v[_DOFB], v[_STRENGTH], v[_LOW], v[_ITEMS] = xa, dofa, xb, dofb, strength, low, items
+    v[_R], v[_U], v[_K] = r, u, k
     return e + 1
+
+
+@njit(cache=True)
+def evidence_quantiles(kinds, values, a, b):
+    """Step 2 of turning the records into masses (:func:`add_evidence`): for each
+    common-shift record, ``max(p, 1e-300)`` of its test's p-value (``ShiftTest.p``:
+    ``estimators.shift._shift_p``, from ``a``, ``b`` (E,) its two chi-square tails
+    ``chdtrc`` of the record's columns); 1.0 for the others. The caller takes ``chdtri(2, q)``
+    (``chi2_isf``) and its ``chdtrc(2, .)``."""
+    q = np.ones(len(kinds))
+    for e in range(len(kinds)):
+        if kinds[e] == EV_SHIFT:
+            v = values[e]
+            p = 1.0 if v[_XA] < 0 else a[e]
+            if v[_ITEMS] != 1.0:
+                p = _lo(1.0, 2.0 * _lo(p, 1.0 if v[_XB] < 0 else b[e]))
+            q[e] = _hi(p, 1e-300)
+    return q
+
+
+@njit(cache=True)
+def _p_mass(p, strength, low):
+    """:func:`estimators.trust.evidence_from_nis` of a NIS whose tail probability is ``p``
+    (support 0.9): (r, u, k)."""
+    if p < low:
+        r, u, k, _ = _clip_mass(0.0, strength * (1.0 - p / low))
+    else:
+        r, u, k, _ = _clip_mass(strength * 0.9 * (p - low) / (1.0 - low), 0.0)
+    return r, u, k
+
+
+@njit(cache=True)
+def add_evidence(pairs, codes_in, kinds, values, a, c, d, time, win):
+    """The records into the trust's windows ``win`` (times, codes, values, count, cache,
+    stale) at ``time``, in order (``_PairWindows.add``; the caller made room): a mass as
+    it is, a NIS by its tail ``a`` (``chi2_sf``), a common-shift test by the tail ``d`` of
+    ``c`` = chi2_isf of its p-value (:func:`evidence_quantiles`), each as
+    ``evidence_from_nis`` maps it."""
+    times, codes, vals, count, cache, stale = win
+    for e in range(len(pairs)):
+        i, j = pairs[e, 0], pairs[e, 1]
+        v = values[e]
+        if kinds[e] == EV_NIS:
+            r, u, k = _p_mass(1.0 if v[_XA] < 0 else a[e], v[_STRENGTH], v[_LOW])
+        elif kinds[e] == EV_SHIFT:
+            r, u, k = _p_mass(1.0 if c[e] < 0 else d[e], v[_STRENGTH], v[_LOW])
+        else:
+            r, u, k = v[_R], v[_U], v[_K]
+        n = count[i, j]
+        times[i, j, n], codes[i, j, n] = time, codes_in[e]
+        vals[i, j, n, 0], vals[i, j, n, 1], vals[i, j, n, 2] = r, u, k
+        count[i, j] = n + 1
+        cache[i, j, 3] = np.nan
+        stale[i, j] = True
 
 
 # ---------------------------------------------------------------------- the common-shift windows
@@ -211,8 +257,8 @@ def _evidence(ev, e, i, j, kind, nis, dof, strength, f, assess):
     if not nis >= 0:
         return -1
     if assess == ASSESS_CHI2:
-        return _record(ev, e, i, j, dof, EV_MASS, nis, 0.0, 0.0, 0.0, 0.0)
-    return _record(ev, e, i, j, kind, EV_NIS, nis, float(dof), strength, f[6], 0.0)
+        return _record(ev, e, i, j, dof, EV_MASS, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, nis, 0.0, 0.0)
+    return _record(ev, e, i, j, kind, EV_NIS, nis, float(dof), 0.0, 1.0, strength, f[6], 0.0, 0.0, 0.0, 0.0)
 
 
 @njit(cache=True)
@@ -236,9 +282,9 @@ def keep_reports(reports, msgs, robots, rep, prev, ctx, ball_Q, f, flags, ev, sh
         ball_Q: (Q_free, Q_contact, Q_stopped, cap, half extent) of the ball propagation.
         f: the float parameters :data:`KEEP_FLOATS`.
         flags: (assessment code, with_shift, with_ball) int64.
-        ev: (pairs (E, 2) int64, codes (E,) int64, kinds (E,) int64, values (E, 5)) the
-            evidence records, in the order the trust receives them (``EV_*``; at least five
-            per report); shifts: (times, d, S, count) of the common-shift windows.
+        ev: (pairs (E, 2) int64, codes (E,) int64, kinds (E,) int64, values (E, EV_COLUMNS))
+            the evidence records, in the order the trust receives them (``EV_*``; at least
+            five per report; :func:`add_evidence` turns them into masses); shifts: (times, d, S, count) of the common-shift windows.
 
     Returns:
         (status, records, evidence added): status -1, or the index of the report whose
@@ -307,14 +353,14 @@ def keep_reports(reports, msgs, robots, rep, prev, ctx, ball_Q, f, flags, ev, sh
         if lu > 0:  # a small sigma says little: a mislocalised robot is often confident
             added = True  # (_evidence marks the evidence even where the chi-square baseline skips it)
             if assess == ASSESS_DS:
-                e = _record(ev, e, i, j, _KIND_LOC, EV_MASS, lr, lu, lk, 0.0, 0.0)
+                e = _record(ev, e, i, j, _KIND_LOC, EV_MASS, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, lr, lu, lk)
         if prev_ok[i, j]:
             added = True
             if assess == ASSESS_DS:
                 allowed = f[5] * (t - prev_t[i, j]) + 3 * sigma + 0.3
                 jr, ju, jk = jump_mass(hypot(m_pose[m, 0] - prev_xy[i, j, 0], m_pose[m, 1] - prev_xy[i, j, 1]), allowed,
                                        f[4])
-                e = _record(ev, e, i, j, _KIND_JUMP, EV_MASS, jr, ju, jk, 0.0, 0.0)
+                e = _record(ev, e, i, j, _KIND_JUMP, EV_MASS, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, jr, ju, jk)
         seen, seen_nis, mates, mates_nis, d, S, C = report_evidence(
             i, j, now, t, m_pose[m], m_pose_cov[m], r_pos[a:b], r_cov[a:b], r_team[a:b], loc_x, loc_P, heads, mate,
             rep_ok, usable_last, rep_pose, rep_pose_cov, rep_time, alive, confirmed, team, age, mean, cov,
@@ -333,5 +379,6 @@ def keep_reports(reports, msgs, robots, rep, prev, ctx, ball_Q, f, flags, ev, sh
         if len(d):
             added = True
             _, _, nis_t, total, k = shift_window_add(i, j, now, f[11], d, S, C, f[19], sh_t, sh_d, sh_S, sh_count)
-            e = _record(ev, e, i, j, _KIND_SHIFT, EV_SHIFT, nis_t, total, float(k), f[9], f[10])
+            e = _record(ev, e, i, j, _KIND_SHIFT, EV_SHIFT, nis_t, 2.0, total, 2.0 * k, f[9], f[10], float(k), 0.0, 0.0,
+                        0.0)
     return -1, e, added

@@ -20,14 +20,13 @@ import numbers
 from typing import NamedTuple
 
 import numpy as np
-from scipy.special import chdtrc
 from scipy.stats import chi2
 
 from .fusion import chi2_sf
 from .kernels import shift_test
 from .report_kernels import shift_window_add
 
-__all__ = ["ShiftTest", "common_shift_test", "shift_p_values", "ShiftWindows", "OUTLIER_GATE"]
+__all__ = ["ShiftTest", "common_shift_test", "ShiftWindows", "OUTLIER_GATE"]
 
 #: residual NIS (2 dof) beyond which an item is an outlier of the common shift: chi-square 99.9 %
 OUTLIER_GATE = float(chi2.ppf(0.999, 2))
@@ -99,16 +98,6 @@ def _shift_p(nis_t: float, total: float, k: int) -> float:
     if k == 1:
         return p_shift
     return min(1.0, 2.0 * min(p_shift, chi2_sf(total, 2 * k)))
-
-
-def shift_p_values(nis: np.ndarray, total: np.ndarray, items: np.ndarray) -> np.ndarray:
-    """The p-values of :func:`common_shift_test` (``ShiftTest.p``) of many tests at once:
-    ``nis``, ``total`` (k,) and ``items`` (k,) as in :class:`ShiftTest`; the same floats
-    as one test at a time (scipy's ``chdtrc``, Python's ``min`` as comparisons)."""
-    p_shift = np.where(nis < 0, 1.0, chdtrc(2, nis))
-    p_sum = np.where(total < 0, 1.0, chdtrc(2 * items, total))
-    two = 2.0 * np.where(p_sum < p_shift, p_sum, p_shift)
-    return np.where(items == 1, p_shift, np.where(two < 1.0, two, 1.0))
 
 
 class ShiftWindows:

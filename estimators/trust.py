@@ -51,14 +51,13 @@ from dataclasses import dataclass
 from typing import ClassVar, Iterable
 
 import numpy as np
-from scipy.special import chdtrc
 
 from .fusion import chi2_bound, chi2_sf
 from .kernels import combine_evidence
 from .params import check_params
 from .report_kernels import RULE_CHI2, RULE_DS, window_matrix, window_summary
 
-__all__ = ["Mass", "combine", "combine_all", "discount", "pignistic", "evidence_from_nis", "masses_from_nis",
+__all__ = ["Mass", "combine", "combine_all", "discount", "pignistic", "evidence_from_nis",
            "evidence_from_localisation",
            "evidence_from_jump", "TrustParams", "EVIDENCE_KINDS", "SUMMARY_KINDS", "TrustAssessor", "ChiSquareTrust"]
 
@@ -193,21 +192,6 @@ def evidence_from_nis(nis: float, dof: int, strength: float, *, low: float = 0.1
     if p < low:
         return _mass(0.0, strength * (1.0 - p / low))
     return _mass(strength * support * (p - low) / (1.0 - low), 0.0)
-
-
-def masses_from_nis(nis: np.ndarray, dof: np.ndarray, strength: np.ndarray, low: np.ndarray,
-                    support: float = 0.9) -> np.ndarray:
-    """:func:`evidence_from_nis` of many valid NIS at once (arrays of one shape, or numbers):
-    (..., 3) the masses (reliable, unreliable, unknown), the same floats as one at a time
-    (scipy's ``chdtrc``, ``_mass``'s clipping as comparisons)."""
-    p = np.where(nis < 0, 1.0, chdtrc(dof, nis))
-    bad = p < low
-    r = np.where(bad, 0.0, strength * support * (p - low) / (1.0 - low))
-    u = np.where(bad, strength * (1.0 - p / low), 0.0)
-    r, u = np.where(0.0 > r, 0.0, r), np.where(0.0 > u, 0.0, u)
-    r, u = np.where(1.0 < r, 1.0, r), np.where(1.0 < u, 1.0, u)
-    k = 1.0 - r - u
-    return np.stack([r, u, np.where(k > 0.0, k, 0.0)], axis=-1)
 
 
 def evidence_from_localisation(sigma: float, good: float = 0.15, bad: float = 0.6, strength: float = 0.3) -> Mass:

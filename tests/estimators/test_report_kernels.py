@@ -7,12 +7,14 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from oracles import ShiftWindowsOracle, keep_report
+from scipy.special import chdtrc, chdtri
 
 import robocup_env
 from estimators import FusedEKFBelief
-from estimators.report_kernels import jump_mass, localisation_mass
-from estimators.shift import ShiftWindows, _shift_p, shift_p_values
-from estimators.trust import EVIDENCE_KINDS, evidence_from_jump, evidence_from_localisation, evidence_from_nis, masses_from_nis
+from estimators.fusion import chi2_isf as py_isf
+from estimators.report_kernels import EV_COLUMNS, EV_MASS, EV_NIS, EV_SHIFT, add_evidence, evidence_quantiles, jump_mass, localisation_mass
+from estimators.shift import ShiftWindows, _shift_p
+from estimators.trust import EVIDENCE_KINDS, TrustAssessor, evidence_from_jump, evidence_from_localisation, evidence_from_nis
 
 
 def _triple(m):
@@ -20,17 +22,36 @@ def _triple(m):
 
 
 def test_evidence_masses_equal_the_python_functions():
-    """The compiled localisation and jump masses, and the NIS masses and common-shift
-    p-values of many tests at once, are the floats of the one-at-a-time Python functions."""
+    """The compiled localisation and jump masses, and the NIS and common-shift records
+    turned into masses (scipy's tails around evidence_quantiles and add_evidence, as
+    FusedEKFBelief._add_evidence does), are the floats of the one-at-a-time Python
+    functions, in the windows in the records' order."""
     rng = np.random.default_rng(0)
-    n = 3000
-    dof = rng.integers(1, 40, n)
-    nis = rng.chisquare(dof) * rng.choice([0.1, 1.0, 10.0, 100.0], n)
-    strength, low = rng.uniform(size=n), rng.choice([0.1, 0.01, 1e-9], n)
-    want = [_triple(evidence_from_nis(float(a), int(d), float(s), low=float(lo))) for a, d, s, lo in zip(nis, dof, strength, low)]
-    assert masses_from_nis(nis, dof.astype(float), strength, low).tolist() == [list(m) for m in want]
-    total, items = rng.chisquare(2 * dof) * rng.choice([1.0, 10.0], n), rng.integers(1, 4, n)
-    assert shift_p_values(nis, total, items).tolist() == [_shift_p(a, b, int(k)) for a, b, k in zip(nis, total, items)]
+    n = 2000
+    kinds = rng.choice([EV_MASS, EV_NIS, EV_SHIFT], n)
+    values = np.zeros((n, EV_COLUMNS))
+    want = []
+    for e, kind in enumerate(kinds):
+        dof, items = int(rng.integers(1, 40)), int(rng.integers(1, 4))
+        nis, total = rng.chisquare(dof) * rng.choice([0.1, 1.0, 10.0, 100.0]), rng.chisquare(2 * items) * rng.choice([1, 30])
+        s, low = float(rng.uniform()), float(rng.choice([0.1, 0.01, 1e-9]))
+        if kind == EV_MASS:
+            m = evidence_from_jump(float(rng.uniform(0, 5)), 1.0, s)
+            values[e, 1] = values[e, 3] = 1.0
+            values[e, 7:] = _triple(m)
+        elif kind == EV_NIS:
+            m = evidence_from_nis(float(nis), dof, s, low=low)
+            values[e, :7] = nis, dof, 0.0, 1.0, s, low, 0.0
+        else:
+            m = evidence_from_nis(py_isf(max(_shift_p(float(nis), float(total), items), 1e-300), 2), 2, s, low=low)
+            values[e, :7] = nis, 2.0, total, 2.0 * items, s, low, items
+        want.append(list(_triple(m)))
+    a = TrustAssessor(2, capacity=4)
+    win = a.evidence_arrays(n)
+    x, b = chdtrc(values[:, 1], values[:, 0]), chdtrc(values[:, 3], values[:, 2])
+    c = chdtri(2.0, evidence_quantiles(kinds, values, x, b))
+    add_evidence(np.tile([0, 1], (n, 1)), np.zeros(n, dtype=np.int64), kinds, values, x, c, chdtrc(2.0, c), 1.5, win)
+    assert win[3][0, 1] == n and win[2][0, 1, :n].tolist() == want and (win[0][0, 1, :n] == 1.5).all()
     for _ in range(1000):
         s = float(rng.uniform())
         sigma = float(rng.uniform(0.0, 1.0))
