@@ -67,7 +67,18 @@ from .fusion import chi2_bound, merge_track_sets, random_walk_position
 from .kernels import ball_evidence, merge_stale, message_rows, propagate_reports, report_misses, team_ball
 from .messages import MessageReceiver, TeamMessage, encode_arrays
 from .percepts import Percepts
-from .report_kernels import ASSESS_CHI2, ASSESS_DS, ASSESS_NONE, EV_COLUMNS, add_evidence, evidence_quantiles, keep_reports
+from .report_kernels import (
+    ASSESS_CHI2,
+    ASSESS_DS,
+    ASSESS_NONE,
+    EV_COLUMNS,
+    ROW_HEAD,
+    ROW_ROBOT,
+    ROW_WIDTH,
+    add_evidence,
+    evidence_quantiles,
+    keep_reports,
+)
 from .sending import FusionParams, SendPolicy
 from .shift import OUTLIER_GATE, ShiftWindows
 from .stages import fused_rows
@@ -183,6 +194,17 @@ class FusedEKFBelief(EKFBelief):
         #: fused_rows' floats (entry 0, the time, set per step)
         self._picture_floats = np.array([0.0, fp.walk_sigma, fp.track_sigma ** 2, float(self._names_reliable), 2.0,
                                          chi2_bound(2, fp.gate_prob)])
+        # keep_reports' constants (entries 0 and 2, the time and the put-back time, set per call)
+        tp, fp, cam, field = self.trust_params, self.fusion_params, cfg.camera, cfg.field
+        roll, *ball_Q = self.balls.roll_constants(cfg.dt)
+        _, decel, stop, stop2, spread = roll.tolist()
+        self._keep_Q = tuple(ball_Q)
+        self._keep_floats = np.array(
+            [0.0, cfg.dt, 0.0, tp.localisation_strength, tp.jump_strength, cfg.robot.max_forward, self.EVIDENCE_P,
+             tp.seen_strength, tp.tracks_strength, tp.shift_strength, self.SHIFT_EVIDENCE_P, self.shifts.window,
+             fp.walk_sigma, fp.evidence_age, 0.35 * cam.fov, 0.7 * cam.robot_range, self.SHIFT_RADIUS,
+             self.SHIFT_COV_SCALE, self.SHIFT_ITEM_SIGMA ** 2, OUTLIER_GATE, decel, stop, stop2, spread, field.half_length,
+             field.half_width, _NO_TRACK_NIS], dtype=float)
         self._clear_reports()
 
     # ------------------------------------------------------------------ lifecycle
@@ -213,6 +235,7 @@ class FusedEKFBelief(EKFBelief):
         self._miss = np.zeros((n, n), dtype=int)
         # whether each pair held a report before the newest, that report's time and position
         self._prev = (np.zeros((n, n), dtype=bool), np.zeros((n, n)), np.zeros((n, n, 2)))
+        self._rows: dict[int, tuple] = {}  # per received message (_message_row)
 
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
         super()._reset_estimators(seed, options)
@@ -339,37 +362,28 @@ class FusedEKFBelief(EKFBelief):
           first ``SHIFT_GRACE`` seconds after a kick-off (nor balls after a put-back). The
           chi-square baseline stays the plain windowed test of the per-report NIS."""
         index: dict[int, int] = {}
-        msgs: list[TeamMessage] = []
+        rows = []
         for _, msg in kept:
-            if index.setdefault(id(msg), len(msgs)) == len(msgs):
-                msgs.append(msg)
+            if index.setdefault(id(msg), len(rows)) == len(rows):
+                rows.append(self._message_row(msg))
         dt = self.config.dt
         reports = np.array([(i, index[id(msg)], int(round((now - msg.time) / dt))) for i, msg in kept], dtype=np.int64)
-        arrays = self._message_arrays(msgs)
-        robots = arrays[-1]
-        tp, fp, cam = self.trust_params, self.fusion_params, self.config.camera
-        tb, balls, loc = self.tracks, self.balls, self.localizer
-        roll, *ball_Q = balls.roll_constants(dt)
-        _, decel, stop, stop2, spread = roll.tolist()
-        field = self.config.field
-        f = np.array([now, dt, self._put_back_time, tp.localisation_strength, tp.jump_strength, self.config.robot.max_forward,
-                      self.EVIDENCE_P, tp.seen_strength, tp.tracks_strength, tp.shift_strength, self.SHIFT_EVIDENCE_P,
-                      self.shifts.window, fp.walk_sigma, fp.evidence_age, 0.35 * cam.fov, 0.7 * cam.robot_range,
-                      self.SHIFT_RADIUS, self.SHIFT_COV_SCALE, self.SHIFT_ITEM_SIGMA ** 2, OUTLIER_GATE, decel, stop, stop2,
-                      spread, field.half_length, field.half_width, _NO_TRACK_NIS], dtype=float)
+        f = self._keep_floats
+        f[0], f[2] = now, self._put_back_time
         shift = self.assessment == "ds" and now - max(self._discard_before, 0.0) >= self.SHIFT_GRACE
         flags = np.array([_ASSESS[self.assessment], shift, now - self._put_back_time >= self.SHIFT_GRACE], dtype=np.int64)
+        tb, balls, loc = self.tracks, self.balls, self.localizer
         room = len(kept)
         e = _ITEMS_PER_REPORT * room
         ev = (np.empty((e, 2), dtype=np.int64), np.empty(e, dtype=np.int64), np.empty(e, dtype=np.int64),
               np.empty((e, EV_COLUMNS)))
         status, records, added = keep_reports(
-            reports, arrays[:-1], robots,
+            reports, np.array(rows),
             (self.rep_ok, self.rep_time, self.rep_pose, self.rep_pose_cov, self.rep_ball_ok, self.rep_ball, self.rep_ball_P,
              self.rep_ball_seen, self._miss, self.rep_opp_n, self.rep_opp_x, self.rep_opp_P, self._opp_valid, self._new),
             self._prev, (loc.x, loc.P, self._heads, self._mate, self._usable_last, tb.alive, tb.confirmed, tb.team, tb.age,
                          tb.mean, tb.cov, balls.exists, balls.x, balls.P),
-            tuple(ball_Q), f, flags, ev, self.shifts.arrays((_MAX_REPORTED + 2) * room))
+            self._keep_Q, f, flags, ev, self.shifts.arrays((_MAX_REPORTED + 2) * room))
         self._opp_valid_all = False
         self._evidence_added = self._evidence_added or added
         if status >= 0:
@@ -402,30 +416,29 @@ class FusedEKFBelief(EKFBelief):
             mass = evidence_from_nis(float(nis), dof, self.trust_params.strength(kind), low=self.EVIDENCE_P)
         self.assessor.add(i, j, kind, mass, now)
 
-    def _message_arrays(self, msgs: list[TeamMessage]) -> tuple:
-        """The messages ``msgs`` as the arrays of :func:`~estimators.report_kernels.keep_reports`:
-        (m_f (M, 3) time, ball age, position sigma; m_i (M, 4) sender, has ball, first and
-        end index of its robots; pose (M, 3); pose_cov (M, 3, 3); ball (M, 4); ball_cov
-        (M, 4, 4); (positions (Q, 2), covariances (Q, 2, 2), teams (Q,)) of their robots)."""
-        M = len(msgs)
-        m_f, m_i = np.zeros((M, 3)), np.zeros((M, 4), dtype=np.int64)
-        pose, pose_cov = np.empty((M, 3)), np.empty((M, 3, 3))
-        ball, ball_cov = np.zeros((M, 4)), np.zeros((M, 4, 4))
-        robots = []
-        for k, msg in enumerate(msgs):
-            m_f[k, 0], m_f[k, 1] = msg.time, msg.ball_age
-            pose[k], pose_cov[k] = msg.pose, msg.pose_cov
-            m_i[k, 0], m_i[k, 2] = msg.sender, len(robots)
-            if msg.ball is not None:
-                m_i[k, 1] = 1
-                ball[k], ball_cov[k] = msg.ball, msg.ball_cov
-            robots += msg.robots
-            m_i[k, 3] = len(robots)
-        m_f[:, 2] = np.sqrt(np.linalg.eigvalsh(pose_cov[:, :2, :2])[:, -1])  # the largest position sigma
-        pos = np.array([r.position for r in robots]).reshape(-1, 2)
-        cov = np.array([r.cov for r in robots]).reshape(-1, 2, 2)
-        team = np.array([r.team for r in robots], dtype=np.int64)
-        return m_f, m_i, pose, pose_cov, ball, ball_cov, (pos, cov, team)
+    def _message_row(self, msg: TeamMessage) -> np.ndarray:
+        """A received message as the row of :func:`~estimators.report_kernels.keep_reports`
+        (:data:`~estimators.report_kernels.ROW_WIDTH`), made once for all its receivers."""
+        key = id(msg)
+        got = self._rows.get(key)
+        if got is not None and got[0] is msg:
+            return got[1]
+        if len(self._rows) > 64:  # messages in flight: a few per robot
+            self._rows = {}
+        row = np.zeros(ROW_WIDTH)
+        robots = msg.robots
+        row[:6] = msg.time, msg.ball_age, 0.0, msg.sender, msg.ball is not None, len(robots)
+        row[6:9], row[9:18] = msg.pose, msg.pose_cov.ravel()
+        row[2] = np.sqrt(np.linalg.eigvalsh(msg.pose_cov[:2, :2])[-1])  # the largest position sigma
+        if msg.ball is not None:
+            row[18:22], row[22:38] = msg.ball, msg.ball_cov.ravel()
+        if robots:
+            block = row[ROW_HEAD:ROW_HEAD + ROW_ROBOT * len(robots)].reshape(len(robots), ROW_ROBOT)
+            block[:, :2] = [r.position for r in robots]
+            block[:, 2:6] = [r.cov.ravel() for r in robots]
+            block[:, 6] = [r.team for r in robots]
+        self._rows[key] = (msg, row)
+        return row
 
     def _usable(self, now: float) -> tuple[np.ndarray, np.ndarray]:
         """(N, N) whether each teammate's reports are used by each receiver, and (N, N)

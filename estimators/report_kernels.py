@@ -24,7 +24,8 @@ from .linalg import hypot
 
 __all__ = ["RULE_DS", "RULE_CHI2", "window_summary", "window_matrix", "localisation_mass", "jump_mass",
            "evidence_quantiles", "add_evidence", "shift_window_add", "KEEP_FLOATS", "ASSESS_NONE", "ASSESS_DS",
-           "ASSESS_CHI2", "EV_MASS", "EV_NIS", "EV_SHIFT", "EV_COLUMNS", "keep_reports"]
+           "ASSESS_CHI2", "EV_MASS", "EV_NIS", "EV_SHIFT", "EV_COLUMNS", "ROW_HEAD", "ROW_ROBOT", "ROW_WIDTH",
+           "keep_reports"]
 
 RULE_DS, RULE_CHI2 = 0, 1
 
@@ -240,6 +241,35 @@ def shift_window_add(i, j, time, window, d, S, C, gate, sh_t, sh_d, sh_S, sh_cou
 
 
 # ---------------------------------------------------------------------- the step's reports
+#: a received message as one row of floats (``FusedEKFBelief._message_row``): time, ball age,
+#: position sigma, sender, has ball, number of robots, pose (3), pose_cov (9), ball (4),
+#: ball_cov (16), then per robot (at most 15) x, y, its covariance (4) and team
+ROW_HEAD, ROW_ROBOT = 38, 7
+ROW_WIDTH = ROW_HEAD + 15 * ROW_ROBOT
+
+
+@njit(cache=True)
+def _unpack(row):
+    """The fields of a message row (:data:`ROW_WIDTH`): (pose (3,), pose_cov (3, 3), ball
+    (1, 4), ball_cov (1, 4, 4), robots' positions (m, 2), covariances (m, 2, 2), teams (m,))."""
+    pose, pose_cov = row[6:9].copy(), np.empty((3, 3))
+    for a in range(3):
+        for b in range(3):
+            pose_cov[a, b] = row[9 + 3 * a + b]
+    ball, ball_cov = np.empty((1, 4)), np.empty((1, 4, 4))
+    for a in range(4):
+        ball[0, a] = row[18 + a]
+        for b in range(4):
+            ball_cov[0, a, b] = row[22 + 4 * a + b]
+    m = int(row[5])
+    pos, cov, team = np.empty((m, 2)), np.empty((m, 2, 2)), np.empty(m, dtype=np.int64)
+    for r in range(m):
+        o = ROW_HEAD + ROW_ROBOT * r
+        pos[r, 0], pos[r, 1] = row[o], row[o + 1]
+        cov[r, 0, 0], cov[r, 0, 1], cov[r, 1, 0], cov[r, 1, 1] = row[o + 2], row[o + 3], row[o + 4], row[o + 5]
+        team[r] = int(row[o + 6])
+    return pose, pose_cov, ball, ball_cov, pos, cov, team
+
 #: the float parameters of :func:`keep_reports`, in order
 KEEP_FLOATS = ("now", "dt", "put_back_time", "localisation_strength", "jump_strength", "max_forward", "evidence_p",
                "seen_strength", "tracks_strength", "shift_strength", "shift_evidence_p", "shift_window", "walk_sigma",
@@ -262,17 +292,14 @@ def _evidence(ev, e, i, j, kind, nis, dof, strength, f, assess):
 
 
 @njit(cache=True)
-def keep_reports(reports, msgs, robots, rep, prev, ctx, ball_Q, f, flags, ev, shifts):
+def keep_reports(reports, msgs, rep, prev, ctx, ball_Q, f, flags, ev, shifts):
     """``FusedEKFBelief._keep_report`` and ``_assess_report`` (which document them) of every
     report accepted this step, in order, on the wrapper's arrays in place.
 
     Args:
         reports: (R, 3) int64 receiver, index of its message in ``msgs``, propagation steps
             of its ball (``round((now - time) / dt)``).
-        msgs: (m_f (M, 3) time, ball age, position sigma; m_i (M, 4) int64 sender, has ball,
-            first and end index of its robots in ``robots``; pose (M, 3), pose_cov (M, 3, 3),
-            ball (M, 4), ball_cov (M, 4, 4)).
-        robots: (positions (Q, 2), covariances (Q, 2, 2), teams (Q,) int64) of every message.
+        msgs: (M, :data:`ROW_WIDTH`) the step's messages as rows.
         rep: the report arrays (rep_ok, rep_time, rep_pose, rep_pose_cov, rep_ball_ok,
             rep_ball, rep_ball_P, rep_ball_seen, miss, rep_opp_n, rep_opp_x, rep_opp_P,
             opp_valid, new).
@@ -284,14 +311,13 @@ def keep_reports(reports, msgs, robots, rep, prev, ctx, ball_Q, f, flags, ev, sh
         flags: (assessment code, with_shift, with_ball) int64.
         ev: (pairs (E, 2) int64, codes (E,) int64, kinds (E,) int64, values (E, EV_COLUMNS))
             the evidence records, in the order the trust receives them (``EV_*``; at least
-            five per report; :func:`add_evidence` turns them into masses); shifts: (times, d, S, count) of the common-shift windows.
+            five per report; :func:`add_evidence` turns them into masses); shifts: (times,
+            d, S, count) of the common-shift windows.
 
     Returns:
         (status, records, evidence added): status -1, or the index of the report whose
         evidence NIS was not >= 0 (the Python form raises there); the number of records.
     """
-    m_f, m_i, m_pose, m_pose_cov, m_ball, m_ball_cov = msgs
-    r_pos, r_cov, r_team = robots
     (rep_ok, rep_time, rep_pose, rep_pose_cov, rep_ball_ok, rep_ball, rep_ball_P, rep_ball_seen, miss, rep_opp_n,
      rep_opp_x, rep_opp_P, opp_valid, new) = rep
     prev_ok, prev_t, prev_xy = prev
@@ -305,23 +331,25 @@ def keep_reports(reports, msgs, robots, rep, prev, ctx, ball_Q, f, flags, ev, sh
     e = 0
     for q in range(len(reports)):
         i, m, steps = reports[q, 0], reports[q, 1], reports[q, 2]
-        j, t = m_i[m, 0], m_f[m, 0]
+        row = msgs[m]
+        j, t = int(row[3]), row[0]
+        pose, pose_cov, ball, ball_cov, r_pos, r_cov, r_team = _unpack(row)
         if rep_ok[i, j]:
             prev_ok[i, j], prev_t[i, j] = True, rep_time[i, j]
             prev_xy[i, j, 0], prev_xy[i, j, 1] = rep_pose[i, j, 0], rep_pose[i, j, 1]
         rep_ok[i, j], rep_time[i, j] = True, t
-        rep_pose[i, j] = m_pose[m]
-        rep_pose_cov[i, j] = m_pose_cov[m]
-        has_ball = m_i[m, 1] != 0
+        rep_pose[i, j] = pose
+        rep_pose_cov[i, j] = pose_cov
+        has_ball = row[4] != 0
         rep_ball_ok[i, j] = has_ball
         miss[i, j] = 0
         if has_ball:
-            x, P = m_ball[m:m + 1].copy(), m_ball_cov[m:m + 1].copy()
+            x, P = ball, ball_cov
             for _ in range(steps):
                 x, P = ball_propagate(x, P, touched, False, dt, f[20], f[21], f[22], Q_free, Q_contact, Q_stopped, f[23],
                                       cap, half)
             rep_ball[i, j], rep_ball_P[i, j] = x[0], P[0]
-            rep_ball_seen[i, j] = t - m_f[m, 1]
+            rep_ball_seen[i, j] = t - row[1]
             if t < f[2] - 1e-9:  # made before the referee put the ball back: EKFBelief._put_back, at_rest
                 hl, hw = f[24], f[25]
                 bx, by = rep_ball[i, j, 0], rep_ball[i, j, 1]
@@ -335,9 +363,8 @@ def keep_reports(reports, msgs, robots, rep, prev, ctx, ball_Q, f, flags, ev, sh
                 rep_ball_P[i, j] = 0.0
                 rep_ball_P[i, j, 0, 0], rep_ball_P[i, j, 1, 1] = vx, vy
                 rep_ball_P[i, j, 2, 2] = rep_ball_P[i, j, 3, 3] = 1e-4
-        a, b = m_i[m, 2], m_i[m, 3]
         n = 0
-        for s in range(a, b):
+        for s in range(len(r_team)):
             if r_team[s] <= 0:
                 rep_opp_x[i, j, n] = r_pos[s]
                 rep_opp_P[i, j, n] = r_cov[s]
@@ -348,7 +375,7 @@ def keep_reports(reports, msgs, robots, rep, prev, ctx, ball_Q, f, flags, ev, sh
         if assess == ASSESS_NONE:
             continue
         # _assess_report
-        sigma = m_f[m, 2]
+        sigma = row[2]
         lr, lu, lk = localisation_mass(sigma, 0.15, 0.6, f[3])
         if lu > 0:  # a small sigma says little: a mislocalised robot is often confident
             added = True  # (_evidence marks the evidence even where the chi-square baseline skips it)
@@ -358,11 +385,11 @@ def keep_reports(reports, msgs, robots, rep, prev, ctx, ball_Q, f, flags, ev, sh
             added = True
             if assess == ASSESS_DS:
                 allowed = f[5] * (t - prev_t[i, j]) + 3 * sigma + 0.3
-                jr, ju, jk = jump_mass(hypot(m_pose[m, 0] - prev_xy[i, j, 0], m_pose[m, 1] - prev_xy[i, j, 1]), allowed,
+                jr, ju, jk = jump_mass(hypot(pose[0] - prev_xy[i, j, 0], pose[1] - prev_xy[i, j, 1]), allowed,
                                        f[4])
                 e = _record(ev, e, i, j, _KIND_JUMP, EV_MASS, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, jr, ju, jk)
         seen, seen_nis, mates, mates_nis, d, S, C = report_evidence(
-            i, j, now, t, m_pose[m], m_pose_cov[m], r_pos[a:b], r_cov[a:b], r_team[a:b], loc_x, loc_P, heads, mate,
+            i, j, now, t, pose, pose_cov, r_pos, r_cov, r_team, loc_x, loc_P, heads, mate,
             rep_ok, usable_last, rep_pose, rep_pose_cov, rep_time, alive, confirmed, team, age, mean, cov,
             rep_ball_ok[i, j], rep_ball_seen[i, j], rep_ball[i, j], rep_ball_P[i, j], b_exists[i], b_x[i], b_P[i],
             f[12], f[13], f[14], f[15], f[16], with_shift, with_ball, f[17], f[18], 2.0)
