@@ -32,7 +32,7 @@ from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearin
 
 __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
-           "ball_contact", "ball_expected", "mean_fusion", "camera_percepts", "extra_opponents",
+           "ball_contact", "ball_expected", "mean_fusion", "camera_percepts_into", "extra_opponents",
            "fuse_ball", "ball_loo_nis", "report_misses", "drop_missed", "team_picture", "team_ball", "propagate_reports",
            "send_due", "message_rows", "shift_test", "report_evidence", "combine_evidence", "merge_reports",
            "merge_stale", "merge_changed", "fused_picture", "ball_evidence"]
@@ -971,52 +971,40 @@ def mean_fusion(team_signs, own_xy, b_owner, b_pts, b_C, r_owner, r_pts, r_C, r_
 
 # ---------------------------------------------------------------------- percepts
 @njit(cache=True)
-def _section(obs, header, width, start, count, floor0, floor1):
-    """seen (N, S), z (N, S, 2), var (N, S, 2) floored, codes (N, S, 3) rounded, of one
-    observation section (slots ``start`` .. ``start + count``)."""
-    N = obs.shape[0]
-    seen = np.empty((N, count), dtype=np.bool_)
-    z = np.empty((N, count, 2))
-    var = np.empty((N, count, 2))
-    codes = np.empty((N, count, 3), dtype=np.int64)
-    for i in range(N):
-        for k in range(count):
+def _section_into(obs, header, width, start, floor0, floor1, seen, z, var):
+    """Fill seen (N, S), z (N, S, 2) and var (N, S, 2) (floored) of one observation
+    section (slots ``start`` .. ``start + S``)."""
+    for i in range(obs.shape[0]):
+        for k in range(seen.shape[1]):
             col = header + (start + k) * width
             seen[i, k] = obs[i, col + C.SEEN] > 0.5
             z[i, k, 0], z[i, k, 1] = obs[i, col + C.RANGE], obs[i, col + C.BEARING]
             var[i, k, 0], var[i, k, 1] = max(obs[i, col + C.VAR_RANGE], floor0), max(obs[i, col + C.VAR_BEARING], floor1)
-            for c in range(3):  # team, ident, type
-                codes[i, k, c] = np.int64(np.rint(obs[i, col + C.TEAM + c]))
-    return seen, z, var, codes
 
 
 @njit(cache=True)
-def camera_percepts(obs, header, width, starts, counts, floor0, floor1):
-    """Every section of the camera observations ``obs`` (N, size) decoded at once
-    (:func:`estimators.percepts.read_percepts`), each array a new C-contiguous one:
-    odometry (N, 3) and head yaw (N,) (header columns 1 to 4); the ball's seen, z, var;
-    the robots' seen, z, var, team code and agent index (ident code - 1); the landmarks'
-    seen, z, var, id and type (codes - 1)."""
-    N = obs.shape[0]
-    odo = np.empty((N, 3))
-    head = np.empty(N)
-    for i in range(N):
+def camera_percepts_into(obs, header, width, starts, floor0, floor1, odo, head, b_seen, b_z, b_var, r_seen, r_z, r_var,
+                         team, ident, l_seen, l_z, l_var, lm_id, lm_type):
+    """Every section of the camera observations ``obs`` (N, size) decoded at once into
+    the given C-contiguous arrays (:func:`estimators.percepts.read_percepts`; the slot
+    counts are their second dimensions): odometry (N, 3) and head yaw (N,) (header
+    columns 1 to 4); the ball's seen, z, var; the robots' seen, z, var, team code and
+    agent index (ident code - 1); the landmarks' seen, z, var, id and type (codes - 1).
+    Codes are rounded to the nearest integer."""
+    for i in range(obs.shape[0]):
         odo[i, 0], odo[i, 1], odo[i, 2], head[i] = obs[i, 1], obs[i, 2], obs[i, 3], obs[i, 4]
-    b = _section(obs, header, width, starts[0], counts[0], floor0, floor1)
-    r = _section(obs, header, width, starts[1], counts[1], floor0, floor1)
-    lm = _section(obs, header, width, starts[2], counts[2], floor0, floor1)
-    rc, lc = r[3], lm[3]
-    team = np.empty(rc.shape[:2], dtype=np.int64)
-    ident = np.empty(rc.shape[:2], dtype=np.int64)
-    for i in range(N):
-        for k in range(rc.shape[1]):
-            team[i, k], ident[i, k] = rc[i, k, 0], rc[i, k, 1] - 1
-    lm_id = np.empty(lc.shape[:2], dtype=np.int64)
-    lm_type = np.empty(lc.shape[:2], dtype=np.int64)
-    for i in range(N):
-        for k in range(lc.shape[1]):
-            lm_id[i, k], lm_type[i, k] = lc[i, k, 1] - 1, lc[i, k, 2] - 1
-    return (odo, head, b[0], b[1], b[2], r[0], r[1], r[2], team, ident, lm[0], lm[1], lm[2], lm_id, lm_type)
+    _section_into(obs, header, width, starts[0], floor0, floor1, b_seen, b_z, b_var)
+    _section_into(obs, header, width, starts[1], floor0, floor1, r_seen, r_z, r_var)
+    _section_into(obs, header, width, starts[2], floor0, floor1, l_seen, l_z, l_var)
+    for i in range(obs.shape[0]):
+        for k in range(team.shape[1]):
+            col = header + (starts[1] + k) * width
+            team[i, k] = np.int64(np.rint(obs[i, col + C.TEAM]))
+            ident[i, k] = np.int64(np.rint(obs[i, col + C.TEAM + 1])) - 1
+        for k in range(lm_id.shape[1]):
+            col = header + (starts[2] + k) * width
+            lm_id[i, k] = np.int64(np.rint(obs[i, col + C.TEAM + 1])) - 1
+            lm_type[i, k] = np.int64(np.rint(obs[i, col + C.TEAM + 2])) - 1
 
 
 # ---------------------------------------------------------------------- fused estimator

@@ -14,7 +14,7 @@ import numpy as np
 
 from robocup_env.spaces import HEADER, SLOT_WIDTH, GlobalSlot, ObservationLayout
 
-from .kernels import camera_percepts
+from .kernels import camera_percepts_into
 
 __all__ = ["Percepts", "read_percepts", "diagonal_covariance"]
 
@@ -68,21 +68,36 @@ _SECTIONS = ("ball", "robot", "landmark")
 
 
 _SECTION_SLOTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # layout -> (starts, counts)
+_LAST_SECTIONS: list = [None, None]  # the last layout looked up and its sections (the common case)
+_FIELDS = tuple(Percepts.__dataclass_fields__)
 
 
-def _sections(layout: ObservationLayout) -> tuple[np.ndarray, np.ndarray]:
+def _sections(layout: ObservationLayout) -> tuple[np.ndarray, tuple[int, int, int]]:
     """First slot and slot count of the ball, robot and landmark sections of ``layout``
     (computed once per layout)."""
+    if layout is _LAST_SECTIONS[0]:
+        return _LAST_SECTIONS[1]
     got = _SECTION_SLOTS.get(layout)
     if got is None:
         got = _SECTION_SLOTS[layout] = (np.array([layout.section_start[k] for k in _SECTIONS]),
-                                        np.array([layout.section_slots[k] for k in _SECTIONS]))
+                                        tuple(int(layout.section_slots[k]) for k in _SECTIONS))
+    _LAST_SECTIONS[:] = layout, got
     return got
 
 
-def _camera_head(arrays: tuple) -> tuple:
-    """``camera_percepts``' arrays in :class:`Percepts`' field order (the mode after the head yaw)."""
-    return arrays[:2] + ("camera",) + arrays[2:]
+def _camera_percepts(time: float, obs: np.ndarray, layout: ObservationLayout) -> Percepts:
+    """Camera-mode :class:`Percepts` of C-contiguous ``obs`` (N, layout.size): new arrays
+    filled by ``camera_percepts_into``, set on the (frozen) instance directly, as the
+    dataclass's ``__init__`` would."""
+    starts, (nb, nr, nl) = _sections(layout)
+    n, e, i8 = len(obs), np.empty, np.int64
+    arrays = (e((n, 3)), e(n), e((n, nb), np.bool_), e((n, nb, 2)), e((n, nb, 2)), e((n, nr), np.bool_), e((n, nr, 2)),
+              e((n, nr, 2)), e((n, nr), i8), e((n, nr), i8), e((n, nl), np.bool_), e((n, nl, 2)), e((n, nl, 2)),
+              e((n, nl), i8), e((n, nl), i8))
+    camera_percepts_into(obs, len(HEADER), SLOT_WIDTH, starts, *_VAR_FLOOR, *arrays)
+    pc = object.__new__(Percepts)
+    pc.__dict__.update(zip(_FIELDS, (time,) + arrays[:2] + ("camera",) + arrays[2:] + (None,) * 4))
+    return pc
 
 
 def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None = None) -> Percepts:
@@ -100,9 +115,7 @@ def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None =
         time = round(time / dt) * dt
     if layout.mode == "camera":
         # robot codes: team, ident + 1; landmark codes: -, id + 1, type + 1
-        starts, counts = _sections(layout)
-        return Percepts(time, *_camera_head(camera_percepts(np.ascontiguousarray(obs), len(HEADER), SLOT_WIDTH, starts,
-                                                            counts, *_VAR_FLOOR)))
+        return _camera_percepts(time, np.ascontiguousarray(obs), layout)
     odo = obs[:, 1:4]
     head = obs[:, 4]
     G = GlobalSlot  # seen, x, y(, theta) then their variances

@@ -14,6 +14,7 @@ from estimators.bank import cap_covariance, mahalanobis2, symmetrize
 from estimators.models import ball_process_noise
 from robocup_env.camera import range_sigma
 from robocup_env.geometry import wrap_angle
+from robocup_env.spaces import CameraSlot as C
 
 
 def batch_range_bearing(poses: np.ndarray, points: np.ndarray):
@@ -869,3 +870,50 @@ def keep_report(w, st, i, msg, now) -> None:
         st.evidence_added = True
         st.assessor.add(i, j, "shift", evidence_from_nis(chi2_isf(max(test.p, 1e-300), 2), 2, tp.strength("shift"),
                                                          low=w.SHIFT_EVIDENCE_P), now)
+
+
+def _camera_section(obs, header, width, start, count, floor0, floor1):
+    """seen (N, S), z (N, S, 2), var (N, S, 2) floored, codes (N, S, 3) rounded, of one
+    observation section (slots ``start`` .. ``start + count``)."""
+    N = obs.shape[0]
+    seen = np.empty((N, count), dtype=np.bool_)
+    z = np.empty((N, count, 2))
+    var = np.empty((N, count, 2))
+    codes = np.empty((N, count, 3), dtype=np.int64)
+    for i in range(N):
+        for k in range(count):
+            col = header + (start + k) * width
+            seen[i, k] = obs[i, col + C.SEEN] > 0.5
+            z[i, k, 0], z[i, k, 1] = obs[i, col + C.RANGE], obs[i, col + C.BEARING]
+            var[i, k, 0], var[i, k, 1] = max(obs[i, col + C.VAR_RANGE], floor0), max(obs[i, col + C.VAR_BEARING], floor1)
+            for c in range(3):  # team, ident, type
+                codes[i, k, c] = np.int64(np.rint(obs[i, col + C.TEAM + c]))
+    return seen, z, var, codes
+
+
+def camera_percepts(obs, header, width, starts, counts, floor0, floor1):
+    """The kernel that ``estimators.kernels.camera_percepts_into`` replaced: every section
+    of the camera observations ``obs`` (N, size) decoded at once, each array a new one:
+    odometry (N, 3) and head yaw (N,) (header columns 1 to 4); the ball's seen, z, var;
+    the robots' seen, z, var, team code and agent index (ident code - 1); the landmarks'
+    seen, z, var, id and type (codes - 1)."""
+    N = obs.shape[0]
+    odo = np.empty((N, 3))
+    head = np.empty(N)
+    for i in range(N):
+        odo[i, 0], odo[i, 1], odo[i, 2], head[i] = obs[i, 1], obs[i, 2], obs[i, 3], obs[i, 4]
+    b = _camera_section(obs, header, width, starts[0], counts[0], floor0, floor1)
+    r = _camera_section(obs, header, width, starts[1], counts[1], floor0, floor1)
+    lm = _camera_section(obs, header, width, starts[2], counts[2], floor0, floor1)
+    rc, lc = r[3], lm[3]
+    team = np.empty(rc.shape[:2], dtype=np.int64)
+    ident = np.empty(rc.shape[:2], dtype=np.int64)
+    for i in range(N):
+        for k in range(rc.shape[1]):
+            team[i, k], ident[i, k] = rc[i, k, 0], rc[i, k, 1] - 1
+    lm_id = np.empty(lc.shape[:2], dtype=np.int64)
+    lm_type = np.empty(lc.shape[:2], dtype=np.int64)
+    for i in range(N):
+        for k in range(lc.shape[1]):
+            lm_id[i, k], lm_type[i, k] = lc[i, k, 1] - 1, lc[i, k, 2] - 1
+    return (odo, head, b[0], b[1], b[2], r[0], r[1], r[2], team, ident, lm[0], lm[1], lm[2], lm_id, lm_type)

@@ -191,6 +191,32 @@ def _picture(gen, n, m, n_agents):
                         team, ident, mean, cov, gen.uniform(0, 15, m))
 
 
+def test_camera_percepts_equal_the_returning_form():
+    """``read_percepts`` (``kernels.camera_percepts_into`` on arrays it allocates) gives
+    the arrays of the kernel it replaced (``oracles.camera_percepts``), on a match's
+    observations and on random ones (codes off the integers, variances under the floors)."""
+    from estimators.percepts import _FIELDS, _VAR_FLOOR, _sections
+    from robocup_env.spaces import HEADER, SLOT_WIDTH
+    env = robocup_env.parallel_env(team_size=4)
+    obs, _ = env.reset(seed=3)
+    for _ in range(3):
+        obs, *_ = env.step({a: np.full(4, 0.5, np.float32) for a in env.agents})
+    layout = env.unwrapped.layout
+    real = layout.to_field(np.array([obs[a] for a in env.possible_agents]))
+    gen = np.random.default_rng(4)
+    noisy = gen.uniform(-3.0, 3.0, real.shape) * gen.integers(0, 2, real.shape)
+    noisy[:, 0] = real[0, 0]
+    starts, counts = _sections(layout)
+    for rows in (real, noisy):
+        pc = read_percepts(rows, layout)
+        want = oracles.camera_percepts(rows, len(HEADER), SLOT_WIDTH, starts, counts, *_VAR_FLOOR)
+        got = [getattr(pc, f) for f in _FIELDS]
+        assert got[0] == rows[0, 0] and got[3] == "camera" and got[17:] == [None] * 4
+        for g, w in zip(got[1:3] + got[4:17], want):
+            assert g.dtype == w.dtype and g.flags.c_contiguous
+            np.testing.assert_array_equal(g, w)
+
+
 @pytest.mark.parametrize("frame", ["field", "team", "robot"])
 def test_belief_vectors_equal_the_numpy_encoding(frame):
     """``encode_picture`` (both kernels) against the numpy encoding it replaced, bit for
