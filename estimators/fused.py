@@ -51,8 +51,10 @@ checks and the common-shift test (``report_evidence``, ``shift_test``), the trus
 combination (``combine_evidence``), the team ball (``team_ball``), the send rule
 (``send_due``), the robots a message reports and its encoding (``message_rows``,
 :func:`~estimators.messages.encode_arrays`: the bytes of ``encode_message``), the merged
-reported robots and the team picture (``merge_changed``, ``stages.fused_rows``). The
-decoder, the receivers' checks and the bookkeeping stay Python.
+reported robots and the team picture (``merge_changed``, ``stages.fused_rows``), and the
+receive side (:mod:`estimators.report_kernels`: every report of a step kept and assessed in
+one call, ``keep_reports``; the trust's and the common-shift windows as arrays). The
+decoder and the receivers' checks stay Python.
 """
 
 from __future__ import annotations
