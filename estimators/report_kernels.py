@@ -31,6 +31,25 @@ RULE_DS, RULE_CHI2 = 0, 1
 
 
 @njit(cache=True)
+def _drop_before(i, j, start, times, count, a, b):
+    """Drop pair (i, j)'s items older than ``start`` from ``times`` (n, n, cap) and the
+    item arrays ``a``, ``b`` (n, n, cap, ...), compacted in place in their order: (items
+    kept, the oldest time kept or inf)."""
+    kept, first = 0, math.inf
+    for m in range(count[i, j]):
+        if times[i, j, m] >= start:
+            if kept != m:
+                times[i, j, kept] = times[i, j, m]
+                a[i, j, kept] = a[i, j, m]
+                b[i, j, kept] = b[i, j, m]
+            if times[i, j, kept] < first:
+                first = times[i, j, kept]
+            kept += 1
+    count[i, j] = kept
+    return kept, first
+
+
+@njit(cache=True)
 def _summary_into(i, j, time, window, times, codes, values, count, cache, rule, weights, summary, prior, bounds,
                   min_samples):
     """The summary of pair (i, j) at ``time`` into ``cache[i, j]`` (unless the cached one
@@ -39,19 +58,7 @@ def _summary_into(i, j, time, window, times, codes, values, count, cache, rule, 
     invalid mass (the Python form raises there; the items are dropped all the same)."""
     if time <= cache[i, j, 3]:
         return True
-    start = time - window
-    kept = 0
-    first = math.inf
-    for m in range(count[i, j]):
-        if times[i, j, m] >= start:
-            if kept != m:
-                times[i, j, kept] = times[i, j, m]
-                codes[i, j, kept] = codes[i, j, m]
-                values[i, j, kept] = values[i, j, m]
-            if times[i, j, kept] < first:
-                first = times[i, j, kept]
-            kept += 1
-    count[i, j] = kept
+    kept, first = _drop_before(i, j, time - window, times, count, codes, values)
     if rule == RULE_DS:
         r, u, k, fine = combine_evidence(codes[i, j, :kept], values[i, j, :kept], weights, summary, prior)
         if not fine:
@@ -222,15 +229,7 @@ def shift_window_add(i, j, time, window, d, S, C, gate, sh_t, sh_d, sh_S, sh_cou
         (shift (2,), cov (2, 2), nis, total, items kept): the statistics of
         :func:`~estimators.shift.common_shift_test` (its p-value comes from them).
     """
-    start = time - window
-    kept = 0
-    for m in range(sh_count[i, j]):
-        if sh_t[i, j, m] >= start:
-            if kept != m:
-                sh_t[i, j, kept] = sh_t[i, j, m]
-                sh_d[i, j, kept] = sh_d[i, j, m]
-                sh_S[i, j, kept] = sh_S[i, j, m]
-            kept += 1
+    kept, _ = _drop_before(i, j, time - window, sh_t, sh_count, sh_d, sh_S)
     for m in range(len(d)):
         sh_t[i, j, kept] = time
         sh_d[i, j, kept] = d[m]
