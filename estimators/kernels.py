@@ -110,29 +110,24 @@ def _predict_cov(F, P, Q, FP, FPF, out, use_spread, spread):
 # ---------------------------------------------------------------------- self-localisation
 @njit(cache=True)
 def localizer_predict(x, P, odo, trans2, rot, floor_var, max_var):
-    """Odometry prediction of every robot (:meth:`SelfLocalizer.predict`).
+    """Odometry prediction of every robot (:meth:`SelfLocalizer.predict`), in place.
 
     Args:
-        x, P: (N, 3), (N, 3, 3) pose estimates.
+        x, P: (N, 3), (N, 3, 3) pose estimates, overwritten by x' (by
+            :func:`~estimators.models.odometry_step`) and P' = cap(sym(F P F' + Q)).
         odo: (N, 3) robot-frame motion.
         trans2: odometry_translation squared; rot: odometry_rotation.
         floor_var, max_var: (3,) process-noise floor and cap variances.
-
-    Returns:
-        (x', P') new arrays: x' by :func:`~estimators.models.odometry_step`, P' = cap(sym(F P F' + Q)).
     """
     n = x.shape[0]
-    xn = np.empty_like(x)
-    Pn = np.empty_like(P)
     F = np.eye(3)
     Q = np.zeros((3, 3))
     FP = np.empty((3, 3))
     FPF = np.empty((3, 3))
-    for i in range(n):
-        odometry_step(x[i, 0], x[i, 1], x[i, 2], odo[i, 0], odo[i, 1], odo[i, 2], trans2, rot, floor_var, xn[i], F, Q)
-        _predict_cov(F, P[i], Q, FP, FPF, Pn[i], False, 0.0)
-    _cap_bank(Pn, max_var)
-    return xn, Pn
+    for i in range(n):  # the pose is read into scalars and P[i] into FP before either is written
+        odometry_step(x[i, 0], x[i, 1], x[i, 2], odo[i, 0], odo[i, 1], odo[i, 2], trans2, rot, floor_var, x[i], F, Q)
+        _predict_cov(F, P[i], Q, FP, FPF, P[i], False, 0.0)
+    _cap_bank(P, max_var)
 
 
 @njit(cache=True)

@@ -153,8 +153,8 @@ class SelfLocalizer:
         (gx, gy), and G Q_odo G' the odometry noise rotated into the field frame.
         """
         p = self.params
-        self.x, self.P = localizer_predict(self.x, self.P, odo, p.odometry_translation ** 2, p.odometry_rotation,
-                                           self._floor_var, self._max_var)
+        localizer_predict(self.x, self.P, odo, p.odometry_translation ** 2, p.odometry_rotation,
+                          self._floor_var, self._max_var)
         self.age += dt
 
     # ------------------------------------------------------------------ update

@@ -191,6 +191,28 @@ def _picture(gen, n, m, n_agents):
                         team, ident, mean, cov, gen.uniform(0, 15, m))
 
 
+def test_localizer_prediction_in_place_equals_separate_outputs():
+    """``kernels.localizer_predict`` overwrites x, P with what the step and covariance
+    prediction write into separate arrays (the returning form it replaced; the caps of a
+    large covariance included)."""
+    gen = np.random.default_rng(11)
+    x = np.column_stack([gen.uniform(-4, 4, 6), gen.uniform(-3, 3, 6), gen.uniform(-3, 3, 6)])
+    P = _covariances(gen, 6, 3, 0.1)
+    P[2] *= 1e4  # over the cap
+    odo = gen.normal(0.0, 0.05, (6, 3))
+    floor_var, max_var = np.array([1e-6, 1e-6, 1e-5]), np.array([4.0, 4.0, 2.0])
+    want_x, want_P = np.empty_like(x), np.empty_like(P)
+    for i in range(6):
+        F, Q = np.eye(3), np.zeros((3, 3))
+        models.odometry_step(x[i, 0], x[i, 1], x[i, 2], *odo[i], 0.04, 0.3, floor_var, want_x[i], F, Q)
+        kernels._predict_cov(F, P[i], Q, np.empty((3, 3)), np.empty((3, 3)), want_P[i], False, 0.0)
+    kernels._cap_bank(want_P, max_var)
+    assert not np.array_equal(want_P[2], symmetrize(P[2]))  # the cap did act
+    kernels.localizer_predict(x, P, odo, 0.04, 0.3, floor_var, max_var)
+    np.testing.assert_array_equal(x, want_x)
+    np.testing.assert_array_equal(P, want_P)
+
+
 def test_camera_percepts_equal_the_returning_form():
     """``read_percepts`` (``kernels.camera_percepts_into`` on arrays it allocates) gives
     the arrays of the kernel it replaced (``oracles.camera_percepts``), on a match's
@@ -426,7 +448,7 @@ def test_a_match_compiles_nothing_after_warm_up():
     # encode_vectors and own_kicks are called by the stage kernels (estimators.stages, mean_stages,
     # vector_kernels.encode_snapshot) and from Python by other paths: their signature counts depend
     # on whether the calling kernel came from the cache, so only the final comparison holds them
-    for public in ("localizer_predict", "tracks_predict", "ball_propagate",
+    for public in ("localizer_predict", "camera_percepts_into", "tracks_predict", "ball_propagate",
                    "ball_loo_nis", "drop_missed", "team_ball",
                    "propagate_reports", "send_due", "message_rows", "shift_test", "report_evidence",
                    "combine_evidence", "merge_changed", "ball_evidence"):
