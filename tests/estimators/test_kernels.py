@@ -398,10 +398,9 @@ def test_a_match_compiles_nothing_after_warm_up():
     # localizer_update, ball_update, ball_predict, ball_contact, ball_expected, tracks_gate,
     # tracks_update, tracks_visible, mean_fusion, models.detections_to_field, picture_slots,
     # encode_vectors and own_kicks are called by the stage kernels (estimators.stages, mean_stages,
-    # vector_kernels.encode_snapshot) and from Python by other paths: their signature counts depend
+    # vector_kernels.encode_snapshot), ball_loo_nis by ball_evidence, and from Python by other paths: their signature counts depend
     # on whether the calling kernel came from the cache, so only the final comparison holds them
-    for public in ("localizer_predict", "tracks_predict", "ball_propagate",
-                   "ball_loo_nis", "drop_missed", "team_ball",
+    for public in ("localizer_predict", "tracks_predict", "ball_propagate", "drop_missed", "team_ball",
                    "propagate_reports", "send_due", "message_rows", "shift_test", "report_evidence",
                    "combine_evidence", "merge_changed", "ball_evidence"):
         assert before[f"estimators.kernels.{public}"] == 1, public
