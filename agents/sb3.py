@@ -177,7 +177,15 @@ class TeamVecEnv(VecEnv):
     def step_wait(self):
         if not self._remotes:
             return self._local.step(self._actions)
-        infos = self._local.step(self._actions, self._rows)[3]  # while the workers step theirs
+        try:
+            infos = self._local.step(self._actions, self._rows)[3]  # while the workers step theirs
+        except BaseException:
+            for r in self._remotes:  # their replies to this step must not be read as the next command's
+                try:
+                    r.recv()
+                except (EOFError, OSError):
+                    pass
+            raise
         infos += [i for r in self._remotes for i in r.recv()]  # every worker has written its rows
         obs, rew, done = (a.copy() for a in self._shared)
         return obs, rew, done, infos

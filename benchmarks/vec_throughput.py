@@ -8,8 +8,9 @@ For each estimator (raw observations, ``oracle``, ``ekf``, ``fused``) and each w
 count it measures two rates of a :class:`agents.TeamVecEnv` of ``--n-envs`` copies of the
 scenario (blue learns, red plays uniformly random actions; ``--n-envs`` defaults to
 ``robocup-train``'s 32 copies, ``agents.train.N_ENVS``): stepping with random
-actions (the best of ``--repeats`` windows of ``--steps`` vector steps, drawn in advance)
-and PPO training
+actions (the best of ``--repeats`` windows of ``--steps`` vector steps, drawn in advance;
+the windows of 1 and 2 workers alternate, so both see the same stretches of the machine's
+varying speed) and PPO training
 (``PPO.learn(--ppo-steps)``, n_steps 128 per slot, one epoch; timed from the second
 rollout on, so worker start-up and the first reset are not counted). An agent-step is
 one learner robot stepped once (one PPO timestep). The ratio column is 2 workers over 1.
@@ -27,20 +28,24 @@ import numpy as np
 from agents.train import ESTIMATORS, N_ENVS
 
 
-def step_rate(venv, steps: int, repeats: int = 3) -> float:
-    """Agent-steps per second of ``steps`` vector steps with random actions, the best of
-    ``repeats`` windows (this machine's speed varies from moment to moment)."""
+def step_rates(venvs: list, steps: int, repeats: int = 3) -> list[float]:
+    """Agent-steps per second of each vec env of ``venvs`` over ``steps`` vector steps with
+    random actions: the best of ``repeats`` windows each, the envs' windows taken in turn
+    (1 worker, 2 workers, 1 worker, ...), so that every env sees the same stretches of
+    this machine's varying speed."""
     rng = np.random.default_rng(0)
-    acts = rng.uniform(-1, 1, (steps, venv.num_envs, venv.action_space.shape[0])).astype(np.float32)
-    venv.seed(0)
-    venv.reset()
-    venv.step(acts[0])  # warm-up
-    best = 0.0
+    acts = rng.uniform(-1, 1, (steps, venvs[0].num_envs, venvs[0].action_space.shape[0])).astype(np.float32)
+    for venv in venvs:
+        venv.seed(0)
+        venv.reset()
+        venv.step(acts[0])  # warm-up
+    best = [0.0] * len(venvs)
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        for k in range(1, steps):
-            venv.step(acts[k])
-        best = max(best, (steps - 1) * venv.num_envs / (time.perf_counter() - t0))
+        for i, venv in enumerate(venvs):
+            t0 = time.perf_counter()
+            for k in range(1, steps):
+                venv.step(acts[k])
+            best[i] = max(best[i], (steps - 1) * venv.num_envs / (time.perf_counter() - t0))
     return best
 
 
@@ -73,9 +78,10 @@ def measure(scenario: str, n_envs: int, steps: int, ppo_steps: int, estimators: 
     rows = []
     for name in estimators:
         row = {"estimator": name}
-        for w in (1, 2):
-            venv = TeamVecEnv(n_envs=n_envs, workers=w, estimator=ESTIMATORS[name], scenario=scenario, opponent=None)
-            row[f"step_w{w}"] = step_rate(venv, steps, repeats)
+        venvs = [TeamVecEnv(n_envs=n_envs, workers=w, estimator=ESTIMATORS[name], scenario=scenario, opponent=None)
+                 for w in (1, 2)]
+        row["step_w1"], row["step_w2"] = step_rates(venvs, steps, repeats)
+        for w, venv in zip((1, 2), venvs):
             row[f"ppo_w{w}"] = ppo_rate(venv, ppo_steps)
             venv.close()
         rows.append(row)

@@ -344,12 +344,19 @@ class BeliefArrays:
                 d[f] = a
 
     @classmethod
-    def _owned(cls, time: float, kept: tuple, fresh: tuple, trust: np.ndarray | None = None) -> "BeliefArrays":
+    def from_filters(cls, time: float, kept: tuple, fresh: tuple, trust: np.ndarray | None = None) -> "BeliefArrays":
         """The estimators' own constructor, without the conversions and checks of
         ``__init__``: ``kept`` are the leading fields (``self_mean`` on) as arrays that
         the filters keep changing (copied), ``fresh`` the fields after them as new arrays
         that nothing else holds (frozen as they are), ``trust`` copied. Every array must
-        already be C-contiguous and of its field's dtype (the estimators' arrays are)."""
+        already be C-contiguous and of its field's dtype (the estimators' arrays are).
+
+        Raises:
+            ValueError: if ``kept`` and ``fresh`` do not give every array field once.
+        """
+        if len(kept) + len(fresh) != len(_SNAPSHOT_FIELDS):
+            raise ValueError(f"BeliefArrays.from_filters: {len(kept)} kept + {len(fresh)} fresh arrays; "
+                             f"the snapshot has {len(_SNAPSHOT_FIELDS)} array fields ({', '.join(_SNAPSHOT_FIELDS)})")
         obj = object.__new__(cls)
         d = obj.__dict__  # frozen: fields are set through the instance dict, as __post_init__ does
         d["time"] = time

@@ -165,7 +165,7 @@ class EKFBelief(BeliefWrapper):
         """The beliefs of this step from the filters (a snapshot): own pose, ball, and the
         confirmed tracks (named teammates and everything else as opponents)."""
         loc, balls, tb = self.localizer, self.balls, self.tracks
-        return BeliefArrays._owned(time, (loc.x, loc.P, loc.age, balls.exists, balls.x, balls.P, balls.age),
+        return BeliefArrays.from_filters(time, (loc.x, loc.P, loc.age, balls.exists, balls.x, balls.P, balls.age),
                                    picture_rows(tb.alive, tb.confirmed, tb.team, tb.ident, tb.mean, tb.cov, tb.age))
 
     # ------------------------------------------------------------------ updates

@@ -558,7 +558,7 @@ class FusedEKFBelief(EKFBelief):
             self._mate, self.rep_ok, usable, tb.alive, tb.confirmed, tb.team, tb.ident, tb.mean, tb.cov, tb.age, self.rep_pose,
             self.rep_pose_cov, self.rep_time, self._set_n, self._set_x, self._set_P, self._set_age, self._set_t, loc.x, f)
         bexists, bx, bP, bage = team["ball"]
-        return BeliefArrays._owned(time, (loc.x, loc.P, loc.age), (bexists, bx, bP, bage, owner, tm, ident, mean, cov, ages),
+        return BeliefArrays.from_filters(time, (loc.x, loc.P, loc.age), (bexists, bx, bP, bage, owner, tm, ident, mean, cov, ages),
                                    team["trust"])
 
     def _merge_reported(self, usable: np.ndarray) -> None:

@@ -35,7 +35,7 @@ __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts_into", "extra_opponents",
            "fuse_ball", "ball_loo_nis", "report_misses", "drop_missed", "team_picture", "team_ball", "propagate_reports",
            "send_due", "message_rows", "shift_test", "report_evidence", "combine_evidence", "merge_reports",
-           "merge_stale", "merge_changed", "fused_picture", "ball_evidence"]
+           "merge_stale", "merge_changed", "fused_picture", "ball_evidence", "clip_mass"]
 
 
 @njit(cache=True)
@@ -1847,7 +1847,7 @@ def report_evidence(i, j, now, msg_time, pose, pose_cov, rob_pos, rob_cov, rob_t
 
 
 @njit(cache=True)
-def _clip_mass(r, u):
+def clip_mass(r, u):
     """``estimators.trust._mass`` in plain floats (Python's min and max, literally):
     (r, u, unknown, valid), valid False where a ``Mass`` would refuse them."""
     r = 0.0 if 0.0 > r else r
@@ -1866,7 +1866,7 @@ def _dempster(r, u, k, br, bu, bk):
     norm = 1.0 - (r * bu + u * br)
     if norm <= 1e-12:
         return 0.0, 0.0, 1.0, False
-    return _clip_mass((r * br + r * bk + k * br) / norm, (u * bu + u * bk + k * bu) / norm)
+    return clip_mass((r * br + r * bk + k * br) / norm, (u * bu + u * bk + k * bu) / norm)
 
 
 @njit(cache=True)
@@ -1903,7 +1903,7 @@ def combine_evidence(kinds, masses, weights, summary, prior):
                 r, u, k, valid = _dempster(r, u, k, masses[m, 0], masses[m, 1], masses[m, 2])
         if not valid:
             r, u, k = 0.0, 0.0, 1.0
-        r, u, k, valid = _clip_mass(weights[c] * r, weights[c] * u)
+        r, u, k, valid = clip_mass(weights[c] * r, weights[c] * u)
         fine = fine and valid
         if ok:
             fr, fu, fk, ok = _dempster(fr, fu, fk, r, u, k)

@@ -603,7 +603,6 @@ _CODEC_CONSTANTS = (np.array(_SIGMAS), np.array(_SHRINK_STEPS), np.array([CORREL
                     np.array([0.0, 0.0] + [math.log(math.sqrt(n)) / _LOG_STEP for n in (2, 3, 4)]),
                     np.array([np.ravel(_SATURATED_CORR[c]) for c in (-127, 127)]),
                     np.array([float(_TIME_TICKS), HEADING_RESOLUTION]))
-_BUFFER = np.zeros(MAX_MESSAGE_BYTES, dtype=np.uint8)
 _NO_BALL_COV = np.eye(4)
 
 
@@ -639,10 +638,11 @@ def encode_arrays(sender: int, team: int, time: float, seq: int, pose: np.ndarra
         floats[0], floats[1:4], floats[8] = time, pose, ball_age
         floats[4:8] = ball if has_ball else 0.0
         c = np.ascontiguousarray
-        n = encode_body(_BUFFER, ints, floats, c(pose_cov, dtype=float), c(ball_cov if has_ball else _NO_BALL_COV, dtype=float),
+        buffer = np.zeros(MAX_MESSAGE_BYTES, dtype=np.uint8)
+        n = encode_body(buffer, ints, floats, c(pose_cov, dtype=float), c(ball_cov if has_ball else _NO_BALL_COV, dtype=float),
                         c(positions, dtype=float).reshape(m, 2), c(covs, dtype=float).reshape(m, 2, 2), _CODEC_CONSTANTS)
         if n >= 0:
-            body = _BUFFER[:n].tobytes()
+            body = buffer[:n].tobytes()
             return body + zlib.crc32(body).to_bytes(_CRC_BYTES, "big")
     robots = tuple(RobotReport(p, c, t, i) for p, c, t, i in zip(positions, covs, teams, idents))
     return encode_message(TeamMessage(sender, team, time, seq, pose, pose_cov, ball, ball_cov, ball_age, robots))

@@ -110,6 +110,8 @@ def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None =
     arrays are C-contiguous (the estimators' kernels compile for that layout).
     """
     obs = np.asarray(obs, dtype=np.float64)
+    if obs.ndim != 2 or obs.shape[0] < 1 or obs.shape[1] != layout.size:
+        raise ValueError(f"read_percepts: obs must be (N >= 1, layout.size={layout.size}) observations; got shape {obs.shape}")
     time = float(obs[0, 0])
     if dt:
         time = round(time / dt) * dt

@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .kernels import _clip_mass, ball_propagate, combine_evidence, report_evidence, shift_test
+from .kernels import ball_propagate, clip_mass, combine_evidence, report_evidence, shift_test
 from .linalg import hypot
 
 __all__ = ["RULE_DS", "RULE_CHI2", "window_summary", "window_matrix", "localisation_mass", "jump_mass",
@@ -131,14 +131,14 @@ def _hi(a, b):
 def localisation_mass(sigma, good, bad, strength):
     """:func:`estimators.trust.evidence_from_localisation`: (r, u, k)."""
     x = (sigma - good) / (bad - good)
-    r, u, k, _ = _clip_mass(strength * _lo(_hi(1.0 - 2.0 * x, 0.0), 1.0), strength * _lo(_hi(2.0 * x - 1.0, 0.0), 1.0))
+    r, u, k, _ = clip_mass(strength * _lo(_hi(1.0 - 2.0 * x, 0.0), 1.0), strength * _lo(_hi(2.0 * x - 1.0, 0.0), 1.0))
     return r, u, k
 
 
 @njit(cache=True)
 def jump_mass(distance, allowed, strength):
     """:func:`estimators.trust.evidence_from_jump`: (r, u, k)."""
-    r, u, k, _ = _clip_mass(0.0, strength * _lo(_hi((distance - allowed) / allowed, 0.0), 1.0))
+    r, u, k, _ = clip_mass(0.0, strength * _lo(_hi((distance - allowed) / allowed, 0.0), 1.0))
     return r, u, k
 
 
@@ -187,9 +187,9 @@ def _p_mass(p, strength, low):
     """:func:`estimators.trust.evidence_from_nis` of a NIS whose tail probability is ``p``
     (support 0.9): (r, u, k)."""
     if p < low:
-        r, u, k, _ = _clip_mass(0.0, strength * (1.0 - p / low))
+        r, u, k, _ = clip_mass(0.0, strength * (1.0 - p / low))
     else:
-        r, u, k, _ = _clip_mass(strength * 0.9 * (p - low) / (1.0 - low), 0.0)
+        r, u, k, _ = clip_mass(strength * 0.9 * (p - low) / (1.0 - low), 0.0)
     return r, u, k
 
 

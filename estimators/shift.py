@@ -150,17 +150,18 @@ class ShiftWindows:
             self._arrays = (np.pad(t, pad), np.pad(d, pad + [(0, 0)]), np.pad(S, pad + [(0, 0), (0, 0)]), count)
         return self._arrays
 
-    def add(self, observer: int, teammate: int, time: float, d: np.ndarray, S: np.ndarray, common: np.ndarray
-            ) -> ShiftTest:
+    def add(self, observer: int, teammate: int, time: float, d: np.ndarray, S: np.ndarray,
+            common: np.ndarray | None = None) -> ShiftTest:
         """Add one report's items, d (k, 2) m and S (k, 2, 2) m^2 (k >= 1), seen at ``time``
         (s, not decreasing per pair), and test the window; ``common`` (2, 2) is the error
-        shared by the items (the newest report's, e.g. the teammate's pose covariance)."""
+        shared by the items (the newest report's, e.g. the teammate's pose covariance;
+        default 0). ``observer`` and ``teammate`` are agent indices below ``n_agents``."""
         d, S = np.asarray(d, dtype=float).reshape(-1, 2), np.asarray(S, dtype=float).reshape(-1, 2, 2)
         if len(d) < 1 or len(S) != len(d):
             raise ValueError(f"ShiftWindows.add: d must be (k, 2) with k >= 1 and S (k, 2, 2); got {d.shape} and {S.shape}")
-        C = np.asarray(common, dtype=float)
+        C = np.zeros((2, 2)) if common is None else np.asarray(common, dtype=float)
         if C.shape != (2, 2):
-            raise ValueError(f"common_shift_test: common must be (2, 2); got {C.shape}")
+            raise ValueError(f"ShiftWindows.add: common must be (2, 2); got {C.shape}")
         for name, i in (("observer", observer), ("teammate", teammate)):
             if isinstance(i, bool) or not isinstance(i, numbers.Integral) or not 0 <= i < self.n_agents:
                 raise ValueError(f"ShiftWindows.add: {name}={i!r} (must be an agent index in 0..{self.n_agents - 1})")

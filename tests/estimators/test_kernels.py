@@ -13,6 +13,7 @@ from oracles import associate, ball_propagate, batch_detection_to_field, encode_
 
 import estimators.codec_kernels as codec_kernels
 import estimators.mean_stages as mean_stages
+import estimators.report_kernels as report_kernels
 import estimators.stages as stages
 import robocup_env
 from estimators import BeliefArrays, BeliefLayout, EKFBelief, FusedEKFBelief, MeanFusionBelief, kernels, linalg, models, vector_kernels
@@ -398,7 +399,7 @@ def test_propagate_reports_equals_the_numpy_form():
 
 def _signatures():
     return {f"{mod.__name__}.{name}": len(f.signatures)
-            for mod in (kernels, models, vector_kernels, mean_stages, stages, env_kernels, codec_kernels)
+            for mod in (kernels, models, vector_kernels, mean_stages, stages, env_kernels, codec_kernels, report_kernels)
             for name, f in vars(mod).items() if hasattr(f, "signatures")}
 
 
@@ -454,7 +455,8 @@ def test_a_match_compiles_nothing_after_warm_up():
         assert before[f"estimators.kernels.{public}"] == 1, public
     for public in ("vector_kernels.encode_snapshot", "mean_stages.mean_rows", "mean_stages.mean_pool", "stages.localize",
                    "stages.ball_camera", "stages.tracks_camera", "stages.picture_rows", "stages.fused_rows", "stages.ball_motion",
-                   "codec_kernels.encode_body"):
+                   "codec_kernels.encode_body", "report_kernels.keep_reports", "report_kernels.window_matrix",
+                   "report_kernels.add_evidence", "report_kernels.evidence_quantiles"):
         assert before[f"estimators.{public}"] == 1, public
     for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state",
                    "kick_impulse", "clip_cast", "clip_actions", "gilbert_elliott", "ball_distances", "global_eye_fill"):
@@ -495,3 +497,25 @@ def test_interpreted_kernels_give_the_same_beliefs():
                                    text=True).stdout.split()[-6:])
     assert int(runs[0][0]) > 10  # inputs on which Python's hypot differs from C's
     assert runs[0] == runs[1]
+
+
+def test_read_percepts_refuses_rows_of_another_width():
+    """The percept kernel indexes every slot of the layout: narrower (or wider) rows
+    would be read out of bounds, so they are refused first, naming the shapes."""
+    import re
+    env = robocup_env.parallel_env(team_size=2)
+    env.reset(seed=0)
+    layout = env.unwrapped.layout
+    rows = np.zeros((4, layout.size))
+    assert read_percepts(rows, layout).time == 0.0
+    for bad in (rows[:, :40], np.zeros((4, layout.size + 1)), rows[0], np.zeros((0, layout.size))):
+        message = f"read_percepts: obs must be (N >= 1, layout.size={layout.size}) observations; got shape {bad.shape}"
+        with pytest.raises(ValueError, match=re.escape(message)):
+            read_percepts(bad, layout)
+
+
+def test_snapshots_from_filters_need_every_array_field():
+    gen = np.random.default_rng(0)
+    kept = (gen.normal(size=(2, 3)), np.tile(np.eye(3), (2, 1, 1)), np.zeros(2))
+    with pytest.raises(ValueError, match=r"BeliefArrays.from_filters: 3 kept \+ 0 fresh arrays; the snapshot has 13"):
+        BeliefArrays.from_filters(0.0, kept, ())

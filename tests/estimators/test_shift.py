@@ -85,3 +85,16 @@ def test_windows_pool_reports_and_forget_old_ones():
     assert late.items == 2  # the item of t = 0 left the window, the one of t = 3 is kept
     w.reset()
     assert w.add(0, 1, 20.0, np.array([[0.0, 0.0]]), S, np.zeros((2, 2))).items == 1
+
+
+def test_windows_take_common_as_optional_and_name_themselves_in_errors():
+    S = np.eye(2)[None] * 0.25
+    d = np.array([[0.8, 0.1]])
+    without = ShiftWindows(window=10.0).add(0, 1, 0.0, d, S)
+    zero = ShiftWindows(window=10.0).add(0, 1, 0.0, d, S, np.zeros((2, 2)))
+    assert without.p == zero.p == common_shift_test(d, S).p  # no common error: 0, as common_shift_test's default
+    w = ShiftWindows(window=10.0, n_agents=4)
+    with pytest.raises(ValueError, match=r"ShiftWindows.add: common must be \(2, 2\); got \(3, 3\)"):
+        w.add(0, 1, 0.0, d, S, np.eye(3))
+    with pytest.raises(ValueError, match=r"ShiftWindows.add: teammate=4 \(must be an agent index in 0..3\)"):
+        w.add(0, 4, 0.0, d, S)
