@@ -173,14 +173,15 @@ class FusedEKFBelief(EKFBelief):
         # the windows' capacity: a teammate sends at most every min_interval, and a message is
         # received up to its max_age late, so a pair gets at most (window + max_age) /
         # min_interval + 1 reports in a window, each with at most _ITEMS_PER_REPORT + 2 items
-        # (its ball's evidence, and a missed ball) or _MAX_REPORTED + 2 common-shift items; the
-        # arrays grow (the same results) should a pair ever hold more
+        # (its ball's evidence, and a missed ball) or _MAX_REPORTED + 2 common-shift items; they
+        # start at that, at most 256 (a short min_interval would allocate hundreds of MB for a
+        # bound rarely reached), and grow (the same results) should a pair ever hold more
         window = self.trust_params.window
         per_window = int((window + self.receivers[0].max_age) / self.fusion_params.min_interval) + 1
-        cap = (_ITEMS_PER_REPORT + 2) * per_window
+        cap = min((_ITEMS_PER_REPORT + 2) * per_window, 256)
         self.assessor = (TrustAssessor(n, self.trust_params, capacity=cap) if assessment == "ds"
                          else ChiSquareTrust(n, window=window, capacity=cap))
-        self.shifts = ShiftWindows(window, n_agents=n, capacity=(_MAX_REPORTED + 2) * per_window)
+        self.shifts = ShiftWindows(window, n_agents=n, capacity=min((_MAX_REPORTED + 2) * per_window, 256))
         self.sender = SendPolicy(n, self.fusion_params, cfg.message_budget, cfg.max_cycles * cfg.dt)
         self._mate = (self.team_signs[:, None] == self.team_signs[None, :]) & ~np.eye(n, dtype=bool)
         self._seq = np.zeros(n, dtype=int)
@@ -411,16 +412,15 @@ class FusedEKFBelief(EKFBelief):
                      self.assessor.evidence_arrays(len(pairs)))
 
     # ------------------------------------------------------------------ trust evidence
-    def _evidence(self, i: int, j: int, kind: str, nis: float | None = None, dof: int = 2, mass=None,
-                  now: float = 0.0) -> None:
+    def _ball_evidence(self, i: int, j: int, nis: float, now: float) -> None:
+        """One "ball" NIS (2 dof) about teammate ``j`` at receiver ``i`` into the trust
+        windows (the reports' own evidence goes through :meth:`_add_evidence`)."""
         self._evidence_added = True
         if self.assessment == "chi2":
-            if nis is not None:
-                self.assessor.add(i, j, nis, dof, now)
+            self.assessor.add(i, j, nis, 2, now)
             return
-        if mass is None:
-            mass = evidence_from_nis(float(nis), dof, self.trust_params.strength(kind), low=self.EVIDENCE_P)
-        self.assessor.add(i, j, kind, mass, now)
+        self.assessor.add(i, j, "ball", evidence_from_nis(float(nis), 2, self.trust_params.strength("ball"),
+                                                          low=self.EVIDENCE_P), now)
 
     def _message_row(self, msg: TeamMessage) -> np.ndarray:
         """A received message as the row of :func:`~estimators.report_kernels.keep_reports`
@@ -490,7 +490,7 @@ class FusedEKFBelief(EKFBelief):
         if len(gone) and self.assessment != "none":
             for i, j, recent in gone.tolist():
                 if recent:
-                    self._evidence(i, j, "ball", nis=_MISSED_NIS, now=pc.time)
+                    self._ball_evidence(i, j, _MISSED_NIS, pc.time)
 
     def _assess_balls(self, now, x, age, ok) -> None:
         """Ball evidence about each teammate whose new report holds a recent sighting of a
@@ -503,7 +503,7 @@ class FusedEKFBelief(EKFBelief):
         loo, use = ball_evidence(x, age, ok, self.balls.P, self.rep_ball_P, self._new, self.rep_ball_ok,
                                  float(fp.fresh_age), float(fp.evidence_age))
         for i, j in zip(*np.nonzero(use)):
-            self._evidence(int(i), int(j), "ball", nis=float(loo[i, j]), now=now)
+            self._ball_evidence(int(i), int(j), float(loo[i, j]), now)
 
     # ------------------------------------------------------------------ send
     def _send(self, now: float) -> None:

@@ -442,3 +442,17 @@ def test_messages_made_before_a_kickoff_are_dropped_after_it():
     b = env.belief("blue_1")
     for mate, e in b.teammates.items():  # everyone stands in the formation, and blue_1 knows it
         assert np.hypot(*(e.mean - truth.poses[env.possible_agents.index(mate), :2])) < 0.2, mate
+
+
+def test_trust_windows_start_small_even_for_a_short_send_interval():
+    """The windows' arrays start at the bound of reports a pair can get in a window, at
+    most 256 items, and grow when a pair holds more: a short ``min_interval`` does not
+    allocate hundreds of MB up front."""
+    default = FusedEKFBelief(robocup_env.parallel_env(team_size=4))
+    assert default.shifts.capacity == 17 * 13  # (15 robots + 2) items x ((10 s + 2.5 s) / 1 s + 1) reports
+    fast = FusedEKFBelief(robocup_env.parallel_env(team_size=4), fusion=FusionParams(min_interval=0.01))
+    assert fast.shifts.capacity == 256
+    fast.reset(seed=0)
+    for _ in range(30):
+        fast.step({a: np.zeros(4, np.float32) for a in fast.agents})
+    assert fast.comm_stats()["sent"] > 0
