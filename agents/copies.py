@@ -155,36 +155,34 @@ class StepBuffers:
 
     def __init__(self, ctx, slots: int, obs_shape: tuple[int, ...], obs_dtype) -> None:
         self.slots, self.obs_shape, self.obs_dtype = int(slots), tuple(obs_shape), np.dtype(obs_dtype)
-        obs_bytes = self.slots * int(np.prod(self.obs_shape, dtype=np.int64)) * self.obs_dtype.itemsize
-        self._raw = (ctx.RawArray("b", max(obs_bytes, 1)), ctx.RawArray("b", 4 * self.slots), ctx.RawArray("b", self.slots))
+        self._obs_count = self.slots * int(np.prod(self.obs_shape, dtype=np.int64))
+        self._raw = (ctx.RawArray("b", max(self._obs_count * self.obs_dtype.itemsize, 1)), ctx.RawArray("b", 4 * self.slots),
+                     ctx.RawArray("b", self.slots))
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(observations (slots, *obs_shape), rewards (slots,) float32, dones (slots,) bool)
         as views of the shared memory."""
         n = self.slots
-        obs = np.frombuffer(self._raw[0], dtype=self.obs_dtype, count=n * int(np.prod(self.obs_shape, dtype=np.int64)))
+        obs = np.frombuffer(self._raw[0], dtype=self.obs_dtype, count=self._obs_count)
         return (obs.reshape(n, *self.obs_shape), np.frombuffer(self._raw[1], dtype=np.float32, count=n),
                 np.frombuffer(self._raw[2], dtype=bool, count=n))
 
 
-def worker(remote, parent_remote, payload: bytes, buffers: StepBuffers | None = None, first_slot: int = 0) -> None:
-    """A worker process: holds one :class:`EnvCopies` chunk and answers commands.
-
-    With ``buffers``, a step writes the chunk's rows ``first_slot ..`` of the shared
-    arrays and sends back only its infos; without, it sends the whole result."""
+def worker(remote, parent_remote, payload: bytes, buffers: StepBuffers, first_slot: int) -> None:
+    """A worker process: holds one :class:`EnvCopies` chunk and answers commands. A step
+    writes the chunk's rows ``first_slot ..`` of the shared ``buffers`` and sends back
+    only its infos."""
     parent_remote.close()
     if "torch" in sys.modules:  # forked from a process with torch: one thread, no inherited pool
         sys.modules["torch"].set_num_threads(1)
     copies = EnvCopies(*cloudpickle.loads(payload))
-    rows = None
-    if buffers is not None:
-        end = first_slot + copies.k * len(copies.envs)
-        rows = tuple(a[first_slot:end] for a in buffers.arrays())
+    end = first_slot + copies.k * len(copies.envs)
+    rows = tuple(a[first_slot:end] for a in buffers.arrays())
     try:
         while True:
             cmd, arg = remote.recv()
             if cmd == "step":
-                remote.send(copies.step(arg) if rows is None else copies.step(arg, rows)[3])
+                remote.send(copies.step(arg, rows)[3])
             elif cmd == "reset":
                 remote.send(copies.reset(*arg))
             elif cmd == "get_attr":
