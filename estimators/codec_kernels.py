@@ -21,9 +21,10 @@ import math
 import numpy as np
 from numba import njit
 
-from .linalg import hypot
+from .linalg import hypot, largest_eigenvalue2
+from .report_kernels import ROW_HEAD, ROW_ROBOT, ROW_WIDTH
 
-__all__ = ["encode_body"]
+__all__ = ["encode_body", "decode_body"]
 
 
 @njit(cache=True)
@@ -372,3 +373,115 @@ def encode_body(buf, ints, floats, pose_cov, ball_cov, positions, covs, consts):
         ident = ints[7 + 2 * r]
         pos = _put(buf, pos, 15 if ident < 0 else ident, 4)
     return (pos + 7) // 8
+
+
+# ---------------------------------------------------------------------- the decoder
+@njit(cache=True)
+def _get(data, pos, nbits):
+    """The ``nbits`` bits of ``data`` (uint8) from bit ``pos`` on (big-endian) as a non-negative int."""
+    value = 0
+    for b in range(pos, pos + nbits):
+        value = (value << 1) | ((data[b >> 3] >> (7 - (b & 7))) & 1)
+    return value
+
+
+@njit(cache=True)
+def _signed(code, nbits):
+    half = 1 << (nbits - 1)
+    return (code ^ half) - half
+
+
+@njit(cache=True)
+def _decoded_cov(data, pos, n, c, row, at):
+    """``messages._cov_array`` of the n sigma and n (n - 1) / 2 correlation codes at bit
+    ``pos`` (n = 3, 4), written row-major into ``row[at:at + n * n]``; False where it
+    raises (a code -128) or shrinks the correlations (by its numpy reference)."""
+    sigmas_table, step = c[0], c[2][0]
+    s = np.empty(n)
+    corr = np.eye(n)
+    for i in range(n):
+        s[i] = sigmas_table[_get(data, pos + 8 * i, 8)]
+    q = n
+    for i in range(n):
+        for j in range(i + 1, n):
+            code = _signed(_get(data, pos + 8 * q, 8), 8)
+            if code == -128:
+                return False
+            corr[i, j] = corr[j, i] = code * step
+            q += 1
+    if not _positive_definite(corr, n, 1e-3 + 1e-9):  # messages._corr_rows: shrunk
+        return False
+    for i in range(n):
+        for j in range(n):
+            if i == j:
+                row[at + n * i + j] = s[i] * s[i]
+            else:
+                r = corr[i, j]
+                a, b = (i, j) if i < j else (j, i)
+                row[at + n * i + j] = 0.5 * ((s[a] * r) * s[b] + (s[b] * r) * s[a])
+    return True
+
+
+@njit(cache=True)
+def decode_body(data, c):
+    """The message of the frame-checked bytes ``data`` (uint8: length, magic and CRC as
+    ``messages._check_frame`` accepts them) as :func:`estimators.messages.message_row`
+    makes it of :func:`~estimators.messages.decode_message`'s result, with the same
+    plain-float operations (``messages._decoded_rows``, ``_robot_decoded``; the position
+    sigma by :func:`~estimators.linalg.largest_eigenvalue2`).
+
+    Args:
+        data: (n,) uint8 the whole payload.
+        c: the codec's tables (``messages._CODEC_CONSTANTS``).
+
+    Returns:
+        (ok, sender, team, seq, row (:data:`~estimators.report_kernels.ROW_WIDTH`,)): ok
+        False where ``decode_message`` would raise or ask its numpy reference (a shrunk
+        correlation matrix), and the caller decodes with it.
+    """
+    row = np.zeros(ROW_WIDTH)
+    sender, team, seq = _get(data, 8, 4), _get(data, 12, 1), _get(data, 33, 16)
+    has_ball, m = _get(data, 57, 1), _get(data, 58, 4)
+    if sender >= 14:
+        return False, sender, team, seq, row
+    row[0] = _get(data, 13, 20) * 0.01
+    row[3], row[4], row[5] = sender, has_ball, m
+    row[6] = _signed(_get(data, 62, 11), 11) * 0.01
+    row[7] = _signed(_get(data, 73, 11), 11) * 0.01
+    theta = _get(data, 84, 10) * c[8][1]
+    row[8] = theta - 2 * math.pi if theta > math.pi else theta
+    if not _decoded_cov(data, 94, 3, c, row, 9):
+        return False, sender, team, seq, row
+    row[2] = math.sqrt(largest_eigenvalue2(row[9], row[12], row[13]))  # np.linalg.eigvalsh(pose_cov[:2, :2])[-1]
+    pos = 142
+    if has_ball:
+        row[18] = _signed(_get(data, pos, 11), 11) * 0.01
+        row[19] = _signed(_get(data, pos + 11, 11), 11) * 0.01
+        row[20] = _signed(_get(data, pos + 22, 10), 10) * 0.01
+        row[21] = _signed(_get(data, pos + 32, 10), 10) * 0.01
+        if not _decoded_cov(data, pos + 42, 4, c, row, 22):
+            return False, sender, team, seq, row
+        row[1] = _get(data, pos + 122, 8) * 0.1
+        pos += 130
+    sigmas_table, step, sat = c[0], c[2][0], c[7]
+    for k in range(m):
+        o = ROW_HEAD + ROW_ROBOT * k
+        row[o] = _signed(_get(data, pos, 11), 11) * 0.01
+        row[o + 1] = _signed(_get(data, pos + 11, 11), 11) * 0.01
+        u0, u1 = sigmas_table[_get(data, pos + 22, 8)], sigmas_table[_get(data, pos + 30, 8)]
+        cc = _signed(_get(data, pos + 38, 8), 8)
+        team_code, ident = _get(data, pos + 46, 2), _get(data, pos + 48, 4)
+        if cc == -128 or team_code == 3 or ident == 14:
+            return False, sender, team, seq, row
+        if cc == 127 or cc == -127:  # messages._SATURATED_CORR
+            w = 0 if cc < 0 else 1
+            xx = (u0 * sat[w, 0]) * u0
+            xy = 0.5 * ((u0 * sat[w, 1]) * u1 + (u1 * sat[w, 2]) * u0)
+            yy = (u1 * sat[w, 3]) * u1
+        else:
+            r = cc * step
+            xx, xy, yy = u0 * u0, 0.5 * ((u0 * r) * u1 + (u1 * r) * u0), u1 * u1
+        row[o + 2], row[o + 3], row[o + 4], row[o + 5] = xx, xy, xy, yy
+        row[o + 6] = 0.0 if team_code == 0 else (1.0 if team_code == 1 else -1.0)
+        pos += 52
+    return True, sender, team, seq, row

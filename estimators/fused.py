@@ -69,7 +69,7 @@ from .belief import BeliefArrays
 from .ekf import EKFBelief
 from .fusion import chi2_bound, merge_track_sets, random_walk_position
 from .kernels import ball_evidence, drop_missed, merge_changed, message_rows, propagate_reports, team_ball
-from .messages import MessageReceiver, TeamMessage, encode_arrays
+from .messages import MessageReceiver, encode_arrays
 from .percepts import Percepts
 from .report_kernels import (
     ASSESS_CHI2,
@@ -242,7 +242,6 @@ class FusedEKFBelief(EKFBelief):
         self._miss = np.zeros((n, n), dtype=int)
         # whether each pair held a report before the newest, that report's time and position
         self._prev = (np.zeros((n, n), dtype=bool), np.zeros((n, n)), np.zeros((n, n, 2)))
-        self._rows: dict[int, tuple] = {}  # per received message (_message_row)
 
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
         super()._reset_estimators(seed, options)
@@ -314,21 +313,22 @@ class FusedEKFBelief(EKFBelief):
     def _receive(self, now: float) -> None:
         self._new[:] = False
         inboxes = self.channel.receive_all()
-        kept = []  # (receiver, message) in the order they are kept
+        kept = []  # (receiver, sender, message row) in the order they are kept
         for i, box in enumerate(self._inbox_of):
             for d in inboxes[box]:
-                msg = self.receivers[i].accept(d.payload, now)
-                if msg is None or not self._mate[i, msg.sender]:
+                got = self.receivers[i].accept_row(d.payload, now)
+                if got is None or not self._mate[i, got[0]]:
                     continue
-                if msg.time < self._discard_before - 1e-9:
+                if got[1][0] < self._discard_before - 1e-9:
                     self.discarded += 1
                     continue
-                kept.append((i, msg))
+                kept.append((i, *got))
         if kept:
             self._keep_reports(kept, now)
 
-    def _keep_reports(self, kept: list[tuple[int, TeamMessage]], now: float) -> None:
-        """Keep each message of ``kept`` as the newest report of its sender at its receiver,
+    def _keep_reports(self, kept: list[tuple[int, int, np.ndarray]], now: float) -> None:
+        """Keep each message of ``kept`` ((receiver, sender, its row of
+        :func:`~estimators.messages.decode_row`)) as the newest report of its sender at its receiver,
         its ball propagated from the message time to ``now``, and assess it: every report of
         the step in one compiled call (:func:`~estimators.report_kernels.keep_reports`), in
         order.
@@ -370,11 +370,11 @@ class FusedEKFBelief(EKFBelief):
           chi-square baseline stays the plain windowed test of the per-report NIS."""
         index: dict[int, int] = {}
         rows = []
-        for _, msg in kept:
-            if index.setdefault(id(msg), len(rows)) == len(rows):
-                rows.append(self._message_row(msg))
+        for _, _, row in kept:
+            if index.setdefault(id(row), len(rows)) == len(rows):
+                rows.append(row)
         dt = self.config.dt
-        reports = np.array([(i, index[id(msg)], int(round((now - msg.time) / dt))) for i, msg in kept], dtype=np.int64)
+        reports = np.array([(i, index[id(row)], int(round((now - row[0]) / dt))) for i, _, row in kept], dtype=np.int64)
         f = self._keep_floats
         f[0], f[2] = now, self._put_back_time
         shift = self.assessment == "ds" and now - max(self._discard_before, 0.0) >= self.SHIFT_GRACE
@@ -394,8 +394,8 @@ class FusedEKFBelief(EKFBelief):
         self._opp_valid_all = False
         self._evidence_added = self._evidence_added or added
         if status >= 0:
-            raise ValueError(f"FusedEKFBelief: report {kept[status][1]!r} at receiver {kept[status][0]} gave a NIS "
-                             "that is not >= 0")
+            raise ValueError(f"FusedEKFBelief: the report of sender {kept[status][1]} at receiver {kept[status][0]} "
+                             f"(message time {kept[status][2][0]}) gave a NIS that is not >= 0")
         if records:
             self._add_evidence(*(a[:records] for a in ev), now)
 
@@ -421,30 +421,6 @@ class FusedEKFBelief(EKFBelief):
             return
         self.assessor.add(i, j, "ball", evidence_from_nis(float(nis), 2, self.trust_params.strength("ball"),
                                                           low=self.EVIDENCE_P), now)
-
-    def _message_row(self, msg: TeamMessage) -> np.ndarray:
-        """A received message as the row of :func:`~estimators.report_kernels.keep_reports`
-        (:data:`~estimators.report_kernels.ROW_WIDTH`), made once for all its receivers."""
-        key = id(msg)
-        got = self._rows.get(key)
-        if got is not None and got[0] is msg:
-            return got[1]
-        if len(self._rows) > 64:  # messages in flight: a few per robot
-            self._rows = {}
-        row = np.zeros(ROW_WIDTH)
-        robots = msg.robots
-        row[:6] = msg.time, msg.ball_age, 0.0, msg.sender, msg.ball is not None, len(robots)
-        row[6:9], row[9:18] = msg.pose, msg.pose_cov.ravel()
-        row[2] = np.sqrt(np.linalg.eigvalsh(msg.pose_cov[:2, :2])[-1])  # the largest position sigma
-        if msg.ball is not None:
-            row[18:22], row[22:38] = msg.ball, msg.ball_cov.ravel()
-        if robots:
-            block = row[ROW_HEAD:ROW_HEAD + ROW_ROBOT * len(robots)].reshape(len(robots), ROW_ROBOT)
-            block[:, :2] = [r.position for r in robots]
-            block[:, 2:6] = [r.cov.ravel() for r in robots]
-            block[:, 6] = [r.team for r in robots]
-        self._rows[key] = (msg, row)
-        return row
 
     def _usable(self, now: float) -> tuple[np.ndarray, np.ndarray]:
         """(N, N) whether each teammate's reports are used by each receiver, and (N, N)

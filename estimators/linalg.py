@@ -21,9 +21,10 @@ from numba.extending import intrinsic
 
 from robocup_env.kernels import hypot
 
-__all__ = ["fma", "hypot", "wrap", "mm", "mm_bt", "mv2", "mv3", "vm", "mahalanobis2_2", "spow"]
+__all__ = ["fma", "hypot", "wrap", "mm", "mm_bt", "mv2", "mv3", "vm", "mahalanobis2_2", "spow", "largest_eigenvalue2"]
 
 _TWO_PI = 2 * np.pi
+_EPS = 2.0**-53  # LAPACK's dlamch("E")
 
 if config.DISABLE_JIT:
     def fma(a, b, c):
@@ -109,3 +110,38 @@ def spow(x, e):
     (which differs from ``x * x`` in the last bit now and then). ``e`` must come in as a
     run-time value: with a constant 2.0, LLVM would fold the call into ``x * x``."""
     return math.pow(x, e)
+
+
+@njit(cache=True)
+def largest_eigenvalue2(a, b, c):
+    """``np.linalg.eigvalsh([[a, b], [b, c]])[-1]`` bit for bit, for entries between about
+    1e-120 and 1e120 in magnitude (where LAPACK scales nothing): numpy's ``dsyevd`` hands a
+    2 x 2 matrix to ``dsterf``, which splits it where ``b`` is negligible and else takes
+    ``dlae2``'s larger root of the (QL or QR ordered) pair; the same operations here.
+    Tested against numpy on every decoded 2 x 2 pose covariance of the team message and
+    on random, nearly singular and equal-diagonal ones (``tests/estimators/test_messages.py``)."""
+    if abs(b) <= (math.sqrt(abs(a)) * math.sqrt(abs(c))) * _EPS:  # dsterf's split
+        return c if c > a else a
+    e2 = b * b
+    x, z = (c, a) if abs(c) < abs(a) else (a, c)  # QR iteration when |d(2)| < |d(1)|: dlae2(d(2), e, d(1))
+    if abs(e2) <= (_EPS * _EPS) * abs(z * x):
+        return c if c > a else a
+    rte = math.sqrt(e2)
+    sm, adf, ab = x + z, abs(x - z), abs(rte + rte)  # dlae2
+    acmx, acmn = (x, z) if abs(x) > abs(z) else (z, x)
+    if adf > ab:
+        t = ab / adf
+        rt = adf * math.sqrt(1.0 + t * t)
+    elif adf < ab:
+        t = adf / ab
+        rt = ab * math.sqrt(1.0 + t * t)
+    else:
+        rt = ab * math.sqrt(2.0)
+    if sm < 0.0:
+        rt1 = 0.5 * (sm - rt)
+    elif sm > 0.0:
+        rt1 = 0.5 * (sm + rt)
+    else:
+        return 0.5 * rt  # rt2 = -rt / 2
+    rt2 = (acmx / rt1) * acmn - (rte / rt1) * rte
+    return rt2 if rt2 > rt1 else rt1  # dlasrt's ascending order, the last

@@ -72,9 +72,11 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from .codec_kernels import encode_body
+from .codec_kernels import decode_body, encode_body
+from .report_kernels import ROW_HEAD, ROW_ROBOT, ROW_WIDTH
 
 __all__ = ["MAX_MESSAGE_BYTES", "RobotReport", "TeamMessage", "encode_message", "encode_arrays", "decode_message", "message_size",
+           "message_row", "decode_row",
            "MessageError", "REJECTION_REASONS", "MessageReceiver", "SIGMA_MIN", "SIGMA_MAX", "SIGMA_STEP"]
 
 MAX_MESSAGE_BYTES = 128
@@ -758,6 +760,49 @@ def _take_robots(value: int, below: int, n_robots: int) -> tuple[RobotReport, ..
                  for p, c, (team, ident) in zip(positions, covs, labels))
 
 
+def message_row(msg: TeamMessage) -> np.ndarray:
+    """``msg`` as one row of floats (:data:`~estimators.report_kernels.ROW_WIDTH`, the layout
+    of :func:`~estimators.report_kernels.keep_reports`): time, ball age, the largest position
+    sigma (``sqrt(eigvalsh(pose_cov[:2, :2])[-1])``), sender, has ball, number of robots,
+    pose, pose_cov, ball and ball_cov (zeros without a ball), then per robot (the first 15)
+    its x, y, covariance and team."""
+    row = np.zeros(ROW_WIDTH)
+    robots = msg.robots[:_MAX_ROBOTS]
+    row[:6] = msg.time, msg.ball_age, 0.0, msg.sender, msg.ball is not None, len(robots)
+    row[6:9], row[9:18] = msg.pose, msg.pose_cov.ravel()
+    row[2] = np.sqrt(np.linalg.eigvalsh(msg.pose_cov[:2, :2])[-1])
+    if msg.ball is not None:
+        row[18:22], row[22:38] = msg.ball, msg.ball_cov.ravel()
+    if robots:
+        block = row[ROW_HEAD:ROW_HEAD + ROW_ROBOT * len(robots)].reshape(len(robots), ROW_ROBOT)
+        block[:, :2] = [r.position for r in robots]
+        block[:, 2:6] = [r.cov.ravel() for r in robots]
+        block[:, 6] = [r.team for r in robots]
+    return row
+
+
+def decode_row(data: bytes) -> tuple[int, int, int, np.ndarray]:
+    """:func:`decode_message` of ``data`` as its sender, team, seq and :func:`message_row`
+    (read-only; the time in column 0), without building the message: from one compiled
+    call (:func:`~estimators.codec_kernels.decode_body`, the same numbers) where that
+    decodes the bytes itself, else from :func:`decode_message`, whose errors it raises."""
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise TypeError(f"decode_row needs bytes, got {type(data).__name__}")
+    return _decode_row(bytes(data))
+
+
+@functools.lru_cache(maxsize=64)
+def _decode_row(data: bytes) -> tuple[int, int, int, np.ndarray]:
+    """:func:`decode_row` of ``bytes``, cached as :func:`_decode` is."""
+    _check_frame(data)
+    ok, sender, team, seq, row = decode_body(np.frombuffer(data, dtype=np.uint8).copy(), _CODEC_CONSTANTS)
+    if not ok:  # an invalid code, or correlations the decoder shrinks
+        msg = _decode(data)
+        sender, team, seq, row = msg.sender, msg.team, msg.seq, message_row(msg)
+    row.setflags(write=False)
+    return sender, team, seq, row
+
+
 # ----------------------------------------------------------------------------- receiver
 
 class MessageReceiver:
@@ -798,7 +843,7 @@ class MessageReceiver:
         """Forget every sender's sequence numbers and zero the counts (call on env reset)."""
         self.counts: dict[str, int] = {"accepted": 0, **{reason: 0 for reason in REJECTION_REASONS}}
         self._newest: dict[int, int] = {}
-        self._seen: dict[int, deque[int]] = {}
+        self._seen: dict[int, tuple[deque[int], set[int]]] = {}  # per sender: the last _MEMORY seqs, in order and as a set
 
     def accept(self, data: bytes, now: float) -> TeamMessage | None:
         """The decoded message if it passes every check (class doc), else None with the reason counted.
@@ -811,35 +856,63 @@ class MessageReceiver:
             TypeError: ``data`` is not bytes-like (bad bytes never raise).
             ValueError: ``now`` is not a finite number.
         """
-        if not isinstance(data, (bytes, bytearray, memoryview)):
-            raise TypeError(f"MessageReceiver.accept needs bytes, got {type(data).__name__}")
-        if isinstance(now, bool) or not isinstance(now, numbers.Real) or not math.isfinite(now):
-            raise ValueError(f"invalid MessageReceiver.accept: now={now!r} (must be a finite number)")
+        self._check_call("accept", data, now)
         try:
             msg = decode_message(data)
         except MessageError as err:
             return self._reject(err.reason)
-        reason = self._reason(msg, float(now))
-        if reason is not None:
-            return self._reject(reason)
-        self._newest[msg.sender] = msg.seq
-        self._seen.setdefault(msg.sender, deque(maxlen=self._MEMORY)).append(msg.seq)
-        self.counts["accepted"] += 1
-        return msg
+        return msg if self._admit(msg.sender, msg.team, msg.seq, msg.time, float(now)) else None
 
-    def _reason(self, msg: TeamMessage, now: float) -> str | None:
-        if msg.team != self.team:
+    def accept_row(self, data: bytes, now: float) -> tuple[int, np.ndarray] | None:
+        """:meth:`accept` (the same checks, counts and errors), the accepted message given as
+        its sender and :func:`decode_row`'s row (read-only, the time in column 0) instead of
+        a :class:`TeamMessage`."""
+        self._check_call("accept_row", data, now)
+        try:
+            sender, team, seq, row = decode_row(data)
+        except MessageError as err:
+            return self._reject(err.reason)
+        return (sender, row) if self._admit(sender, team, seq, row[0], float(now)) else None
+
+    @staticmethod
+    def _check_call(name: str, data, now) -> None:
+        if not isinstance(data, (bytes, bytearray, memoryview)):
+            raise TypeError(f"MessageReceiver.{name} needs bytes, got {type(data).__name__}")
+        if isinstance(now, bool) or not isinstance(now, numbers.Real) or not math.isfinite(now):
+            raise ValueError(f"invalid MessageReceiver.{name}: now={now!r} (must be a finite number)")
+
+    def _admit(self, sender: int, team: int, seq: int, time: float, now: float) -> bool:
+        """The checks of a decoded message's header fields: True (and the state updated) when it passes."""
+        reason = self._reason(sender, team, seq, time, now)
+        if reason is not None:
+            self._reject(reason)
+            return False
+        self._newest[sender] = seq
+        seen = self._seen.get(sender)
+        if seen is None:
+            seen = self._seen[sender] = (deque(), set())
+        order, members = seen
+        if len(order) == self._MEMORY:
+            members.discard(order.popleft())
+        order.append(seq)
+        members.add(seq)
+        self.counts["accepted"] += 1
+        return True
+
+    def _reason(self, sender: int, team: int, seq: int, time: float, now: float) -> str | None:
+        if team != self.team:
             return "other_team"
-        if msg.sender == self.agent_index:
+        if sender == self.agent_index:
             return "from_self"
-        if msg.seq in self._seen.get(msg.sender, ()):
+        seen = self._seen.get(sender)
+        if seen is not None and seq in seen[1]:
             return "replayed"
-        newest = self._newest.get(msg.sender)
-        if newest is not None and not 0 < (msg.seq - newest) % 65536 < 32768:
+        newest = self._newest.get(sender)
+        if newest is not None and not 0 < (seq - newest) % 65536 < 32768:
             return "out_of_order"
-        if now - msg.time > self.max_age:
+        if now - time > self.max_age:
             return "too_old"
-        if msg.time > now + 1e-6:
+        if time > now + 1e-6:
             return "from_future"
         return None
 

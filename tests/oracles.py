@@ -794,6 +794,18 @@ class ShiftWindowsOracle:
         return common_shift_test(np.concatenate([it[1] for it in items]), np.concatenate([it[2] for it in items]), common)
 
 
+def row_message(row):
+    """The :class:`estimators.messages.TeamMessage` whose ``message_row`` is ``row`` (team,
+    seq and the robots' identities, which a row does not hold, as 0, 0 and -1)."""
+    from estimators.messages import RobotReport, TeamMessage
+    from estimators.report_kernels import ROW_HEAD, ROW_ROBOT
+    blocks = [row[ROW_HEAD + ROW_ROBOT * k:ROW_HEAD + ROW_ROBOT * (k + 1)] for k in range(int(row[5]))]
+    robots = tuple(RobotReport(b[:2], b[2:6].reshape(2, 2), int(b[6])) for b in blocks)
+    ball = row[4] != 0
+    return TeamMessage(int(row[3]), 0, float(row[0]), 0, row[6:9], row[9:18].reshape(3, 3), row[18:22] if ball else None,
+                       row[22:38].reshape(4, 4) if ball else None, float(row[1]), robots)
+
+
 def keep_report(w, st, i, msg, now) -> None:
     """``FusedEKFBelief._keep_report`` and ``_assess_report`` as the Python calls the
     compiled ``estimators.report_kernels.keep_reports`` replaced, on the state ``st`` (an

@@ -455,7 +455,7 @@ def test_a_match_compiles_nothing_after_warm_up():
         assert before[f"estimators.kernels.{public}"] == 1, public
     for public in ("vector_kernels.encode_snapshot", "mean_stages.mean_rows", "mean_stages.mean_pool", "stages.localize",
                    "stages.ball_camera", "stages.tracks_camera", "stages.picture_rows", "stages.fused_rows", "stages.ball_motion",
-                   "codec_kernels.encode_body", "report_kernels.keep_reports", "report_kernels.window_matrix",
+                   "codec_kernels.encode_body", "codec_kernels.decode_body", "report_kernels.keep_reports", "report_kernels.window_matrix",
                    "report_kernels.add_evidence", "report_kernels.evidence_quantiles"):
         assert before[f"estimators.{public}"] == 1, public
     for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state",

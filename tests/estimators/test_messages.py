@@ -22,7 +22,7 @@ from estimators import (
     encode_message,
     message_size,
 )
-from estimators.messages import SIGMA_MAX, SIGMA_MIN, SIGMA_STEP, encode_arrays
+from estimators.messages import SIGMA_MAX, SIGMA_MIN, SIGMA_STEP, decode_row, encode_arrays, message_row
 
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -589,3 +589,157 @@ def test_encode_arrays_checks_its_robot_arrays():
     with pytest.raises(ValueError, match=r"(?s)robots\[0\]\.cov=.*must be finite"):
         encode_arrays(*args)
     assert len(encode_arrays(*message_fields(make_message(0, flags=0, pose_cov=cov_from([0.1, 0.2, 0.3]))))) == 38
+
+
+# ---------------------------------------------------------------------------------------- compiled decoder
+# decode_row (codec_kernels.decode_body): the header fields and message_row of decode_message's
+# message, bit for bit, or its error; the kernel decoding by itself wherever decode_message needs no
+# numpy reference
+
+
+def reference_row(data):
+    """(sender, team, seq, message_row's bytes) of decode_message(data), or its error's reason."""
+    try:
+        msg = decode_message(data)
+    except MessageError as err:
+        return err.reason
+    return msg.sender, msg.team, msg.seq, message_row(msg).tobytes()
+
+
+def row_of(data):
+    """decode_row(data) as reference_row gives it."""
+    try:
+        sender, team, seq, row = decode_row(data)
+    except MessageError as err:
+        return err.reason
+    assert not row.flags.writeable
+    return sender, team, seq, row.tobytes()
+
+
+def test_decode_row_is_message_row_of_decode_message(monkeypatch):
+    """Of 600 random messages (0 to 15 robots; one in three with a rank-deficient ball or
+    pose covariance) decode_row gives the fields and row of decode_message's message, bit
+    for bit (the position sigma is numpy's eigvalsh), and the kernel decodes a message
+    itself exactly when decode_message needs no numpy reference (a shrunk correlation
+    matrix): both happen often."""
+    decided, references = [0, 0], [0]
+    kernel, shrink = messages_module.decode_body, messages_module._corr_matrix
+
+    def counting(*args):
+        got = kernel(*args)
+        decided[0 if got[0] else 1] += 1
+        return got
+
+    def counted(*args):
+        references[0] += 1
+        return shrink(*args)
+
+    monkeypatch.setattr(messages_module, "decode_body", counting)
+    monkeypatch.setattr(messages_module, "_corr_matrix", counted)
+    gen = np.random.default_rng(1)
+    for t in range(600):
+        msg = make_message(int(gen.integers(0, 16)), bool(gen.integers(2)), seed=1000 + t)
+        if t % 3 == 0:
+            a = gen.normal(size=(4, int(gen.integers(1, 4))))
+            msg = dataclasses.replace(msg, ball_cov=a @ a.T if msg.ball is not None else None)
+            a = gen.normal(size=(3, int(gen.integers(1, 3)))) * 10 ** gen.uniform(-3, 1)
+            msg = dataclasses.replace(msg, pose_cov=a @ a.T)
+        data = encode_message(msg)
+        before, refs = decided[0], references[0]
+        want = reference_row(data)
+        assert row_of(data) == want, t
+        assert (decided[0] > before) == (references[0] == refs), t
+    assert min(decided) > 25, decided
+
+
+@SETTINGS
+@given(ball=st.booleans(), n_robots=st.integers(0, 15), body=st.binary(min_size=130, max_size=130))
+def test_decode_row_of_random_bodies_with_valid_length_and_crc(ball, n_robots, body):
+    """Random bits that pass the frame checks (invalid codes, saturated correlations) give
+    decode_message's row or its error."""
+    size = message_size(ball, n_robots)
+    if size > MAX_MESSAGE_BYTES:
+        return
+    random_bits = int.from_bytes(body[:8], "big") & ((1 << 56) - 1) & ~(0x1F << 2)
+    head = (0xC1 << 56) | random_bits | (int(ball) << 6) | (n_robots << 2)
+    payload = (head.to_bytes(8, "big") + body[8:])[: size - 4]
+    data = payload + zlib.crc32(payload).to_bytes(4, "big")
+    assert row_of(data) == reference_row(data)
+
+
+@SETTINGS
+@given(data=st.binary(max_size=160))
+def test_decode_row_rejects_bad_bytes_as_decode_message(data):
+    assert row_of(data) == reference_row(data) == row_of(bytearray(data))
+    with pytest.raises(TypeError, match="decode_row needs bytes, got str"):
+        decode_row("hello")
+
+
+def test_accept_row_decides_and_counts_as_accept():
+    """Two receivers, one fed through accept and one through accept_row, agree on every
+    message of a stream with every rejection reason (repeated, reordered, late, early,
+    other team, from itself, corrupted, cut): the same verdicts, the same counts, and
+    each accepted row is the accepted message's message_row."""
+    gen = np.random.default_rng(3)
+    a, b = MessageReceiver(agent_index=1, team=1), MessageReceiver(agent_index=1, team=1)
+    sent, seqs = [], [0] * 5
+    for t in range(1500):
+        now = 0.05 * t
+        if sent and gen.random() < 0.2:
+            data = sent[int(gen.integers(len(sent)))]  # a replay, or superseded
+        else:
+            sender = int(gen.integers(0, 5))
+            seqs[sender] = (seqs[sender] + int(gen.integers(1, 3))) % 65536
+            seq = seqs[sender] if gen.random() < 0.9 else int(gen.integers(0, 65536))
+            msg = make_message(int(gen.integers(0, 5)), bool(gen.integers(2)), seed=t, sender=sender,
+                               team=int(gen.random() < 0.95), seq=seq, time=max(round(now + gen.uniform(-2.9, 0.1), 2), 0.0))
+            data = encode_message(msg)
+            sent.append(data)
+        if gen.random() < 0.08:
+            k = int(gen.integers(len(data)))
+            data = (data[:-3], data + b"\x00", b"\x00" + data[1:], data[:k] + bytes([data[k] ^ 4]) + data[k + 1:])[t % 4]
+        msg, got = a.accept(data, now), b.accept_row(data, now)
+        assert (msg is None) == (got is None), t
+        if msg is not None:
+            assert got[0] == msg.sender and got[1].tobytes() == message_row(msg).tobytes()
+    assert a.counts == b.counts
+    assert all(v > 10 for v in a.counts.values()), a.counts
+    with pytest.raises(TypeError, match="MessageReceiver.accept_row needs bytes, got str"):
+        b.accept_row("hello", now=0.0)
+    with pytest.raises(ValueError, match=re.escape("invalid MessageReceiver.accept_row: now=nan (must be a finite number)")):
+        b.accept_row(b"", now=math.nan)
+
+
+def test_the_row_sigma_is_numpys_eigvalsh():
+    """largest_eigenvalue2 (the row's position sigma, squared) is numpy's eigvalsh, bit for
+    bit: on the decoded 2 x 2 pose covariances of every correlation code with every fifth
+    pair of sigma codes (all 16.7 million pairs and codes agreed when this was written), on
+    random, nearly singular and equal-diagonal ones, and on diagonal ones."""
+    from numba import njit
+
+    from estimators.linalg import largest_eigenvalue2
+
+    @njit(cache=False)
+    def largest(m, out):
+        for k in range(len(m)):
+            out[k] = largest_eigenvalue2(m[k, 0, 0], m[k, 1, 0], m[k, 1, 1])
+
+    u = np.array(messages_module._SIGMAS)
+    r = np.arange(-127, 128) * messages_module.CORRELATION_STEP
+    u0, u1, rr = (x.ravel() for x in np.meshgrid(u[::5], u, r, indexing="ij"))
+    xy = 0.5 * ((u0 * rr) * u1 + (u1 * rr) * u0)  # messages._decoded_rows
+    gen = np.random.default_rng(0)
+    n = 200_000
+    a, c = 10 ** gen.uniform(-7, 3, (2, n))
+    rho = np.concatenate([gen.uniform(-1, 1, n // 2), np.sign(gen.normal(size=n // 2)) * (1 - 10 ** gen.uniform(-16, -1, n // 2))])
+    c[::4] = a[::4]
+    b = rho * np.sqrt(a * c)
+    b[::7] = 0.0
+    m = np.empty((len(u0) + n, 2, 2))
+    m[:, 0, 0], m[:, 1, 1] = np.concatenate([u0 * u0, a]), np.concatenate([u1 * u1, c])
+    m[:, 0, 1] = m[:, 1, 0] = np.concatenate([xy, b])
+    got = np.empty(len(m))
+    largest(m, got)
+    assert np.array_equal(got.view(np.int64), np.linalg.eigvalsh(m)[:, -1].view(np.int64))
+    for k in range(0, len(m), 100_003):  # one matrix at a time, as message_row calls it
+        assert got[k] == np.linalg.eigvalsh(m[k])[-1]

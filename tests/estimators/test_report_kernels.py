@@ -6,7 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from oracles import ShiftWindowsOracle, keep_report
+from oracles import ShiftWindowsOracle, keep_report, row_message
 from scipy.special import chdtrc, chdtri
 
 import robocup_env
@@ -107,8 +107,8 @@ def test_keep_reports_equals_the_python_calls(overrides, kwargs):
 
     def checked(kept, now):
         st = _state(w)
-        for i, msg in kept:
-            keep_report(w, st, i, msg, now)
+        for i, _, row in kept:
+            keep_report(w, st, i, row_message(row), now)
         real(kept, now)
         got = _state(w)
         for k in (*_STATE, "miss", "new", "opp_valid"):
