@@ -190,7 +190,7 @@ class FusedEKFBelief(EKFBelief):
         width = max(cfg.team_sizes) - 1
         self._mate_cols = np.array([np.concatenate([np.flatnonzero(row), np.full(width - row.sum(), i)])
                                     for i, row in enumerate(self._mate)], dtype=int).reshape(n, width)
-        self._trust, self._trust_time, self._evidence_added = None, 0.0, False
+        self._trust, self._trust_time, self._evidence_added, self._trust_changes = None, 0.0, False, -1
         self._roll_dt, self._roll = None, None  # propagate_reports' constants for that dt
         fp = self.fusion_params
         #: drop_missed's floats (entry 4, the time, set per frame)
@@ -246,7 +246,7 @@ class FusedEKFBelief(EKFBelief):
             r.reset()
         self.assessor.reset()
         self.shifts.reset()
-        self._trust, self._trust_time, self._evidence_added = None, 0.0, False
+        self._trust, self._trust_time, self._evidence_added, self._trust_changes = None, 0.0, False, -1
         self._seq[:] = 0
         self._discard_before, self._put_back_time = -np.inf, -np.inf
         self.discarded = 0  # messages made before a kick-off, received after it
@@ -370,8 +370,7 @@ class FusedEKFBelief(EKFBelief):
         for _, _, row in kept:
             if index.setdefault(id(row), len(rows)) == len(rows):
                 rows.append(row)
-        dt = self.config.dt
-        reports = np.array([(i, index[id(row)], int(round((now - row[0]) / dt))) for i, _, row in kept], dtype=np.int64)
+        reports = np.array([v for i, _, row in kept for v in (i, index[id(row)])], dtype=np.int64).reshape(-1, 2)
         f = self._keep_floats
         f[0], f[2] = now, self._put_back_time
         shift = self.assessment == "ds" and now - max(self._discard_before, 0.0) >= self.SHIFT_GRACE
@@ -381,13 +380,16 @@ class FusedEKFBelief(EKFBelief):
         e = _ITEMS_PER_REPORT * room
         ev = (np.empty((e, 2), dtype=np.int64), np.empty(e, dtype=np.int64), np.empty(e, dtype=np.int64),
               np.empty((e, EV_COLUMNS)))
-        status, records, added = keep_reports(
-            reports, np.array(rows),
-            (self.rep_ok, self.rep_time, self.rep_pose, self.rep_pose_cov, self.rep_ball_ok, self.rep_ball, self.rep_ball_P,
-             self.rep_ball_seen, self._miss, self.rep_opp_n, self.rep_opp_x, self.rep_opp_P, self._opp_valid, self._new),
-            self._prev, (loc.x, loc.P, self._heads, self._mate, self._usable_last, tb.alive, tb.confirmed, tb.team, tb.age,
-                         tb.mean, tb.cov, balls.exists, balls.x, balls.P),
-            self._keep_Q, f, flags, ev, self.shifts.arrays((_MAX_REPORTED + 2) * room))
+        args = (reports, np.array(rows),
+                (self.rep_ok, self.rep_time, self.rep_pose, self.rep_pose_cov, self.rep_ball_ok, self.rep_ball,
+                 self.rep_ball_P, self.rep_ball_seen, self._miss, self.rep_opp_n, self.rep_opp_x, self.rep_opp_P,
+                 self._opp_valid, self._new),
+                self._prev, (loc.x, loc.P, self._heads, self._mate, self._usable_last, tb.alive, tb.confirmed, tb.team,
+                             tb.age, tb.mean, tb.cov, balls.exists, balls.x, balls.P),
+                self._keep_Q, f, flags, ev)
+        status, records, added = keep_reports(*args, self.shifts.arrays(0))
+        if status == -2:  # a common-shift pair might lack room: grow the windows (nothing was done)
+            status, records, added = keep_reports(*args, self.shifts.arrays((_MAX_REPORTED + 2) * room))
         self._opp_valid_all = False
         self._evidence_added = self._evidence_added or added
         if status >= 0:
@@ -405,8 +407,9 @@ class FusedEKFBelief(EKFBelief):
         (:func:`~estimators.report_kernels.evidence_quantiles`, ``add_evidence``)."""
         a, b = chdtrc(values[:, 1], values[:, 0]), chdtrc(values[:, 3], values[:, 2])
         c = chdtri(2.0, evidence_quantiles(kinds, values, a, b))
-        add_evidence(pairs, codes, kinds, values, a, c, chdtrc(2.0, c), float(now),
-                     self.assessor.evidence_arrays(len(pairs)))
+        d = chdtrc(2.0, c)
+        if not add_evidence(pairs, codes, kinds, values, a, c, d, float(now), self.assessor.evidence_arrays(0)):
+            add_evidence(pairs, codes, kinds, values, a, c, d, float(now), self.assessor.evidence_arrays(len(pairs)))
 
     # ------------------------------------------------------------------ trust evidence
     def _ball_evidence(self, i: int, j: int, nis: float, now: float) -> None:
@@ -422,14 +425,21 @@ class FusedEKFBelief(EKFBelief):
     def _usable(self, now: float) -> tuple[np.ndarray, np.ndarray]:
         """(N, N) whether each teammate's reports are used by each receiver, and (N, N)
         the trust (NaN where not a teammate). The trust is re-evaluated when evidence
-        arrived and otherwise every ``TRUST_REFRESH`` seconds (as old evidence expires)."""
+        arrived and otherwise every ``TRUST_REFRESH`` seconds (as old evidence expires);
+        the same arrays are returned while their values stay (read only)."""
         if self.assessment == "none":
-            trust = np.where(self._mate, 1.0, np.nan)
-            return self._mate.copy(), trust
+            if self._trust is None:
+                self._trusted, self._trust = self._mate.copy(), np.where(self._mate, 1.0, np.nan)
+            return self._trusted, self._trust
         if self._trust is None or self._evidence_added or now - self._trust_time >= self.TRUST_REFRESH - 1e-9:
-            trust = np.where(self._mate, self.assessor.trust_matrix(now), np.nan)  # NaN off the teammates
-            self._trust, self._trust_time, self._evidence_added = trust, now, False
-            self._trusted = self._mate & (trust >= self.trust_params.flag_threshold)
+            values = self.assessor.trust_matrix(now)
+            changes = self.assessor.matrix_changes
+            # unchanged values keep the same arrays (so the merged reported opponents need no new merge)
+            if self._trust is None or changes != self._trust_changes:
+                trust = np.where(self._mate, values, np.nan)  # NaN off the teammates
+                self._trust, self._trust_changes = trust, changes
+                self._trusted = self._mate & (trust >= self.trust_params.flag_threshold)
+            self._trust_time, self._evidence_added = now, False
         return self._trusted, self._trust  # (read only by the fusion and copied into the beliefs)
 
     # ------------------------------------------------------------------ fusion

@@ -95,23 +95,27 @@ def window_matrix(time, window, times, codes, values, count, cache, matrix, stal
     flagged / not (chi-square). Clears ``stale``.
 
     Returns:
-        (ok, i, j): ok False at the first pair (i, j) whose combination is invalid (the
-        pairs before it are updated and ``stale`` is left set, as the Python form leaves them).
+        (ok, i, j, changed): ok False at the first pair (i, j) whose combination is invalid
+        (the pairs before it are updated and ``stale`` is left set, as the Python form
+        leaves them); changed: whether any pair's value is not the one it held before.
     """
     n = count.shape[0]
+    changed = False
     for i in range(n):
         for j in range(n):
             if stale[i, j] or matrix[i, j, 1] < time:
                 if not _summary_into(i, j, time, window, times, codes, values, count, cache, rule, weights, summary,
                                      prior, bounds, min_samples):
-                    return False, i, j
+                    return False, i, j, True
                 if rule == RULE_DS:
-                    matrix[i, j, 0] = cache[i, j, 0] + 0.5 * cache[i, j, 2]
+                    value = cache[i, j, 0] + 0.5 * cache[i, j, 2]
                 else:
-                    matrix[i, j, 0] = 0.0 if cache[i, j, 0] > 0.5 else 1.0
+                    value = 0.0 if cache[i, j, 0] > 0.5 else 1.0
+                changed = changed or not value == matrix[i, j, 0]
+                matrix[i, j, 0] = value
                 matrix[i, j, 1] = cache[i, j, 3]
     stale[:, :] = False
-    return True, -1, -1
+    return True, -1, -1, changed
 
 
 # ---------------------------------------------------------------------- evidence masses
@@ -196,11 +200,14 @@ def _p_mass(p, strength, low):
 @njit(cache=True)
 def add_evidence(pairs, codes_in, kinds, values, a, c, d, time, win):
     """The records into the trust's windows ``win`` (times, codes, values, count, cache,
-    stale) at ``time``, in order (``_PairWindows.add``; the caller made room): a mass as
-    it is, a NIS by its tail ``a`` (``chi2_sf``), a common-shift test by the tail ``d`` of
-    ``c`` = chi2_isf of its p-value (:func:`evidence_quantiles`), each as
-    ``evidence_from_nis`` maps it."""
+    stale) at ``time``, in order (``_PairWindows.add``): a mass as it is, a NIS by its tail
+    ``a`` (``chi2_sf``), a common-shift test by the tail ``d`` of ``c`` = chi2_isf of its
+    p-value (:func:`evidence_quantiles`), each as ``evidence_from_nis`` maps it. False,
+    with nothing added, where a pair might lack room (fewer than ``len(pairs)`` free items:
+    the caller grows the windows, ``_PairWindows.reserve``, and calls again)."""
     times, codes, vals, count, cache, stale = win
+    if _most(count) + len(pairs) > times.shape[2]:
+        return False
     for e in range(len(pairs)):
         i, j = pairs[e, 0], pairs[e, 1]
         v = values[e]
@@ -216,6 +223,17 @@ def add_evidence(pairs, codes_in, kinds, values, a, c, d, time, win):
         count[i, j] = n + 1
         cache[i, j, 3] = np.nan
         stale[i, j] = True
+    return True
+
+
+@njit(cache=True)
+def _most(count):
+    """The largest entry of the (n, n) item counts (0 for none)."""
+    top = 0
+    for i in range(count.shape[0]):
+        for j in range(count.shape[1]):
+            top = max(top, count[i, j])
+    return top
 
 
 # ---------------------------------------------------------------------- the common-shift windows
@@ -296,8 +314,8 @@ def keep_reports(reports, msgs, rep, prev, ctx, ball_Q, f, flags, ev, shifts):
     report accepted this step, in order, on the wrapper's arrays in place.
 
     Args:
-        reports: (R, 3) int64 receiver, index of its message in ``msgs``, propagation steps
-            of its ball (``round((now - time) / dt)``).
+        reports: (R, 2) int64 receiver, index of its message in ``msgs`` (its ball is
+            propagated ``round((now - time) / dt)`` steps).
         msgs: (M, :data:`ROW_WIDTH`) the step's messages as rows.
         rep: the report arrays (rep_ok, rep_time, rep_pose, rep_pose_cov, rep_ball_ok,
             rep_ball, rep_ball_P, rep_ball_seen, miss, rep_opp_n, rep_opp_x, rep_opp_P,
@@ -315,7 +333,10 @@ def keep_reports(reports, msgs, rep, prev, ctx, ball_Q, f, flags, ev, shifts):
 
     Returns:
         (status, records, evidence added): status -1, or the index of the report whose
-        evidence NIS was not >= 0 (the Python form raises there); the number of records.
+        evidence NIS was not >= 0 (the Python form raises there), or -2 with nothing done
+        where a common-shift pair might lack room (fewer than 17 free items per report:
+        the caller grows the windows, ``ShiftWindows.arrays``, and calls again); the
+        number of records.
     """
     (rep_ok, rep_time, rep_pose, rep_pose_cov, rep_ball_ok, rep_ball, rep_ball_P, rep_ball_seen, miss, rep_opp_n,
      rep_opp_x, rep_opp_P, opp_valid, new) = rep
@@ -325,13 +346,16 @@ def keep_reports(reports, msgs, rep, prev, ctx, ball_Q, f, flags, ev, shifts):
     sh_t, sh_d, sh_S, sh_count = shifts
     assess, with_shift, with_ball = flags[0], flags[1] != 0, flags[2] != 0
     now, dt = f[0], f[1]
+    if _most(sh_count) + (15 + 2) * len(reports) > sh_t.shape[2]:
+        return -2, 0, False
     touched = np.zeros(0, dtype=np.bool_)
     added = False
     e = 0
     for q in range(len(reports)):
-        i, m, steps = reports[q, 0], reports[q, 1], reports[q, 2]
+        i, m = reports[q, 0], reports[q, 1]
         row = msgs[m]
         j, t = int(row[3]), row[0]
+        steps = int(np.rint((now - t) / dt))  # Python's round: half to even
         pose, pose_cov, ball, ball_cov, r_pos, r_cov, r_team = _unpack(row)
         if rep_ok[i, j]:
             prev_ok[i, j], prev_t[i, j] = True, rep_time[i, j]

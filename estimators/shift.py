@@ -138,10 +138,11 @@ class ShiftWindows:
     def arrays(self, room: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(times (n, n, cap), d (n, n, cap, 2), S (n, n, cap, 2, 2), count (n, n) int64): each
         pair's items in insertion order, with room for ``room`` more in every pair (for the
-        compiled callers of :func:`~estimators.report_kernels.shift_window_add`)."""
+        compiled callers of :func:`~estimators.report_kernels.shift_window_add`; ``room`` 0:
+        the arrays as they are, for callers that check the room themselves)."""
         t, d, S, count = self._arrays
         cap = t.shape[2]
-        need = int(count.max()) + room
+        need = int(count.max()) + room if room > 0 else 0
         if need > cap:
             while cap < need:
                 cap *= 2

@@ -320,6 +320,7 @@ class _PairWindows:
         self.values, self.count = np.zeros((n, n, cap, 3)), np.zeros((n, n), dtype=np.int64)
         self.cache = np.full((n, n, 4), np.nan)  # summary (3) and valid until; NaN: none cached
         self.matrix_ = None  # (n, n, 2) the pairs' values of the last matrix() and until when, unless stale
+        self.changes = 0  # matrix() calls whose values differed from the previous call's (the first one counts)
         self.stale = np.zeros((n, n), dtype=bool)
 
     def pair(self, observer: int, teammate: int) -> tuple[int, int]:
@@ -331,8 +332,10 @@ class _PairWindows:
         return int(observer), int(teammate)
 
     def arrays(self, room: int) -> tuple:
-        """(times, codes, values, count, cache, stale) with room for ``room`` more items in every pair."""
-        self.reserve(room)
+        """(times, codes, values, count, cache, stale) with room for ``room`` more items in
+        every pair (0: as they are, for callers that check the room themselves)."""
+        if room > 0:
+            self.reserve(room)
         return self.times, self.codes, self.values, self.count, self.cache, self.stale
 
     def reserve(self, extra: int) -> None:
@@ -387,7 +390,9 @@ class _PairWindows:
         if self.matrix_ is None:
             self.matrix_ = np.empty((self.n_agents, self.n_agents, 2))
             self.matrix_[..., 0], self.matrix_[..., 1] = empty, np.inf
-        ok, i, j = window_matrix(*self._args(time), self.matrix_, self.stale, *self._params())
+            self.changes += 1
+        ok, i, j, changed = window_matrix(*self._args(time), self.matrix_, self.stale, *self._params())
+        self.changes += bool(changed)
         return (self.matrix_[..., 0].copy() if ok else None), (int(i), int(j))
 
 
@@ -478,6 +483,12 @@ class TrustAssessor:
             self._invalid(key)
         return values
 
+    @property
+    def matrix_changes(self) -> int:
+        """How many :meth:`trust_matrix` calls since the last reset returned values other than
+        the call before (the first counts): equal counts, equal matrices."""
+        return self._windows.changes
+
     def evidence_arrays(self, room: int) -> tuple:
         """The window's arrays (times, codes, values, count, cache, stale; their layout in
         :mod:`estimators.report_kernels`), with room for ``room`` more items in every pair,
@@ -553,3 +564,5 @@ class ChiSquareTrust:
         """(n, n) :meth:`trust` of every (observer, teammate) pair (1.0 where no report was
         added), recomputing only the pairs whose reports changed since the last call."""
         return self._windows.matrix(time, 1.0)[0]
+
+    matrix_changes = TrustAssessor.matrix_changes

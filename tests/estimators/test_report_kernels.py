@@ -50,7 +50,10 @@ def test_evidence_masses_equal_the_python_functions():
     win = a.evidence_arrays(n)
     x, b = chdtrc(values[:, 1], values[:, 0]), chdtrc(values[:, 3], values[:, 2])
     c = chdtri(2.0, evidence_quantiles(kinds, values, x, b))
-    add_evidence(np.tile([0, 1], (n, 1)), np.zeros(n, dtype=np.int64), kinds, values, x, c, chdtrc(2.0, c), 1.5, win)
+    args = (np.tile([0, 1], (n, 1)), np.zeros(n, dtype=np.int64), kinds, values, x, c, chdtrc(2.0, c), 1.5)
+    small = TrustAssessor(2, capacity=4).evidence_arrays(0)
+    assert not add_evidence(*args, small) and not small[3].any()  # no room: nothing added
+    assert add_evidence(*args, win)
     assert win[3][0, 1] == n and win[2][0, 1, :n].tolist() == want and (win[0][0, 1, :n] == 1.5).all()
     for _ in range(1000):
         s = float(rng.uniform())
@@ -134,3 +137,32 @@ def test_keep_reports_equals_the_python_calls(overrides, kwargs):
     assert reports[0] > 150
     if w.assessment == "ds":
         assert {"jump", "seen", "tracks", "shift"} <= kinds  # (no robot of this match is unsure enough for "localisation")
+
+
+def test_full_windows_grow_with_the_same_results():
+    """Trust and common-shift windows that start small fill up in a match: keep_reports
+    and add_evidence then leave them to grow (doing nothing first), and every step's
+    beliefs and trust equal those of windows started large enough."""
+    import hashlib
+
+    from replay import hash_beliefs
+
+    def run(capacity):
+        w = FusedEKFBelief(robocup_env.parallel_env(team_size=4, max_cycles=10 ** 6, **{"faults.biased_agent": "red_1"}))
+        n = len(w.possible_agents)
+        w.assessor = TrustAssessor(n, w.trust_params, capacity=capacity)
+        w.shifts = ShiftWindows(w.shifts.window, n_agents=n, capacity=capacity)
+        w.reset(seed=6)
+        rng, out = np.random.default_rng(6), []
+        for _ in range(300):
+            w.step({a: rng.uniform(-1, 1, 4).astype(np.float32) for a in w.agents})
+            h = hashlib.sha256()
+            hash_beliefs(h, w)
+            out.append((h.hexdigest(), w.belief(w.possible_agents[5]).trust))
+        return out, (w.assessor.evidence_arrays(0)[0].shape[2], w.shifts.arrays(0)[0].shape[2])
+
+    small, grown = run(2)
+    assert grown[0] > 2 and grown[1] > 17, grown
+    large, kept = run(4096)
+    assert kept == (4096, 4096)
+    assert small == large

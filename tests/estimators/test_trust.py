@@ -457,3 +457,24 @@ def test_windows_equal_the_python_windows_bit_for_bit(capacity):
             assert got.tolist() == cs_o.trust_matrix(now).tolist()
             flags += int((got == 0.0).sum())
     assert flags > 0 and ds._windows.times.shape[2] >= 8  # some flags, and the arrays grew past one item
+
+
+def test_matrix_changes_count_the_trust_matrices_that_changed():
+    """``matrix_changes`` steps exactly when ``trust_matrix`` returns other values than the
+    call before (the first call counts): not for a later time that expires nothing, nor
+    for evidence that leaves the value as it was (a teammate the chi-square test flags
+    already)."""
+    for a, add, want in ((TrustAssessor(3, TrustParams(window=2.0)),
+                          lambda a, t: a.add(0, 1, "seen", evidence_from_nis(30.0, 2, 0.8), t), [1, 1, 2, 2, 3, 4, 4]),
+                         (ChiSquareTrust(3, window=2.0, min_samples=1), lambda a, t: a.add(0, 1, 30.0, 2, t),
+                          [1, 1, 2, 2, 2, 3, 3])):
+        seen = []
+        for t, evidence in ((0.0, False), (0.5, False), (1.0, True), (1.5, False), (1.6, True), (4.0, False), (4.5, False)):
+            if evidence:
+                add(a, t)
+            m = a.trust_matrix(t).tolist()
+            seen.append((a.matrix_changes, m))
+        assert [c for c, _ in seen] == want, seen
+        assert all((c - b == 1) == (m != n) for (b, n), (c, m) in zip(seen, seen[1:])), seen
+        a.reset()
+        assert a.matrix_changes == 0
