@@ -203,6 +203,7 @@ class FusedEKFBelief(EKFBelief):
         roll, *ball_Q = self.balls.roll_constants(cfg.dt)
         _, decel, stop, stop2, spread = roll.tolist()
         self._keep_Q = tuple(ball_Q)
+        self._keep_flags = np.array([_ASSESS[assessment], 0, 0], dtype=np.int64)  # entries 1 and 2 set per call
         self._keep_floats = np.array(
             [0.0, cfg.dt, 0.0, tp.localisation_strength, tp.jump_strength, cfg.robot.max_forward, self.EVIDENCE_P,
              tp.seen_strength, tp.tracks_strength, tp.shift_strength, self.SHIFT_EVIDENCE_P, self.shifts.window,
@@ -235,6 +236,7 @@ class FusedEKFBelief(EKFBelief):
         self._opp_valid = np.zeros(n, dtype=bool)
         self._opp_usable, self._opp_valid_all = None, False  # the usable mask of the last merge; _opp_valid.all()
         self._new = np.zeros((n, n), dtype=bool)
+        self._new_any = False  # whether _new holds a report (keep_reports sets one for each)
         self._usable_last = self._mate.copy()
         self._miss = np.zeros((n, n), dtype=int)
         # whether each pair held a report before the newest, that report's time and position
@@ -308,7 +310,9 @@ class FusedEKFBelief(EKFBelief):
                           Q_stopped, cap, half)
 
     def _receive(self, now: float) -> None:
-        self._new[:] = False
+        if self._new_any:
+            self._new[:] = False
+            self._new_any = False
         inboxes = self.channel.receive_all()
         kept = []  # (receiver, sender, message row) in the order they are kept
         for i, box in enumerate(self._inbox_of):
@@ -374,7 +378,8 @@ class FusedEKFBelief(EKFBelief):
         f = self._keep_floats
         f[0], f[2] = now, self._put_back_time
         shift = self.assessment == "ds" and now - max(self._discard_before, 0.0) >= self.SHIFT_GRACE
-        flags = np.array([_ASSESS[self.assessment], shift, now - self._put_back_time >= self.SHIFT_GRACE], dtype=np.int64)
+        flags = self._keep_flags
+        flags[1], flags[2] = shift, now - self._put_back_time >= self.SHIFT_GRACE
         tb, balls, loc = self.tracks, self.balls, self.localizer
         room = len(kept)
         e = _ITEMS_PER_REPORT * room
@@ -390,7 +395,7 @@ class FusedEKFBelief(EKFBelief):
         status, records, added = keep_reports(*args, self.shifts.arrays(0))
         if status == -2:  # a common-shift pair might lack room: grow the windows (nothing was done)
             status, records, added = keep_reports(*args, self.shifts.arrays((_MAX_REPORTED + 2) * room))
-        self._opp_valid_all = False
+        self._opp_valid_all, self._new_any = False, True
         self._evidence_added = self._evidence_added or added
         if status >= 0:
             raise ValueError(f"FusedEKFBelief: the report of sender {kept[status][1]} at receiver {kept[status][0]} "
@@ -405,11 +410,11 @@ class FusedEKFBelief(EKFBelief):
         scipy's chi-square tails (``chdtrc``, ``chdtri``: the floats of ``chi2_sf`` and
         ``chi2_isf``) around two compiled calls
         (:func:`~estimators.report_kernels.evidence_quantiles`, ``add_evidence``)."""
-        a, b = chdtrc(values[:, 1], values[:, 0]), chdtrc(values[:, 3], values[:, 2])
-        c = chdtri(2.0, evidence_quantiles(kinds, values, a, b))
+        tails = chdtrc(values[:, 1:4:2], values[:, 0:3:2])  # (E, 2): chdtrc(dof_a, x_a), chdtrc(dof_b, x_b)
+        c = chdtri(2.0, evidence_quantiles(kinds, values, tails))
         d = chdtrc(2.0, c)
-        if not add_evidence(pairs, codes, kinds, values, a, c, d, float(now), self.assessor.evidence_arrays(0)):
-            add_evidence(pairs, codes, kinds, values, a, c, d, float(now), self.assessor.evidence_arrays(len(pairs)))
+        if not add_evidence(pairs, codes, kinds, values, tails, c, d, float(now), self.assessor.evidence_arrays(0)):
+            add_evidence(pairs, codes, kinds, values, tails, c, d, float(now), self.assessor.evidence_arrays(len(pairs)))
 
     # ------------------------------------------------------------------ trust evidence
     def _ball_evidence(self, i: int, j: int, nis: float, now: float) -> None:

@@ -169,19 +169,19 @@ def _record(ev, e, i, j, code, kind, xa, dofa, xb, dofb, strength, low, items, r
 
 
 @njit(cache=True)
-def evidence_quantiles(kinds, values, a, b):
+def evidence_quantiles(kinds, values, tails):
     """Step 2 of turning the records into masses (:func:`add_evidence`): for each
     common-shift record, ``max(p, 1e-300)`` of its test's p-value (``ShiftTest.p``:
-    ``estimators.shift._shift_p``, from ``a``, ``b`` (E,) its two chi-square tails
-    ``chdtrc`` of the record's columns); 1.0 for the others. The caller takes ``chdtri(2, q)``
-    (``chi2_isf``) and its ``chdtrc(2, .)``."""
+    ``estimators.shift._shift_p``, from ``tails`` (E, 2) its two chi-square tails
+    ``chdtrc`` of the record's columns, a and b); 1.0 for the others. The caller takes
+    ``chdtri(2, q)`` (``chi2_isf``) and its ``chdtrc(2, .)``."""
     q = np.ones(len(kinds))
     for e in range(len(kinds)):
         if kinds[e] == EV_SHIFT:
             v = values[e]
-            p = 1.0 if v[_XA] < 0 else a[e]
+            p = 1.0 if v[_XA] < 0 else tails[e, 0]
             if v[_ITEMS] != 1.0:
-                p = _lo(1.0, 2.0 * _lo(p, 1.0 if v[_XB] < 0 else b[e]))
+                p = _lo(1.0, 2.0 * _lo(p, 1.0 if v[_XB] < 0 else tails[e, 1]))
             q[e] = _hi(p, 1e-300)
     return q
 
@@ -198,10 +198,10 @@ def _p_mass(p, strength, low):
 
 
 @njit(cache=True)
-def add_evidence(pairs, codes_in, kinds, values, a, c, d, time, win):
+def add_evidence(pairs, codes_in, kinds, values, tails, c, d, time, win):
     """The records into the trust's windows ``win`` (times, codes, values, count, cache,
     stale) at ``time``, in order (``_PairWindows.add``): a mass as it is, a NIS by its tail
-    ``a`` (``chi2_sf``), a common-shift test by the tail ``d`` of ``c`` = chi2_isf of its
+    ``tails[:, 0]`` (``chi2_sf``), a common-shift test by the tail ``d`` of ``c`` = chi2_isf of its
     p-value (:func:`evidence_quantiles`), each as ``evidence_from_nis`` maps it. False,
     with nothing added, where a pair might lack room (fewer than ``len(pairs)`` free items:
     the caller grows the windows, ``_PairWindows.reserve``, and calls again)."""
@@ -212,7 +212,7 @@ def add_evidence(pairs, codes_in, kinds, values, a, c, d, time, win):
         i, j = pairs[e, 0], pairs[e, 1]
         v = values[e]
         if kinds[e] == EV_NIS:
-            r, u, k = _p_mass(1.0 if v[_XA] < 0 else a[e], v[_STRENGTH], v[_LOW])
+            r, u, k = _p_mass(1.0 if v[_XA] < 0 else tails[e, 0], v[_STRENGTH], v[_LOW])
         elif kinds[e] == EV_SHIFT:
             r, u, k = _p_mass(1.0 if c[e] < 0 else d[e], v[_STRENGTH], v[_LOW])
         else:

@@ -48,9 +48,9 @@ def test_evidence_masses_equal_the_python_functions():
         want.append(list(_triple(m)))
     a = TrustAssessor(2, capacity=4)
     win = a.evidence_arrays(n)
-    x, b = chdtrc(values[:, 1], values[:, 0]), chdtrc(values[:, 3], values[:, 2])
-    c = chdtri(2.0, evidence_quantiles(kinds, values, x, b))
-    args = (np.tile([0, 1], (n, 1)), np.zeros(n, dtype=np.int64), kinds, values, x, c, chdtrc(2.0, c), 1.5)
+    tails = np.stack([chdtrc(values[:, 1], values[:, 0]), chdtrc(values[:, 3], values[:, 2])], axis=1)
+    c = chdtri(2.0, evidence_quantiles(kinds, values, tails))
+    args = (np.tile([0, 1], (n, 1)), np.zeros(n, dtype=np.int64), kinds, values, tails, c, chdtrc(2.0, c), 1.5)
     small = TrustAssessor(2, capacity=4).evidence_arrays(0)
     assert not add_evidence(*args, small) and not small[3].any()  # no room: nothing added
     assert add_evidence(*args, win)
