@@ -138,7 +138,7 @@ class BallTracker:
                 knows its own kick command), added before predicting.
         """
         p = self.params
-        if not self.exists.any():
+        if not np.count_nonzero(self.exists):
             return  # only estimates that exist are predicted
         use_kick = kick is not None and bool(kick.any())
         Q_free, Q_contact, Q_stopped = self._process_noise(dt)
@@ -156,7 +156,7 @@ class BallTracker:
         the ball, and each observer's own kick: command ``cmd`` (N,) (0 without one) with
         ``kick_model`` (5,) robot radius, ball radius, kick reach (m), kick half angle (rad)
         and kick speed (m/s) (:func:`~estimators.stages.own_kicks`)."""
-        if not self.exists.any():
+        if not np.count_nonzero(self.exists):
             return  # only estimates that exist are predicted
         f = self._motion_floats
         f[0] = dt

@@ -132,7 +132,7 @@ class EKFBelief(BeliefWrapper):
         if pc.time > 0:
             self.localizer.predict(pc.odometry, self.config.dt)
             lap("self")
-            if self.balls.exists.any():  # nothing to predict (or to touch or kick) without a ball estimate
+            if np.count_nonzero(self.balls.exists):  # nothing to predict (or to touch or kick) without a ball estimate
                 tb = self.tracks
                 self.balls.predict_among(self.config.dt, self.localizer.x, tb.mean, tb.cov, tb.alive,
                                          self._kick_commands(actions), self._kick_model)

@@ -211,7 +211,9 @@ class BeliefWrapper(BaseParallelWrapper):
     def _percepts(self, obs: dict) -> Percepts:
         """Every robot's percepts of this step as arrays (decoded from the observations)."""
         layout = self.env.unwrapped.layout
-        rows = layout.to_field(np.array([obs[a] for a in self.possible_agents]))  # float64, field frame
+        rows = np.array([obs[a] for a in self.possible_agents], dtype=np.float64)
+        if layout.frame != "field":
+            rows = layout.to_field(rows)  # float64, field frame
         return read_percepts(rows, layout, self.config.dt)
 
     def _kickoff_poses(self, info: dict, time: float) -> np.ndarray | None:

@@ -35,7 +35,7 @@ from .config import RoboCupConfig
 from .faults import SensorFaults
 from .field import Field
 from .geometry import wrap_angle
-from .kernels import camera_candidates, camera_fill, global_eye_fill, odometry
+from .kernels import camera_candidates_into, camera_fill, global_eye_fill, odometry
 from .spaces import HEADER, SLOT_WIDTH, ObservationLayout
 
 __all__ = ["Sensors", "range_sigma", "measure_odometry", "head_yaws"]
@@ -133,6 +133,10 @@ class Sensors:
         self._ghost_max = np.repeat([cam.ball_range, cam.robot_range], _GHOSTS)
         self._ghost_min = np.repeat([cam.min_ground_range, 0.3], _GHOSTS)
         self._far = 0.95 * cam.height / math.tan(cam.radial_angle_sigma) if cam.radial_angle_sigma > 0 else np.inf
+        self._bearing_sigmas = np.array([cam.bearing_sigma_walking, cam.bearing_sigma_standing], dtype=float)
+        pairs = n * self.n_targets  # (observer, target) candidate buffers of camera_candidates_into
+        self._candidates = (np.empty(pairs, dtype=np.int64), np.empty(pairs, dtype=np.int64), np.empty(pairs),
+                            np.empty(pairs), np.empty(pairs, dtype=bool), np.empty(pairs))
 
     # ------------------------------------------------------------------ public
     def observe(self, poses: np.ndarray, ball: np.ndarray, heads: np.ndarray, walking: np.ndarray,
@@ -171,25 +175,28 @@ class Sensors:
         generator)."""
         cfg, cam, n = self.config, self.config.camera, self.n
         c = np.ascontiguousarray
-        poses, heads = c(poses, dtype=float), c(heads, dtype=float)
-        sb = np.where(walking, cam.bearing_sigma_walking, cam.bearing_sigma_standing)
+        poses, heads, walking = c(poses, dtype=float), c(heads, dtype=float), c(walking, dtype=bool)
         targets = self._targets  # (T, 2)
         targets[0] = ball[:2]
         targets[1:1 + n] = poses[:, :2]
         biased = faults is not None and faults.biased >= 0
-        oi, tj, d, b, visible, p_det = camera_candidates(
+        oi, tj, d, b, visible, p_det = self._candidates  # buffers: the first m entries are this frame's
+        m = camera_candidates_into(
             poses, targets, heads, self._max_range, self._min_range, self._not_self, self._occ_ok, cam.fov / 2,
             cfg.robot.radius, cam.detection_prob_near, cam.detection_prob_far - cam.detection_prob_near,
-            faults.biased if biased else -1, c(faults.biased_pose, dtype=float) if biased else _ORIGIN)
-        keep = rng.random(len(d)) < p_det
-        keep &= visible
+            faults.biased if biased else -1, c(faults.biased_pose, dtype=float) if biased else _ORIGIN,
+            oi, tj, d, b, visible, p_det)
+        keep = rng.random(m) < p_det[:m]
+        keep &= visible[:m]
         z = rng.standard_normal((np.count_nonzero(keep), 2))
         g = rng.random((n, 2 * _GHOSTS, 4))  # drawn every frame: the stream does not depend on what was seen
         if faults is not None and faults.ghost >= 0:  # the ghost-seeing camera's false ball
+            sb = np.where(walking, cam.bearing_sigma_walking, cam.bearing_sigma_standing)
             fi, f_r, f_b = self._fault_ghost(poses, heads, sb, faults)
         else:
             fi, f_r, f_b = _NO_FALSE_BALL
-        camera_fill(obs, len(HEADER), SLOT_WIDTH, oi, tj, d, b, keep, z, sb, self._section, self._team_rel_t,
+        camera_fill(obs, len(HEADER), SLOT_WIDTH, oi, tj, d, b, keep, z, walking, self._bearing_sigmas, self._section,
+                    self._team_rel_t,
                     self._ident_t, self._type_t, g, self._ghost_rate, self._ghost_min, self._ghost_max, heads, cam.fov,
                     self._team_factor, _GHOSTS, fi, f_r, f_b, self._section_start, self._section_slots, cam.height,
                     cam.radial_angle_sigma, self._far)

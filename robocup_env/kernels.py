@@ -24,7 +24,8 @@ from .spaces import SLOT_WIDTH
 from .spaces import CameraSlot as C
 from .spaces import GlobalSlot as G
 
-__all__ = ["hypot", "camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state", "kick_impulse",
+__all__ = ["hypot", "camera_candidates", "camera_candidates_into", "camera_fill", "odometry", "walk_commands", "control_rows",
+           "body_state", "kick_impulse",
            "clip_cast", "clip_actions",
            "gilbert_elliott", "ball_distances",
            "camera_frame_idents", "global_eye_fill"]
@@ -52,8 +53,8 @@ def _range_sigma(d, height, angle_sigma, far):
 
 
 @njit(cache=True)
-def camera_candidates(poses, targets, heads, max_range, min_range, not_self, occ_ok, half_fov, radius,
-                      p_near, p_far_minus_near, biased, biased_pose):
+def camera_candidates_into(poses, targets, heads, max_range, min_range, not_self, occ_ok, half_fov, radius,
+                           p_near, p_far_minus_near, biased, biased_pose, oi, tj, dist, bear, visible, p_det):
     """Every (observer, target) pair in the camera cone and range, with its occlusion.
 
     Args:
@@ -66,19 +67,17 @@ def camera_candidates(poses, targets, heads, max_range, min_range, not_self, occ
         p_near, p_far_minus_near: detection probability model.
         biased, biased_pose: the misled robot (or -1) sees landmarks from ``biased_pose`` (3,).
 
+        oi, tj, dist, bear, visible, p_det: (n T,) int64, int64, float, float, bool, float
+            buffers written in place: their first m entries are the (observer, target,
+            distance, bearing, visible, p_det) of the candidate pairs in (observer, target)
+            order: ``visible`` is not occluded, ``p_det`` the detection probability (the
+            caller draws one uniform per candidate). The Sensors keep the buffers between
+            frames, so no array is allocated or returned.
+
     Returns:
-        (observer, target, distance, bearing, visible, p_det) of the candidate pairs in
-        (observer, target) order: ``visible`` is not occluded, ``p_det`` the detection
-        probability (the caller draws one uniform per candidate).
+        m, the number of candidate pairs.
     """
     n, T = poses.shape[0], targets.shape[0]
-    cap = n * T
-    oi = np.empty(cap, dtype=np.int64)
-    tj = np.empty(cap, dtype=np.int64)
-    dist = np.empty(cap)
-    bear = np.empty(cap)
-    visible = np.empty(cap, dtype=np.bool_)
-    p_det = np.empty(cap)
     m = 0
     # a cheap test before the exact one: a target whose direction is more than the half
     # cone (plus a margin far above rounding) off the camera axis cannot pass it
@@ -118,11 +117,29 @@ def camera_candidates(poses, targets, heads, max_range, min_range, not_self, occ
             oi[m], tj[m], dist[m], bear[m], visible[m] = i, j, d, b, not hidden
             p_det[m] = p_near + p_far_minus_near * (d / max_range[j])
             m += 1
-    return oi[:m].copy(), tj[:m].copy(), dist[:m].copy(), bear[:m].copy(), visible[:m].copy(), p_det[:m].copy()
+    return m
 
 
 @njit(cache=True)
-def camera_fill(obs, header, width, oi, tj, dist, bear, keep, z, sb, section_t, team_t, ident_t, type_t,
+def camera_candidates(poses, targets, heads, max_range, min_range, not_self, occ_ok, half_fov, radius,
+                      p_near, p_far_minus_near, biased, biased_pose):
+    """:func:`camera_candidates_into` into new arrays.
+
+    Returns:
+        (observer, target, distance, bearing, visible, p_det) of the candidate pairs, each (m,).
+    """
+    cap = poses.shape[0] * targets.shape[0]
+    oi, tj = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
+    dist, bear, visible, p_det = np.empty(cap), np.empty(cap), np.empty(cap, dtype=np.bool_), np.empty(cap)
+    m = camera_candidates_into(poses, targets, heads, max_range, min_range, not_self, occ_ok, half_fov, radius, p_near,
+                               p_far_minus_near, biased, biased_pose, oi, tj, dist, bear, visible, p_det)
+    return oi[:m].copy(), tj[:m].copy(), dist[:m].copy(), bear[:m].copy(), visible[:m].copy(), p_det[:m].copy()
+
+
+
+
+@njit(cache=True)
+def camera_fill(obs, header, width, oi, tj, dist, bear, keep, z, walking, sigmas, section_t, team_t, ident_t, type_t,
                 g, ghost_rate, ghost_min, ghost_max, heads, fov, team_factor, n_ghost_kinds,
                 f_i, f_r, f_b, section_start, section_slots, height, angle_sigma, far):
     """Measured detections, ghosts and the slot filling of every robot's observation.
@@ -130,9 +147,11 @@ def camera_fill(obs, header, width, oi, tj, dist, bear, keep, z, sb, section_t, 
     Args:
         obs: (n, size) observations, slots written in place (header columns untouched).
         header, width: header length and slot width of the layout.
-        oi, tj, dist, bear, keep: candidate pairs and which were detected (in order).
+        oi, tj, dist, bear, keep: candidate pairs and which were detected (in order; the
+            first ``len(keep)`` entries of the others are read).
         z: (kept, 2) standard normal draws (range, bearing) of the detections, in order.
-        sb: (n,) bearing sigma of each observer.
+        walking, sigmas: (n,) whether each observer walks; (2,) the bearing sigma walking
+            and standing (each observer's, as ``np.where(walking, *sigmas)``).
         section_t, team_t, ident_t, type_t: per target section (0 ball, 1 robot, 2
             landmark) and slot codes (team relative to the observer: (n, T)).
         g: (n, 2 G, 4) the ghost uniforms; ghost_rate, ghost_min, ghost_max: (2 G,).
@@ -142,6 +161,9 @@ def camera_fill(obs, header, width, oi, tj, dist, bear, keep, z, sb, section_t, 
         height, angle_sigma, far: the range noise model (:func:`_range_sigma`).
     """
     n = obs.shape[0]
+    sb = np.empty(n)
+    for i in range(n):
+        sb[i] = sigmas[0] if walking[i] else sigmas[1]
     G2 = g.shape[1]
     nk = 0
     for m in range(len(keep)):

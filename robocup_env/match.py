@@ -424,9 +424,8 @@ class RoboCupEnv(ParallelEnv, EzPickle):
         if layout.frame != "field":
             obs32 = layout.to_frame(obs64).astype(np.float32)
         odometry = obs64[:, 1:4].copy()  # each frame's (3,) row of it, apart from the observation
-        t = self._time
-        decode = layout.detections
-        self._frames = {a: CameraFrame(a, t, odo, yaw, build=partial(decode, row, a))  # decoded on first use
+        t, decode, frame = float(self._time), layout.detections, CameraFrame.deferred
+        self._frames = {a: frame(a, t, odo, yaw, partial(decode, row, a))  # decoded on first use
                         for a, odo, yaw, row in zip(self.possible_agents, odometry, heads.tolist(), obs64)}
         return dict(zip(self.possible_agents, obs32))
 

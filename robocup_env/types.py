@@ -92,6 +92,17 @@ class CameraFrame:
         self._detections = detections
         self._build = build
 
+    @classmethod
+    def deferred(cls, agent: str, time: float, odometry: np.ndarray, head_yaw: float,
+                 build: Callable[[], tuple[Detection, ...]]) -> "CameraFrame":
+        """The frame ``CameraFrame(agent, time, odometry, head_yaw, build=build)`` with
+        ``time`` and ``head_yaw`` already floats: the env's constructor, every step, without
+        the conversions of ``__init__``."""
+        frame = object.__new__(cls)
+        frame.agent, frame.time, frame.odometry, frame.head_yaw = agent, time, odometry, head_yaw
+        frame._detections, frame._build = None, build
+        return frame
+
     @property
     def detections(self) -> tuple[Detection, ...]:
         """The detections (built from the sensor's arrays on first access)."""

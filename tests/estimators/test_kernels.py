@@ -458,7 +458,7 @@ def test_a_match_compiles_nothing_after_warm_up():
                    "codec_kernels.encode_body", "report_kernels.keep_reports", "report_kernels.window_matrix",
                    "report_kernels.add_evidence", "report_kernels.evidence_quantiles"):
         assert before[f"estimators.{public}"] == 1, public
-    for public in ("camera_candidates", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state",
+    for public in ("camera_candidates_into", "camera_fill", "odometry", "walk_commands", "control_rows", "body_state",
                    "kick_impulse", "clip_cast", "clip_actions", "gilbert_elliott", "ball_distances", "global_eye_fill"):
         assert before[f"robocup_env.kernels.{public}"] == 1, public
     for wrapper in (EKFBelief, MeanFusionBelief, FusedEKFBelief):

@@ -168,6 +168,10 @@ def test_camera_frames_compare_by_value():
     frame = CameraFrame("blue_0", 0.5, odo, 0.1, dets)
     assert frame == CameraFrame("blue_0", 0.5, odo.copy(), 0.1, build=lambda: (_field_detection(),))
     assert frame == pickle.loads(pickle.dumps(frame))
+    calls = []
+    deferred = CameraFrame.deferred("blue_0", 0.5, odo, 0.1, lambda: calls.append(1) or dets)  # the env's constructor
+    assert not calls and deferred == frame and calls == [1] and deferred.detections is dets and calls == [1]
+    assert (deferred.agent, deferred.time, deferred.head_yaw, deferred.odometry is odo) == ("blue_0", 0.5, 0.1, True)
     for other in (CameraFrame("blue_1", 0.5, odo, 0.1, dets), CameraFrame("blue_0", 0.6, odo, 0.1, dets),
                   CameraFrame("blue_0", 0.5, odo + 1e-9, 0.1, dets), CameraFrame("blue_0", 0.5, odo, 0.2, dets),
                   CameraFrame("blue_0", 0.5, odo, 0.1, ()),

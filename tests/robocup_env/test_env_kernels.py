@@ -66,6 +66,15 @@ def test_camera_candidates_equal_the_loop_without_the_pre_test(biased):
     assert len(want[0]) > 40 and (~want[4]).any()  # the case has pairs, occluded ones among them
     for g, w in zip(got, want):
         np.testing.assert_array_equal(g, w)
+    # the in-place form the Sensors call: buffers holding an earlier frame's values, the first m entries written
+    cap = n * T
+    bufs = (np.full(cap, 99), np.full(cap, -5), np.full(cap, np.nan), np.full(cap, 7.0), np.ones(cap, dtype=bool),
+            np.full(cap, np.inf))
+    m = kernels.camera_candidates_into(*args, *bufs)
+    assert m == len(want[0]) < cap
+    for g, w in zip(bufs, want):
+        np.testing.assert_array_equal(g[:m], w)
+    assert bufs[0][m:].tolist() == [99] * (cap - m)  # nothing past the pairs touched
 
 
 def test_kick_impulse_equals_the_loop_over_ball_at_feet():
