@@ -381,7 +381,7 @@ def _get(data, pos, nbits):
     """The ``nbits`` bits of ``data`` (uint8) from bit ``pos`` on (big-endian) as a non-negative int."""
     value = 0
     for b in range(pos, pos + nbits):
-        value = (value << 1) | ((data[b >> 3] >> (7 - (b & 7))) & 1)
+        value = (value << 1) | ((int(data[b >> 3]) >> (7 - (b & 7))) & 1)  # int: uint8 arithmetic would wrap
     return value
 
 

@@ -314,6 +314,8 @@ class FusedEKFBelief(EKFBelief):
             self._new[:] = False
             self._new_any = False
         inboxes = self.channel.receive_all()
+        if not any(inboxes):
+            return
         kept = []  # (receiver, sender, message row) in the order they are kept
         for i, box in enumerate(self._inbox_of):
             for d in inboxes[box]:

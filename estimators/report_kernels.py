@@ -95,18 +95,21 @@ def window_matrix(time, window, times, codes, values, count, cache, matrix, stal
     flagged / not (chi-square). Clears ``stale``.
 
     Returns:
-        (ok, i, j, changed): ok False at the first pair (i, j) whose combination is invalid
-        (the pairs before it are updated and ``stale`` is left set, as the Python form
-        leaves them); changed: whether any pair's value is not the one it held before.
+        (ok, i, j, changed, until): ok False at the first pair (i, j) whose combination is
+        invalid (the pairs before it are updated and ``stale`` is left set, as the Python
+        form leaves them); changed: whether any pair's value is not the one it held before;
+        until: the earliest time a value is valid until (a later call before it, with no
+        pair stale, would change nothing).
     """
     n = count.shape[0]
     changed = False
+    until = math.inf
     for i in range(n):
         for j in range(n):
             if stale[i, j] or matrix[i, j, 1] < time:
                 if not _summary_into(i, j, time, window, times, codes, values, count, cache, rule, weights, summary,
                                      prior, bounds, min_samples):
-                    return False, i, j, True
+                    return False, i, j, True, -math.inf
                 if rule == RULE_DS:
                     value = cache[i, j, 0] + 0.5 * cache[i, j, 2]
                 else:
@@ -114,8 +117,9 @@ def window_matrix(time, window, times, codes, values, count, cache, matrix, stal
                 changed = changed or not value == matrix[i, j, 0]
                 matrix[i, j, 0] = value
                 matrix[i, j, 1] = cache[i, j, 3]
+            until = _lo(until, matrix[i, j, 1])
     stale[:, :] = False
-    return True, -1, -1, changed
+    return True, -1, -1, changed, until
 
 
 # ---------------------------------------------------------------------- evidence masses

@@ -321,6 +321,9 @@ class _PairWindows:
         self.cache = np.full((n, n, 4), np.nan)  # summary (3) and valid until; NaN: none cached
         self.matrix_ = None  # (n, n, 2) the pairs' values of the last matrix() and until when, unless stale
         self.changes = 0  # matrix() calls whose values differed from the previous call's (the first one counts)
+        # whether items may have been added since the last matrix() (add, or arrays() handed out), and the
+        # earliest time a value of it is valid until: before it, with no item added, a call changes nothing
+        self._added, self._until = True, -np.inf
         self.stale = np.zeros((n, n), dtype=bool)
 
     def pair(self, observer: int, teammate: int) -> tuple[int, int]:
@@ -336,6 +339,7 @@ class _PairWindows:
         every pair (0: as they are, for callers that check the room themselves)."""
         if room > 0:
             self.reserve(room)
+        self._added = True
         return self.times, self.codes, self.values, self.count, self.cache, self.stale
 
     def reserve(self, extra: int) -> None:
@@ -364,6 +368,7 @@ class _PairWindows:
         self.count[i, j] = c + 1
         self.cache[i, j, 3] = np.nan
         self.stale[i, j] = True
+        self._added = True
 
     def _args(self, time: float) -> tuple:
         if self.rule == RULE_CHI2:  # the bounds of every dof sum a pair can reach
@@ -386,14 +391,19 @@ class _PairWindows:
     def matrix(self, time: float, empty: float) -> tuple[np.ndarray | None, tuple[int, int]]:
         """((n, n) the value of every pair, recomputing only the pairs that gained an item or
         lost one to expiry since the last call; ``empty`` where no item was ever added) and
-        (-1, -1); or (None, the first pair whose combination is invalid)."""
+        (-1, -1); or (None, the first pair whose combination is invalid). No compiled call
+        when nothing was added and no value has expired since the last call."""
         if self.matrix_ is None:
             self.matrix_ = np.empty((self.n_agents, self.n_agents, 2))
             self.matrix_[..., 0], self.matrix_[..., 1] = empty, np.inf
             self.changes += 1
-        ok, i, j, changed = window_matrix(*self._args(time), self.matrix_, self.stale, *self._params())
-        self.changes += bool(changed)
-        return (self.matrix_[..., 0].copy() if ok else None), (int(i), int(j))
+        if self._added or time > self._until:
+            ok, i, j, changed, self._until = window_matrix(*self._args(time), self.matrix_, self.stale, *self._params())
+            self.changes += bool(changed)
+            if not ok:
+                return None, (int(i), int(j))
+            self._added = False
+        return self.matrix_[..., 0].copy(), (-1, -1)
 
 
 def _combine_or_vacuous(masses) -> Mass:

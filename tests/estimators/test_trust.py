@@ -459,22 +459,33 @@ def test_windows_equal_the_python_windows_bit_for_bit(capacity):
     assert flags > 0 and ds._windows.times.shape[2] >= 8  # some flags, and the arrays grew past one item
 
 
-def test_matrix_changes_count_the_trust_matrices_that_changed():
+def test_matrix_changes_count_the_trust_matrices_that_changed(monkeypatch):
     """``matrix_changes`` steps exactly when ``trust_matrix`` returns other values than the
     call before (the first call counts): not for a later time that expires nothing, nor
     for evidence that leaves the value as it was (a teammate the chi-square test flags
-    already)."""
+    already); and the compiled windows are asked only when evidence came or a value expired."""
+    import estimators.trust as trust_module
+    kernel, calls = trust_module.window_matrix, [0]
+
+    def counted(*args):
+        calls[0] += 1
+        return kernel(*args)
+
+    monkeypatch.setattr(trust_module, "window_matrix", counted)
     for a, add, want in ((TrustAssessor(3, TrustParams(window=2.0)),
                           lambda a, t: a.add(0, 1, "seen", evidence_from_nis(30.0, 2, 0.8), t), [1, 1, 2, 2, 3, 4, 4]),
                          (ChiSquareTrust(3, window=2.0, min_samples=1), lambda a, t: a.add(0, 1, 30.0, 2, t),
                           [1, 1, 2, 2, 2, 3, 3])):
-        seen = []
+        seen, asked = [], []
+        calls[0] = 0
         for t, evidence in ((0.0, False), (0.5, False), (1.0, True), (1.5, False), (1.6, True), (4.0, False), (4.5, False)):
             if evidence:
                 add(a, t)
             m = a.trust_matrix(t).tolist()
             seen.append((a.matrix_changes, m))
+            asked.append(calls[0])
         assert [c for c, _ in seen] == want, seen
         assert all((c - b == 1) == (m != n) for (b, n), (c, m) in zip(seen, seen[1:])), seen
+        assert asked == [1, 1, 2, 2, 3, 4, 4]  # 1.5: nothing new or expired (valid until 3.0); 4.5: no evidence left
         a.reset()
         assert a.matrix_changes == 0
