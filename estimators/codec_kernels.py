@@ -1,4 +1,4 @@
-"""The team message's encoder as one compiled call (numba, ``@njit(cache=True)``).
+"""The team message's encoder and decoder, one compiled call each (numba, ``@njit(cache=True)``).
 
 :func:`encode_body` packs a message's fields, given as arrays, into the bytes that
 :func:`estimators.messages.encode_message` makes of the same message (all but the CRC),
@@ -12,6 +12,13 @@ the message with :func:`~estimators.messages.encode_message` itself: so the byte
 always that function's. Where the Python code calls ``math.hypot`` (Python's own, which
 rounds some inputs otherwise than C's), the kernel's "too close to call" band is twice
 as wide, so every verdict it takes itself is the Python one.
+
+:func:`decode_body` turns a payload that passed the frame checks into the row of floats
+of :func:`estimators.messages.message_row` (what the fused wrapper's ``keep_reports``
+reads), with :func:`~estimators.messages.decode_message`'s operations; where that would
+raise (an invalid code) or shrink a correlation matrix by its numpy reference, it
+declines and the caller decodes in Python. Both directions live here: they share the
+codec's tables and the LDL' test of a correlation matrix.
 """
 
 from __future__ import annotations

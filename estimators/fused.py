@@ -52,9 +52,11 @@ combination (``combine_evidence``), the team ball (``team_ball``), the send rule
 (``send_due``), the robots a message reports and its encoding (``message_rows``,
 :func:`~estimators.messages.encode_arrays`: the bytes of ``encode_message``), the merged
 reported robots and the team picture (``merge_changed``, ``stages.fused_rows``), and the
-receive side (:mod:`estimators.report_kernels`: every report of a step kept and assessed in
-one call, ``keep_reports``; the trust's and the common-shift windows as arrays). The
-decoder and the receivers' checks stay Python.
+receive side (each payload decoded once, straight into the row of floats ``keep_reports``
+reads, :meth:`~estimators.messages.MessageReceiver.accept_row`;
+:mod:`estimators.report_kernels`: every report of a step kept and assessed in one call,
+``keep_reports``; the trust's and the common-shift windows as arrays). The receivers'
+checks stay Python.
 """
 
 from __future__ import annotations

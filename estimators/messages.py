@@ -58,7 +58,11 @@ decode a message with a ball and 10 robots): eigenvalue tests in closed form (2x
 LDL' pivots (3x3, 4x4), with margins a thousand times their rounding or more, ``math.log`` in
 place of ``np.log``; whenever a test or a code is too close to call, the straightforward
 numpy formulation (``np.linalg.eigvalsh``) decides, so the bytes and decoded values are
-exactly those of that formulation.
+exactly those of that formulation. The hot paths skip the message objects:
+:func:`encode_arrays` encodes the fields as arrays and :func:`decode_row` decodes into one
+row of floats (:func:`message_row`), each in one compiled call
+(:mod:`estimators.codec_kernels`) that hands over to the Python codec wherever that would
+ask its numpy reference or raise.
 """
 
 from __future__ import annotations
