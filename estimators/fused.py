@@ -396,27 +396,35 @@ class FusedEKFBelief(EKFBelief):
                 self._prev, (loc.x, loc.P, self._heads, self._mate, self._usable_last, tb.alive, tb.confirmed, tb.team,
                              tb.age, tb.mean, tb.cov, balls.exists, balls.x, balls.P),
                 self._keep_Q, f, flags, ev)
-        status, records, added = keep_reports(*args, self.shifts.arrays(0))
+        status, records, added, needs = keep_reports(*args, self.shifts.arrays(0))
         if status == -2:  # a common-shift pair might lack room: grow the windows (nothing was done)
-            status, records, added = keep_reports(*args, self.shifts.arrays((_MAX_REPORTED + 2) * room))
+            status, records, added, needs = keep_reports(*args, self.shifts.arrays((_MAX_REPORTED + 2) * room))
         self._opp_valid_all, self._new_any = False, True
         self._evidence_added = self._evidence_added or added
         if status >= 0:
             raise ValueError(f"FusedEKFBelief: the report of sender {kept[status][1]} at receiver {kept[status][0]} "
                              f"(message time {kept[status][2][0]}) gave a NIS that is not >= 0")
         if records:
-            self._add_evidence(*(a[:records] for a in ev), now)
+            self._add_evidence(*(a[:records] for a in ev), now, needs)
 
     def _add_evidence(self, pairs: np.ndarray, codes: np.ndarray, kinds: np.ndarray, values: np.ndarray,
-                      now: float) -> None:
+                      now: float, needs: int = 2) -> None:
         """The evidence records of :func:`~estimators.report_kernels.keep_reports` into the
         trust's windows, in order, the NIS and common-shift tests turned into masses by
         scipy's chi-square tails (``chdtrc``, ``chdtri``: the floats of ``chi2_sf`` and
         ``chi2_isf``) around two compiled calls
-        (:func:`~estimators.report_kernels.evidence_quantiles`, ``add_evidence``)."""
-        tails = chdtrc(values[:, 1:4:2], values[:, 0:3:2])  # (E, 2): chdtrc(dof_a, x_a), chdtrc(dof_b, x_b)
-        c = chdtri(2.0, evidence_quantiles(kinds, values, tails))
-        d = chdtrc(2.0, c)
+        (:func:`~estimators.report_kernels.evidence_quantiles`, ``add_evidence``); only the
+        tails the records ``needs`` (keep_reports' code: 0 none, 1 the NIS records' tails,
+        2 the common-shift tests' too; the others are not read)."""
+        if needs == 0:
+            tails = np.ones((len(pairs), 2))
+        else:
+            tails = chdtrc(values[:, 1:4:2], values[:, 0:3:2])  # (E, 2): chdtrc(dof_a, x_a), chdtrc(dof_b, x_b)
+        if needs < 2:
+            c = d = np.ones(len(pairs))
+        else:
+            c = chdtri(2.0, evidence_quantiles(kinds, values, tails))
+            d = chdtrc(2.0, c)
         if not add_evidence(pairs, codes, kinds, values, tails, c, d, float(now), self.assessor.evidence_arrays(0)):
             add_evidence(pairs, codes, kinds, values, tails, c, d, float(now), self.assessor.evidence_arrays(len(pairs)))
 

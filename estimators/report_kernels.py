@@ -336,11 +336,13 @@ def keep_reports(reports, msgs, rep, prev, ctx, ball_Q, f, flags, ev, shifts):
             d, S, count) of the common-shift windows.
 
     Returns:
-        (status, records, evidence added): status -1, or the index of the report whose
-        evidence NIS was not >= 0 (the Python form raises there), or -2 with nothing done
-        where a common-shift pair might lack room (fewer than 17 free items per report:
-        the caller grows the windows, ``ShiftWindows.arrays``, and calls again); the
-        number of records.
+        (status, records, evidence added, needs): status -1, or the index of the report
+        whose evidence NIS was not >= 0 (the Python form raises there), or -2 with nothing
+        done where a common-shift pair might lack room (fewer than 17 free items per
+        report: the caller grows the windows, ``ShiftWindows.arrays``, and calls again);
+        the number of records; what :func:`add_evidence` needs of the records: 0 nothing
+        (masses only), 1 the first chi-square tail (NIS records), 2 everything
+        (common-shift records).
     """
     (rep_ok, rep_time, rep_pose, rep_pose_cov, rep_ball_ok, rep_ball, rep_ball_P, rep_ball_seen, miss, rep_opp_n,
      rep_opp_x, rep_opp_P, opp_valid, new) = rep
@@ -351,7 +353,7 @@ def keep_reports(reports, msgs, rep, prev, ctx, ball_Q, f, flags, ev, shifts):
     assess, with_shift, with_ball = flags[0], flags[1] != 0, flags[2] != 0
     now, dt = f[0], f[1]
     if _most(sh_count) + (15 + 2) * len(reports) > sh_t.shape[2]:
-        return -2, 0, False
+        return -2, 0, False, 0
     touched = np.zeros(0, dtype=np.bool_)
     added = False
     e = 0
@@ -424,15 +426,19 @@ def keep_reports(reports, msgs, rep, prev, ctx, ball_Q, f, flags, ev, shifts):
             added = True
             e = _evidence(ev, e, i, j, _KIND_SEEN, f[26] if seen == 0 else seen_nis, 2, f[7], f, assess)
             if e < 0:
-                return q, 0, added
+                return q, 0, added, 0
         if mates:
             added = True
             e = _evidence(ev, e, i, j, _KIND_TRACKS, mates_nis, 2 * mates, f[8], f, assess)
             if e < 0:
-                return q, 0, added
+                return q, 0, added, 0
         if len(d):
             added = True
             _, _, nis_t, total, k = shift_window_add(i, j, now, f[11], d, S, C, f[19], sh_t, sh_d, sh_S, sh_count)
             e = _record(ev, e, i, j, _KIND_SHIFT, EV_SHIFT, nis_t, 2.0, total, 2.0 * k, f[9], f[10], float(k), 0.0, 0.0,
                         0.0)
-    return -1, e, added
+    kinds = ev[2]
+    needs = 0
+    for r in range(e):
+        needs = max(needs, 2 if kinds[r] == EV_SHIFT else (1 if kinds[r] == EV_NIS else 0))
+    return -1, e, added, needs
