@@ -8,7 +8,8 @@ is not part of their estimates.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+import functools
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -374,7 +375,7 @@ class BeliefArrays:
         d["trust"] = trust
         return obj
 
-    def belief(self, agents: list[str], i: int) -> Belief:
+    def belief(self, agents: Sequence[str], i: int) -> Belief:
         """The :class:`Belief` of row ``i`` (``agents``: ``possible_agents``)."""
         self_pose = Estimate(self.self_mean[i], self.self_cov[i], float(self.self_age[i]))
         ball = Estimate(self.ball_mean[i], self.ball_cov[i], float(self.ball_age[i])) if self.ball_exists[i] else None
@@ -392,6 +393,12 @@ class BeliefArrays:
         return Belief(agents[i], self.time, self_pose, ball, mates, opps, trust)
 
 
+@functools.lru_cache(maxsize=16)
+def _agent_index(agents: tuple[str, ...]) -> dict[str, int]:
+    """agent -> row of ``agents`` (shared by the mappings of every step; read only)."""
+    return {a: i for i, a in enumerate(agents)}
+
+
 class ArrayBeliefs(Mapping):
     """agent -> :class:`Belief` of one step, built on first access from a
     :class:`BeliefArrays` snapshot (so a mapping held from an earlier step keeps that
@@ -399,14 +406,13 @@ class ArrayBeliefs(Mapping):
 
     def __init__(self, arrays: BeliefArrays, agents: list[str]) -> None:
         self.arrays = arrays
-        self._agents = list(agents)
-        self._index = {a: i for i, a in enumerate(self._agents)}
+        self._agents = tuple(agents)
         self._cache: dict[str, Belief] = {}
 
     def __getitem__(self, agent: str) -> Belief:
         b = self._cache.get(agent)
         if b is None:
-            b = self._cache[agent] = self.arrays.belief(self._agents, self._index[agent])
+            b = self._cache[agent] = self.arrays.belief(self._agents, _agent_index(self._agents)[agent])
         return b
 
     def __iter__(self) -> Iterator[str]:

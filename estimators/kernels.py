@@ -109,7 +109,7 @@ def _predict_cov(F, P, Q, FP, FPF, out, use_spread, spread):
 
 # ---------------------------------------------------------------------- self-localisation
 @njit(cache=True)
-def localizer_predict(x, P, odo, trans2, rot, floor_var, max_var):
+def localizer_predict(x, P, odo, trans2, rot, floor_var, max_var, age, dt):
     """Odometry prediction of every robot (:meth:`SelfLocalizer.predict`), in place.
 
     Args:
@@ -118,6 +118,7 @@ def localizer_predict(x, P, odo, trans2, rot, floor_var, max_var):
         odo: (N, 3) robot-frame motion.
         trans2: odometry_translation squared; rot: odometry_rotation.
         floor_var, max_var: (3,) process-noise floor and cap variances.
+        age, dt: (N,) the estimates' ages, which grow by ``dt`` (s).
     """
     n = x.shape[0]
     F = np.eye(3)
@@ -127,6 +128,7 @@ def localizer_predict(x, P, odo, trans2, rot, floor_var, max_var):
     for i in range(n):  # the pose is read into scalars and P[i] into FP before either is written
         odometry_step(x[i, 0], x[i, 1], x[i, 2], odo[i, 0], odo[i, 1], odo[i, 2], trans2, rot, floor_var, x[i], F, Q)
         _predict_cov(F, P[i], Q, FP, FPF, P[i], False, 0.0)
+        age[i] = age[i] + dt
     _cap_bank(P, max_var)
 
 

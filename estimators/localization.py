@@ -154,8 +154,7 @@ class SelfLocalizer:
         """
         p = self.params
         localizer_predict(self.x, self.P, odo, p.odometry_translation ** 2, p.odometry_rotation,
-                          self._floor_var, self._max_var)
-        self.age += dt
+                          self._floor_var, self._max_var, self.age, float(dt))
 
     # ------------------------------------------------------------------ update
     def associate(self, pc: Percepts):

@@ -70,6 +70,7 @@ _SECTIONS = ("ball", "robot", "landmark")
 _SECTION_SLOTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # layout -> (starts, counts)
 _LAST_SECTIONS: list = [None, None]  # the last layout looked up and its sections (the common case)
 _FIELDS = tuple(Percepts.__dataclass_fields__)
+_CAMERA_ARRAYS = _FIELDS[1:3] + _FIELDS[4:17]  # the arrays camera_percepts_into fills, in its order
 
 
 def _sections(layout: ObservationLayout) -> tuple[np.ndarray, tuple[int, int, int]]:
@@ -85,22 +86,34 @@ def _sections(layout: ObservationLayout) -> tuple[np.ndarray, tuple[int, int, in
     return got
 
 
-def _camera_percepts(time: float, obs: np.ndarray, layout: ObservationLayout) -> Percepts:
+def _camera_percepts(time: float, obs: np.ndarray, layout: ObservationLayout, into: Percepts | None) -> Percepts:
     """Camera-mode :class:`Percepts` of C-contiguous ``obs`` (N, layout.size): new arrays
-    filled by ``camera_percepts_into``, set on the (frozen) instance directly, as the
-    dataclass's ``__init__`` would."""
+    (or those of ``into``) filled by ``camera_percepts_into``, set on the (frozen) instance
+    directly, as the dataclass's ``__init__`` would."""
     starts, (nb, nr, nl) = _sections(layout)
-    n, e, i8 = len(obs), np.empty, np.int64
-    arrays = (e((n, 3)), e(n), e((n, nb), np.bool_), e((n, nb, 2)), e((n, nb, 2)), e((n, nr), np.bool_), e((n, nr, 2)),
-              e((n, nr, 2)), e((n, nr), i8), e((n, nr), i8), e((n, nl), np.bool_), e((n, nl, 2)), e((n, nl, 2)),
-              e((n, nl), i8), e((n, nl), i8))
+    n = len(obs)
+    if into is None:
+        e, i8 = np.empty, np.int64
+        arrays = (e((n, 3)), e(n), e((n, nb), np.bool_), e((n, nb, 2)), e((n, nb, 2)), e((n, nr), np.bool_), e((n, nr, 2)),
+                  e((n, nr, 2)), e((n, nr), i8), e((n, nr), i8), e((n, nl), np.bool_), e((n, nl, 2)), e((n, nl, 2)),
+                  e((n, nl), i8), e((n, nl), i8))
+        pc = object.__new__(Percepts)
+        pc.__dict__.update(zip(_FIELDS, (time,) + arrays[:2] + ("camera",) + arrays[2:] + (None,) * 4))
+    else:
+        d = into.__dict__
+        if not (d["mode"] == "camera" and d["odometry"].shape[0] == n and d["ball_seen"].shape[1] == nb
+                and d["rb_seen"].shape[1] == nr and d["lm_seen"].shape[1] == nl):
+            raise ValueError(f"read_percepts: into holds {d['mode']} percepts of another shape than these {n} robots' "
+                             f"observations ({nb} ball, {nr} robot, {nl} landmark slots)")
+        arrays = tuple(d[f] for f in _CAMERA_ARRAYS)
+        d["time"] = time
+        pc = into
     camera_percepts_into(obs, len(HEADER), SLOT_WIDTH, starts, *_VAR_FLOOR, *arrays)
-    pc = object.__new__(Percepts)
-    pc.__dict__.update(zip(_FIELDS, (time,) + arrays[:2] + ("camera",) + arrays[2:] + (None,) * 4))
     return pc
 
 
-def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None = None) -> Percepts:
+def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None = None,
+                  into: Percepts | None = None) -> Percepts:
     """Percepts from stacked observations ``obs`` (N, layout.size), float64.
 
     Relies on the layout's promise that unused slots are all zero: their codes decode to
@@ -108,6 +121,15 @@ def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None =
     the time (float32 in the observation, so 1.2 s reads as 1.2000000477) is snapped to
     its multiple of ``dt``, as a robot counting its own control periods knows it. Camera
     arrays are C-contiguous (the estimators' kernels compile for that layout).
+
+    Args:
+        into: camera mode: percepts an earlier call returned for the same layout and robots,
+            refilled in place (every array overwritten) and returned instead of new ones;
+            an estimator passes its own step's percepts, which nothing else holds. Ignored
+            in ``global_eye`` mode.
+
+    Raises:
+        ValueError: ``obs`` is not (N >= 1, layout.size), or ``into`` is of another shape.
     """
     obs = np.asarray(obs, dtype=np.float64)
     if obs.ndim != 2 or obs.shape[0] < 1 or obs.shape[1] != layout.size:
@@ -117,7 +139,7 @@ def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None =
         time = round(time / dt) * dt
     if layout.mode == "camera":
         # robot codes: team, ident + 1; landmark codes: -, id + 1, type + 1
-        return _camera_percepts(time, np.ascontiguousarray(obs), layout)
+        return _camera_percepts(time, np.ascontiguousarray(obs), layout, into)
     odo = obs[:, 1:4]
     head = obs[:, 4]
     G = GlobalSlot  # seen, x, y(, theta) then their variances

@@ -93,6 +93,7 @@ class BeliefWrapper(BaseParallelWrapper):
         #: seconds per stage since the last reset (subclasses lap their own stages;
         #: "encode" is building the belief vectors, "other" the rest of a step)
         self.clock = StageClock()
+        self._last_percepts: Percepts | None = None  # refilled by each step's _percepts
         if hasattr(base, "add_overlay"):
             base.add_overlay(self._draw)
 
@@ -214,7 +215,9 @@ class BeliefWrapper(BaseParallelWrapper):
         rows = np.array([obs[a] for a in self.possible_agents], dtype=np.float64)
         if layout.frame != "field":
             rows = layout.to_field(rows)  # float64, field frame
-        return read_percepts(rows, layout, self.config.dt)
+        # this step's percepts in the arrays of the last step's (only the step's estimation reads them)
+        self._last_percepts = pc = read_percepts(rows, layout, self.config.dt, into=self._last_percepts)
+        return pc
 
     def _kickoff_poses(self, info: dict, time: float) -> np.ndarray | None:
         """The formation every robot knows after a goal restored it (``info["kickoff"]``

@@ -209,9 +209,12 @@ def test_localizer_prediction_in_place_equals_separate_outputs():
         kernels._predict_cov(F, P[i], Q, np.empty((3, 3)), np.empty((3, 3)), want_P[i], False, 0.0)
     kernels._cap_bank(want_P, max_var)
     assert not np.array_equal(want_P[2], symmetrize(P[2]))  # the cap did act
-    kernels.localizer_predict(x, P, odo, 0.04, 0.3, floor_var, max_var)
+    age = gen.uniform(0.0, 3.0, 6)
+    want_age = age + 0.05
+    kernels.localizer_predict(x, P, odo, 0.04, 0.3, floor_var, max_var, age, 0.05)
     np.testing.assert_array_equal(x, want_x)
     np.testing.assert_array_equal(P, want_P)
+    np.testing.assert_array_equal(age, want_age)  # the ages, as SelfLocalizer.predict's numpy ``age += dt`` was
 
 
 def test_camera_percepts_equal_the_returning_form():
@@ -230,14 +233,22 @@ def test_camera_percepts_equal_the_returning_form():
     noisy = gen.uniform(-3.0, 3.0, real.shape) * gen.integers(0, 2, real.shape)
     noisy[:, 0] = real[0, 0]
     starts, counts = _sections(layout)
-    for rows in (real, noisy):
+    reused = None
+    for rows in (real, noisy, real):
         pc = read_percepts(rows, layout)
+        # an estimator's form: the last step's percepts refilled (every array overwritten, the same object)
+        again = read_percepts(rows, layout, into=reused)
+        assert reused is None or again is reused
+        reused = again
         want = oracles.camera_percepts(rows, len(HEADER), SLOT_WIDTH, starts, counts, *_VAR_FLOOR)
-        got = [getattr(pc, f) for f in _FIELDS]
-        assert got[0] == rows[0, 0] and got[3] == "camera" and got[17:] == [None] * 4
-        for g, w in zip(got[1:3] + got[4:17], want):
-            assert g.dtype == w.dtype and g.flags.c_contiguous
-            np.testing.assert_array_equal(g, w)
+        for p in (pc, again):
+            got = [getattr(p, f) for f in _FIELDS]
+            assert got[0] == rows[0, 0] and got[3] == "camera" and got[17:] == [None] * 4
+            for g, w in zip(got[1:3] + got[4:17], want):
+                assert g.dtype == w.dtype and g.flags.c_contiguous
+                np.testing.assert_array_equal(g, w)
+    with pytest.raises(ValueError, match="into holds camera percepts of another shape than these 3 robots"):
+        read_percepts(real[:3], layout, into=reused)
 
 
 @pytest.mark.parametrize("frame", ["field", "team", "robot"])
