@@ -142,9 +142,10 @@ def ekf_stage_us(steps: int = 1000) -> dict[str, float]:
 
 
 def ekf_calls_per_step(steps: int = 100) -> float:
-    """C-level calls (numpy functions and methods) per step inside ``EKFBelief._estimate``,
-    counted with ``sys.setprofile``. A lower bound on the numpy calls: operators and
-    indexing run without a profiler event."""
+    """C-level calls (numpy functions and methods) per step inside the public
+    ``EKFBelief.estimate_step`` (the estimation and the belief vectors), counted with
+    ``sys.setprofile``. A lower bound on the numpy calls: operators and indexing run
+    without a profiler event."""
     import robocup_env
     from estimators import EKFBelief
     env = EKFBelief(robocup_env.parallel_env(team_size=4, max_cycles=10 ** 9))
@@ -158,7 +159,7 @@ def ekf_calls_per_step(steps: int = 100) -> float:
 
     def profile(frame, event, arg):
         nonlocal count, depth
-        if event in ("call", "return") and frame.f_code is EKFBelief._estimate.__code__:
+        if event in ("call", "return") and frame.f_code is EKFBelief.estimate_step.__code__:
             depth += 1 if event == "call" else -1
         elif event == "c_call" and depth:
             count += 1
