@@ -27,7 +27,7 @@ from numba import njit
 
 from robocup_env.spaces import CameraSlot as C
 
-from .linalg import fma, hypot, mahalanobis2_2, mm, mm_bt, mv2, mv3, spow, vm, wrap
+from .linalg import PIVOT_DTYPE, fma, hypot, mahalanobis2_2, mm, mm_bt, mv2, mv3, solve_into, spow, vm, wrap
 from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearing
 
 __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
@@ -259,6 +259,7 @@ def localizer_update(x, P, owner, y, H, r, ok):
         T3 = np.empty((3, 3))
         bv = np.empty(3)
         Pib = np.empty(3)
+        Pi, work, rhs, piv = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3, dtype=PIVOT_DTYPE)
         for i in range(N):
             for a in range(3):
                 bv[a] = A[i, a, 3]
@@ -268,7 +269,7 @@ def localizer_update(x, P, owner, y, H, r, ok):
             for a in range(3):
                 for b in range(3):
                     M[a, b] = (1.0 if a == b else 0.0) + PL[a, b]
-            Pi = np.linalg.solve(M, P[i])  # (P^-1 + Lam)^-1 = (I + P Lam)^-1 P
+            solve_into(M, P[i], Pi, work, rhs, piv)  # (P^-1 + Lam)^-1 = (I + P Lam)^-1 P
             mv3(Pi, bv, Pib)
             mm(Pi, Lam, KH)
             for a in range(3):

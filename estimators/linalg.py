@@ -21,7 +21,7 @@ from numba.extending import intrinsic
 
 from robocup_env.kernels import hypot
 
-__all__ = ["fma", "hypot", "wrap", "mm", "mm_bt", "mv2", "mv3", "vm", "mahalanobis2_2", "spow"]
+__all__ = ["fma", "hypot", "wrap", "mm", "mm_bt", "mv2", "mv3", "vm", "solve_into", "PIVOT_DTYPE", "mahalanobis2_2", "spow"]
 
 _TWO_PI = 2 * np.pi
 
@@ -94,6 +94,49 @@ def vm(v, A, out):
         for j in range(k):
             s = s + v[j] * A[j, c]
         out[c] = s
+
+
+# numba's own LAPACK binding of gesv (scipy's LAPACK, what np.linalg.solve calls inside a kernel)
+try:
+    from numba.np.linalg import _LAPACK
+    from numba.np.linalg import F_INT_nptype as PIVOT_DTYPE
+    _gesv = _LAPACK().numba_xgesv(types.float64)
+except ImportError:  # a numba without that binding: np.linalg.solve itself, the same bits, with its copies
+    PIVOT_DTYPE, _gesv = np.int32, None
+
+if config.DISABLE_JIT or _gesv is None:
+    @njit(cache=True)
+    def solve_into(A, B, out, work, rhs, pivots):
+        """``out[:] = np.linalg.solve(A, B)`` (see the compiled form)."""
+        out[:] = np.linalg.solve(A, B)
+else:
+    @njit(cache=True)
+    def solve_into(A, B, out, work, rhs, pivots):
+        """``out[:] = np.linalg.solve(A, B)`` for A (n, n) and B (n, m), bit for bit (the
+        LAPACK gesv that numba's ``np.linalg.solve`` calls, on the same column-major
+        copies), into the caller's buffers instead of three new arrays per solve: the
+        team ball's kernel solves about fifty 4 x 4 systems a step. ``work`` (n, n) and
+        ``rhs`` (m, n) are scratch, ``pivots`` (n,) of :data:`PIVOT_DTYPE`; ``out`` (n, m)
+        may be ``B``. Raises ``np.linalg.LinAlgError`` as ``np.linalg.solve`` does: for an
+        infinite or NaN entry, or a singular ``A``."""
+        n, m = B.shape
+        for i in range(n):
+            for j in range(n):
+                v = A[i, j]
+                if not math.isfinite(v):
+                    raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
+                work[j, i] = v  # column-major A
+        for i in range(n):
+            for j in range(m):
+                v = B[i, j]
+                if not math.isfinite(v):
+                    raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
+                rhs[j, i] = v
+        if _gesv(ord("d"), n, m, work.ctypes, n, pivots.ctypes, rhs.ctypes, n) > 0:
+            raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
+        for i in range(n):
+            for j in range(m):
+                out[i, j] = rhs[j, i]
 
 
 @njit(cache=True)

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import oracles
 import pytest
-from numba import config
+from numba import config, njit
 from oracles import associate, ball_propagate, batch_detection_to_field, encode_picture, walk_command
 
 import estimators.codec_kernels as codec_kernels
@@ -53,6 +53,41 @@ def test_matrix_products_reproduce_numpy_bit_for_bit():
     o = np.empty(2)
     linalg.vm(v, S, o)
     np.testing.assert_array_equal(o, (v[None, :] @ S)[0])
+
+
+@njit(cache=False)
+def _solve_in_kernel(A, B):
+    return np.linalg.solve(A, B)
+
+
+def test_solve_into_is_numbas_solve_bit_for_bit_and_raises_as_it_does():
+    """The team ball's and the localiser's solves into buffers: the bits of ``np.linalg.solve``
+    inside a kernel (the same LAPACK gesv) for 2 x 2 to 4 x 4 systems and right-hand sides
+    of 1 to 4 columns, ill-conditioned ones among them, ``out`` may be ``B``; its errors."""
+    gen = np.random.default_rng(11)
+    for n in (2, 3, 4):
+        work, piv = np.empty((n, n)), np.empty(n, dtype=linalg.PIVOT_DTYPE)
+        for m in (1, n):
+            rhs = np.empty((m, n))
+            for k in range(60):
+                A = _covariances(gen, 1, n, 10.0 ** gen.uniform(-4, 4))[0]
+                if k % 3 == 0:
+                    A = gen.normal(size=(n, n))  # not symmetric: the pivoting matters
+                B = gen.normal(size=(n, m))
+                out = np.empty((n, m))
+                linalg.solve_into(A, B, out, work, rhs, piv)
+                np.testing.assert_array_equal(out, _solve_in_kernel(A, B))
+                linalg.solve_into(A, B, B, work, rhs, piv)  # in place
+                np.testing.assert_array_equal(B, out)
+    bad = np.eye(2)
+    bad[1, 0] = np.nan
+    if not config.DISABLE_JIT:  # interpreted, np.linalg.solve is numpy's, which returns NaNs
+        with pytest.raises(np.linalg.LinAlgError, match="Array must not contain infs or NaNs"):
+            linalg.solve_into(bad, np.eye(2), np.empty((2, 2)), np.empty((2, 2)), np.empty((2, 2)),
+                              np.empty(2, linalg.PIVOT_DTYPE))
+    with pytest.raises(np.linalg.LinAlgError, match="[Ss]ingular"):
+        linalg.solve_into(np.ones((2, 2)), np.eye(2), np.empty((2, 2)), np.empty((2, 2)), np.empty((2, 2)),
+                          np.empty(2, linalg.PIVOT_DTYPE))
 
 
 def test_detections_to_field_equal_the_numpy_form():
