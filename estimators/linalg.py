@@ -101,7 +101,7 @@ try:
     from numba.np.linalg import _LAPACK
     from numba.np.linalg import F_INT_nptype as PIVOT_DTYPE
     _gesv = _LAPACK().numba_xgesv(types.float64)
-except ImportError:  # a numba without that binding: np.linalg.solve itself, the same bits, with its copies
+except (ImportError, AttributeError):  # a numba without that binding: np.linalg.solve itself, the same bits, with its copies
     PIVOT_DTYPE, _gesv = np.int32, None
 
 if config.DISABLE_JIT or _gesv is None:
