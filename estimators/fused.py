@@ -46,10 +46,11 @@ Beliefs carry the trust of each teammate (``Belief.trust``), drawn by ``render()
 
 The numbers of each phase come from compiled kernels (:mod:`estimators.kernels`, bit for
 bit the numpy code they replaced): the reported balls' propagation with its contact check
-and the "should have seen it" check (``propagate_reports``, ``drop_missed``), a report's
-checks and the common-shift test (``report_evidence``, ``shift_test``), the trust's
-combination (``combine_evidence``), the team ball (``team_ball``), the send rule
-(``send_due``), the robots a message reports and its encoding (``message_rows``,
+and the "should have seen it" check (``propagate_reports``, ``drop_missed``, in one call
+``age_reports``), a report's checks and the common-shift test (``report_evidence``,
+``shift_test``), the trust's combination (``combine_evidence``), the team ball
+(``team_ball`` in ``team_fusion``), the send rule and who sends (``send_due`` in
+``send_order``), the robots a message reports and its encoding (``message_rows``,
 :func:`~estimators.messages.encode_arrays`: the bytes of ``encode_message``), the merged
 reported robots and the team picture (``merge_changed``, ``stages.fused_rows``), and the
 receive side (:mod:`estimators.report_kernels`: every report of a step kept and assessed in
@@ -68,7 +69,7 @@ from .ball import at_rest
 from .belief import BeliefArrays
 from .ekf import EKFBelief
 from .fusion import chi2_bound, merge_track_sets, random_walk_position
-from .kernels import ball_evidence, drop_missed, merge_changed, message_rows, propagate_reports, team_ball
+from .kernels import age_reports, ball_evidence, merge_changed, message_rows, team_fusion
 from .messages import MessageReceiver, TeamMessage, encode_arrays
 from .percepts import Percepts
 from .report_kernels import (
@@ -163,10 +164,9 @@ class FusedEKFBelief(EKFBelief):
         self.fusion_params = fusion or FusionParams()
         self.assessment = assessment
         self.channel = base.channel
-        self._radio_teams = [self.channel.team_of(a) for a in self.possible_agents]
-        self._radio_names = sorted(set(self._radio_teams))
-        self._radio_index = [self._radio_names.index(t) for t in self._radio_teams]
-        self._remaining = np.zeros(n, dtype=np.int64)  # the budget left to each robot's team (send_due)
+        #: (N,) each robot's team as an index into the radio's teams (Channel.budgets_left)
+        self._radio_team = np.array([self.channel.teams.index(self.channel.team_of(a)) for a in self.possible_agents],
+                                    dtype=np.int64)
         self._inbox_of = [self.channel.agents.index(a) for a in self.possible_agents]  # into receive_all's list
         self.receivers = [MessageReceiver(i, 0 if self.team_signs[i] > 0 else 1) for i in range(n)]
         self.trust_params = trust or TrustParams(window=self.TRUST_WINDOW)
@@ -194,10 +194,18 @@ class FusedEKFBelief(EKFBelief):
         self._mate_cols = np.array([np.concatenate([np.flatnonzero(row), np.full(width - row.sum(), i)])
                                     for i, row in enumerate(self._mate)], dtype=int).reshape(n, width)
         self._trust, self._trust_time, self._evidence_added = None, 0.0, False
-        self._roll_dt, self._roll = None, None  # propagate_reports' constants for that dt
         fp = self.fusion_params
-        #: drop_missed's floats (entry 4, the time, set per frame)
-        self._miss_floats = np.array([*self._expected_view(), chi2_bound(2, fp.gate_prob), 0.0, fp.evidence_age])
+        #: age_reports' floats: drop_missed's (entry 4, the time, set per step), then those of
+        #: propagate_reports for the control period _roll_dt (set with _age_Qs when it changes)
+        self._age_floats = np.zeros(18)
+        self._age_floats[:6] = [*self._expected_view(), chi2_bound(2, fp.gate_prob), 0.0, fp.evidence_age]
+        self._roll_dt, self._age_Qs = None, None
+        #: age_reports' ints: max_misses, then whether to check the misses and to propagate (set per step)
+        self._age_ints = np.array([self.ball_params.max_misses, 0, 0], dtype=np.int64)
+        #: team_fusion's floats (entry 0, the time, set per step) and its sources (x, age, use)
+        self._fuse_floats = np.array([0.0, fp.keep_report, fp.fresh_age, chi2_bound(2, fp.gate_prob), fp.report_sigma],
+                                     dtype=float)
+        self._sources = (np.zeros((n, n, 4)), np.zeros((n, n)), np.zeros((n, n), dtype=bool))
         #: fused_rows' floats (entry 0, the time, set per step)
         self._picture_floats = np.array([0.0, fp.walk_sigma, fp.track_sigma ** 2, float(self._names_reliable), 2.0,
                                          chi2_bound(2, fp.gate_prob)])
@@ -286,30 +294,45 @@ class FusedEKFBelief(EKFBelief):
         now = pc.time
         self._heads = np.ascontiguousarray(pc.head_yaw if pc.mode == "camera" else np.zeros(len(self.possible_agents)),
                                            dtype=float)
-        self._report_misses(pc)
-        if now > 0:
-            self._propagate_reports(self.config.dt)
+        self._age_reports(pc)
         self._receive(now)
         self._team = self._fuse(now, pc)
         self._send(now)
         self.clock.lap("exchange")
 
-    def _propagate_reports(self, dt: float) -> None:
-        """Reported balls one control period on (friction, process noise, unseen spreading,
-        and the contact noise where a robot the receiver knows of stands within reach: it
-        may have moved the ball); the fusion ignores those whose sighting is older than
-        ``keep_report``. So are the balls of the robots' last messages (what their
-        teammates believe of them, :class:`~estimators.sending.SendPolicy`). One compiled
-        call (:func:`~estimators.kernels.propagate_reports`)."""
+    def _age_reports(self, pc: Percepts) -> None:
+        """The reports held, one control period on, in one compiled call
+        (:func:`~estimators.kernels.age_reports`):
+
+        - "should have seen it" for teammates' balls (camera frames): a receiver whose
+          camera should show a teammate's reported ball (well inside its view, nothing
+          tracked in front) but saw no ball there for ``max_misses`` frames in a row drops
+          that report, and the miss counts against the sender when its report held a
+          recent sighting (a ghost, or a robot that is wrong about where it stands);
+        - the reported balls propagated (after the first step): friction, process noise,
+          unseen spreading, and the contact noise where a robot the receiver knows of
+          stands within reach (it may have moved the ball); the fusion ignores those whose
+          sighting is older than ``keep_report``. So are the balls of the robots' last
+          messages (what their teammates believe of them,
+          :class:`~estimators.sending.SendPolicy`)."""
+        dt = self.config.dt
+        f, ints = self._age_floats, self._age_ints
         if self._roll_dt != dt:
-            f, *rest = self.balls.roll_constants(dt)
-            self._roll = (np.append(f, self.ball_params.contact_distance), *rest)
+            roll, Q_free, Q_contact, Q_stopped, cap, half = self.balls.roll_constants(dt)
+            f[6:] = [*roll.tolist(), self.ball_params.contact_distance, *cap.tolist(), *half.tolist()]
+            self._age_Qs = np.stack([Q_free, Q_contact, Q_stopped])
             self._roll_dt = dt
-        f, Q_free, Q_contact, Q_stopped, cap, half = self._roll
-        s = self.sender
-        propagate_reports(self.rep_ball_ok, self.rep_ball, self.rep_ball_P, self.localizer.x, self.rep_pose, self.rep_ok,
-                          self.tracks.mean, self.tracks.alive, s.ball_ok, s.ball, s.ball_P, f, Q_free, Q_contact,
-                          Q_stopped, cap, half)
+        check = pc.mode == "camera" and self.config.camera_frame_at(pc.time)
+        f[4] = pc.time
+        ints[1], ints[2] = check, pc.time > 0
+        balls, tb, s = self.balls, self.tracks, self.sender
+        gone = age_reports(self.rep_ball_ok, self.rep_ball, self.rep_ball_P, self.rep_ball_seen, self.rep_pose,
+                           self._mate_cols, balls.x, balls.P, balls.updated, balls.exists, self._miss, self.localizer.x,
+                           self._heads, tb.mean, tb.alive, s.ball_ok, s.ball, s.ball_P, f, self._age_Qs, ints)
+        if len(gone) and self.assessment != "none":
+            for i, j, recent in gone.tolist():
+                if recent:
+                    self._ball_evidence(i, j, _MISSED_NIS, pc.time)
 
     def _receive(self, now: float) -> None:
         self._new[:] = False
@@ -461,36 +484,21 @@ class FusedEKFBelief(EKFBelief):
 
     # ------------------------------------------------------------------ fusion
     def _fuse(self, now: float, pc: Percepts) -> dict:
-        fp = self.fusion_params
+        """Every receiver's team ball from its own ball and its usable teammates' reports
+        (:func:`~estimators.kernels.team_fusion`), then the ball evidence of the new reports
+        (:meth:`_assess_balls`)."""
         usable, trust = self._usable(now)
         # ball sources: (i, i) the receiver's own estimate, (i, j) teammate j's report
-        balls = self.balls
-        bx, bP, bage, bexists, _, x, src_age, src_ok = team_ball(
-            balls.exists, balls.age, balls.x, balls.P, self.rep_ball_ok & usable, self.rep_ball_seen, self.rep_ball,
-            self.rep_ball_P, trust, float(now), float(fp.keep_report), float(fp.fresh_age), chi2_bound(2, fp.gate_prob))
+        balls, f = self.balls, self._fuse_floats
+        f[0] = now
+        x, age, ok = self._sources
+        in_belief, bx, bP, bage, any_new = team_fusion(balls.exists, balls.age, balls.x, balls.P, self.rep_ball_ok, usable,
+                                                       self.rep_ball_seen, self.rep_ball, self.rep_ball_P, trust, self._new,
+                                                       f, x, age, ok)
         self._usable_last = usable
-        if self.assessment != "none" and self._new.any():
-            self._assess_balls(now, x, src_age, src_ok)
-        sig = np.sqrt(np.maximum(bP[:, 0, 0], bP[:, 1, 1]))
-        return {"ball": (bexists & (sig <= fp.report_sigma), bx, bP, bage), "trust": trust, "usable": usable}
-
-    def _report_misses(self, pc: Percepts) -> None:
-        """"Should have seen it" for teammates' balls: a receiver whose camera should show
-        a teammate's reported ball (well inside its view, nothing tracked in front) but saw
-        no ball there for ``max_misses`` frames in a row drops that report, and the miss
-        counts against the sender when its report held a recent sighting (a ghost, or a
-        robot that is wrong about where it stands)."""
-        if pc.mode != "camera" or not self.config.camera_frame_at(pc.time):
-            return
-        balls, f = self.balls, self._miss_floats
-        f[4] = pc.time
-        gone = drop_missed(self.rep_ball_ok, self.rep_ball, self.rep_ball_P, self.rep_ball_seen, self._mate_cols, balls.x,
-                           balls.P, balls.updated, balls.exists, self._miss, self.localizer.x, pc.head_yaw, self.tracks.mean,
-                           self.tracks.alive, f, int(self.ball_params.max_misses))
-        if len(gone) and self.assessment != "none":
-            for i, j, recent in gone.tolist():
-                if recent:
-                    self._ball_evidence(i, j, _MISSED_NIS, pc.time)
+        if any_new and self.assessment != "none":
+            self._assess_balls(now, x, age, ok)
+        return {"ball": (in_belief, bx, bP, bage), "trust": trust, "usable": usable}
 
     def _assess_balls(self, now, x, age, ok) -> None:
         """Ball evidence about each teammate whose new report holds a recent sighting of a
@@ -507,22 +515,17 @@ class FusedEKFBelief(EKFBelief):
 
     # ------------------------------------------------------------------ send
     def _send(self, now: float) -> None:
+        """The messages due now (:meth:`~estimators.sending.SendPolicy.senders`: who sends,
+        in which order, within the team's budget and pace), encoded and sent."""
         loc, balls, ch = self.localizer, self.balls, self.channel
-        teams = self._radio_teams
-        left = [ch.budget_left(t) for t in self._radio_names]
-        self._remaining[:] = [left[k] for k in self._radio_index]
-        prio = self.sender.due(now, loc.x, balls.exists, balls.x, balls.P, self._remaining)
-        if not prio.any():
+        senders = self.sender.senders(now, loc.x, balls.exists, balls.x, balls.P, self._radio_team,
+                                      np.array(ch.budgets_left(), dtype=np.int64), ch.budget)
+        if not len(senders):
             return
-        for i in np.argsort(-prio, kind="stable"):
-            if prio[i] == 0:
-                break
-            left = ch.budget_left(teams[i])  # teammates may have sent in this loop
-            if ch.budget - left + 1 > self.sender.allowance(now, int(prio[i])) or left <= 0:
-                continue
-            if self.channel.send(self.possible_agents[i], encode_arrays(*self._message_fields(int(i), now))):
+        for i in senders.tolist():
+            if ch.send(self.possible_agents[i], encode_arrays(*self._message_fields(i, now))):
                 self._seq[i] = (self._seq[i] + 1) % 65536
-                self.sender.sent(int(i), now, loc.x[i], bool(balls.exists[i]), balls.x[i], balls.P[i])
+                self.sender.sent(i, now, loc.x[i], bool(balls.exists[i]), balls.x[i], balls.P[i])
 
     def _message_fields(self, i: int, now: float) -> tuple:
         """Robot ``i``'s own estimates as the fields of its message

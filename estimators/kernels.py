@@ -33,8 +33,8 @@ from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearin
 __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts_into", "extra_opponents",
-           "fuse_ball", "ball_loo_nis", "report_misses", "drop_missed", "team_picture", "team_ball", "propagate_reports",
-           "send_due", "message_rows", "shift_test", "report_evidence", "combine_evidence", "merge_reports",
+           "fuse_ball", "ball_loo_nis", "report_misses", "drop_missed", "team_picture", "team_ball", "team_fusion", "propagate_reports",
+           "send_due", "send_order", "message_rows", "shift_test", "report_evidence", "combine_evidence", "merge_reports",
            "merge_stale", "merge_changed", "fused_picture", "ball_evidence", "clip_mass"]
 
 
@@ -1368,6 +1368,41 @@ def team_ball(own_exists, own_age, own_x, own_P, rep_ok, rep_seen, rep_x, rep_P,
 
 
 @njit(cache=True)
+def team_fusion(own_exists, own_age, own_x, own_P, rep_ok, usable, rep_seen, rep_x, rep_P, trust, new, floats, src_x,
+                src_age, src_ok):
+    """:func:`team_ball` of the reported balls held (``rep_ok``) and usable (``usable``,
+    (N, N) bool) as ``FusedEKFBelief._fuse`` needs it: its sources' x, age and use written
+    into ``src_x`` (N, N, 4), ``src_age`` (N, N), ``src_ok`` (N, N) in place, and whether
+    the team ball goes into the belief (it exists and its position sigma, the larger of
+    the two, is at most ``report_sigma``).
+
+    Args:
+        own_exists .. trust: as :func:`team_ball` (``rep_ok`` the reports held).
+        new: (N, N) bool the reports that arrived this step.
+        floats: (5,) now, keep_report, fresh_age, gate (as :func:`team_ball`), report_sigma (m).
+
+    Returns:
+        (in_belief (N,) bool, x (N, 4), P (N, 4, 4), age (N,), whether any report is new).
+    """
+    N = len(own_age)
+    held = np.empty((N, N), dtype=np.bool_)
+    any_new = False
+    for i in range(N):
+        for j in range(N):
+            held[i, j] = rep_ok[i, j] and usable[i, j]
+            any_new = any_new or new[i, j]
+    x_f, P_f, age_f, exists, _, x, age, ok = team_ball(own_exists, own_age, own_x, own_P, held, rep_seen, rep_x, rep_P,
+                                                       trust, floats[0], floats[1], floats[2], floats[3])
+    src_x[:] = x
+    src_age[:] = age
+    src_ok[:] = ok
+    in_belief = np.empty(N, dtype=np.bool_)
+    for i in range(N):
+        in_belief[i] = exists[i] and np.sqrt(_max_nan(P_f[i, 0, 0], P_f[i, 1, 1])) <= floats[4]
+    return in_belief, x_f, P_f, age_f, any_new
+
+
+@njit(cache=True)
 def _roll_in_place(x, P, touched, f, Q_free, Q_contact, Q_stopped, cap, half, F, FP, FPF, xo, Po):
     """:func:`ball_propagate` of one estimate ``x`` (4,), ``P`` (4, 4), in place (the same
     operations as :func:`_roll_bank`'s row: the bank's all-or-nothing cap scales the rows
@@ -1421,6 +1456,37 @@ def propagate_reports(rep_ok, rep_ball, rep_P, poses, rep_pose, known, mean, ali
     for i in range(len(told_ok)):
         if told_ok[i]:
             _roll_in_place(told_ball[i], told_P[i], False, f, Q_free, Q_contact, Q_stopped, cap, half, F, FP, FPF, xo, Po)
+
+
+@njit(cache=True)
+def age_reports(rep_ok, rep_ball, rep_P, rep_seen, rep_pose, cols, own_x, own_P, updated, exists, miss, poses, heads, mean,
+                alive, told_ok, told_ball, told_P, floats, Qs, ints):
+    """The start of the fused wrapper's exchange in one call (``FusedEKFBelief._exchange``):
+    on a camera frame (``ints[1]``) the "should have seen it" drop of :func:`drop_missed`,
+    then (``ints[2]``, after the first step) :func:`propagate_reports` of the reports
+    still held and of the told balls, all in place.
+
+    Args:
+        rep_ok .. alive: as :func:`drop_missed` (``rep_pose`` and ``rep_ok``, the reports
+            held, as :func:`propagate_reports`' ``rep_pose`` and ``known``).
+        told_ok, told_ball, told_P: as :func:`propagate_reports`.
+        floats: (18,) :func:`drop_missed`'s 6 floats, :func:`propagate_reports`' 6 (``f``),
+            the (4,) covariance cap and the (2,) carpet half extent.
+        Qs: (3, 4, 4) the process noise rolling freely, in contact and stopped.
+        ints: (3,) max_misses, whether to check the misses, whether to propagate.
+
+    Returns:
+        :func:`drop_missed`'s (G, 3) rows (none when the misses are not checked).
+    """
+    if ints[1]:
+        gone = drop_missed(rep_ok, rep_ball, rep_P, rep_seen, cols, own_x, own_P, updated, exists, miss, poses, heads, mean,
+                           alive, floats[:6], ints[0])
+    else:
+        gone = np.empty((0, 3), dtype=np.int64)
+    if ints[2]:
+        propagate_reports(rep_ok, rep_ball, rep_P, poses, rep_pose, rep_ok, mean, alive, told_ok, told_ball, told_P,
+                          floats[6:12], Qs[0], Qs[1], Qs[2], floats[12:16], floats[16:18])
+    return gone
 
 
 @njit(cache=True)
@@ -1559,6 +1625,48 @@ def send_due(now, last_time, told_pose, told_ok, told_ball, pose, ball_ok, ball,
         elif since >= min(max(spread / max(remaining[i], 1), min_interval), max_interval) - 1e-9:
             prio[i] = 1
     return prio
+
+
+@njit(cache=True)
+def send_order(now, last_time, told_pose, told_ok, told_ball, pose, ball_ok, ball, ball_P, team, left, floats):
+    """The robots that send now, in the order they send (:meth:`estimators.sending.SendPolicy.senders`):
+    :func:`send_due`'s priorities, then the due robots by priority (ties by index), each
+    sending while its team has budget left and has used no more than its allowance on an
+    even pace (:meth:`~estimators.sending.SendPolicy.allowance`: ``budget`` times the
+    match fraction at ``now`` plus the pacing slack, less the ball reserve below priority 3).
+
+    Args:
+        now .. ball_P: as :func:`send_due` (``last_time`` set in place where NaN).
+        team: (N,) int64 each robot's team, an index into ``left``.
+        left: (T,) int64 messages each team may still send (lowered in place per sender).
+        floats: (9,) robots per team, match seconds, min_interval, max_interval,
+            pose_threshold, ball_threshold (as :func:`send_due`), the budget of the team's
+            allowance, pacing_slack, ball_reserve (s); and (10,) the radio's budget.
+
+    Returns:
+        (k,) int64 the senders in order.
+    """
+    N = len(last_time)
+    remaining = np.empty(N, dtype=np.int64)
+    for i in range(N):
+        remaining[i] = left[team[i]]
+    prio = send_due(now, last_time, told_pose, told_ok, told_ball, pose, ball_ok, ball, ball_P, remaining,
+                    int(floats[0]), floats[1], floats[2], floats[3], floats[4], floats[5])
+    out = np.empty(N, dtype=np.int64)
+    k = 0
+    for p in range(3, 0, -1):  # np.argsort(-prio, kind="stable")
+        ahead = floats[7] - (0.0 if p >= 3 else floats[8])
+        allowance = floats[6] * min(1.0, (now + ahead) / floats[1])
+        for i in range(N):
+            if prio[i] != p:
+                continue
+            t = team[i]
+            if floats[9] - left[t] + 1 > allowance or left[t] <= 0:
+                continue
+            left[t] -= 1
+            out[k] = i
+            k += 1
+    return out[:k]
 
 
 # ---------------------------------------------------------------------- the fused wrapper's trust evidence

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kernels import send_due
+from .kernels import send_due, send_order
 from .params import check_params
 
 __all__ = ["FusionParams", "SendPolicy"]
@@ -61,6 +61,10 @@ class SendPolicy:
         self.params, self.budget, self.match_seconds = params, budget, match_seconds
         self.n = n
         self.n_team = n // 2
+        p = params
+        #: send_order's floats (the last, the radio's budget, set per call)
+        self._floats = np.array([self.n_team, match_seconds, p.min_interval, p.max_interval, p.pose_threshold,
+                                 p.ball_threshold, budget, p.pacing_slack, p.ball_reserve, 0.0], dtype=float)
         self.reset(np.zeros((n, 3)))
 
     def reset(self, poses: np.ndarray, ball_known: bool = True) -> None:
@@ -88,6 +92,25 @@ class SendPolicy:
                         c(ball_ok, dtype=bool), c(ball, dtype=float), c(ball_P, dtype=float), c(remaining, dtype=np.int64),
                         int(self.n_team), float(self.match_seconds), float(p.min_interval), float(p.max_interval),
                         float(p.pose_threshold), float(p.ball_threshold))
+
+    def senders(self, now: float, pose: np.ndarray, ball_ok: np.ndarray, ball: np.ndarray, ball_P: np.ndarray,
+                team: np.ndarray, left: np.ndarray, radio_budget: int) -> np.ndarray:
+        """(k,) int64 the robots that send now, in the order they send: the robots
+        :meth:`due`, by priority (ties by index), each while its team has budget left and
+        the radio's ``radio_budget`` less what it has left, plus this message, is within the
+        team's :meth:`allowance`; one compiled call (:func:`~estimators.kernels.send_order`).
+
+        Args:
+            now, pose, ball_ok, ball, ball_P: as :meth:`due` (C-contiguous float64 / bool).
+            team: (N,) int64 each robot's team, an index into ``left``.
+            left: (T,) int64 messages each team may still send; lowered in place by one per
+                sender chosen.
+            radio_budget: messages per team of the radio (``Channel.budget``).
+        """
+        f = self._floats
+        f[9] = radio_budget
+        return send_order(float(now), self.last_time, self.pose, self.ball_ok, self.ball, pose, ball_ok, ball, ball_P,
+                          team, left, f)
 
     def heartbeat_interval(self, now: float, remaining: np.ndarray) -> np.ndarray:
         """Seconds between heartbeats: what spreads the team's ``remaining`` messages evenly

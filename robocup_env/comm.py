@@ -223,6 +223,11 @@ class Channel:
         """Messages ``team`` may still send in this match."""
         return self.budget - self._used[self._check_team(team)]
 
+    def budgets_left(self) -> list[int]:
+        """:meth:`budget_left` of every team, in ``teams`` order (one call for all)."""
+        budget, used = self.budget, self._used
+        return [budget - used[t] for t in self.teams]
+
     def team_of(self, agent: str) -> str:
         """The team name of ``agent`` (the part before its last underscore)."""
         return self._team_of[self._check(agent)]

@@ -372,6 +372,28 @@ def drop_missed(rep_ok, rep_ball, rep_P, rep_seen, cols, own_x, own_P, updated, 
     return out
 
 
+def age_reports(w, pc_time, check, dt):
+    """``FusedEKFBelief._report_misses`` then ``_propagate_reports`` of wrapper ``w`` (what
+    :func:`estimators.kernels.age_reports` in ``_age_reports`` replaced): the compiled
+    ``drop_missed`` on a camera frame (``check``) and ``propagate_reports`` after the first
+    step, in place; returns ``drop_missed``'s rows (none unchecked)."""
+    from estimators.kernels import drop_missed, propagate_reports
+    gone = np.empty((0, 3), dtype=np.int64)
+    balls, tb, s = w.balls, w.tracks, w.sender
+    if check:
+        f = np.array([*w._expected_view(), 9.21, pc_time, w.fusion_params.evidence_age])
+        from estimators.fusion import chi2_bound
+        f[3] = chi2_bound(2, w.fusion_params.gate_prob)
+        gone = drop_missed(w.rep_ball_ok, w.rep_ball, w.rep_ball_P, w.rep_ball_seen, w._mate_cols, balls.x, balls.P,
+                           balls.updated, balls.exists, w._miss, w.localizer.x, w._heads, tb.mean, tb.alive, f,
+                           int(w.ball_params.max_misses))
+    if pc_time > 0:
+        f, *rest = balls.roll_constants(dt)
+        propagate_reports(w.rep_ball_ok, w.rep_ball, w.rep_ball_P, w.localizer.x, w.rep_pose, w.rep_ok, tb.mean, tb.alive,
+                          s.ball_ok, s.ball, s.ball_P, np.append(f, w.ball_params.contact_distance), *rest)
+    return gone
+
+
 def merge_changed(mate, usable, valid, opp_mates, rep_n, rep_x, rep_P, rep_time, walk, gate, set_n, set_x, set_P, set_age,
                   t_ref):
     """The numpy masks of ``FusedEKFBelief._merge_reported`` around the compiled
@@ -504,6 +526,34 @@ def send_due(now, last_time, told_pose, told_ok, told_ball, pose, ball_ok, ball,
     heartbeat = since >= np.minimum(np.maximum(even, min_interval), max_interval) - 1e-9
     prio = np.where(seen_lost | ball_off, 3, np.where(moved, 2, np.where(heartbeat, 1, 0)))
     return np.where(since >= min_interval - 1e-9, prio, 0), last_time
+
+
+def team_fusion(own_exists, own_age, own_x, own_P, rep_ok, usable, rep_seen, rep_x, rep_P, trust, new, floats):
+    """The numpy lines of ``FusedEKFBelief._fuse`` around the compiled ``team_ball`` (what
+    :func:`estimators.kernels.team_fusion` replaced): (in_belief, x, P, age, any new
+    report) and the sources (x, age, ok)."""
+    from estimators.kernels import team_ball
+    now, keep, fresh, gate, report_sigma = floats.tolist()
+    bx, bP, bage, bexists, _, x, age, ok = team_ball(own_exists, own_age, own_x, own_P, rep_ok & usable, rep_seen, rep_x,
+                                                     rep_P, trust, now, keep, fresh, gate)
+    sig = np.sqrt(np.maximum(bP[:, 0, 0], bP[:, 1, 1]))
+    return (bexists & (sig <= report_sigma), bx, bP, bage, bool(new.any())), (x, age, ok)
+
+
+def send_order(policy, now, prio, team, left, radio_budget):
+    """The Python loop of ``FusedEKFBelief._send`` over ``SendPolicy.due``'s priorities
+    (what :func:`estimators.kernels.send_order` replaced): the senders in order, each
+    team's ``left`` lowered in place per sender."""
+    out = []
+    for i in np.argsort(-prio, kind="stable"):
+        if prio[i] == 0:
+            break
+        t = team[i]
+        if radio_budget - left[t] + 1 > policy.allowance(now, int(prio[i])) or left[t] <= 0:
+            continue
+        left[t] -= 1
+        out.append(int(i))
+    return out
 
 
 def _in_view(loc_x, heads, i, pos, max_off, max_range):

@@ -34,6 +34,41 @@ def test_send_due_equals_the_numpy_form():
     assert seen == {0, 1, 2, 3}
 
 
+def test_send_order_equals_the_python_loop():
+    """``send_order`` (one call: the priorities, then who sends in which order within the
+    budget and the pacing allowance) against ``send_due``'s numpy form and the Python loop
+    of ``FusedEKFBelief._send`` it replaced, on random states where budgets run out and
+    the pace holds robots back; ``SendPolicy.senders`` gives the same."""
+    from estimators.sending import FusionParams, SendPolicy
+    gen = np.random.default_rng(13)
+    counts = np.zeros(3, dtype=int)  # trials with senders, with a due robot held back, with a team out of budget
+    for trial in range(300):
+        N, budget = 8, int(gen.integers(5, 60))
+        policy = SendPolicy(N, FusionParams(), budget, 600.0)
+        now = float(gen.uniform(1, 600))
+        last = np.where(gen.uniform(size=N) < 0.2, np.nan, now - gen.uniform(0, 12, N))
+        policy.last_time[:] = last
+        policy.pose[:] = gen.uniform(-1, 1, (N, 2))
+        policy.ball_ok[:] = gen.uniform(size=N) < 0.7
+        policy.ball[:] = gen.uniform(-1, 1, (N, 4))
+        pose = np.concatenate([policy.pose + gen.normal(0, 0.5, (N, 2)), gen.uniform(-3, 3, (N, 1))], axis=1)
+        ball_ok, ball = gen.uniform(size=N) < 0.7, gen.uniform(-1, 1, (N, 4))
+        ball_P = _covariances(gen, (N,), 4, 0.2)
+        team = (np.arange(N) >= 4).astype(np.int64)
+        left = gen.integers(-1, budget + 1, 2)
+        radio = budget + int(gen.integers(0, 2))
+        prio, want_last = oracles.send_due(now, last, policy.pose, policy.ball_ok, policy.ball, pose, ball_ok, ball, ball_P,
+                                           left[team], 4, 600.0, 1.0, 10.0, 0.6, 0.3)
+        want_left = left.copy()
+        want = oracles.send_order(policy, now, prio, team, want_left, radio)
+        got_left = left.copy()
+        got = policy.senders(now, pose, ball_ok, ball, ball_P, team, got_left, radio)
+        assert got.tolist() == want and got_left.tolist() == want_left.tolist(), trial
+        assert np.array_equal(policy.last_time, want_last)
+        counts += [len(want) > 0, len(want) < (prio > 0).sum(), (want_left <= 0).any()]
+    assert (counts > 30).all(), counts
+
+
 def _covariances(gen, shape, d, scale=1.0):
     A = gen.normal(size=(*shape, d, d)) * scale
     return A @ np.swapaxes(A, -1, -2) + 1e-3 * np.eye(d)
@@ -182,6 +217,35 @@ def test_ball_evidence_equals_the_numpy_form():
     assert used > 50
 
 
+def test_team_fusion_equals_team_ball_and_the_numpy_masks():
+    """``team_fusion`` (the held and usable reports, ``team_ball``, its sources written in
+    place, whether the team ball is precise enough for the belief) against the numpy lines
+    of ``FusedEKFBelief._fuse`` around ``team_ball`` it replaced, bit for bit."""
+    gen = np.random.default_rng(14)
+    N = 8
+    counts = np.zeros(3, dtype=int)  # balls in the belief, balls existing but too vague, steps with a new report
+    for trial in range(100):
+        own_exists, own_age = gen.uniform(size=N) < 0.6, gen.uniform(0, 3, N)
+        own_x, own_P = gen.normal(size=(N, 4)) * 0.5, _covariances(gen, (N,), 4, 0.3)
+        rep_ok, usable, rep_seen = gen.uniform(size=(N, N)) < 0.5, gen.uniform(size=(N, N)) < 0.8, gen.uniform(-1, 5, (N, N))
+        rep_x, rep_P = gen.normal(size=(N, N, 4)) * 0.5, _covariances(gen, (N, N), 4, 0.3)
+        trust = np.where(gen.uniform(size=(N, N)) < 0.2, np.nan, gen.uniform(0, 1, (N, N)))
+        new = gen.uniform(size=(N, N)) < 0.02
+        floats = np.array([5.0, 4.0, 2.0, 9.21, float(gen.uniform(0.3, 1.2))])
+        want, want_src = oracles.team_fusion(own_exists, own_age, own_x, own_P, rep_ok, usable, rep_seen, rep_x, rep_P, trust,
+                                             new, floats)
+        src = (np.full((N, N, 4), np.nan), np.full((N, N), np.nan), np.zeros((N, N), dtype=bool))
+        got = kernels.team_fusion(own_exists, own_age, own_x, own_P, rep_ok, usable, rep_seen, rep_x, rep_P, trust, new,
+                                  floats, *src)
+        for g, w in zip((*got[:4], *src), (*want[:4], *want_src)):
+            _same(g, w)
+        assert got[4] == want[4]
+        exists = kernels.team_ball(own_exists, own_age, own_x, own_P, rep_ok & usable, rep_seen, rep_x, rep_P, trust,
+                                   *floats[:4])[3]
+        counts += [got[0].sum(), (exists & ~got[0]).sum(), got[4]]
+    assert (counts > 20).all(), counts
+
+
 def test_message_fields_give_the_bytes_of_the_python_message():
     """Every robot's message at every step of a 4 v 4 match (``_message_fields``: the
     compiled ``message_rows`` picks and orders the reported robots, ``encode_arrays``
@@ -268,6 +332,47 @@ def test_drop_missed_equals_the_python_loop():
         assert np.array_equal(rep_ok, want_ok) and np.array_equal(miss, want_miss)
         counts += [len(want), sum(r[2] for r in want), (want_miss > 0).sum()]
     assert (counts > 100).all(), counts
+
+
+def test_age_reports_equals_drop_missed_then_propagate_reports():
+    """``age_reports`` (``FusedEKFBelief._age_reports``: the "should have seen it" drop on
+    camera frames, then the reported and told balls propagated) against the two compiled
+    calls of ``_report_misses`` and ``_propagate_reports`` it replaced, bit for bit and in
+    place, at every step of a 4 v 4 match with a ghost (reports dropped) and again with
+    the frames and the first step left out."""
+    w = FusedEKFBelief(robocup_env.parallel_env(team_size=4, **{"faults.ghost_agent": "red_0"}))
+    gen = np.random.default_rng(15)
+    w.reset(seed=15)
+    state = ("rep_ball_ok", "rep_ball", "rep_ball_P", "_miss")
+    counts = np.zeros(2, dtype=int)  # reports dropped, reports propagated
+    for step in range(400):
+        w.step({a: gen.uniform(-1, 1, 4).astype(np.float32) for a in w.agents})
+        t = float(w.picture.time) + w.config.dt
+        for check, time in ((True, t), (False, t), (True, 0.0)):
+            before = {k: getattr(w, k).copy() for k in state}
+            told = [a.copy() for a in (w.sender.ball, w.sender.ball_P)]
+            want = oracles.age_reports(w, time, check, w.config.dt)
+            want_state = {k: getattr(w, k).copy() for k in state}
+            want_told = [a.copy() for a in (w.sender.ball, w.sender.ball_P)]
+            for k in state:
+                getattr(w, k)[:] = before[k]
+            w.sender.ball[:], w.sender.ball_P[:] = told
+            f, ints = w._age_floats, w._age_ints
+            f[4], ints[1], ints[2] = time, check, time > 0
+            got = kernels.age_reports(w.rep_ball_ok, w.rep_ball, w.rep_ball_P, w.rep_ball_seen, w.rep_pose, w._mate_cols,
+                                      w.balls.x, w.balls.P, w.balls.updated, w.balls.exists, w._miss, w.localizer.x,
+                                      w._heads, w.tracks.mean, w.tracks.alive, w.sender.ball_ok, w.sender.ball,
+                                      w.sender.ball_P, f, w._age_Qs, ints)
+            assert got.tolist() == want.tolist(), step
+            for k in state:
+                _same(getattr(w, k), want_state[k])
+            for g, x in zip((w.sender.ball, w.sender.ball_P), want_told):
+                _same(g, x)
+            for k in state:  # leave the wrapper as its own step left it
+                getattr(w, k)[:] = before[k]
+            w.sender.ball[:], w.sender.ball_P[:] = told
+            counts += [len(got), (time > 0) * before["rep_ball_ok"].sum()]
+    assert counts[0] > 10 and counts[1] > 1000, counts
 
 
 def test_merge_changed_equals_the_numpy_masks_around_merge_stale():
