@@ -326,7 +326,7 @@ class FusedEKFBelief(EKFBelief):
         f[4] = pc.time
         ints[1], ints[2] = check, pc.time > 0
         balls, tb, s = self.balls, self.tracks, self.sender
-        gone = age_reports(self.rep_ball_ok, self.rep_ball, self.rep_ball_P, self.rep_ball_seen, self.rep_pose,
+        gone = age_reports(self.rep_ball_ok, self.rep_ball, self.rep_ball_P, self.rep_ball_seen, self.rep_pose, self.rep_ok,
                            self._mate_cols, balls.x, balls.P, balls.updated, balls.exists, self._miss, self.localizer.x,
                            self._heads, tb.mean, tb.alive, s.ball_ok, s.ball, s.ball_P, f, self._age_Qs, ints)
         if len(gone) and self.assessment != "none":

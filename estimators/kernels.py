@@ -1459,16 +1459,16 @@ def propagate_reports(rep_ok, rep_ball, rep_P, poses, rep_pose, known, mean, ali
 
 
 @njit(cache=True)
-def age_reports(rep_ok, rep_ball, rep_P, rep_seen, rep_pose, cols, own_x, own_P, updated, exists, miss, poses, heads, mean,
-                alive, told_ok, told_ball, told_P, floats, Qs, ints):
+def age_reports(rep_ok, rep_ball, rep_P, rep_seen, rep_pose, known, cols, own_x, own_P, updated, exists, miss, poses, heads,
+                mean, alive, told_ok, told_ball, told_P, floats, Qs, ints):
     """The start of the fused wrapper's exchange in one call (``FusedEKFBelief._exchange``):
     on a camera frame (``ints[1]``) the "should have seen it" drop of :func:`drop_missed`,
     then (``ints[2]``, after the first step) :func:`propagate_reports` of the reports
     still held and of the told balls, all in place.
 
     Args:
-        rep_ok .. alive: as :func:`drop_missed` (``rep_pose`` and ``rep_ok``, the reports
-            held, as :func:`propagate_reports`' ``rep_pose`` and ``known``).
+        rep_ok .. alive: as :func:`drop_missed` (``rep_ok`` the reports holding a ball);
+            ``rep_pose`` and ``known`` as :func:`propagate_reports` (the reports held).
         told_ok, told_ball, told_P: as :func:`propagate_reports`.
         floats: (18,) :func:`drop_missed`'s 6 floats, :func:`propagate_reports`' 6 (``f``),
             the (4,) covariance cap and the (2,) carpet half extent.
@@ -1484,7 +1484,7 @@ def age_reports(rep_ok, rep_ball, rep_P, rep_seen, rep_pose, cols, own_x, own_P,
     else:
         gone = np.empty((0, 3), dtype=np.int64)
     if ints[2]:
-        propagate_reports(rep_ok, rep_ball, rep_P, poses, rep_pose, rep_ok, mean, alive, told_ok, told_ball, told_P,
+        propagate_reports(rep_ok, rep_ball, rep_P, poses, rep_pose, known, mean, alive, told_ok, told_ball, told_P,
                           floats[6:12], Qs[0], Qs[1], Qs[2], floats[12:16], floats[16:18])
     return gone
 

@@ -372,11 +372,12 @@ def drop_missed(rep_ok, rep_ball, rep_P, rep_seen, cols, own_x, own_P, updated, 
     return out
 
 
-def age_reports(w, pc_time, check, dt):
+def age_reports(w, pc_time, check, dt, known):
     """``FusedEKFBelief._report_misses`` then ``_propagate_reports`` of wrapper ``w`` (what
     :func:`estimators.kernels.age_reports` in ``_age_reports`` replaced): the compiled
     ``drop_missed`` on a camera frame (``check``) and ``propagate_reports`` after the first
-    step, in place; returns ``drop_missed``'s rows (none unchecked)."""
+    step (``known``: the reports held, ``w.rep_ok`` in the wrapper), in place; returns
+    ``drop_missed``'s rows (none unchecked)."""
     from estimators.kernels import drop_missed, propagate_reports
     gone = np.empty((0, 3), dtype=np.int64)
     balls, tb, s = w.balls, w.tracks, w.sender
@@ -389,7 +390,7 @@ def age_reports(w, pc_time, check, dt):
                            int(w.ball_params.max_misses))
     if pc_time > 0:
         f, *rest = balls.roll_constants(dt)
-        propagate_reports(w.rep_ball_ok, w.rep_ball, w.rep_ball_P, w.localizer.x, w.rep_pose, w.rep_ok, tb.mean, tb.alive,
+        propagate_reports(w.rep_ball_ok, w.rep_ball, w.rep_ball_P, w.localizer.x, w.rep_pose, known, tb.mean, tb.alive,
                           s.ball_ok, s.ball, s.ball_P, np.append(f, w.ball_params.contact_distance), *rest)
     return gone
 

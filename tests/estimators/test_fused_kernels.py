@@ -338,41 +338,42 @@ def test_age_reports_equals_drop_missed_then_propagate_reports():
     """``age_reports`` (``FusedEKFBelief._age_reports``: the "should have seen it" drop on
     camera frames, then the reported and told balls propagated) against the two compiled
     calls of ``_report_misses`` and ``_propagate_reports`` it replaced, bit for bit and in
-    place, at every step of a 4 v 4 match with a ghost (reports dropped) and again with
-    the frames and the first step left out."""
+    place, at every step of a 4 v 4 match with a ghost (reports dropped), again with the
+    frames and the first step left out, and with the reports held (whose senders may
+    touch a ball) inverted, which changes the result at times."""
     w = FusedEKFBelief(robocup_env.parallel_env(team_size=4, **{"faults.ghost_agent": "red_0"}))
     gen = np.random.default_rng(15)
     w.reset(seed=15)
     state = ("rep_ball_ok", "rep_ball", "rep_ball_P", "_miss")
-    counts = np.zeros(2, dtype=int)  # reports dropped, reports propagated
+    counts = np.zeros(3, dtype=int)  # reports dropped, reports propagated, results changed by the reports held
     for step in range(400):
         w.step({a: gen.uniform(-1, 1, 4).astype(np.float32) for a in w.agents})
         t = float(w.picture.time) + w.config.dt
-        for check, time in ((True, t), (False, t), (True, 0.0)):
-            before = {k: getattr(w, k).copy() for k in state}
-            told = [a.copy() for a in (w.sender.ball, w.sender.ball_P)]
-            want = oracles.age_reports(w, time, check, w.config.dt)
-            want_state = {k: getattr(w, k).copy() for k in state}
-            want_told = [a.copy() for a in (w.sender.ball, w.sender.ball_P)]
+        before = {k: getattr(w, k).copy() for k in state}
+        told = [a.copy() for a in (w.sender.ball, w.sender.ball_P)]
+        results = []
+        for check, time, known in ((True, t, w.rep_ok), (False, t, w.rep_ok), (True, 0.0, w.rep_ok), (True, t, ~w.rep_ok)):
+            want = oracles.age_reports(w, time, check, w.config.dt, known)
+            want_state = [getattr(w, k).copy() for k in state] + [w.sender.ball.copy(), w.sender.ball_P.copy()]
             for k in state:
                 getattr(w, k)[:] = before[k]
             w.sender.ball[:], w.sender.ball_P[:] = told
             f, ints = w._age_floats, w._age_ints
             f[4], ints[1], ints[2] = time, check, time > 0
-            got = kernels.age_reports(w.rep_ball_ok, w.rep_ball, w.rep_ball_P, w.rep_ball_seen, w.rep_pose, w._mate_cols,
-                                      w.balls.x, w.balls.P, w.balls.updated, w.balls.exists, w._miss, w.localizer.x,
-                                      w._heads, w.tracks.mean, w.tracks.alive, w.sender.ball_ok, w.sender.ball,
-                                      w.sender.ball_P, f, w._age_Qs, ints)
+            got = kernels.age_reports(w.rep_ball_ok, w.rep_ball, w.rep_ball_P, w.rep_ball_seen, w.rep_pose, known,
+                                      w._mate_cols, w.balls.x, w.balls.P, w.balls.updated, w.balls.exists, w._miss,
+                                      w.localizer.x, w._heads, w.tracks.mean, w.tracks.alive, w.sender.ball_ok,
+                                      w.sender.ball, w.sender.ball_P, f, w._age_Qs, ints)
             assert got.tolist() == want.tolist(), step
-            for k in state:
-                _same(getattr(w, k), want_state[k])
-            for g, x in zip((w.sender.ball, w.sender.ball_P), want_told):
+            for g, x in zip([getattr(w, k) for k in state] + [w.sender.ball, w.sender.ball_P], want_state):
                 _same(g, x)
+            results.append((got, want_state))
             for k in state:  # leave the wrapper as its own step left it
                 getattr(w, k)[:] = before[k]
             w.sender.ball[:], w.sender.ball_P[:] = told
-            counts += [len(got), (time > 0) * before["rep_ball_ok"].sum()]
-    assert counts[0] > 10 and counts[1] > 1000, counts
+        counts += [len(results[0][0]), before["rep_ball_ok"].sum(),
+                   any(not np.array_equal(a, b) for a, b in zip(results[0][1], results[3][1]))]
+    assert counts[0] > 5 and counts[1] > 1000 and counts[2] > 1, counts
 
 
 def test_merge_changed_equals_the_numpy_masks_around_merge_stale():
