@@ -224,7 +224,7 @@ def test_team_fusion_equals_team_ball_and_the_numpy_masks():
     gen = np.random.default_rng(14)
     N = 8
     counts = np.zeros(3, dtype=int)  # balls in the belief, balls existing but too vague, steps with a new report
-    for trial in range(100):
+    for _ in range(100):
         own_exists, own_age = gen.uniform(size=N) < 0.6, gen.uniform(0, 3, N)
         own_x, own_P = gen.normal(size=(N, 4)) * 0.5, _covariances(gen, (N,), 4, 0.3)
         rep_ok, usable, rep_seen = gen.uniform(size=(N, N)) < 0.5, gen.uniform(size=(N, N)) < 0.8, gen.uniform(-1, 5, (N, N))
