@@ -128,8 +128,8 @@ def numpy_call_us(repeats: int = 20000) -> float:
     return (time.perf_counter() - t0) / (2 * repeats) * 1e6
 
 
-EKF_STAGES = {"percepts": "percepts", "self": "self-localisation", "ball": "ball", "robots": "robot tracks",
-              "encode": "belief vectors", "other": "other"}
+EKF_STAGES = {"percepts": "percepts", "predict": "prediction", "self": "self-localisation", "ball": "ball",
+              "robots": "robot tracks", "encode": "belief vectors", "other": "other"}
 
 
 def ekf_stage_us(steps: int = 1000) -> dict[str, float]:

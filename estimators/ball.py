@@ -158,12 +158,19 @@ class BallTracker:
         and kick speed (m/s) (:func:`~estimators.stages.own_kicks`)."""
         if not np.count_nonzero(self.exists):
             return  # only estimates that exist are predicted
+        ball_motion(*self.motion_args(dt, poses, mean, cov, alive, cmd, kick_model))
+
+    def motion_args(self, dt: float, poses: np.ndarray, mean: np.ndarray, cov: np.ndarray, alive: np.ndarray,
+                    cmd: np.ndarray, kick_model: np.ndarray) -> tuple:
+        """The arguments of :func:`~estimators.stages.ball_motion` that :meth:`predict_among`
+        calls it with (for :func:`~estimators.stages.predict_filters`, which predicts every
+        filter in one call)."""
         f = self._motion_floats
         f[0] = dt
         f[8:] = kick_model
         Q_free, Q_contact, Q_stopped = self._process_noise(dt)
-        ball_motion(self.x, self.P, self.exists, self.age, poses, mean, cov, alive, cmd, Q_free, Q_contact, Q_stopped,
-                    self._cap, self._half_extent, f)
+        return (self.x, self.P, self.exists, self.age, poses, mean, cov, alive, cmd, Q_free, Q_contact, Q_stopped,
+                self._cap, self._half_extent, f)
 
     def propagate(self, x: np.ndarray, P: np.ndarray, dt: float,
                   contact: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -39,7 +39,7 @@ from .ball import BallParams, BallTracker
 from .belief import BeliefArrays
 from .localization import LocalizerParams, SelfLocalizer
 from .percepts import Percepts
-from .stages import own_kicks, picture_rows
+from .stages import own_kicks, picture_rows, predict_filters
 from .tracks import TrackBank, TrackerParams
 from .wrappers import BeliefWrapper
 
@@ -93,6 +93,7 @@ class EKFBelief(BeliefWrapper):
         self.tracks = TrackBank(n, cfg.max_robot_detections + 4, self.team_signs, self.tracker_params)
         rc = cfg.robot  # the kick model of robocup_env.rules.ball_at_feet
         self._kick_model = np.array([rc.radius, cfg.ball.radius, rc.kick_reach, rc.kick_half_angle, rc.kick_speed])
+        self._no_kicks = np.zeros(len(self.possible_agents))  # the kick commands when no ball estimate exists (unread)
 
     # ------------------------------------------------------------------ lifecycle
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
@@ -130,15 +131,14 @@ class EKFBelief(BeliefWrapper):
             self._restart(kickoff, ball_at_centre=True)
             return True
         if pc.time > 0:
-            self.localizer.predict(pc.odometry, self.config.dt)
-            lap("self")
-            if np.count_nonzero(self.balls.exists):  # nothing to predict (or to touch or kick) without a ball estimate
-                tb = self.tracks
-                self.balls.predict_among(self.config.dt, self.localizer.x, tb.mean, tb.cov, tb.alive,
-                                         self._kick_commands(actions), self._kick_model)
-            lap("ball")
-            self.tracks.predict(self.config.dt)
-            lap("robots")
+            # every filter's prediction in one call: the poses, then the balls among them
+            # (nothing to predict, touch or kick without a ball estimate), then the tracks
+            dt, loc, balls, tb = self.config.dt, self.localizer, self.balls, self.tracks
+            cmd = self._kick_commands(actions) if np.count_nonzero(balls.exists) else self._no_kicks
+            predict_filters(*loc.prediction_args(pc.odometry, dt),
+                            *balls.motion_args(dt, loc.x, tb.mean, tb.cov, tb.alive, cmd, self._kick_model),
+                            *tb.prediction_args(dt))
+            lap("predict")
         if info.get("ball_out"):
             self._ball_put_back(self.balls)
         return False

@@ -152,9 +152,15 @@ class SelfLocalizer:
         F the identity plus the heading column (-gy, gx) of the field-frame displacement
         (gx, gy), and G Q_odo G' the odometry noise rotated into the field frame.
         """
+        localizer_predict(*self.prediction_args(odo, dt))
+
+    def prediction_args(self, odo: np.ndarray, dt: float) -> tuple:
+        """The arguments of :func:`~estimators.kernels.localizer_predict` that :meth:`predict`
+        calls it with (for kernels that predict several filters in one call,
+        :func:`~estimators.stages.predict_filters`); ``odo`` (N, 3) C-contiguous."""
         p = self.params
-        localizer_predict(self.x, self.P, odo, p.odometry_translation ** 2, p.odometry_rotation,
-                          self._floor_var, self._max_var, self.age, float(dt))
+        return (self.x, self.P, odo, p.odometry_translation ** 2, p.odometry_rotation, self._floor_var, self._max_var,
+                self.age, float(dt))
 
     # ------------------------------------------------------------------ update
     def associate(self, pc: Percepts):

@@ -38,8 +38,10 @@ from .kernels import (
     ball_update,
     fused_picture,
     localizer_associate,
+    localizer_predict,
     localizer_update,
     tracks_gate,
+    tracks_predict,
     tracks_update,
     tracks_visible,
 )
@@ -47,7 +49,7 @@ from .linalg import hypot, wrap
 from .models import detections_to_field
 
 __all__ = ["localize", "ball_camera", "tracks_camera", "assign_pairs", "assign_tracks", "picture_rows", "fused_rows", "own_kicks",
-           "ball_motion"]
+           "ball_motion", "predict_filters"]
 
 
 # ---------------------------------------------------------------------- assignment
@@ -340,6 +342,29 @@ def fused_rows(mate, rep_ok, usable, alive, confirmed, team, ident, mean, cov, a
     return fused_picture(reported, rep_pose, rep_pose_cov, rep_time, floats[0], floats[1], floats[2], floats[3] != 0.0,
                          o_owner, o_team, o_ident, o_mean, o_cov, o_age, set_n, set_x, set_P, set_age, t_ref, poses, known,
                          floats[4], floats[5])
+
+
+# ---------------------------------------------------------------------- prediction
+@njit(cache=True)
+def predict_filters(x, P, odo, trans2, rot, floor_var, max_var, pose_age, dt,
+                    b_x, b_P, b_exists, b_age, b_poses, b_mean, b_cov, b_alive, cmd, Q_free, Q_contact, Q_stopped, cap,
+                    half, b_floats, t_cov, t_age, t_alive, t_q, t_cap, t_dt, t_max_age):
+    """Every filter's motion prediction over a step in one call (``EKFBelief._predict``),
+    in place, in the order of the three calls it stands for, each with its filter's
+    arguments: :func:`~estimators.kernels.localizer_predict`
+    (:meth:`~estimators.localization.SelfLocalizer.prediction_args`), then, when any ball
+    estimate exists, :func:`ball_motion` among the predicted poses and the robot tracks
+    (:meth:`~estimators.ball.BallTracker.motion_args`), then
+    :func:`~estimators.kernels.tracks_predict`
+    (:meth:`~estimators.tracks.TrackBank.prediction_args`)."""
+    localizer_predict(x, P, odo, trans2, rot, floor_var, max_var, pose_age, dt)
+    known = False
+    for i in range(b_exists.shape[0]):
+        known = known or b_exists[i]
+    if known:
+        ball_motion(b_x, b_P, b_exists, b_age, b_poses, b_mean, b_cov, b_alive, cmd, Q_free, Q_contact, Q_stopped, cap,
+                    half, b_floats)
+    tracks_predict(t_cov, t_age, t_alive, t_q, t_cap, t_dt, t_max_age)
 
 
 # ---------------------------------------------------------------------- ball motion

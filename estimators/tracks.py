@@ -125,8 +125,13 @@ class TrackBank:
 
     # ------------------------------------------------------------------ predict
     def predict(self, dt: float) -> None:
+        tracks_predict(*self.prediction_args(dt))
+
+    def prediction_args(self, dt: float) -> tuple:
+        """The arguments of :func:`~estimators.kernels.tracks_predict` that :meth:`predict`
+        calls it with (for :func:`~estimators.stages.predict_filters`)."""
         p = self.params
-        tracks_predict(self.cov, self.age, self.alive, (p.walk_speed * dt) ** 2, p.max_sigma ** 2, float(dt), p.max_age)
+        return self.cov, self.age, self.alive, (p.walk_speed * dt) ** 2, p.max_sigma ** 2, float(dt), p.max_age
 
     # ------------------------------------------------------------------ update
     def update(self, seen: np.ndarray, pts: np.ndarray, C: np.ndarray, teams: np.ndarray, idents: np.ndarray,

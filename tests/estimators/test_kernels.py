@@ -492,16 +492,16 @@ def test_a_match_compiles_nothing_after_warm_up():
     # report_misses inside drop_missed, drop_missed and propagate_reports inside age_reports, fuse_ball
     # inside team_ball, team_ball inside team_fusion, send_due inside send_order); localizer_associate,
     # localizer_update, ball_update, ball_predict, ball_contact, ball_expected, tracks_gate,
-    # tracks_update, tracks_visible, mean_fusion, models.detections_to_field, picture_slots,
-    # encode_vectors and own_kicks are called by the stage kernels (estimators.stages, mean_stages,
+    # tracks_update, tracks_visible, tracks_predict, mean_fusion, models.detections_to_field, picture_slots,
+    # encode_vectors, own_kicks and ball_motion are called by the stage kernels (estimators.stages, mean_stages,
     # vector_kernels.encode_snapshot), ball_loo_nis by ball_evidence, ball_propagate,
     # shift_test, report_evidence and combine_evidence by report_kernels, and from Python by other paths: their signature counts depend
     # on whether the calling kernel came from the cache, so only the final comparison holds them
-    for public in ("localizer_predict", "camera_percepts_into", "tracks_predict", "age_reports", "team_fusion",
+    for public in ("localizer_predict", "camera_percepts_into", "age_reports", "team_fusion",
                    "send_order", "message_rows", "merge_changed", "ball_evidence"):
         assert before[f"estimators.kernels.{public}"] == 1, public
     for public in ("vector_kernels.encode_snapshot", "mean_stages.mean_rows", "mean_stages.mean_pool", "stages.localize",
-                   "stages.ball_camera", "stages.tracks_camera", "stages.picture_rows", "stages.fused_rows", "stages.ball_motion",
+                   "stages.ball_camera", "stages.tracks_camera", "stages.picture_rows", "stages.fused_rows", "stages.predict_filters",
                    "codec_kernels.encode_body", "report_kernels.keep_reports", "report_kernels.window_matrix",
                    "report_kernels.add_evidence", "report_kernels.evidence_quantiles"):
         assert before[f"estimators.{public}"] == 1, public

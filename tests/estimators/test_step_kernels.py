@@ -192,6 +192,39 @@ def test_ball_motion_equals_the_python_calls():
     assert kicked > 20
 
 
+@pytest.mark.parametrize("balls", [True, False])
+def test_predict_filters_equals_the_three_predictions(balls):
+    """EKFBelief's one prediction call against SelfLocalizer.predict, BallTracker.predict_among
+    and TrackBank.predict in turn (the ball among the predicted poses), on a match's filters
+    mid-game (with ball estimates, kicks commanded) and with no ball estimate at all."""
+    env = EKFBelief(robocup_env.parallel_env(team_size=4))
+    env.reset(seed=2)
+    gen = np.random.default_rng(2)
+    for _ in range(25):
+        env.step({a: gen.uniform(-1, 1, 4).astype(np.float32) for a in env.agents})
+    if not balls:
+        env.balls.exists[:] = False
+    assert env.balls.exists.any() == balls and env.tracks.alive.any()
+    n, dt = len(env.possible_agents), env.config.dt
+    odo = np.ascontiguousarray(gen.normal(0, 0.02, (n, 3)))
+    cmd = gen.uniform(0, 1, n)
+    loc, bt, tb = copy.deepcopy(env.localizer), copy.deepcopy(env.balls), copy.deepcopy(env.tracks)
+    ball_before, cov_before = env.balls.P.copy(), env.tracks.cov.copy()
+    stages.predict_filters(*env.localizer.prediction_args(odo, dt),
+                           *env.balls.motion_args(dt, env.localizer.x, env.tracks.mean, env.tracks.cov, env.tracks.alive,
+                                                  cmd, env._kick_model),
+                           *env.tracks.prediction_args(dt))
+    loc.predict(odo, dt)
+    bt.predict_among(dt, loc.x, tb.mean, tb.cov, tb.alive, cmd, env._kick_model)
+    tb.predict(dt)
+    for got, want in ((env.localizer, loc), (env.balls, bt), (env.tracks, tb)):
+        for name in ("x", "P", "age", "exists", "mean", "cov", "alive"):
+            if hasattr(want, name):
+                np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+    assert not np.array_equal(env.tracks.cov, cov_before)  # every part predicted
+    assert np.array_equal(env.balls.P, ball_before) != balls
+
+
 def test_mean_pool_equals_the_numpy_pooling():
     """Every camera frame of a 6 v 6 match: the same team balls, clusters and rows."""
     env = MeanFusionBelief(robocup_env.parallel_env(team_size=6))
