@@ -350,6 +350,32 @@ def test_team_picture_equals_the_numpy_form(names_reliable):
     assert (got[1] == 1).sum() > 0 and len(got[0]) < M + E + reported.sum()
 
 
+@pytest.mark.skipif(config.DISABLE_JIT, reason="interpreted, _inverse4_into is np.linalg.solve itself")
+def test_inverse4_into_gives_numbas_solve_bit_for_bit():
+    """``_inverse4_into`` (the team ball's 4 x 4 inverses: LAPACK's dgesv called into the
+    caller's buffers) gives numba's ``np.linalg.solve(A, I)`` bit for bit, signed zeros
+    too, on covariances near and far from singular and on general matrices, and raises
+    its errors for a singular matrix and for NaN or inf."""
+    from numba import njit
+
+    @njit
+    def both(A):
+        out, work, ipiv = np.empty((4, 4)), np.empty((4, 4)), np.empty(4, dtype=np.int32)
+        kernels._inverse4_into(A, out, work, ipiv)
+        return out, np.linalg.solve(A, np.eye(4))
+
+    gen = np.random.default_rng(21)
+    for trial in range(3000):
+        B = gen.normal(size=(4, 4)) * gen.uniform(1e-3, 10)
+        A = B @ B.T + gen.choice([1e-9, 1e-4, 1.0]) * np.eye(4) if trial % 3 else gen.normal(size=(4, 4))
+        got, want = both(A)
+        _same(got, want)
+    for bad, message in ((np.zeros((4, 4)), "singular"), (np.full((4, 4), np.nan), "infs or NaNs"),
+                         (np.diag([1.0, np.inf, 1.0, 1.0]), "infs or NaNs")):
+        with pytest.raises(np.linalg.LinAlgError, match=message):
+            both(bad)
+
+
 def test_team_ball_sources_equal_the_numpy_form():
     """``team_ball`` (own ball and usable reports, covariances divided by the clipped
     trust, then ``fuse_ball``) against the numpy code of ``FusedEKFBelief._fuse`` it replaced."""
