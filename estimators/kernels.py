@@ -14,8 +14,9 @@ The motion and measurement models the stages apply live in :mod:`estimators.mode
 Bit-for-bit equal to the numpy code they replaced (kept beside the tests as the oracle):
 the same operations in the same order, no fastmath, the matrix products of
 :mod:`estimators.linalg` (OpenBLAS's order); linear solves call LAPACK
-(``np.linalg.solve``) as numpy does. ``NUMBA_DISABLE_JIT=1`` runs the same code as Python
-(with an exact fma).
+(``np.linalg.solve``; the 4 x 4 inverses of the team ball make its LAPACK call into
+buffers, ``_inverse4_into``) as numpy does. ``NUMBA_DISABLE_JIT=1`` runs the same code as
+Python (with an exact fma).
 """
 
 from __future__ import annotations
@@ -23,18 +24,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import config, njit, types
 
 from robocup_env.spaces import CameraSlot as C
 
-from .linalg import fma, hypot, mahalanobis2_2, mm, mm_bt, mv2, mv3, spow, vm, wrap
+from .linalg import PIVOT_DTYPE, fma, hypot, mahalanobis2_2, mm, mm_bt, mv2, mv3, solve_into, spow, vm, wrap
 from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearing
 
 __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
            "ball_update", "tracks_predict", "tracks_gate", "tracks_update", "record_last_known", "tracks_visible",
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts_into", "extra_opponents",
-           "fuse_ball", "ball_loo_nis", "report_misses", "drop_missed", "team_picture", "team_ball", "propagate_reports",
-           "send_due", "message_rows", "shift_test", "report_evidence", "combine_evidence", "merge_reports",
+           "fuse_ball", "ball_loo_nis", "report_misses", "drop_missed", "team_picture", "team_ball", "team_fusion", "propagate_reports",
+           "send_due", "send_order", "message_rows", "shift_test", "report_evidence", "combine_evidence", "merge_reports",
            "merge_stale", "merge_changed", "fused_picture", "ball_evidence", "clip_mass"]
 
 
@@ -109,7 +110,7 @@ def _predict_cov(F, P, Q, FP, FPF, out, use_spread, spread):
 
 # ---------------------------------------------------------------------- self-localisation
 @njit(cache=True)
-def localizer_predict(x, P, odo, trans2, rot, floor_var, max_var):
+def localizer_predict(x, P, odo, trans2, rot, floor_var, max_var, age, dt):
     """Odometry prediction of every robot (:meth:`SelfLocalizer.predict`), in place.
 
     Args:
@@ -118,6 +119,7 @@ def localizer_predict(x, P, odo, trans2, rot, floor_var, max_var):
         odo: (N, 3) robot-frame motion.
         trans2: odometry_translation squared; rot: odometry_rotation.
         floor_var, max_var: (3,) process-noise floor and cap variances.
+        age, dt: (N,) the estimates' ages, which grow by ``dt`` (s).
     """
     n = x.shape[0]
     F = np.eye(3)
@@ -127,6 +129,7 @@ def localizer_predict(x, P, odo, trans2, rot, floor_var, max_var):
     for i in range(n):  # the pose is read into scalars and P[i] into FP before either is written
         odometry_step(x[i, 0], x[i, 1], x[i, 2], odo[i, 0], odo[i, 1], odo[i, 2], trans2, rot, floor_var, x[i], F, Q)
         _predict_cov(F, P[i], Q, FP, FPF, P[i], False, 0.0)
+        age[i] = age[i] + dt
     _cap_bank(P, max_var)
 
 
@@ -257,6 +260,7 @@ def localizer_update(x, P, owner, y, H, r, ok):
         T3 = np.empty((3, 3))
         bv = np.empty(3)
         Pib = np.empty(3)
+        Pi, work, rhs, piv = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3, dtype=PIVOT_DTYPE)
         for i in range(N):
             for a in range(3):
                 bv[a] = A[i, a, 3]
@@ -266,7 +270,7 @@ def localizer_update(x, P, owner, y, H, r, ok):
             for a in range(3):
                 for b in range(3):
                     M[a, b] = (1.0 if a == b else 0.0) + PL[a, b]
-            Pi = np.linalg.solve(M, P[i])  # (P^-1 + Lam)^-1 = (I + P Lam)^-1 P
+            solve_into(M, P[i], Pi, work, rhs, piv)  # (P^-1 + Lam)^-1 = (I + P Lam)^-1 P
             mv3(Pi, bv, Pib)
             mm(Pi, Lam, KH)
             for a in range(3):
@@ -1067,6 +1071,41 @@ def extra_opponents(src, mean, cov, age, t_ref, time, walk, two, max_var, poses,
     return keep, C, ages
 
 
+try:  # LAPACK's dgesv as numba's np.linalg.solve calls it (numba.np.linalg.solve_impl), for _inverse4_into
+    from numba.np.linalg import _LAPACK, ensure_lapack
+
+    ensure_lapack()
+    _XGESV = _LAPACK().numba_xgesv(types.float64)
+except (ImportError, AttributeError):  # another numba: np.linalg.solve itself
+    _XGESV = None
+
+if _XGESV is None or config.DISABLE_JIT:
+    @njit(cache=True)
+    def _inverse4_into(A, out, work, ipiv):
+        """``out[:] = np.linalg.solve(A, np.eye(4))`` for (4, 4) ``A`` (``work`` (4, 4) and
+        ``ipiv`` (4,) int32 unused here)."""
+        out[:] = np.linalg.solve(A, np.eye(4))
+else:
+    @njit(cache=True)
+    def _inverse4_into(A, out, work, ipiv):
+        """``out[:] = np.linalg.solve(A, np.eye(4))`` for (4, 4) ``A``, bit for bit: the
+        LAPACK call of numba's ``np.linalg.solve`` (dgesv on column-major copies of ``A``
+        and the identity) with the same checks and errors, into the caller's ``out``,
+        ``work`` (4, 4) and ``ipiv`` (4,) int32 instead of three new arrays per call."""
+        for a in range(4):
+            for b in range(4):
+                v = A[a, b]
+                if not np.isfinite(v):
+                    raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
+                work[b, a] = v  # column-major
+                out[b, a] = 1.0 if a == b else 0.0
+        if _XGESV(100, 4, 4, work.ctypes, 4, ipiv.ctypes, out.ctypes, 4) > 0:  # kind ord("d")
+            raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
+        for a in range(4):  # the column-major solution into row-major order
+            for b in range(a):
+                out[a, b], out[b, a] = out[b, a], out[a, b]
+
+
 @njit(cache=True)
 def _pairwise_sum(a):
     """numpy's sum of a contiguous float row (its pairwise summation: 8 accumulators from
@@ -1110,9 +1149,13 @@ def _ball_information(x, P, use, eye4):
     N, S = use.shape
     Pinv = np.empty((N, S, 4, 4))
     info = np.empty((N, S, 4))
+    work, ipiv = np.empty((4, 4)), np.empty(4, dtype=np.int32)
     for n in range(N):
         for s in range(S):
-            Pinv[n, s] = np.linalg.solve(P[n, s], eye4) if use[n, s] else eye4
+            if use[n, s]:
+                _inverse4_into(P[n, s], Pinv[n, s], work, ipiv)
+            else:
+                Pinv[n, s] = eye4
             _mv4(Pinv[n, s], x[n, s], info[n, s])
     return Pinv, info
 
@@ -1126,6 +1169,7 @@ def _leave_one_out_into(x, P, Pinv, info, fresh, eye4):
     Yall, yall = np.empty((4, 4)), np.empty(4)
     Y, yv, xo = np.empty((4, 4)), np.empty(4), np.empty(4)
     Po_rest, xo_rest = np.empty((4, 4)), np.empty(4)
+    Pw, work, ipiv = np.empty((4, 4)), np.empty((4, 4)), np.empty(4, dtype=np.int32)
     for n in range(N):
         Yall[:] = 0.0
         yall[:] = 0.0
@@ -1146,7 +1190,8 @@ def _leave_one_out_into(x, P, Pinv, info, fresh, eye4):
                     for b in range(4):
                         Y[a, b] = Yall[a, b] - (Pinv[n, s, a, b] if fresh[n, s] else 0.0)
                     yv[a] = yall[a] - (info[n, s, a] if fresh[n, s] else 0.0)
-                Po = np.linalg.solve(Y, eye4)
+                _inverse4_into(Y, Pw, work, ipiv)
+                Po = Pw
                 _mv4(Po, yv, xo)
                 if not fresh[n, s]:  # every source of the row that is not fresh has this same Y and y
                     Po_rest[:] = Po
@@ -1193,6 +1238,7 @@ def fuse_ball(x, P, age, ok, prefer, fresh_age, gate):
     age_f, exists, used = np.empty(N), np.zeros(N, dtype=np.bool_), np.zeros((N, S), dtype=np.bool_)
     tr, w = np.empty(S), np.empty(S)
     Y, y = np.empty((4, 4)), np.empty(4)
+    Pi, work, ipiv = np.empty((4, 4)), np.empty((4, 4)), np.empty(4, dtype=np.int32)
     for n in range(N):
         # drop the most inconsistent fresh source where it fails the gate (of two equal ones, not the preferred)
         best, worst = -np.inf, 0
@@ -1239,7 +1285,7 @@ def fuse_ball(x, P, age, ok, prefer, fresh_age, gate):
         for a in range(4):
             for b in range(4):
                 Y[a, b] = Y[a, b] + (pad if a == b else 0.0)
-        Pi = np.linalg.solve(Y, eye4)
+        _inverse4_into(Y, Pi, work, ipiv)
         for a in range(4):
             for b in range(4):
                 P_f[n, a, b] = 0.5 * (Pi[a, b] + Pi[b, a])
@@ -1355,16 +1401,54 @@ def team_ball(own_exists, own_age, own_x, own_P, rep_ok, rep_seen, rep_x, rep_P,
             if i == j:
                 age[i, j] = own_age[i]
                 ok[i, j] = own_exists[i] and age[i, j] <= np.inf
-                x[i, j], P[i, j] = own_x[i], own_P[i] * 1.0
+                scale, src_x, src_P = 1.0, own_x[i], own_P[i]
                 prefer[i, j] = True
             else:
                 age[i, j] = now - rep_seen[i, j]
                 ok[i, j] = rep_ok[i, j] and age[i, j] <= keep_report
                 t = 1.0 if trust[i, j] != trust[i, j] else trust[i, j]
-                scale = 1.0 / min(max(t, 0.05), 1.0)
-                x[i, j], P[i, j] = rep_x[i, j], rep_P[i, j] * scale
+                scale, src_x, src_P = 1.0 / min(max(t, 0.05), 1.0), rep_x[i, j], rep_P[i, j]
+            for a in range(4):  # x, P * scale element by element (no small array per source)
+                x[i, j, a] = src_x[a]
+                for b in range(4):
+                    P[i, j, a, b] = src_P[a, b] * scale
     x_f, P_f, age_f, exists, used = fuse_ball(x, P, age, ok, prefer, fresh_age, gate)
     return x_f, P_f, age_f, exists, used, x, age, ok
+
+
+@njit(cache=True)
+def team_fusion(own_exists, own_age, own_x, own_P, rep_ok, usable, rep_seen, rep_x, rep_P, trust, new, floats, src_x,
+                src_age, src_ok):
+    """:func:`team_ball` of the reported balls held (``rep_ok``) and usable (``usable``,
+    (N, N) bool) as ``FusedEKFBelief._fuse`` needs it: its sources' x, age and use written
+    into ``src_x`` (N, N, 4), ``src_age`` (N, N), ``src_ok`` (N, N) in place, and whether
+    the team ball goes into the belief (it exists and its position sigma, the larger of
+    the two, is at most ``report_sigma``).
+
+    Args:
+        own_exists .. trust: as :func:`team_ball` (``rep_ok`` the reports held).
+        new: (N, N) bool the reports that arrived this step.
+        floats: (5,) now, keep_report, fresh_age, gate (as :func:`team_ball`), report_sigma (m).
+
+    Returns:
+        (in_belief (N,) bool, x (N, 4), P (N, 4, 4), age (N,), whether any report is new).
+    """
+    N = len(own_age)
+    held = np.empty((N, N), dtype=np.bool_)
+    any_new = False
+    for i in range(N):
+        for j in range(N):
+            held[i, j] = rep_ok[i, j] and usable[i, j]
+            any_new = any_new or new[i, j]
+    x_f, P_f, age_f, exists, _, x, age, ok = team_ball(own_exists, own_age, own_x, own_P, held, rep_seen, rep_x, rep_P,
+                                                       trust, floats[0], floats[1], floats[2], floats[3])
+    src_x[:] = x
+    src_age[:] = age
+    src_ok[:] = ok
+    in_belief = np.empty(N, dtype=np.bool_)
+    for i in range(N):
+        in_belief[i] = exists[i] and np.sqrt(_max_nan(P_f[i, 0, 0], P_f[i, 1, 1])) <= floats[4]
+    return in_belief, x_f, P_f, age_f, any_new
 
 
 @njit(cache=True)
@@ -1421,6 +1505,37 @@ def propagate_reports(rep_ok, rep_ball, rep_P, poses, rep_pose, known, mean, ali
     for i in range(len(told_ok)):
         if told_ok[i]:
             _roll_in_place(told_ball[i], told_P[i], False, f, Q_free, Q_contact, Q_stopped, cap, half, F, FP, FPF, xo, Po)
+
+
+@njit(cache=True)
+def age_reports(rep_ok, rep_ball, rep_P, rep_seen, rep_pose, known, cols, own_x, own_P, updated, exists, miss, poses, heads,
+                mean, alive, told_ok, told_ball, told_P, floats, Qs, ints):
+    """The start of the fused wrapper's exchange in one call (``FusedEKFBelief._exchange``):
+    on a camera frame (``ints[1]``) the "should have seen it" drop of :func:`drop_missed`,
+    then (``ints[2]``, after the first step) :func:`propagate_reports` of the reports
+    still held and of the told balls, all in place.
+
+    Args:
+        rep_ok .. alive: as :func:`drop_missed` (``rep_ok`` the reports holding a ball);
+            ``rep_pose`` and ``known`` as :func:`propagate_reports` (the reports held).
+        told_ok, told_ball, told_P: as :func:`propagate_reports`.
+        floats: (18,) :func:`drop_missed`'s 6 floats, :func:`propagate_reports`' 6 (``f``),
+            the (4,) covariance cap and the (2,) carpet half extent.
+        Qs: (3, 4, 4) the process noise rolling freely, in contact and stopped.
+        ints: (3,) max_misses, whether to check the misses, whether to propagate.
+
+    Returns:
+        :func:`drop_missed`'s (G, 3) rows (none when the misses are not checked).
+    """
+    if ints[1]:
+        gone = drop_missed(rep_ok, rep_ball, rep_P, rep_seen, cols, own_x, own_P, updated, exists, miss, poses, heads, mean,
+                           alive, floats[:6], ints[0])
+    else:
+        gone = np.empty((0, 3), dtype=np.int64)
+    if ints[2]:
+        propagate_reports(rep_ok, rep_ball, rep_P, poses, rep_pose, known, mean, alive, told_ok, told_ball, told_P,
+                          floats[6:12], Qs[0], Qs[1], Qs[2], floats[12:16], floats[16:18])
+    return gone
 
 
 @njit(cache=True)
@@ -1559,6 +1674,48 @@ def send_due(now, last_time, told_pose, told_ok, told_ball, pose, ball_ok, ball,
         elif since >= min(max(spread / max(remaining[i], 1), min_interval), max_interval) - 1e-9:
             prio[i] = 1
     return prio
+
+
+@njit(cache=True)
+def send_order(now, last_time, told_pose, told_ok, told_ball, pose, ball_ok, ball, ball_P, team, left, floats):
+    """The robots that send now, in the order they send (:meth:`estimators.sending.SendPolicy.senders`):
+    :func:`send_due`'s priorities, then the due robots by priority (ties by index), each
+    sending while its team has budget left and has used no more than its allowance on an
+    even pace (:meth:`~estimators.sending.SendPolicy.allowance`: ``budget`` times the
+    match fraction at ``now`` plus the pacing slack, less the ball reserve below priority 3).
+
+    Args:
+        now .. ball_P: as :func:`send_due` (``last_time`` set in place where NaN).
+        team: (N,) int64 each robot's team, an index into ``left``.
+        left: (T,) int64 messages each team may still send (lowered in place per sender).
+        floats: (9,) robots per team, match seconds, min_interval, max_interval,
+            pose_threshold, ball_threshold (as :func:`send_due`), the budget of the team's
+            allowance, pacing_slack, ball_reserve (s); and (10,) the radio's budget.
+
+    Returns:
+        (k,) int64 the senders in order.
+    """
+    N = len(last_time)
+    remaining = np.empty(N, dtype=np.int64)
+    for i in range(N):
+        remaining[i] = left[team[i]]
+    prio = send_due(now, last_time, told_pose, told_ok, told_ball, pose, ball_ok, ball, ball_P, remaining,
+                    int(floats[0]), floats[1], floats[2], floats[3], floats[4], floats[5])
+    out = np.empty(N, dtype=np.int64)
+    k = 0
+    for p in range(3, 0, -1):  # np.argsort(-prio, kind="stable")
+        ahead = floats[7] - (0.0 if p >= 3 else floats[8])
+        allowance = floats[6] * min(1.0, (now + ahead) / floats[1])
+        for i in range(N):
+            if prio[i] != p:
+                continue
+            t = team[i]
+            if floats[9] - left[t] + 1 > allowance or left[t] <= 0:
+                continue
+            left[t] -= 1
+            out[k] = i
+            k += 1
+    return out[:k]
 
 
 # ---------------------------------------------------------------------- the fused wrapper's trust evidence

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import oracles
 import pytest
-from numba import config
+from numba import config, njit
 from oracles import associate, ball_propagate, batch_detection_to_field, encode_picture, walk_command
 
 import estimators.codec_kernels as codec_kernels
@@ -53,6 +53,41 @@ def test_matrix_products_reproduce_numpy_bit_for_bit():
     o = np.empty(2)
     linalg.vm(v, S, o)
     np.testing.assert_array_equal(o, (v[None, :] @ S)[0])
+
+
+@njit(cache=False)
+def _solve_in_kernel(A, B):
+    return np.linalg.solve(A, B)
+
+
+def test_solve_into_is_numbas_solve_bit_for_bit_and_raises_as_it_does():
+    """The team ball's and the localiser's solves into buffers: the bits of ``np.linalg.solve``
+    inside a kernel (the same LAPACK gesv) for 2 x 2 to 4 x 4 systems and right-hand sides
+    of 1 to 4 columns, ill-conditioned ones among them, ``out`` may be ``B``; its errors."""
+    gen = np.random.default_rng(11)
+    for n in (2, 3, 4):
+        work, piv = np.empty((n, n)), np.empty(n, dtype=linalg.PIVOT_DTYPE)
+        for m in (1, n):
+            rhs = np.empty((m, n))
+            for k in range(60):
+                A = _covariances(gen, 1, n, 10.0 ** gen.uniform(-4, 4))[0]
+                if k % 3 == 0:
+                    A = gen.normal(size=(n, n))  # not symmetric: the pivoting matters
+                B = gen.normal(size=(n, m))
+                out = np.empty((n, m))
+                linalg.solve_into(A, B, out, work, rhs, piv)
+                np.testing.assert_array_equal(out, _solve_in_kernel(A, B))
+                linalg.solve_into(A, B, B, work, rhs, piv)  # in place
+                np.testing.assert_array_equal(B, out)
+    bad = np.eye(2)
+    bad[1, 0] = np.nan
+    if not config.DISABLE_JIT:  # interpreted, np.linalg.solve is numpy's, which returns NaNs
+        with pytest.raises(np.linalg.LinAlgError, match="Array must not contain infs or NaNs"):
+            linalg.solve_into(bad, np.eye(2), np.empty((2, 2)), np.empty((2, 2)), np.empty((2, 2)),
+                              np.empty(2, linalg.PIVOT_DTYPE))
+    with pytest.raises(np.linalg.LinAlgError, match="[Ss]ingular"):
+        linalg.solve_into(np.ones((2, 2)), np.eye(2), np.empty((2, 2)), np.empty((2, 2)), np.empty((2, 2)),
+                          np.empty(2, linalg.PIVOT_DTYPE))
 
 
 def test_detections_to_field_equal_the_numpy_form():
@@ -209,9 +244,12 @@ def test_localizer_prediction_in_place_equals_separate_outputs():
         kernels._predict_cov(F, P[i], Q, np.empty((3, 3)), np.empty((3, 3)), want_P[i], False, 0.0)
     kernels._cap_bank(want_P, max_var)
     assert not np.array_equal(want_P[2], symmetrize(P[2]))  # the cap did act
-    kernels.localizer_predict(x, P, odo, 0.04, 0.3, floor_var, max_var)
+    age = gen.uniform(0.0, 3.0, 6)
+    want_age = age + 0.05
+    kernels.localizer_predict(x, P, odo, 0.04, 0.3, floor_var, max_var, age, 0.05)
     np.testing.assert_array_equal(x, want_x)
     np.testing.assert_array_equal(P, want_P)
+    np.testing.assert_array_equal(age, want_age)  # the ages, as SelfLocalizer.predict's numpy ``age += dt`` was
 
 
 def test_camera_percepts_equal_the_returning_form():
@@ -230,14 +268,22 @@ def test_camera_percepts_equal_the_returning_form():
     noisy = gen.uniform(-3.0, 3.0, real.shape) * gen.integers(0, 2, real.shape)
     noisy[:, 0] = real[0, 0]
     starts, counts = _sections(layout)
-    for rows in (real, noisy):
+    reused = None
+    for rows in (real, noisy, real):
         pc = read_percepts(rows, layout)
+        # an estimator's form: the last step's percepts refilled (every array overwritten, the same object)
+        again = read_percepts(rows, layout, into=reused)
+        assert reused is None or again is reused
+        reused = again
         want = oracles.camera_percepts(rows, len(HEADER), SLOT_WIDTH, starts, counts, *_VAR_FLOOR)
-        got = [getattr(pc, f) for f in _FIELDS]
-        assert got[0] == rows[0, 0] and got[3] == "camera" and got[17:] == [None] * 4
-        for g, w in zip(got[1:3] + got[4:17], want):
-            assert g.dtype == w.dtype and g.flags.c_contiguous
-            np.testing.assert_array_equal(g, w)
+        for p in (pc, again):
+            got = [getattr(p, f) for f in _FIELDS]
+            assert got[0] == rows[0, 0] and got[3] == "camera" and got[17:] == [None] * 4
+            for g, w in zip(got[1:3] + got[4:17], want):
+                assert g.dtype == w.dtype and g.flags.c_contiguous
+                np.testing.assert_array_equal(g, w)
+    with pytest.raises(ValueError, match="into holds camera percepts of another shape than these 3 robots"):
+        read_percepts(real[:3], layout, into=reused)
 
 
 @pytest.mark.parametrize("frame", ["field", "team", "robot"])
@@ -337,6 +383,32 @@ def test_team_picture_equals_the_numpy_form(names_reliable):
     for g, w in zip(got, want):
         _same(g, w)
     assert (got[1] == 1).sum() > 0 and len(got[0]) < M + E + reported.sum()
+
+
+@pytest.mark.skipif(config.DISABLE_JIT, reason="interpreted, _inverse4_into is np.linalg.solve itself")
+def test_inverse4_into_gives_numbas_solve_bit_for_bit():
+    """``_inverse4_into`` (the team ball's 4 x 4 inverses: LAPACK's dgesv called into the
+    caller's buffers) gives numba's ``np.linalg.solve(A, I)`` bit for bit, signed zeros
+    too, on covariances near and far from singular and on general matrices, and raises
+    its errors for a singular matrix and for NaN or inf."""
+    from numba import njit
+
+    @njit
+    def both(A):
+        out, work, ipiv = np.empty((4, 4)), np.empty((4, 4)), np.empty(4, dtype=np.int32)
+        kernels._inverse4_into(A, out, work, ipiv)
+        return out, np.linalg.solve(A, np.eye(4))
+
+    gen = np.random.default_rng(21)
+    for trial in range(3000):
+        B = gen.normal(size=(4, 4)) * gen.uniform(1e-3, 10)
+        A = B @ B.T + gen.choice([1e-9, 1e-4, 1.0]) * np.eye(4) if trial % 3 else gen.normal(size=(4, 4))
+        got, want = both(A)
+        _same(got, want)
+    for bad, message in ((np.zeros((4, 4)), "singular"), (np.full((4, 4), np.nan), "infs or NaNs"),
+                         (np.diag([1.0, np.inf, 1.0, 1.0]), "infs or NaNs")):
+        with pytest.raises(np.linalg.LinAlgError, match=message):
+            both(bad)
 
 
 def test_team_ball_sources_equal_the_numpy_form():
@@ -443,18 +515,19 @@ def test_a_match_compiles_nothing_after_warm_up():
     before = _signatures()
     # the kernels a match calls from Python (merge_reports, extra_opponents and team_picture run inside
     # merge_stale and fused_picture, merge_stale inside merge_changed, fused_picture inside stages.fused_rows,
-    # report_misses inside drop_missed, fuse_ball inside team_ball); localizer_associate,
+    # report_misses inside drop_missed, drop_missed and propagate_reports inside age_reports, fuse_ball
+    # inside team_ball, team_ball inside team_fusion, send_due inside send_order); localizer_associate,
     # localizer_update, ball_update, ball_predict, ball_contact, ball_expected, tracks_gate,
-    # tracks_update, tracks_visible, mean_fusion, models.detections_to_field, picture_slots,
-    # encode_vectors and own_kicks are called by the stage kernels (estimators.stages, mean_stages,
+    # tracks_update, tracks_visible, tracks_predict, mean_fusion, models.detections_to_field, picture_slots,
+    # encode_vectors, own_kicks and ball_motion are called by the stage kernels (estimators.stages, mean_stages,
     # vector_kernels.encode_snapshot), ball_loo_nis by ball_evidence, ball_propagate,
     # shift_test, report_evidence and combine_evidence by report_kernels, and from Python by other paths: their signature counts depend
     # on whether the calling kernel came from the cache, so only the final comparison holds them
-    for public in ("localizer_predict", "camera_percepts_into", "tracks_predict", "drop_missed", "team_ball",
-                   "propagate_reports", "send_due", "message_rows", "merge_changed", "ball_evidence"):
+    for public in ("localizer_predict", "camera_percepts_into", "age_reports", "team_fusion",
+                   "send_order", "message_rows", "merge_changed", "ball_evidence"):
         assert before[f"estimators.kernels.{public}"] == 1, public
     for public in ("vector_kernels.encode_snapshot", "mean_stages.mean_rows", "mean_stages.mean_pool", "stages.localize",
-                   "stages.ball_camera", "stages.tracks_camera", "stages.picture_rows", "stages.fused_rows", "stages.ball_motion",
+                   "stages.ball_camera", "stages.tracks_camera", "stages.picture_rows", "stages.fused_rows", "stages.predict_filters",
                    "codec_kernels.encode_body", "codec_kernels.decode_body", "report_kernels.keep_reports", "report_kernels.window_matrix",
                    "report_kernels.add_evidence", "report_kernels.evidence_quantiles"):
         assert before[f"estimators.{public}"] == 1, public
