@@ -102,6 +102,14 @@ _MISSED_NIS = 18.4
 #: shift), the ball and missed-ball evidence of :meth:`FusedEKFBelief._fuse` aside
 _ITEMS_PER_REPORT = 5
 _ASSESS = {"none": ASSESS_NONE, "ds": ASSESS_DS, "chi2": ASSESS_CHI2}
+#: chi-square tails (E, 2) and quantiles (E,) given to add_evidence where its records read none
+_UNREAD = (np.ones((1, 2)), np.ones(1))
+
+
+def _evidence_records(size: int) -> tuple:
+    """keep_reports' evidence record arrays for ``size`` records: pairs, codes, kinds, values."""
+    return (np.zeros((size, 2), dtype=np.int64), np.zeros(size, dtype=np.int64), np.zeros(size, dtype=np.int64),
+            np.zeros((size, EV_COLUMNS)))
 
 
 class FusedEKFBelief(EKFBelief):
@@ -251,6 +259,11 @@ class FusedEKFBelief(EKFBelief):
         self._miss = np.zeros((n, n), dtype=int)
         # whether each pair held a report before the newest, that report's time and position
         self._prev = (np.zeros((n, n), dtype=bool), np.zeros((n, n)), np.zeros((n, n, 2)))
+        #: keep_reports' report arrays, and its evidence records (room for 16 reports, grown when a step brings more)
+        self._rep_arrays = (self.rep_ok, self.rep_time, self.rep_pose, self.rep_pose_cov, self.rep_ball_ok, self.rep_ball,
+                            self.rep_ball_P, self.rep_ball_seen, self._miss, self.rep_opp_n, self.rep_opp_x,
+                            self.rep_opp_P, self._opp_valid, self._new)
+        self._ev = _evidence_records(_ITEMS_PER_REPORT * 16)
 
     def _reset_estimators(self, seed: int | None, options: dict) -> None:
         super()._reset_estimators(seed, options)
@@ -397,11 +410,12 @@ class FusedEKFBelief(EKFBelief):
           first ``SHIFT_GRACE`` seconds after a kick-off (nor balls after a put-back). The
           chi-square baseline stays the plain windowed test of the per-report NIS."""
         index: dict[int, int] = {}
-        rows = []
-        for _, _, row in kept:
-            if index.setdefault(id(row), len(rows)) == len(rows):
+        rows, pairs = [], []
+        for i, _, row in kept:
+            m = index.setdefault(id(row), len(rows))
+            if m == len(rows):
                 rows.append(row)
-        reports = np.array([v for i, _, row in kept for v in (i, index[id(row)])], dtype=np.int64).reshape(-1, 2)
+            pairs += i, m
         f = self._keep_floats
         f[0], f[2] = now, self._put_back_time
         shift = self.assessment == "ds" and now - max(self._discard_before, 0.0) >= self.SHIFT_GRACE
@@ -409,16 +423,12 @@ class FusedEKFBelief(EKFBelief):
         flags[1], flags[2] = shift, now - self._put_back_time >= self.SHIFT_GRACE
         tb, balls, loc = self.tracks, self.balls, self.localizer
         room = len(kept)
-        e = _ITEMS_PER_REPORT * room
-        ev = (np.empty((e, 2), dtype=np.int64), np.empty(e, dtype=np.int64), np.empty(e, dtype=np.int64),
-              np.empty((e, EV_COLUMNS)))
-        args = (reports, np.array(rows),
-                (self.rep_ok, self.rep_time, self.rep_pose, self.rep_pose_cov, self.rep_ball_ok, self.rep_ball,
-                 self.rep_ball_P, self.rep_ball_seen, self._miss, self.rep_opp_n, self.rep_opp_x, self.rep_opp_P,
-                 self._opp_valid, self._new),
-                self._prev, (loc.x, loc.P, self._heads, self._mate, self._usable_last, tb.alive, tb.confirmed, tb.team,
-                             tb.age, tb.mean, tb.cov, balls.exists, balls.x, balls.P),
-                self._keep_Q, f, flags, ev)
+        ev = self._ev
+        if len(ev[1]) < _ITEMS_PER_REPORT * room:
+            ev = self._ev = _evidence_records(_ITEMS_PER_REPORT * room)
+        args = (np.array(pairs, dtype=np.int64).reshape(-1, 2), np.array(rows), self._rep_arrays, self._prev,
+                (loc.x, loc.P, self._heads, self._mate, self._usable_last, tb.alive, tb.confirmed, tb.team, tb.age,
+                 tb.mean, tb.cov, balls.exists, balls.x, balls.P), self._keep_Q, f, flags, ev)
         status, records, added, needs = keep_reports(*args, self.shifts.arrays(0))
         if status == -2:  # a common-shift pair might lack room: grow the windows (nothing was done)
             status, records, added, needs = keep_reports(*args, self.shifts.arrays((_MAX_REPORTED + 2) * room))
@@ -428,7 +438,8 @@ class FusedEKFBelief(EKFBelief):
             raise ValueError(f"FusedEKFBelief: the report of sender {kept[status][1]} at receiver {kept[status][0]} "
                              f"(message time {kept[status][2][0]}) gave a NIS that is not >= 0")
         if records:
-            self._add_evidence(*(a[:records] for a in ev), now, needs)
+            pairs, codes, kinds, values = ev
+            self._add_evidence(pairs[:records], codes[:records], kinds[:records], values[:records], now, needs)
 
     def _add_evidence(self, pairs: np.ndarray, codes: np.ndarray, kinds: np.ndarray, values: np.ndarray,
                       now: float, needs: int = 2) -> None:
@@ -439,13 +450,11 @@ class FusedEKFBelief(EKFBelief):
         (:func:`~estimators.report_kernels.evidence_quantiles`, ``add_evidence``); only the
         tails the records ``needs`` (keep_reports' code: 0 none, 1 the NIS records' tails,
         2 the common-shift tests' too; the others are not read)."""
-        if needs == 0:
-            tails = np.ones((len(pairs), 2))
-        else:
+        tails, c = _UNREAD  # what add_evidence does not read (no NIS, no common-shift record)
+        d = c
+        if needs > 0:
             tails = chdtrc(values[:, 1:4:2], values[:, 0:3:2])  # (E, 2): chdtrc(dof_a, x_a), chdtrc(dof_b, x_b)
-        if needs < 2:
-            c = d = np.ones(len(pairs))
-        else:
+        if needs > 1:
             c = chdtri(2.0, evidence_quantiles(kinds, values, tails))
             d = chdtrc(2.0, c)
         if not add_evidence(pairs, codes, kinds, values, tails, c, d, float(now), self.assessor.evidence_arrays(0)):
