@@ -36,7 +36,7 @@ __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts_into", "extra_opponents",
            "fuse_ball", "ball_loo_nis", "report_misses", "drop_missed", "team_picture", "team_ball", "team_fusion", "propagate_reports",
            "send_due", "send_order", "message_rows", "shift_test", "report_evidence", "combine_evidence", "merge_reports",
-           "merge_stale", "merge_changed", "fused_picture", "ball_evidence", "clip_mass"]
+           "merge_stale", "merge_changed", "fused_picture", "ball_evidence", "clip_mass", "assign_pairs"]
 
 
 @njit(cache=True)
@@ -1618,6 +1618,24 @@ def _assignment_search(cost):
     return best_cols
 
 
+@njit(cache=True)
+def assign_pairs(cost, out_row, out_col):
+    """``linear_assignment(cost)`` for a small (r, c) cost (at most :data:`SMALL_ASSIGNMENT`
+    rows and columns): the pairs in ascending row order into ``out_row``, ``out_col``;
+    returns their number, min(r, c)."""
+    r, c = cost.shape
+    if r <= c:
+        cols = _assignment_search(cost)
+        for q in range(r):
+            out_row[q], out_col[q] = q, cols[q]
+        return r
+    rows = _assignment_search(np.ascontiguousarray(cost.T))
+    order = np.argsort(rows, kind="mergesort")  # stable, as numpy's argsort(kind="stable")
+    for q in range(c):
+        out_row[q], out_col[q] = rows[order[q]], order[q]
+    return c
+
+
 def linear_assignment(cost) -> tuple[np.ndarray, np.ndarray]:
     """The minimum-cost assignment of a finite, non-negative cost matrix (r, c): like
     ``scipy.optimize.linear_sum_assignment`` (min(r, c) pairs, row indices ascending),
@@ -1631,11 +1649,7 @@ def linear_assignment(cost) -> tuple[np.ndarray, np.ndarray]:
     if max(r, c) > SMALL_ASSIGNMENT:
         from scipy.optimize import linear_sum_assignment
         return linear_sum_assignment(cost)
-    if r <= c:
-        return np.arange(r), _assignment_search(cost)
-    rows = _assignment_search(np.ascontiguousarray(cost.T))
-    order = np.argsort(rows, kind="stable")
-    return rows[order], np.arange(c)[order]
+    return _assign(cost)
 
 
 # ---------------------------------------------------------------------- the fused wrapper's radio (send rule)
@@ -2073,13 +2087,11 @@ def combine_evidence(kinds, masses, weights, summary, prior):
 @njit(cache=True)
 def _assign(cost):
     """:func:`linear_assignment` of a cost matrix of at most :data:`SMALL_ASSIGNMENT` rows
-    and columns: (rows, cols), rows ascending."""
-    r, c = cost.shape
-    if r <= c:
-        return np.arange(r), _assignment_search(cost)
-    rows = _assignment_search(np.ascontiguousarray(cost.T))
-    order = np.argsort(rows, kind="mergesort")  # stable
-    return rows[order], np.arange(c)[order]
+    and columns: (rows, cols), rows ascending (:func:`assign_pairs` into new arrays)."""
+    k = min(cost.shape[0], cost.shape[1])
+    rows, cols = np.empty(k, dtype=np.int64), np.empty(k, dtype=np.int64)
+    assign_pairs(cost, rows, cols)
+    return rows, cols
 
 
 @njit(cache=True)

@@ -19,10 +19,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .kernels import SMALL_ASSIGNMENT, mean_fusion
+from .kernels import SMALL_ASSIGNMENT, assign_pairs, mean_fusion
 from .linalg import hypot
 from .models import detections_to_field
-from .stages import assign_pairs
 from .tracks import assign_identities
 
 __all__ = ["mean_pool", "mean_rows", "mean_rows_python"]

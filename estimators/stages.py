@@ -31,7 +31,7 @@ from numba import njit
 
 from .kernels import (
     SMALL_ASSIGNMENT,
-    _assignment_search,
+    assign_pairs,
     ball_contact,
     ball_expected,
     ball_predict,
@@ -48,28 +48,11 @@ from .kernels import (
 from .linalg import hypot, wrap
 from .models import detections_to_field
 
-__all__ = ["localize", "ball_camera", "tracks_camera", "assign_pairs", "assign_tracks", "picture_rows", "fused_rows", "own_kicks",
+__all__ = ["localize", "ball_camera", "tracks_camera", "assign_tracks", "picture_rows", "fused_rows", "own_kicks",
            "ball_motion", "predict_filters"]
 
 
 # ---------------------------------------------------------------------- assignment
-@njit(cache=True)
-def assign_pairs(cost, out_row, out_col):
-    """``linear_assignment(cost)`` for a small (r, c) cost: the pairs in ascending row
-    order into ``out_row``, ``out_col``; returns their number, min(r, c)."""
-    r, c = cost.shape
-    if r <= c:
-        cols = _assignment_search(cost)
-        for q in range(r):
-            out_row[q], out_col[q] = q, cols[q]
-        return r
-    rows = _assignment_search(np.ascontiguousarray(cost.T))
-    order = np.argsort(rows, kind="mergesort")  # stable, as numpy's argsort(kind="stable")
-    for q in range(c):
-        out_row[q], out_col[q] = rows[order[q]], order[q]
-    return c
-
-
 # ---------------------------------------------------------------------- self-localisation
 @njit(cache=True)
 def localize(x, P, age, nis, used, reinitialised, hist_seen, hist_bad, sum_seen, sum_bad, k, seen, z, var, lm_id,
