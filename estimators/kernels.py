@@ -14,8 +14,9 @@ The motion and measurement models the stages apply live in :mod:`estimators.mode
 Bit-for-bit equal to the numpy code they replaced (kept beside the tests as the oracle):
 the same operations in the same order, no fastmath, the matrix products of
 :mod:`estimators.linalg` (OpenBLAS's order); linear solves call LAPACK
-(``np.linalg.solve``; the 4 x 4 inverses of the team ball make its LAPACK call into
-buffers, ``_inverse4_into``) as numpy does. ``NUMBA_DISABLE_JIT=1`` runs the same code as
+(``np.linalg.solve``; the localiser's update and the team ball's 4 x 4 inverses make its
+LAPACK call into buffers, :func:`~estimators.linalg.solve_into` and
+:func:`~estimators.linalg.inverse_into`) as numpy does. ``NUMBA_DISABLE_JIT=1`` runs the same code as
 Python (with an exact fma).
 """
 
@@ -24,11 +25,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import config, njit, types
+from numba import njit
 
 from robocup_env.spaces import CameraSlot as C
 
-from .linalg import PIVOT_DTYPE, fma, hypot, mahalanobis2_2, mm, mm_bt, mv2, mv3, solve_into, spow, vm, wrap
+from .linalg import PIVOT_DTYPE, fma, hypot, inverse_into, mahalanobis2_2, mm, mm_bt, mv2, mv3, solve_into, spow, vm, wrap
 from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearing
 
 __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
@@ -1071,41 +1072,6 @@ def extra_opponents(src, mean, cov, age, t_ref, time, walk, two, max_var, poses,
     return keep, C, ages
 
 
-try:  # LAPACK's dgesv as numba's np.linalg.solve calls it (numba.np.linalg.solve_impl), for _inverse4_into
-    from numba.np.linalg import _LAPACK, ensure_lapack
-
-    ensure_lapack()
-    _XGESV = _LAPACK().numba_xgesv(types.float64)
-except (ImportError, AttributeError):  # another numba: np.linalg.solve itself
-    _XGESV = None
-
-if _XGESV is None or config.DISABLE_JIT:
-    @njit(cache=True)
-    def _inverse4_into(A, out, work, ipiv):
-        """``out[:] = np.linalg.solve(A, np.eye(4))`` for (4, 4) ``A`` (``work`` (4, 4) and
-        ``ipiv`` (4,) int32 unused here)."""
-        out[:] = np.linalg.solve(A, np.eye(4))
-else:
-    @njit(cache=True)
-    def _inverse4_into(A, out, work, ipiv):
-        """``out[:] = np.linalg.solve(A, np.eye(4))`` for (4, 4) ``A``, bit for bit: the
-        LAPACK call of numba's ``np.linalg.solve`` (dgesv on column-major copies of ``A``
-        and the identity) with the same checks and errors, into the caller's ``out``,
-        ``work`` (4, 4) and ``ipiv`` (4,) int32 instead of three new arrays per call."""
-        for a in range(4):
-            for b in range(4):
-                v = A[a, b]
-                if not np.isfinite(v):
-                    raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
-                work[b, a] = v  # column-major
-                out[b, a] = 1.0 if a == b else 0.0
-        if _XGESV(100, 4, 4, work.ctypes, 4, ipiv.ctypes, out.ctypes, 4) > 0:  # kind ord("d")
-            raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
-        for a in range(4):  # the column-major solution into row-major order
-            for b in range(a):
-                out[a, b], out[b, a] = out[b, a], out[a, b]
-
-
 @njit(cache=True)
 def _pairwise_sum(a):
     """numpy's sum of a contiguous float row (its pairwise summation: 8 accumulators from
@@ -1149,11 +1115,11 @@ def _ball_information(x, P, use, eye4):
     N, S = use.shape
     Pinv = np.empty((N, S, 4, 4))
     info = np.empty((N, S, 4))
-    work, ipiv = np.empty((4, 4)), np.empty(4, dtype=np.int32)
+    work, ipiv = np.empty((4, 4)), np.empty(4, dtype=PIVOT_DTYPE)
     for n in range(N):
         for s in range(S):
             if use[n, s]:
-                _inverse4_into(P[n, s], Pinv[n, s], work, ipiv)
+                inverse_into(P[n, s], Pinv[n, s], work, ipiv)
             else:
                 Pinv[n, s] = eye4
             _mv4(Pinv[n, s], x[n, s], info[n, s])
@@ -1169,7 +1135,7 @@ def _leave_one_out_into(x, P, Pinv, info, fresh, eye4):
     Yall, yall = np.empty((4, 4)), np.empty(4)
     Y, yv, xo = np.empty((4, 4)), np.empty(4), np.empty(4)
     Po_rest, xo_rest = np.empty((4, 4)), np.empty(4)
-    Pw, work, ipiv = np.empty((4, 4)), np.empty((4, 4)), np.empty(4, dtype=np.int32)
+    Pw, work, ipiv = np.empty((4, 4)), np.empty((4, 4)), np.empty(4, dtype=PIVOT_DTYPE)
     for n in range(N):
         Yall[:] = 0.0
         yall[:] = 0.0
@@ -1190,7 +1156,7 @@ def _leave_one_out_into(x, P, Pinv, info, fresh, eye4):
                     for b in range(4):
                         Y[a, b] = Yall[a, b] - (Pinv[n, s, a, b] if fresh[n, s] else 0.0)
                     yv[a] = yall[a] - (info[n, s, a] if fresh[n, s] else 0.0)
-                _inverse4_into(Y, Pw, work, ipiv)
+                inverse_into(Y, Pw, work, ipiv)
                 Po = Pw
                 _mv4(Po, yv, xo)
                 if not fresh[n, s]:  # every source of the row that is not fresh has this same Y and y
@@ -1238,7 +1204,7 @@ def fuse_ball(x, P, age, ok, prefer, fresh_age, gate):
     age_f, exists, used = np.empty(N), np.zeros(N, dtype=np.bool_), np.zeros((N, S), dtype=np.bool_)
     tr, w = np.empty(S), np.empty(S)
     Y, y = np.empty((4, 4)), np.empty(4)
-    Pi, work, ipiv = np.empty((4, 4)), np.empty((4, 4)), np.empty(4, dtype=np.int32)
+    Pi, work, ipiv = np.empty((4, 4)), np.empty((4, 4)), np.empty(4, dtype=PIVOT_DTYPE)
     for n in range(N):
         # drop the most inconsistent fresh source where it fails the gate (of two equal ones, not the preferred)
         best, worst = -np.inf, 0
@@ -1285,7 +1251,7 @@ def fuse_ball(x, P, age, ok, prefer, fresh_age, gate):
         for a in range(4):
             for b in range(4):
                 Y[a, b] = Y[a, b] + (pad if a == b else 0.0)
-        _inverse4_into(Y, Pi, work, ipiv)
+        inverse_into(Y, Pi, work, ipiv)
         for a in range(4):
             for b in range(4):
                 P_f[n, a, b] = 0.5 * (Pi[a, b] + Pi[b, a])

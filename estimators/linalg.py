@@ -21,7 +21,7 @@ from numba.extending import intrinsic
 
 from robocup_env.kernels import hypot
 
-__all__ = ["fma", "hypot", "wrap", "mm", "mm_bt", "mv2", "mv3", "vm", "solve_into", "PIVOT_DTYPE", "mahalanobis2_2", "spow",
+__all__ = ["fma", "hypot", "wrap", "mm", "mm_bt", "mv2", "mv3", "vm", "solve_into", "inverse_into", "PIVOT_DTYPE", "mahalanobis2_2", "spow",
            "largest_eigenvalue2"]
 
 _TWO_PI = 2 * np.pi
@@ -100,10 +100,12 @@ def vm(v, A, out):
 
 # numba's own LAPACK binding of gesv (scipy's LAPACK, what np.linalg.solve calls inside a kernel)
 try:
-    from numba.np.linalg import _LAPACK
+    from numba.np.linalg import _LAPACK, ensure_lapack
     from numba.np.linalg import F_INT_nptype as PIVOT_DTYPE
+
+    ensure_lapack()
     _gesv = _LAPACK().numba_xgesv(types.float64)
-except (ImportError, AttributeError):  # a numba without that binding: np.linalg.solve itself, the same bits, with its copies
+except (ImportError, AttributeError):  # a numba without that binding: np.linalg.solve itself, the same bits
     PIVOT_DTYPE, _gesv = np.int32, None
 
 if config.DISABLE_JIT or _gesv is None:
@@ -111,34 +113,61 @@ if config.DISABLE_JIT or _gesv is None:
     def solve_into(A, B, out, work, rhs, pivots):
         """``out[:] = np.linalg.solve(A, B)`` (see the compiled form)."""
         out[:] = np.linalg.solve(A, B)
+
+    @njit(cache=True)
+    def inverse_into(A, out, work, pivots):
+        """``out[:] = np.linalg.solve(A, np.eye(n))`` (see the compiled form)."""
+        out[:] = np.linalg.solve(A, np.eye(A.shape[0]))
 else:
+    @njit(cache=True)
+    def _column_major(A, out):
+        """``A`` (n, m) into ``out`` (m, n) C-contiguous, i.e. A in column-major order, or
+        ``np.linalg.LinAlgError`` for an infinite or NaN entry (as ``np.linalg.solve``)."""
+        for i in range(A.shape[0]):
+            for j in range(A.shape[1]):
+                v = A[i, j]
+                if not math.isfinite(v):
+                    raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
+                out[j, i] = v
+
+    @njit(cache=True)
+    def _gesv_into(work, rhs, pivots):
+        """LAPACK's gesv on the column-major ``work`` (n, n) and ``rhs`` (m, n): the
+        solution into ``rhs``, or ``np.linalg.LinAlgError`` for a singular matrix."""
+        n = work.shape[0]
+        if _gesv(ord("d"), n, rhs.shape[0], work.ctypes, n, pivots.ctypes, rhs.ctypes, n) > 0:
+            raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
+
     @njit(cache=True)
     def solve_into(A, B, out, work, rhs, pivots):
         """``out[:] = np.linalg.solve(A, B)`` for A (n, n) and B (n, m), bit for bit (the
         LAPACK gesv that numba's ``np.linalg.solve`` calls, on the same column-major
         copies), into the caller's buffers instead of three new arrays per solve: the
-        team ball's kernel solves about fifty 4 x 4 systems a step. ``work`` (n, n) and
-        ``rhs`` (m, n) are scratch, ``pivots`` (n,) of :data:`PIVOT_DTYPE`; ``out`` (n, m)
-        may be ``B``. Raises ``np.linalg.LinAlgError`` as ``np.linalg.solve`` does: for an
-        infinite or NaN entry, or a singular ``A``."""
-        n, m = B.shape
+        filters solve dozens of small systems a step. ``work`` (n, n) and ``rhs`` (m, n)
+        are scratch, ``pivots`` (n,) of :data:`PIVOT_DTYPE`; ``out`` (n, m) may be ``B``.
+        Raises ``np.linalg.LinAlgError`` as ``np.linalg.solve`` does: for an infinite or
+        NaN entry, or a singular ``A``."""
+        _column_major(A, work)
+        _column_major(B, rhs)
+        _gesv_into(work, rhs, pivots)
+        for i in range(out.shape[0]):
+            for j in range(out.shape[1]):
+                out[i, j] = rhs[j, i]
+
+    @njit(cache=True)
+    def inverse_into(A, out, work, pivots):
+        """``out[:] = np.linalg.solve(A, np.eye(n))`` for A (n, n), bit for bit, as
+        :func:`solve_into` with the identity (the team ball's 4 x 4 inverses): the identity
+        solved in place in ``out`` ((n, n), not ``A``), then turned into row-major order."""
+        n = A.shape[0]
+        _column_major(A, work)
         for i in range(n):
             for j in range(n):
-                v = A[i, j]
-                if not math.isfinite(v):
-                    raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
-                work[j, i] = v  # column-major A
-        for i in range(n):
-            for j in range(m):
-                v = B[i, j]
-                if not math.isfinite(v):
-                    raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
-                rhs[j, i] = v
-        if _gesv(ord("d"), n, m, work.ctypes, n, pivots.ctypes, rhs.ctypes, n) > 0:
-            raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
-        for i in range(n):
-            for j in range(m):
-                out[i, j] = rhs[j, i]
+                out[i, j] = 1.0 if i == j else 0.0
+        _gesv_into(work, out, pivots)
+        for i in range(n):  # the column-major solution into row-major order
+            for j in range(i):
+                out[i, j], out[j, i] = out[j, i], out[i, j]
 
 
 @njit(cache=True)

@@ -385,24 +385,25 @@ def test_team_picture_equals_the_numpy_form(names_reliable):
     assert (got[1] == 1).sum() > 0 and len(got[0]) < M + E + reported.sum()
 
 
-@pytest.mark.skipif(config.DISABLE_JIT, reason="interpreted, _inverse4_into is np.linalg.solve itself")
-def test_inverse4_into_gives_numbas_solve_bit_for_bit():
-    """``_inverse4_into`` (the team ball's 4 x 4 inverses: LAPACK's dgesv called into the
-    caller's buffers) gives numba's ``np.linalg.solve(A, I)`` bit for bit, signed zeros
-    too, on covariances near and far from singular and on general matrices, and raises
-    its errors for a singular matrix and for NaN or inf."""
-    from numba import njit
+@pytest.mark.skipif(config.DISABLE_JIT, reason="interpreted, inverse_into is np.linalg.solve itself")
+def test_inverse_into_gives_numbas_solve_bit_for_bit():
+    """``linalg.inverse_into`` (the team ball's 4 x 4 inverses: LAPACK's dgesv called into
+    the caller's buffers) gives numba's ``np.linalg.solve(A, I)`` bit for bit, signed zeros
+    too, on covariances near and far from singular and on general matrices (4 x 4, and
+    2 x 2 and 3 x 3), and raises its errors for a singular matrix and for NaN or inf."""
 
     @njit
     def both(A):
-        out, work, ipiv = np.empty((4, 4)), np.empty((4, 4)), np.empty(4, dtype=np.int32)
-        kernels._inverse4_into(A, out, work, ipiv)
-        return out, np.linalg.solve(A, np.eye(4))
+        n = A.shape[0]
+        out, work, ipiv = np.empty((n, n)), np.empty((n, n)), np.empty(n, dtype=linalg.PIVOT_DTYPE)
+        linalg.inverse_into(A, out, work, ipiv)
+        return out, np.linalg.solve(A, np.eye(n))
 
     gen = np.random.default_rng(21)
     for trial in range(3000):
-        B = gen.normal(size=(4, 4)) * gen.uniform(1e-3, 10)
-        A = B @ B.T + gen.choice([1e-9, 1e-4, 1.0]) * np.eye(4) if trial % 3 else gen.normal(size=(4, 4))
+        n = 4 if trial < 2400 else 2 + trial % 2
+        B = gen.normal(size=(n, n)) * gen.uniform(1e-3, 10)
+        A = B @ B.T + gen.choice([1e-9, 1e-4, 1.0]) * np.eye(n) if trial % 3 else gen.normal(size=(n, n))
         got, want = both(A)
         _same(got, want)
     for bad, message in ((np.zeros((4, 4)), "singular"), (np.full((4, 4), np.nan), "infs or NaNs"),
