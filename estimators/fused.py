@@ -195,11 +195,10 @@ class FusedEKFBelief(EKFBelief):
                                     for i, row in enumerate(self._mate)], dtype=int).reshape(n, width)
         self._trust, self._trust_time, self._evidence_added = None, 0.0, False
         fp = self.fusion_params
-        #: age_reports' floats: drop_missed's (entry 4, the time, set per step), then those of
-        #: propagate_reports for the control period _roll_dt (set with _age_Qs when it changes)
-        self._age_floats = np.zeros(18)
-        self._age_floats[:6] = [*self._expected_view(), chi2_bound(2, fp.gate_prob), 0.0, fp.evidence_age]
-        self._roll_dt, self._age_Qs = None, None
+        #: age_reports' floats, drop_missed's (entry 4, the time, set per step); _roll those of
+        #: propagate_reports for the control period _roll_dt (f, Qs, cap, half; set when it changes)
+        self._age_floats = np.array([*self._expected_view(), chi2_bound(2, fp.gate_prob), 0.0, fp.evidence_age])
+        self._roll_dt, self._roll = None, None
         #: age_reports' ints: max_misses, then whether to check the misses and to propagate (set per step)
         self._age_ints = np.array([self.ball_params.max_misses, 0, 0], dtype=np.int64)
         #: team_fusion's floats (entry 0, the time, set per step) and its sources (x, age, use)
@@ -319,8 +318,8 @@ class FusedEKFBelief(EKFBelief):
         f, ints = self._age_floats, self._age_ints
         if self._roll_dt != dt:
             roll, Q_free, Q_contact, Q_stopped, cap, half = self.balls.roll_constants(dt)
-            f[6:] = [*roll.tolist(), self.ball_params.contact_distance, *cap.tolist(), *half.tolist()]
-            self._age_Qs = np.stack([Q_free, Q_contact, Q_stopped])
+            self._roll = (np.append(roll, self.ball_params.contact_distance), np.stack([Q_free, Q_contact, Q_stopped]),
+                          cap, half)
             self._roll_dt = dt
         check = pc.mode == "camera" and self.config.camera_frame_at(pc.time)
         f[4] = pc.time
@@ -328,7 +327,7 @@ class FusedEKFBelief(EKFBelief):
         balls, tb, s = self.balls, self.tracks, self.sender
         gone = age_reports(self.rep_ball_ok, self.rep_ball, self.rep_ball_P, self.rep_ball_seen, self.rep_pose, self.rep_ok,
                            self._mate_cols, balls.x, balls.P, balls.updated, balls.exists, self._miss, self.localizer.x,
-                           self._heads, tb.mean, tb.alive, s.ball_ok, s.ball, s.ball_P, f, self._age_Qs, ints)
+                           self._heads, tb.mean, tb.alive, s.ball_ok, s.ball, s.ball_P, f, *self._roll, ints)
         if len(gone) and self.assessment != "none":
             for i, j, recent in gone.tolist():
                 if recent:

@@ -1509,7 +1509,7 @@ def propagate_reports(rep_ok, rep_ball, rep_P, poses, rep_pose, known, mean, ali
 
 @njit(cache=True)
 def age_reports(rep_ok, rep_ball, rep_P, rep_seen, rep_pose, known, cols, own_x, own_P, updated, exists, miss, poses, heads,
-                mean, alive, told_ok, told_ball, told_P, floats, Qs, ints):
+                mean, alive, told_ok, told_ball, told_P, floats, roll, Qs, cap, half, ints):
     """The start of the fused wrapper's exchange in one call (``FusedEKFBelief._exchange``):
     on a camera frame (``ints[1]``) the "should have seen it" drop of :func:`drop_missed`,
     then (``ints[2]``, after the first step) :func:`propagate_reports` of the reports
@@ -1519,9 +1519,11 @@ def age_reports(rep_ok, rep_ball, rep_P, rep_seen, rep_pose, known, cols, own_x,
         rep_ok .. alive: as :func:`drop_missed` (``rep_ok`` the reports holding a ball);
             ``rep_pose`` and ``known`` as :func:`propagate_reports` (the reports held).
         told_ok, told_ball, told_P: as :func:`propagate_reports`.
-        floats: (18,) :func:`drop_missed`'s 6 floats, :func:`propagate_reports`' 6 (``f``),
-            the (4,) covariance cap and the (2,) carpet half extent.
-        Qs: (3, 4, 4) the process noise rolling freely, in contact and stopped.
+        floats: (6,) :func:`drop_missed`'s floats.
+        roll, Qs, cap, half: :func:`propagate_reports`' (6,) ``f``, its (3, 4, 4) process
+            noise rolling freely, in contact and stopped, the (4,) covariance cap and the
+            (2,) carpet half extent (whole arrays, as :func:`propagate_reports` and
+            :func:`drop_missed` are called from Python: no further specialisations).
         ints: (3,) max_misses, whether to check the misses, whether to propagate.
 
     Returns:
@@ -1529,12 +1531,12 @@ def age_reports(rep_ok, rep_ball, rep_P, rep_seen, rep_pose, known, cols, own_x,
     """
     if ints[1]:
         gone = drop_missed(rep_ok, rep_ball, rep_P, rep_seen, cols, own_x, own_P, updated, exists, miss, poses, heads, mean,
-                           alive, floats[:6], ints[0])
+                           alive, floats, ints[0])
     else:
         gone = np.empty((0, 3), dtype=np.int64)
     if ints[2]:
         propagate_reports(rep_ok, rep_ball, rep_P, poses, rep_pose, known, mean, alive, told_ok, told_ball, told_P,
-                          floats[6:12], Qs[0], Qs[1], Qs[2], floats[12:16], floats[16:18])
+                          roll, Qs[0], Qs[1], Qs[2], cap, half)
     return gone
 
 

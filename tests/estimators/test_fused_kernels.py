@@ -363,7 +363,7 @@ def test_age_reports_equals_drop_missed_then_propagate_reports():
             got = kernels.age_reports(w.rep_ball_ok, w.rep_ball, w.rep_ball_P, w.rep_ball_seen, w.rep_pose, known,
                                       w._mate_cols, w.balls.x, w.balls.P, w.balls.updated, w.balls.exists, w._miss,
                                       w.localizer.x, w._heads, w.tracks.mean, w.tracks.alive, w.sender.ball_ok,
-                                      w.sender.ball, w.sender.ball_P, f, w._age_Qs, ints)
+                                      w.sender.ball, w.sender.ball_P, f, *w._roll, ints)
             assert got.tolist() == want.tolist(), step
             for g, x in zip([getattr(w, k) for k in state] + [w.sender.ball, w.sender.ball_P], want_state):
                 _same(g, x)
