@@ -1644,8 +1644,8 @@ def linear_assignment(cost) -> tuple[np.ndarray, np.ndarray]:
 @njit(cache=True)
 def send_due(now, last_time, told_pose, told_ok, told_ball, pose, ball_ok, ball, ball_P, remaining, n_team,
              match_seconds, min_interval, max_interval, pose_threshold, ball_threshold):
-    """(N,) priority of a message of each robot now (:meth:`estimators.sending.SendPolicy.due`,
-    which documents the rule: 3 ball event, 2 pose event, 1 heartbeat, 0 none).
+    """(N,) priority of a message of each robot now (:meth:`estimators.sending.SendPolicy.senders`
+    documents the rule: 3 ball event, 2 pose event, 1 heartbeat, 0 none; :func:`send_order`).
 
     Args:
         now: s; last_time: (N,) s of each robot's last message (NaN: none yet, set to

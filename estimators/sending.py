@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kernels import send_due, send_order
+from .kernels import send_order
 from .params import check_params
 
 __all__ = ["FusionParams", "SendPolicy"]
@@ -70,38 +70,29 @@ class SendPolicy:
     def reset(self, poses: np.ndarray, ball_known: bool = True) -> None:
         """Teammates know ``poses`` (N, 3) and (at a kick-off) the ball on the centre spot:
         nothing needs sending, but events may go out at once (the clock starts at the next
-        :meth:`due`, one ``min_interval`` in the past)."""
+        :meth:`senders`, one ``min_interval`` in the past)."""
         self.last_time = np.full(self.n, np.nan)
         self.pose = poses[:, :2].copy()
         self.ball_ok = np.full(self.n, ball_known)
         self.ball = np.zeros((self.n, 4))
         self.ball_P = np.tile(np.diag([0.01, 0.01, 1e-4, 1e-4]), (self.n, 1, 1))
 
-    def due(self, now: float, pose: np.ndarray, ball_ok: np.ndarray, ball: np.ndarray, ball_P: np.ndarray,
-            remaining: np.ndarray) -> np.ndarray:
-        """(N,) priority of a message now (0: none; 3 ball event, 2 pose event, 1 heartbeat);
-        ``remaining`` (N,) is the budget left to each robot's team. A robot is due at most
-        every ``min_interval``: then on a ball event (it saw or lost the ball, or its ball
-        is more than ``ball_threshold`` plus twice its position sigma off what its teammates
-        predict), else a pose event (moved more than ``pose_threshold``), else a heartbeat
-        (:meth:`heartbeat_interval` since its last message); compiled
-        (:func:`~estimators.kernels.send_due`)."""
-        p = self.params
-        c = np.ascontiguousarray
-        return send_due(float(now), self.last_time, self.pose, self.ball_ok, self.ball, c(pose, dtype=float),
-                        c(ball_ok, dtype=bool), c(ball, dtype=float), c(ball_P, dtype=float), c(remaining, dtype=np.int64),
-                        int(self.n_team), float(self.match_seconds), float(p.min_interval), float(p.max_interval),
-                        float(p.pose_threshold), float(p.ball_threshold))
-
     def senders(self, now: float, pose: np.ndarray, ball_ok: np.ndarray, ball: np.ndarray, ball_P: np.ndarray,
                 team: np.ndarray, left: np.ndarray, radio_budget: int) -> np.ndarray:
-        """(k,) int64 the robots that send now, in the order they send: the robots
-        :meth:`due`, by priority (ties by index), each while its team has budget left and
-        the radio's ``radio_budget`` less what it has left, plus this message, is within the
-        team's :meth:`allowance`; one compiled call (:func:`~estimators.kernels.send_order`).
+        """(k,) int64 the robots that send now, in the order they send; one compiled call
+        (:func:`~estimators.kernels.send_order`).
+
+        A robot is due at most every ``min_interval``, with a priority: 3 on a ball event
+        (it saw or lost the ball, or its ball is more than ``ball_threshold`` plus twice
+        its position sigma off what its teammates predict), else 2 on a pose event (moved
+        more than ``pose_threshold``), else 1 for a heartbeat (:meth:`heartbeat_interval`
+        since its last message; ``send_due``). The due robots send by priority (ties by
+        index), each while its team has budget left and the radio's ``radio_budget``
+        less what the team has left, plus this message, is within its :meth:`allowance`.
 
         Args:
-            now, pose, ball_ok, ball, ball_P: as :meth:`due` (C-contiguous float64 / bool).
+            now: s; pose, ball_ok, ball, ball_P: (N, 3), (N,), (N, 4), (N, 4, 4) each
+                robot's estimates (C-contiguous float64 / bool).
             team: (N,) int64 each robot's team, an index into ``left``.
             left: (T,) int64 messages each team may still send; lowered in place by one per
                 sender chosen.
