@@ -1475,7 +1475,7 @@ def propagate_reports(rep_ok, rep_ball, rep_P, poses, rep_pose, known, mean, ali
 
 @njit(cache=True)
 def age_reports(rep_ok, rep_ball, rep_P, rep_seen, rep_pose, known, cols, own_x, own_P, updated, exists, miss, poses, heads,
-                mean, alive, told_ok, told_ball, told_P, floats, Qs, ints):
+                mean, alive, told_ok, told_ball, told_P, floats, roll, Qs, cap, half, ints):
     """The start of the fused wrapper's exchange in one call (``FusedEKFBelief._exchange``):
     on a camera frame (``ints[1]``) the "should have seen it" drop of :func:`drop_missed`,
     then (``ints[2]``, after the first step) :func:`propagate_reports` of the reports
@@ -1485,9 +1485,11 @@ def age_reports(rep_ok, rep_ball, rep_P, rep_seen, rep_pose, known, cols, own_x,
         rep_ok .. alive: as :func:`drop_missed` (``rep_ok`` the reports holding a ball);
             ``rep_pose`` and ``known`` as :func:`propagate_reports` (the reports held).
         told_ok, told_ball, told_P: as :func:`propagate_reports`.
-        floats: (18,) :func:`drop_missed`'s 6 floats, :func:`propagate_reports`' 6 (``f``),
-            the (4,) covariance cap and the (2,) carpet half extent.
-        Qs: (3, 4, 4) the process noise rolling freely, in contact and stopped.
+        floats: (6,) :func:`drop_missed`'s floats.
+        roll, Qs, cap, half: :func:`propagate_reports`' (6,) ``f``, its (3, 4, 4) process
+            noise rolling freely, in contact and stopped, the (4,) covariance cap and the
+            (2,) carpet half extent (whole arrays, as :func:`propagate_reports` and
+            :func:`drop_missed` are called from Python: no further specialisations).
         ints: (3,) max_misses, whether to check the misses, whether to propagate.
 
     Returns:
@@ -1495,12 +1497,12 @@ def age_reports(rep_ok, rep_ball, rep_P, rep_seen, rep_pose, known, cols, own_x,
     """
     if ints[1]:
         gone = drop_missed(rep_ok, rep_ball, rep_P, rep_seen, cols, own_x, own_P, updated, exists, miss, poses, heads, mean,
-                           alive, floats[:6], ints[0])
+                           alive, floats, ints[0])
     else:
         gone = np.empty((0, 3), dtype=np.int64)
     if ints[2]:
         propagate_reports(rep_ok, rep_ball, rep_P, poses, rep_pose, known, mean, alive, told_ok, told_ball, told_P,
-                          floats[6:12], Qs[0], Qs[1], Qs[2], floats[12:16], floats[16:18])
+                          roll, Qs[0], Qs[1], Qs[2], cap, half)
     return gone
 
 
@@ -1622,8 +1624,8 @@ def linear_assignment(cost) -> tuple[np.ndarray, np.ndarray]:
 @njit(cache=True)
 def send_due(now, last_time, told_pose, told_ok, told_ball, pose, ball_ok, ball, ball_P, remaining, n_team,
              match_seconds, min_interval, max_interval, pose_threshold, ball_threshold):
-    """(N,) priority of a message of each robot now (:meth:`estimators.sending.SendPolicy.due`,
-    which documents the rule: 3 ball event, 2 pose event, 1 heartbeat, 0 none).
+    """(N,) priority of a message of each robot now (:meth:`estimators.sending.SendPolicy.senders`
+    documents the rule: 3 ball event, 2 pose event, 1 heartbeat, 0 none; :func:`send_order`).
 
     Args:
         now: s; last_time: (N,) s of each robot's last message (NaN: none yet, set to
