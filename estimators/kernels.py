@@ -14,8 +14,9 @@ The motion and measurement models the stages apply live in :mod:`estimators.mode
 Bit-for-bit equal to the numpy code they replaced (kept beside the tests as the oracle):
 the same operations in the same order, no fastmath, the matrix products of
 :mod:`estimators.linalg` (OpenBLAS's order); linear solves call LAPACK
-(``np.linalg.solve``; the 4 x 4 inverses of the team ball make its LAPACK call into
-buffers, ``_inverse4_into``) as numpy does. ``NUMBA_DISABLE_JIT=1`` runs the same code as
+(``np.linalg.solve``; the localiser's update and the team ball's 4 x 4 inverses make its
+LAPACK call into buffers, :func:`~estimators.linalg.solve_into` and
+:func:`~estimators.linalg.inverse_into`) as numpy does. ``NUMBA_DISABLE_JIT=1`` runs the same code as
 Python (with an exact fma).
 """
 
@@ -24,11 +25,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import config, njit, types
+from numba import njit
 
 from robocup_env.spaces import CameraSlot as C
 
-from .linalg import PIVOT_DTYPE, fma, hypot, mahalanobis2_2, mm, mm_bt, mv2, mv3, solve_into, spow, vm, wrap
+from .linalg import PIVOT_DTYPE, fma, hypot, inverse_into, mahalanobis2_2, mm, mm_bt, mv2, mv3, solve_into, spow, vm, wrap
 from .models import ball_roll, landmark_range_sigma, odometry_step, range_bearing
 
 __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball_predict", "ball_propagate",
@@ -36,7 +37,7 @@ __all__ = ["localizer_predict", "localizer_associate", "localizer_update", "ball
            "ball_contact", "ball_expected", "mean_fusion", "camera_percepts_into", "extra_opponents",
            "fuse_ball", "ball_loo_nis", "report_misses", "drop_missed", "team_picture", "team_ball", "team_fusion", "propagate_reports",
            "send_due", "send_order", "message_rows", "shift_test", "report_evidence", "combine_evidence", "merge_reports",
-           "merge_stale", "merge_changed", "fused_picture", "ball_evidence", "clip_mass"]
+           "merge_stale", "merge_changed", "fused_picture", "ball_evidence", "clip_mass", "assign_pairs"]
 
 
 @njit(cache=True)
@@ -1071,41 +1072,6 @@ def extra_opponents(src, mean, cov, age, t_ref, time, walk, two, max_var, poses,
     return keep, C, ages
 
 
-try:  # LAPACK's dgesv as numba's np.linalg.solve calls it (numba.np.linalg.solve_impl), for _inverse4_into
-    from numba.np.linalg import _LAPACK, ensure_lapack
-
-    ensure_lapack()
-    _XGESV = _LAPACK().numba_xgesv(types.float64)
-except (ImportError, AttributeError):  # another numba: np.linalg.solve itself
-    _XGESV = None
-
-if _XGESV is None or config.DISABLE_JIT:
-    @njit(cache=True)
-    def _inverse4_into(A, out, work, ipiv):
-        """``out[:] = np.linalg.solve(A, np.eye(4))`` for (4, 4) ``A`` (``work`` (4, 4) and
-        ``ipiv`` (4,) int32 unused here)."""
-        out[:] = np.linalg.solve(A, np.eye(4))
-else:
-    @njit(cache=True)
-    def _inverse4_into(A, out, work, ipiv):
-        """``out[:] = np.linalg.solve(A, np.eye(4))`` for (4, 4) ``A``, bit for bit: the
-        LAPACK call of numba's ``np.linalg.solve`` (dgesv on column-major copies of ``A``
-        and the identity) with the same checks and errors, into the caller's ``out``,
-        ``work`` (4, 4) and ``ipiv`` (4,) int32 instead of three new arrays per call."""
-        for a in range(4):
-            for b in range(4):
-                v = A[a, b]
-                if not np.isfinite(v):
-                    raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
-                work[b, a] = v  # column-major
-                out[b, a] = 1.0 if a == b else 0.0
-        if _XGESV(100, 4, 4, work.ctypes, 4, ipiv.ctypes, out.ctypes, 4) > 0:  # kind ord("d")
-            raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
-        for a in range(4):  # the column-major solution into row-major order
-            for b in range(a):
-                out[a, b], out[b, a] = out[b, a], out[a, b]
-
-
 @njit(cache=True)
 def _pairwise_sum(a):
     """numpy's sum of a contiguous float row (its pairwise summation: 8 accumulators from
@@ -1149,11 +1115,11 @@ def _ball_information(x, P, use, eye4):
     N, S = use.shape
     Pinv = np.empty((N, S, 4, 4))
     info = np.empty((N, S, 4))
-    work, ipiv = np.empty((4, 4)), np.empty(4, dtype=np.int32)
+    work, ipiv = np.empty((4, 4)), np.empty(4, dtype=PIVOT_DTYPE)
     for n in range(N):
         for s in range(S):
             if use[n, s]:
-                _inverse4_into(P[n, s], Pinv[n, s], work, ipiv)
+                inverse_into(P[n, s], Pinv[n, s], work, ipiv)
             else:
                 Pinv[n, s] = eye4
             _mv4(Pinv[n, s], x[n, s], info[n, s])
@@ -1169,7 +1135,7 @@ def _leave_one_out_into(x, P, Pinv, info, fresh, eye4):
     Yall, yall = np.empty((4, 4)), np.empty(4)
     Y, yv, xo = np.empty((4, 4)), np.empty(4), np.empty(4)
     Po_rest, xo_rest = np.empty((4, 4)), np.empty(4)
-    Pw, work, ipiv = np.empty((4, 4)), np.empty((4, 4)), np.empty(4, dtype=np.int32)
+    Pw, work, ipiv = np.empty((4, 4)), np.empty((4, 4)), np.empty(4, dtype=PIVOT_DTYPE)
     for n in range(N):
         Yall[:] = 0.0
         yall[:] = 0.0
@@ -1190,7 +1156,7 @@ def _leave_one_out_into(x, P, Pinv, info, fresh, eye4):
                     for b in range(4):
                         Y[a, b] = Yall[a, b] - (Pinv[n, s, a, b] if fresh[n, s] else 0.0)
                     yv[a] = yall[a] - (info[n, s, a] if fresh[n, s] else 0.0)
-                _inverse4_into(Y, Pw, work, ipiv)
+                inverse_into(Y, Pw, work, ipiv)
                 Po = Pw
                 _mv4(Po, yv, xo)
                 if not fresh[n, s]:  # every source of the row that is not fresh has this same Y and y
@@ -1238,7 +1204,7 @@ def fuse_ball(x, P, age, ok, prefer, fresh_age, gate):
     age_f, exists, used = np.empty(N), np.zeros(N, dtype=np.bool_), np.zeros((N, S), dtype=np.bool_)
     tr, w = np.empty(S), np.empty(S)
     Y, y = np.empty((4, 4)), np.empty(4)
-    Pi, work, ipiv = np.empty((4, 4)), np.empty((4, 4)), np.empty(4, dtype=np.int32)
+    Pi, work, ipiv = np.empty((4, 4)), np.empty((4, 4)), np.empty(4, dtype=PIVOT_DTYPE)
     for n in range(N):
         # drop the most inconsistent fresh source where it fails the gate (of two equal ones, not the preferred)
         best, worst = -np.inf, 0
@@ -1285,7 +1251,7 @@ def fuse_ball(x, P, age, ok, prefer, fresh_age, gate):
         for a in range(4):
             for b in range(4):
                 Y[a, b] = Y[a, b] + (pad if a == b else 0.0)
-        _inverse4_into(Y, Pi, work, ipiv)
+        inverse_into(Y, Pi, work, ipiv)
         for a in range(4):
             for b in range(4):
                 P_f[n, a, b] = 0.5 * (Pi[a, b] + Pi[b, a])
@@ -1509,7 +1475,7 @@ def propagate_reports(rep_ok, rep_ball, rep_P, poses, rep_pose, known, mean, ali
 
 @njit(cache=True)
 def age_reports(rep_ok, rep_ball, rep_P, rep_seen, rep_pose, known, cols, own_x, own_P, updated, exists, miss, poses, heads,
-                mean, alive, told_ok, told_ball, told_P, floats, Qs, ints):
+                mean, alive, told_ok, told_ball, told_P, floats, roll, Qs, cap, half, ints):
     """The start of the fused wrapper's exchange in one call (``FusedEKFBelief._exchange``):
     on a camera frame (``ints[1]``) the "should have seen it" drop of :func:`drop_missed`,
     then (``ints[2]``, after the first step) :func:`propagate_reports` of the reports
@@ -1519,9 +1485,11 @@ def age_reports(rep_ok, rep_ball, rep_P, rep_seen, rep_pose, known, cols, own_x,
         rep_ok .. alive: as :func:`drop_missed` (``rep_ok`` the reports holding a ball);
             ``rep_pose`` and ``known`` as :func:`propagate_reports` (the reports held).
         told_ok, told_ball, told_P: as :func:`propagate_reports`.
-        floats: (18,) :func:`drop_missed`'s 6 floats, :func:`propagate_reports`' 6 (``f``),
-            the (4,) covariance cap and the (2,) carpet half extent.
-        Qs: (3, 4, 4) the process noise rolling freely, in contact and stopped.
+        floats: (6,) :func:`drop_missed`'s floats.
+        roll, Qs, cap, half: :func:`propagate_reports`' (6,) ``f``, its (3, 4, 4) process
+            noise rolling freely, in contact and stopped, the (4,) covariance cap and the
+            (2,) carpet half extent (whole arrays, as :func:`propagate_reports` and
+            :func:`drop_missed` are called from Python: no further specialisations).
         ints: (3,) max_misses, whether to check the misses, whether to propagate.
 
     Returns:
@@ -1529,12 +1497,12 @@ def age_reports(rep_ok, rep_ball, rep_P, rep_seen, rep_pose, known, cols, own_x,
     """
     if ints[1]:
         gone = drop_missed(rep_ok, rep_ball, rep_P, rep_seen, cols, own_x, own_P, updated, exists, miss, poses, heads, mean,
-                           alive, floats[:6], ints[0])
+                           alive, floats, ints[0])
     else:
         gone = np.empty((0, 3), dtype=np.int64)
     if ints[2]:
         propagate_reports(rep_ok, rep_ball, rep_P, poses, rep_pose, known, mean, alive, told_ok, told_ball, told_P,
-                          floats[6:12], Qs[0], Qs[1], Qs[2], floats[12:16], floats[16:18])
+                          roll, Qs[0], Qs[1], Qs[2], cap, half)
     return gone
 
 
@@ -1618,6 +1586,24 @@ def _assignment_search(cost):
     return best_cols
 
 
+@njit(cache=True)
+def assign_pairs(cost, out_row, out_col):
+    """``linear_assignment(cost)`` for a small (r, c) cost (at most :data:`SMALL_ASSIGNMENT`
+    rows and columns): the pairs in ascending row order into ``out_row``, ``out_col``;
+    returns their number, min(r, c)."""
+    r, c = cost.shape
+    if r <= c:
+        cols = _assignment_search(cost)
+        for q in range(r):
+            out_row[q], out_col[q] = q, cols[q]
+        return r
+    rows = _assignment_search(np.ascontiguousarray(cost.T))
+    order = np.argsort(rows, kind="mergesort")  # stable, as numpy's argsort(kind="stable")
+    for q in range(c):
+        out_row[q], out_col[q] = rows[order[q]], order[q]
+    return c
+
+
 def linear_assignment(cost) -> tuple[np.ndarray, np.ndarray]:
     """The minimum-cost assignment of a finite, non-negative cost matrix (r, c): like
     ``scipy.optimize.linear_sum_assignment`` (min(r, c) pairs, row indices ascending),
@@ -1631,19 +1617,15 @@ def linear_assignment(cost) -> tuple[np.ndarray, np.ndarray]:
     if max(r, c) > SMALL_ASSIGNMENT:
         from scipy.optimize import linear_sum_assignment
         return linear_sum_assignment(cost)
-    if r <= c:
-        return np.arange(r), _assignment_search(cost)
-    rows = _assignment_search(np.ascontiguousarray(cost.T))
-    order = np.argsort(rows, kind="stable")
-    return rows[order], np.arange(c)[order]
+    return _assign(cost)
 
 
 # ---------------------------------------------------------------------- the fused wrapper's radio (send rule)
 @njit(cache=True)
 def send_due(now, last_time, told_pose, told_ok, told_ball, pose, ball_ok, ball, ball_P, remaining, n_team,
              match_seconds, min_interval, max_interval, pose_threshold, ball_threshold):
-    """(N,) priority of a message of each robot now (:meth:`estimators.sending.SendPolicy.due`,
-    which documents the rule: 3 ball event, 2 pose event, 1 heartbeat, 0 none).
+    """(N,) priority of a message of each robot now (:meth:`estimators.sending.SendPolicy.senders`
+    documents the rule: 3 ball event, 2 pose event, 1 heartbeat, 0 none; :func:`send_order`).
 
     Args:
         now: s; last_time: (N,) s of each robot's last message (NaN: none yet, set to
@@ -2073,13 +2055,11 @@ def combine_evidence(kinds, masses, weights, summary, prior):
 @njit(cache=True)
 def _assign(cost):
     """:func:`linear_assignment` of a cost matrix of at most :data:`SMALL_ASSIGNMENT` rows
-    and columns: (rows, cols), rows ascending."""
-    r, c = cost.shape
-    if r <= c:
-        return np.arange(r), _assignment_search(cost)
-    rows = _assignment_search(np.ascontiguousarray(cost.T))
-    order = np.argsort(rows, kind="mergesort")  # stable
-    return rows[order], np.arange(c)[order]
+    and columns: (rows, cols), rows ascending (:func:`assign_pairs` into new arrays)."""
+    k = min(cost.shape[0], cost.shape[1])
+    rows, cols = np.empty(k, dtype=np.int64), np.empty(k, dtype=np.int64)
+    assign_pairs(cost, rows, cols)
+    return rows, cols
 
 
 @njit(cache=True)
