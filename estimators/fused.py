@@ -359,10 +359,10 @@ class FusedEKFBelief(EKFBelief):
                 got = self.receivers[i].accept_row(d.payload, now)
                 if got is None or not self._mate[i, got[0]]:
                     continue
-                if got[1][0] < self._discard_before - 1e-9:
+                if got[1] < self._discard_before - 1e-9:
                     self.discarded += 1
                     continue
-                kept.append((i, *got))
+                kept.append((i, got[0], got[2]))
         if kept:
             self._keep_reports(kept, now)
 

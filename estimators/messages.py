@@ -792,19 +792,21 @@ def decode_row(data: bytes) -> tuple[int, int, int, np.ndarray]:
     decodes the bytes itself, else from :func:`decode_message`, whose errors it raises."""
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise TypeError(f"decode_row needs bytes, got {type(data).__name__}")
-    return _decode_row(bytes(data))
+    sender, team, seq, _, row = _decode_row(bytes(data))
+    return sender, team, seq, row
 
 
 @functools.lru_cache(maxsize=64)
-def _decode_row(data: bytes) -> tuple[int, int, int, np.ndarray]:
-    """:func:`decode_row` of ``bytes``, cached as :func:`_decode` is."""
+def _decode_row(data: bytes) -> tuple[int, int, int, float, np.ndarray]:
+    """:func:`decode_row` of ``bytes`` with the time as a float before the row, cached as
+    :func:`_decode` is."""
     _check_frame(data)
     ok, sender, team, seq, row = decode_body(np.frombuffer(data, dtype=np.uint8).copy(), _CODEC_CONSTANTS)
     if not ok:  # an invalid code, or correlations the decoder shrinks
         msg = _decode(data)
         sender, team, seq, row = msg.sender, msg.team, msg.seq, message_row(msg)
     row.setflags(write=False)
-    return sender, team, seq, row
+    return sender, team, seq, float(row[0]), row
 
 
 # ----------------------------------------------------------------------------- receiver
@@ -867,16 +869,18 @@ class MessageReceiver:
             return self._reject(err.reason)
         return msg if self._admit(msg.sender, msg.team, msg.seq, msg.time, float(now)) else None
 
-    def accept_row(self, data: bytes, now: float) -> tuple[int, np.ndarray] | None:
+    def accept_row(self, data: bytes, now: float) -> tuple[int, float, np.ndarray] | None:
         """:meth:`accept` (the same checks, counts and errors), the accepted message given as
-        its sender and :func:`decode_row`'s row (read-only, the time in column 0) instead of
-        a :class:`TeamMessage`."""
-        self._check_call("accept_row", data, now)
+        its sender, time and :func:`decode_row`'s row (read-only) instead of a
+        :class:`TeamMessage`."""
+        if type(data) is not bytes or not (isinstance(now, float) and math.isfinite(now)):  # else plainly valid
+            self._check_call("accept_row", data, now)
+            data, now = bytes(data), float(now)
         try:
-            sender, team, seq, row = decode_row(data)
+            sender, team, seq, time, row = _decode_row(data)
         except MessageError as err:
             return self._reject(err.reason)
-        return (sender, row) if self._admit(sender, team, seq, row[0], float(now)) else None
+        return (sender, time, row) if self._admit(sender, team, seq, time, now) else None
 
     @staticmethod
     def _check_call(name: str, data, now) -> None:
@@ -886,39 +890,34 @@ class MessageReceiver:
             raise ValueError(f"invalid MessageReceiver.{name}: now={now!r} (must be a finite number)")
 
     def _admit(self, sender: int, team: int, seq: int, time: float, now: float) -> bool:
-        """The checks of a decoded message's header fields: True (and the state updated) when it passes."""
-        reason = self._reason(sender, team, seq, time, now)
-        if reason is not None:
-            self._reject(reason)
-            return False
-        self._newest[sender] = seq
-        seen = self._seen.get(sender)
-        if seen is None:
-            seen = self._seen[sender] = (deque(), set())
-        order, members = seen
-        if len(order) == self._MEMORY:
-            members.discard(order.popleft())
-        order.append(seq)
-        members.add(seq)
-        self.counts["accepted"] += 1
-        return True
-
-    def _reason(self, sender: int, team: int, seq: int, time: float, now: float) -> str | None:
+        """The checks of a decoded message's header fields (class doc, in its order): True,
+        and the state updated, when it passes; else False with the reason counted."""
+        seen, newest = self._seen.get(sender), self._newest.get(sender)
         if team != self.team:
-            return "other_team"
-        if sender == self.agent_index:
-            return "from_self"
-        seen = self._seen.get(sender)
-        if seen is not None and seq in seen[1]:
-            return "replayed"
-        newest = self._newest.get(sender)
-        if newest is not None and not 0 < (seq - newest) % 65536 < 32768:
-            return "out_of_order"
-        if now - time > self.max_age:
-            return "too_old"
-        if time > now + 1e-6:
-            return "from_future"
-        return None
+            reason = "other_team"
+        elif sender == self.agent_index:
+            reason = "from_self"
+        elif seen is not None and seq in seen[1]:
+            reason = "replayed"
+        elif newest is not None and not 0 < (seq - newest) % 65536 < 32768:
+            reason = "out_of_order"
+        elif now - time > self.max_age:
+            reason = "too_old"
+        elif time > now + 1e-6:
+            reason = "from_future"
+        else:
+            self._newest[sender] = seq
+            if seen is None:
+                seen = self._seen[sender] = (deque(), set())
+            order, members = seen
+            if len(order) == self._MEMORY:
+                members.discard(order.popleft())
+            order.append(seq)
+            members.add(seq)
+            self.counts["accepted"] += 1
+            return True
+        self.counts[reason] += 1
+        return False
 
     def _reject(self, reason: str) -> None:
         self.counts[reason] += 1

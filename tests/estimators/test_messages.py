@@ -701,9 +701,12 @@ def test_accept_row_decides_and_counts_as_accept():
         msg, got = a.accept(data, now), b.accept_row(data, now)
         assert (msg is None) == (got is None), t
         if msg is not None:
-            assert got[0] == msg.sender and got[1].tobytes() == message_row(msg).tobytes()
+            assert got[:2] == (msg.sender, msg.time) and got[2].tobytes() == message_row(msg).tobytes()
     assert a.counts == b.counts
     assert all(v > 10 for v in a.counts.values()), a.counts
+    good = encode_message(make_message(1, time=61.0, seq=7, sender=0))
+    got = MessageReceiver(agent_index=1, team=1).accept_row(bytearray(good), 62)  # any bytes-like, any real now
+    assert got[:2] == (0, 61.0) and got[2].tobytes() == message_row(decode_message(good)).tobytes()
     with pytest.raises(TypeError, match="MessageReceiver.accept_row needs bytes, got str"):
         b.accept_row("hello", now=0.0)
     with pytest.raises(ValueError, match=re.escape("invalid MessageReceiver.accept_row: now=nan (must be a finite number)")):
