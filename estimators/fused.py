@@ -79,6 +79,8 @@ from .report_kernels import (
     ASSESS_DS,
     ASSESS_NONE,
     EV_COLUMNS,
+    ROW_ROBOTS,
+    SHIFT_ITEMS_PER_REPORT,
     add_evidence,
     evidence_quantiles,
     keep_reports,
@@ -93,8 +95,8 @@ __all__ = ["FusedEKFBelief", "FusionParams", "SendPolicy"]  # the last two live 
 #: NIS given to "no own track where the teammate says it stands, though it lies well in
 #: view": chi-square p = 0.05 at 2 dof, mild evidence (the camera misses robots at times)
 _NO_TRACK_NIS = 6.0
-#: most robots one message reports (its count is 4 bits)
-_MAX_REPORTED = 15
+#: most robots one message reports (its count is 4 bits; a report row holds as many)
+_MAX_REPORTED = ROW_ROBOTS
 #: NIS given to a teammate's fresh ball report that the receiver's camera should have seen
 #: for ``max_misses`` frames but did not (chi-square p = 1e-4 at 2 dof)
 _MISSED_NIS = 18.4
@@ -103,7 +105,6 @@ _MISSED_NIS = 18.4
 _ITEMS_PER_REPORT = 5
 _ASSESS = {"none": ASSESS_NONE, "ds": ASSESS_DS, "chi2": ASSESS_CHI2}
 #: chi-square tails (E, 2) and quantiles (E,) given to add_evidence where its records read none
-_UNREAD = (np.ones((1, 2)), np.ones(1))
 
 
 def _evidence_records(size: int) -> tuple:
@@ -180,7 +181,7 @@ class FusedEKFBelief(EKFBelief):
         # the windows' capacity: a teammate sends at most every min_interval, and a message is
         # received up to its max_age late, so a pair gets at most (window + max_age) /
         # min_interval + 1 reports in a window, each with at most _ITEMS_PER_REPORT + 2 items
-        # (its ball's evidence, and a missed ball) or _MAX_REPORTED + 2 common-shift items; they
+        # (its ball's evidence, and a missed ball) or SHIFT_ITEMS_PER_REPORT common-shift items; they
         # start at that, at most 256 (a short min_interval would allocate hundreds of MB for a
         # bound rarely reached), and grow (the same results) should a pair ever hold more
         window = self.trust_params.window
@@ -188,7 +189,7 @@ class FusedEKFBelief(EKFBelief):
         cap = min((_ITEMS_PER_REPORT + 2) * per_window, 256)
         self.assessor = (TrustAssessor(n, self.trust_params, capacity=cap) if assessment == "ds"
                          else ChiSquareTrust(n, window=window, capacity=cap))
-        self.shifts = ShiftWindows(window, n_agents=n, capacity=min((_MAX_REPORTED + 2) * per_window, 256))
+        self.shifts = ShiftWindows(window, n_agents=n, capacity=min(SHIFT_ITEMS_PER_REPORT * per_window, 256))
         self.sender = SendPolicy(n, self.fusion_params, cfg.message_budget, cfg.max_cycles * cfg.dt)
         self._mate = (self.team_signs[:, None] == self.team_signs[None, :]) & ~np.eye(n, dtype=bool)
         self._seq = np.zeros(n, dtype=int)
@@ -430,7 +431,9 @@ class FusedEKFBelief(EKFBelief):
                  tb.mean, tb.cov, balls.exists, balls.x, balls.P), self._keep_Q, f, flags, ev)
         status, records, added, needs = keep_reports(*args, self.shifts.arrays(0))
         if status == -2:  # a common-shift pair might lack room: grow the windows (nothing was done)
-            status, records, added, needs = keep_reports(*args, self.shifts.arrays((_MAX_REPORTED + 2) * room))
+            status, records, added, needs = keep_reports(*args, self.shifts.arrays(SHIFT_ITEMS_PER_REPORT * room))
+            if status == -2:
+                raise RuntimeError("FusedEKFBelief: the common-shift windows grew but keep_reports still finds no room")
         self._opp_valid_all, self._new_any = False, True
         self._evidence_added = self._evidence_added or added
         if status >= 0:
@@ -449,8 +452,8 @@ class FusedEKFBelief(EKFBelief):
         (:func:`~estimators.report_kernels.evidence_quantiles`, ``add_evidence``); only the
         tails the records ``needs`` (keep_reports' code: 0 none, 1 the NIS records' tails,
         2 the common-shift tests' too; the others are not read)."""
-        tails, c = _UNREAD  # what add_evidence does not read (no NIS, no common-shift record)
-        d = c
+        e = len(pairs)
+        tails, c, d = np.ones((e, 2)), np.ones(e), np.ones(e)  # full size even where add_evidence reads none of them
         if needs > 0:
             tails = chdtrc(values[:, 1:4:2], values[:, 0:3:2])  # (E, 2): chdtrc(dof_a, x_a), chdtrc(dof_b, x_b)
         if needs > 1:

@@ -133,8 +133,14 @@ else:
     @njit(cache=True)
     def _gesv_into(work, rhs, pivots):
         """LAPACK's gesv on the column-major ``work`` (n, n) and ``rhs`` (m, n): the
-        solution into ``rhs``, or ``np.linalg.LinAlgError`` for a singular matrix."""
+        solution into ``rhs``, or ``np.linalg.LinAlgError`` for a singular matrix. LAPACK
+        writes through the buffers' pointers, so their shapes and layout are checked
+        first (``ValueError``)."""
         n = work.shape[0]
+        if not (work.shape[1] == n and rhs.shape[1] == n and pivots.shape[0] >= n and work.flags.c_contiguous
+                and rhs.flags.c_contiguous and pivots.flags.c_contiguous):
+            raise ValueError("linalg: the solve's work (n, n), right-hand side (m, n) and pivots (n,) buffers "
+                             "must be C-contiguous and of those shapes")
         if _gesv(ord("d"), n, rhs.shape[0], work.ctypes, n, pivots.ctypes, rhs.ctypes, n) > 0:
             raise np.linalg.LinAlgError("Matrix is singular to machine precision.")
 
@@ -144,9 +150,13 @@ else:
         LAPACK gesv that numba's ``np.linalg.solve`` calls, on the same column-major
         copies), into the caller's buffers instead of three new arrays per solve: the
         filters solve dozens of small systems a step. ``work`` (n, n) and ``rhs`` (m, n)
-        are scratch, ``pivots`` (n,) of :data:`PIVOT_DTYPE`; ``out`` (n, m) may be ``B``.
+        are C-contiguous scratch, ``pivots`` (n,) of :data:`PIVOT_DTYPE`; ``out`` (n, m)
+        may be ``B``; other shapes raise ``ValueError``.
         Raises ``np.linalg.LinAlgError`` as ``np.linalg.solve`` does: for an infinite or
         NaN entry, or a singular ``A``."""
+        if not (A.shape[0] == A.shape[1] == B.shape[0] == work.shape[0] and rhs.shape[0] == B.shape[1]
+                and out.shape[0] == B.shape[0] and out.shape[1] == B.shape[1]):
+            raise ValueError("solve_into: A (n, n), B (n, m), out (n, m), work (n, n) and rhs (m, n) do not match")
         _column_major(A, work)
         _column_major(B, rhs)
         _gesv_into(work, rhs, pivots)
@@ -158,8 +168,11 @@ else:
     def inverse_into(A, out, work, pivots):
         """``out[:] = np.linalg.solve(A, np.eye(n))`` for A (n, n), bit for bit, as
         :func:`solve_into` with the identity (the team ball's 4 x 4 inverses): the identity
-        solved in place in ``out`` ((n, n), not ``A``), then turned into row-major order."""
+        solved in place in ``out`` ((n, n) C-contiguous, not ``A``), then turned into
+        row-major order; other shapes raise ``ValueError``."""
         n = A.shape[0]
+        if not (A.shape[1] == n and out.shape[0] == n and work.shape[0] == n):
+            raise ValueError("inverse_into: A, out and work must all be (n, n)")
         _column_major(A, work)
         for i in range(n):
             for j in range(n):

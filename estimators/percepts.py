@@ -100,6 +100,8 @@ def _camera_percepts(time: float, obs: np.ndarray, layout: ObservationLayout, in
         pc = object.__new__(Percepts)
         pc.__dict__.update(zip(_FIELDS, (time,) + arrays[:2] + ("camera",) + arrays[2:] + (None,) * 4))
     else:
+        if not isinstance(into, Percepts):
+            raise TypeError(f"read_percepts: into must be Percepts (from an earlier call) or None, got {type(into).__name__}")
         d = into.__dict__
         if not (d["mode"] == "camera" and d["odometry"].shape[0] == n and d["ball_seen"].shape[1] == nb
                 and d["rb_seen"].shape[1] == nr and d["lm_seen"].shape[1] == nl):
@@ -130,6 +132,7 @@ def read_percepts(obs: np.ndarray, layout: ObservationLayout, dt: float | None =
 
     Raises:
         ValueError: ``obs`` is not (N >= 1, layout.size), or ``into`` is of another shape.
+        TypeError: ``into`` is not :class:`Percepts`.
     """
     obs = np.asarray(obs, dtype=np.float64)
     if obs.ndim != 2 or obs.shape[0] < 1 or obs.shape[1] != layout.size:

@@ -266,7 +266,10 @@ def shift_window_add(i, j, time, window, d, S, C, gate, sh_t, sh_d, sh_S, sh_cou
 #: position sigma, sender, has ball, number of robots, pose (3), pose_cov (9), ball (4),
 #: ball_cov (16), then per robot (at most 15) x, y, its covariance (4) and team
 ROW_HEAD, ROW_ROBOT = 38, 7
-ROW_WIDTH = ROW_HEAD + 15 * ROW_ROBOT
+#: robots a message row holds (a message reports at most 15) and common-shift items a report may add
+ROW_ROBOTS = 15
+SHIFT_ITEMS_PER_REPORT = ROW_ROBOTS + 2
+ROW_WIDTH = ROW_HEAD + ROW_ROBOTS * ROW_ROBOT
 
 
 @njit(cache=True)
@@ -352,7 +355,7 @@ def keep_reports(reports, msgs, rep, prev, ctx, ball_Q, f, flags, ev, shifts):
     sh_t, sh_d, sh_S, sh_count = shifts
     assess, with_shift, with_ball = flags[0], flags[1] != 0, flags[2] != 0
     now, dt = f[0], f[1]
-    if _most(sh_count) + (15 + 2) * len(reports) > sh_t.shape[2]:
+    if _most(sh_count) + SHIFT_ITEMS_PER_REPORT * len(reports) > sh_t.shape[2]:
         return -2, 0, False, 0
     touched = np.zeros(0, dtype=np.bool_)
     added = False

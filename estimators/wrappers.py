@@ -210,7 +210,9 @@ class BeliefWrapper(BaseParallelWrapper):
         return poses
 
     def _percepts(self, obs: dict) -> Percepts:
-        """Every robot's percepts of this step as arrays (decoded from the observations)."""
+        """Every robot's percepts of this step as arrays (decoded from the observations).
+        The same :class:`Percepts` every step, refilled: the next step overwrites it, so
+        nothing may keep it (or its arrays) past the step's estimation."""
         layout = self.env.unwrapped.layout
         rows = np.array([obs[a] for a in self.possible_agents], dtype=np.float64)
         if layout.frame != "field":

@@ -4,8 +4,8 @@ the odometry, the body records and the clips of actions and observations (numba,
 
 The camera of every robot in two calls per frame, around the generator draws that stay
 in :class:`~robocup_env.camera.Sensors` (so the random stream is the one of the numpy
-code): :func:`camera_candidates` (cone, range and occlusion of every observer/target
-pair) and :func:`camera_fill` (measured ranges and bearings, ghosts, the range-ordered
+code): :func:`camera_candidates_into` (cone, range and occlusion of every observer/target
+pair, into buffers the sensors keep) and :func:`camera_fill` (measured ranges and bearings, ghosts, the range-ordered
 slot filling of each section). Bit for bit the numpy code they replaced: the same
 element-wise operations in the same order, no fastmath. Inputs are C-contiguous, so
 nothing recompiles after the first frame; compiled code is cached in ``__pycache__``
@@ -24,7 +24,7 @@ from .spaces import SLOT_WIDTH
 from .spaces import CameraSlot as C
 from .spaces import GlobalSlot as G
 
-__all__ = ["hypot", "camera_candidates", "camera_candidates_into", "camera_fill", "odometry", "walk_commands", "control_rows",
+__all__ = ["hypot", "camera_candidates_into", "camera_fill", "odometry", "walk_commands", "control_rows",
            "body_state", "kick_impulse",
            "clip_cast", "clip_actions",
            "gilbert_elliott", "ball_distances",
@@ -118,24 +118,6 @@ def camera_candidates_into(poses, targets, heads, max_range, min_range, not_self
             p_det[m] = p_near + p_far_minus_near * (d / max_range[j])
             m += 1
     return m
-
-
-@njit(cache=True)
-def camera_candidates(poses, targets, heads, max_range, min_range, not_self, occ_ok, half_fov, radius,
-                      p_near, p_far_minus_near, biased, biased_pose):
-    """:func:`camera_candidates_into` into new arrays.
-
-    Returns:
-        (observer, target, distance, bearing, visible, p_det) of the candidate pairs, each (m,).
-    """
-    cap = poses.shape[0] * targets.shape[0]
-    oi, tj = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
-    dist, bear, visible, p_det = np.empty(cap), np.empty(cap), np.empty(cap, dtype=np.bool_), np.empty(cap)
-    m = camera_candidates_into(poses, targets, heads, max_range, min_range, not_self, occ_ok, half_fov, radius, p_near,
-                               p_far_minus_near, biased, biased_pose, oi, tj, dist, bear, visible, p_det)
-    return oi[:m].copy(), tj[:m].copy(), dist[:m].copy(), bear[:m].copy(), visible[:m].copy(), p_det[:m].copy()
-
-
 
 
 @njit(cache=True)

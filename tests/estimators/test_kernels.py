@@ -88,6 +88,14 @@ def test_solve_into_is_numbas_solve_bit_for_bit_and_raises_as_it_does():
     with pytest.raises(np.linalg.LinAlgError, match="[Ss]ingular"):
         linalg.solve_into(np.ones((2, 2)), np.eye(2), np.empty((2, 2)), np.empty((2, 2)), np.empty((2, 2)),
                           np.empty(2, linalg.PIVOT_DTYPE))
+    if not config.DISABLE_JIT:  # LAPACK writes through the buffers: wrong ones are refused, not overrun
+        piv = np.empty(3, linalg.PIVOT_DTYPE)
+        with pytest.raises(ValueError, match="solve_into: A .* do not match"):
+            linalg.solve_into(np.eye(3), np.eye(3), np.empty((3, 3)), np.empty((2, 2)), np.empty((3, 3)), piv)
+        with pytest.raises(ValueError, match="must be C-contiguous"):
+            linalg.solve_into(np.eye(3), np.eye(3), np.empty((3, 3)), np.empty((3, 6))[:, ::2], np.empty((3, 3)), piv)
+        with pytest.raises(ValueError, match="inverse_into: A, out and work must all be"):
+            linalg.inverse_into(np.eye(3), np.empty((2, 2)), np.empty((3, 3)), piv)
 
 
 def test_detections_to_field_equal_the_numpy_form():
@@ -284,6 +292,8 @@ def test_camera_percepts_equal_the_returning_form():
                 np.testing.assert_array_equal(g, w)
     with pytest.raises(ValueError, match="into holds camera percepts of another shape than these 3 robots"):
         read_percepts(real[:3], layout, into=reused)
+    with pytest.raises(TypeError, match="read_percepts: into must be Percepts .* got dict"):
+        read_percepts(real, layout, into={})
 
 
 @pytest.mark.parametrize("frame", ["field", "team", "robot"])

@@ -713,6 +713,22 @@ def test_accept_row_decides_and_counts_as_accept():
         b.accept_row(b"", now=math.nan)
 
 
+def test_the_receivers_forget_the_oldest_of_more_than_256_sequence_numbers():
+    """Past 256 accepted messages of one sender the oldest sequence numbers are forgotten,
+    alike in accept and accept_row: a forgotten one is superseded (out_of_order), a
+    remembered one a replay."""
+    a, b = MessageReceiver(agent_index=1, team=1), MessageReceiver(agent_index=1, team=1)
+    for seq in range(1, 301):
+        data = encode_message(make_message(0, time=3.0, seq=seq, sender=0))
+        assert a.accept(data, 3.1) is not None and b.accept_row(data, 3.1) is not None
+    for seq, reason in ((10, "out_of_order"), (100, "replayed"), (300, "replayed")):
+        data = encode_message(make_message(0, time=3.0, seq=seq, sender=0))
+        assert a.accept(data, 3.1) is None and b.accept_row(data, 3.1) is None
+        assert a.counts[reason] == b.counts[reason] > 0, reason
+    assert a.counts == b.counts and a.counts["accepted"] == 300
+    assert (a.counts["out_of_order"], a.counts["replayed"]) == (1, 2)
+
+
 def test_the_row_sigma_is_numpys_eigvalsh():
     """largest_eigenvalue2 (the row's position sigma, squared) is numpy's eigvalsh, bit for
     bit: on the decoded 2 x 2 pose covariances of every correlation code with every fifth

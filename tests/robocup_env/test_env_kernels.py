@@ -15,7 +15,7 @@ from robocup_env.rules import ball_at_feet
 
 def _candidates_reference(poses, targets, heads, max_range, min_range, not_self, occ_ok, half_fov, radius,
                           p_near, p_far_minus_near, biased, biased_pose):
-    """The loop of camera_candidates without its pre-test (the code it replaced)."""
+    """The loop of camera_candidates_into without its pre-test (the code it replaced)."""
     n, out = len(poses), []
     for i in range(n):
         for j in range(len(targets)):
@@ -62,11 +62,9 @@ def test_camera_candidates_equal_the_loop_without_the_pre_test(biased):
     occ_ok = rng.random((T, n)) < 0.7
     args = (poses, targets, heads, max_range, min_range, not_self, occ_ok, half_fov, 0.15, 0.9, -0.3, biased,
             np.array([1.0, -0.5, 0.3]))
-    got, want = kernels.camera_candidates(*args), _candidates_reference(*args)
+    want = _candidates_reference(*args)
     assert len(want[0]) > 40 and (~want[4]).any()  # the case has pairs, occluded ones among them
-    for g, w in zip(got, want):
-        np.testing.assert_array_equal(g, w)
-    # the in-place form the Sensors call: buffers holding an earlier frame's values, the first m entries written
+    # into the buffers the Sensors keep, holding an earlier frame's values: the first m entries written
     cap = n * T
     bufs = (np.full(cap, 99), np.full(cap, -5), np.full(cap, np.nan), np.full(cap, 7.0), np.ones(cap, dtype=bool),
             np.full(cap, np.inf))
