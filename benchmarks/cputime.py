@@ -21,25 +21,17 @@ import json
 import sys
 import time
 
-import numpy as np
+from .throughput import steps_per_second
 
 
 def cpu_us_per_step(wrapper=None, steps: int = 1500, repeats: int = 3) -> float:
     """Best CPU microseconds per step over ``repeats`` runs of a 4 v 4 camera env, raw or
-    wrapped in ``wrapper`` (a belief-wrapper class)."""
+    wrapped in ``wrapper`` (a belief-wrapper class): the loop of
+    :func:`benchmarks.throughput.steps_per_second` timed by ``time.process_time``."""
     import robocup_env
     env = robocup_env.parallel_env(team_size=4, max_cycles=10 ** 9)
     env = env if wrapper is None else wrapper(env)
-    agents = list(env.possible_agents)
-    acts = np.random.default_rng(0).uniform(-1, 1, (steps, len(agents), 4)).astype(np.float32)
-    best = np.inf
-    for r in range(repeats):
-        env.reset(seed=r)
-        t0 = time.process_time()
-        for k in range(steps):
-            env.step({a: acts[k, i] for i, a in enumerate(agents)})
-        best = min(best, (time.process_time() - t0) / steps * 1e6)
-    return best
+    return 1e6 / steps_per_second(env, steps, repeats, clock=time.process_time)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -51,9 +51,11 @@ print(base, *rows[0], *rows[1])
 """
 
 
-def steps_per_second(env, steps: int, repeats: int, seed: int = 0) -> float:
+def steps_per_second(env, steps: int, repeats: int, seed: int = 0, clock=time.perf_counter) -> float:
     """Best rate of ``repeats`` runs of ``steps`` env-steps with uniformly random actions
-    drawn in advance (a ParallelEnv or a belief wrapper; reset when the episode ends)."""
+    drawn in advance (a ParallelEnv or a belief wrapper; reset when the episode ends),
+    timed by ``clock`` (wall-clock seconds by default; ``time.process_time`` for CPU time,
+    :mod:`benchmarks.cputime`)."""
     agents = list(env.possible_agents)
     rng = np.random.default_rng(seed)
     lows = np.stack([env.action_space(a).low for a in agents])
@@ -62,12 +64,12 @@ def steps_per_second(env, steps: int, repeats: int, seed: int = 0) -> float:
     best = 0.0
     for r in range(repeats):
         env.reset(seed=seed + r)
-        t0 = time.perf_counter()
+        t0 = clock()
         for k in range(steps):
             if not env.agents:
                 env.reset(seed=seed + r + 1000 + k)
             env.step({a: acts[k, i] for i, a in enumerate(agents)})
-        best = max(best, steps / (time.perf_counter() - t0))
+        best = max(best, steps / (clock() - t0))
     return best
 
 
