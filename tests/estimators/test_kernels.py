@@ -395,12 +395,12 @@ def test_team_picture_equals_the_numpy_form(names_reliable):
     assert (got[1] == 1).sum() > 0 and len(got[0]) < M + E + reported.sum()
 
 
-@pytest.mark.skipif(config.DISABLE_JIT, reason="interpreted, inverse_into is np.linalg.solve itself")
 def test_inverse_into_gives_numbas_solve_bit_for_bit():
     """``linalg.inverse_into`` (the team ball's 4 x 4 inverses: LAPACK's dgesv called into
     the caller's buffers) gives numba's ``np.linalg.solve(A, I)`` bit for bit, signed zeros
     too, on covariances near and far from singular and on general matrices (4 x 4, and
-    2 x 2 and 3 x 3), and raises its errors for a singular matrix and for NaN or inf."""
+    2 x 2 and 3 x 3), and raises its errors for a singular matrix and for NaN or inf
+    (interpreted, both are numpy's solve, which returns NaNs for NaN input)."""
 
     @njit
     def both(A):
@@ -416,8 +416,10 @@ def test_inverse_into_gives_numbas_solve_bit_for_bit():
         A = B @ B.T + gen.choice([1e-9, 1e-4, 1.0]) * np.eye(n) if trial % 3 else gen.normal(size=(n, n))
         got, want = both(A)
         _same(got, want)
-    for bad, message in ((np.zeros((4, 4)), "singular"), (np.full((4, 4), np.nan), "infs or NaNs"),
-                         (np.diag([1.0, np.inf, 1.0, 1.0]), "infs or NaNs")):
+    bad_inputs = [(np.zeros((4, 4)), "[Ss]ingular")]
+    if not config.DISABLE_JIT:
+        bad_inputs += [(np.full((4, 4), np.nan), "infs or NaNs"), (np.diag([1.0, np.inf, 1.0, 1.0]), "infs or NaNs")]
+    for bad, message in bad_inputs:
         with pytest.raises(np.linalg.LinAlgError, match=message):
             both(bad)
 
